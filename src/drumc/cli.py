@@ -1,0 +1,46 @@
+"""`drumc` entry point: parses arguments and chains the public stage functions.
+
+Each subcommand lives in ``drumc.commands.<name>`` and exposes
+``register(subparsers)``, which adds its parser and sets ``run(args) -> int``.
+"""
+
+from __future__ import annotations
+
+import argparse
+import importlib
+import sys
+
+from . import __version__
+from .errors import DrumcError
+
+COMMANDS = ("stroke",)
+
+
+def build_parser() -> argparse.ArgumentParser:
+    parser = argparse.ArgumentParser(
+        prog="drumc",
+        description="Compile drum scores into the 1 kHz motor-angle stream of a robotic drummer.",
+    )
+    parser.add_argument("--version", action="version", version=f"drumc {__version__}")
+    sub = parser.add_subparsers(dest="command", metavar="COMMAND")
+    sub.required = True
+    for name in COMMANDS:
+        importlib.import_module(f"drumc.commands.{name}").register(sub)
+    return parser
+
+
+def main(argv: list[str] | None = None) -> int:
+    parser = build_parser()
+    args = parser.parse_args(argv)
+    try:
+        return int(args.run(args) or 0)
+    except DrumcError as error:
+        print(error.format(), file=sys.stderr)
+        return error.exit_code
+    except KeyboardInterrupt:
+        print("drumc: interrupted", file=sys.stderr)
+        return 130
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,1 @@
+"""One module per `drumc` subcommand; see drumc.cli."""

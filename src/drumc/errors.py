@@ -1,0 +1,103 @@
+"""One error root for everything drumc reports to a user.
+
+Every user-facing error may carry a source span; ``format()`` renders the
+``file:line:col: error: message`` header, the source line and a caret, the way
+lark's ``UnexpectedInput.get_context`` builds its excerpt on demand.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from pathlib import Path
+
+
+@dataclass(frozen=True, slots=True)
+class Span:
+    """A place in a source file (1-based line and column)."""
+
+    file: str
+    line: int
+    column: int
+    end_line: int | None = None
+    end_column: int | None = None
+    # Source text is kept so the excerpt can be shown even for included files.
+    text: str | None = field(default=None, compare=False, repr=False)
+
+    def source_line(self) -> str | None:
+        text = self.text
+        if text is None:
+            try:
+                text = Path(self.file).read_text(encoding="utf-8")
+            except OSError:
+                return None
+        lines = text.splitlines()
+        if 1 <= self.line <= len(lines):
+            return lines[self.line - 1]
+        return None
+
+    def __str__(self) -> str:
+        return f"{self.file}:{self.line}:{self.column}"
+
+
+class DrumcError(Exception):
+    """Root of every error drumc reports to a user (never shown as a traceback)."""
+
+    exit_code = 2
+
+    def __init__(self, message: str, span: Span | None = None, hint: str | None = None):
+        super().__init__(message)
+        self.message = message
+        self.span = span
+        self.hint = hint
+
+    def format(self) -> str:
+        head = f"{self.span}: error: {self.message}" if self.span else f"error: {self.message}"
+        parts = [head]
+        line = self.span.source_line() if self.span else None
+        if line is not None:
+            width = 1
+            if self.span.end_line == self.span.line and self.span.end_column:
+                width = max(1, self.span.end_column - self.span.column)
+            parts.append(f"    {line}")
+            parts.append("    " + " " * (self.span.column - 1) + "^" * width)
+        if self.hint:
+            parts.append(f"  hint: {self.hint}")
+        return "\n".join(parts)
+
+    def __str__(self) -> str:
+        return self.format()
+
+
+class SourceError(DrumcError):
+    """Syntax or semantic error in an orchestra or score file."""
+
+
+class ParameterError(DrumcError, ValueError):
+    """A physics or rendering parameter outside its valid range."""
+
+
+class SafetyError(DrumcError):
+    """The compiled stream would violate the arm's safety envelope."""
+
+
+class ErrorList(DrumcError):
+    """Several errors of one file, reported together."""
+
+    def __init__(self, errors: list[DrumcError]):
+        if not errors:
+            raise ValueError("ErrorList needs at least one error")
+        self.errors = list(errors)
+        super().__init__(self.errors[0].message, self.errors[0].span)
+
+    def format(self) -> str:
+        body = "\n".join(e.format() for e in self.errors)
+        n = len(self.errors)
+        return f"{body}\n{n} error{'s' if n != 1 else ''}"
+
+
+def raise_collected(errors: list[DrumcError]) -> None:
+    """Raise nothing, the single error, or an ErrorList of all of them."""
+    if len(errors) == 1:
+        raise errors[0]
+    if errors:
+        raise ErrorList(errors)

@@ -1,0 +1,59 @@
+"""The resolved and placed score: every note at an exact time, ready to realize.
+
+This is the hand-off from the language stages (parse → resolve → place) to
+the compiler stages (realize → assemble → verify).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+from .errors import Span
+from .physics.spec import StrokeSpec
+from .stream import Controller
+
+
+@dataclass(frozen=True, slots=True)
+class PlacedNote:
+    """One note: a stroke at ``start`` seconds, with the thesis's transforms.
+
+    stretch: time factor (a requested duration is already turned into one);
+    range: (lo, hi) rad for changeRange, or None to keep the stroke's own;
+    beats: position in quarter-note beats when the note was placed metrically.
+    """
+
+    index: int
+    start: float
+    stroke: str
+    spec: StrokeSpec
+    stretch: float = 1.0
+    range: tuple[float, float] | None = None
+    reverse: bool = False
+    beats: float | None = None
+    span: Span | None = field(default=None, compare=False)
+
+    @property
+    def duration(self) -> float:
+        return self.spec.length_samples / self.spec.rate * self.stretch
+
+
+@dataclass(frozen=True, slots=True)
+class PlacedRest:
+    """Hold the stick at ``angle`` rad from ``start`` for ``duration`` s."""
+
+    start: float
+    duration: float
+    angle: float
+    beats: float | None = None
+    span: Span | None = field(default=None, compare=False)
+
+
+@dataclass(frozen=True, eq=False)
+class Program:
+    name: str
+    source: str
+    notes: tuple[PlacedNote, ...]
+    rests: tuple[PlacedRest, ...]
+    controller: Controller
+    tempo_map: object  # drumc.timing.TempoMap
+    rest_angle: float = 0.0  # where the stick waits before the first note and between notes

@@ -1,0 +1,79 @@
+"""The compiler's product: the motor-angle stream and what happens in it."""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from .errors import Span
+
+
+@dataclass(frozen=True, slots=True)
+class Controller:
+    """The arm's controller block: sample rate, encoder scaling and limits.
+
+    command = zero + direction · angle · counts_per_rad  (rounded if integer).
+    Joint limits ``min_angle``/``max_angle`` in rad; ``max_speed`` rad/s;
+    ``max_accel`` rad/s² (checked away from impacts, where the head reverses
+    the stick, not the motor).
+    """
+
+    rate: int = 1000
+    counts_per_rad: float = 4096 / (2 * math.pi)
+    zero: float = 2048.0
+    direction: int = 1
+    integer: bool = True
+    min_angle: float = -0.2623
+    max_angle: float = 1.2
+    max_speed: float = 60.0
+    max_accel: float = 5000.0
+    name: str = "rdp"
+
+
+@dataclass(frozen=True, slots=True)
+class Onset:
+    """One impact on the drumhead."""
+
+    time: float  # s from the start of the stream, sub-sample precision
+    speed: float  # rad/s, positive
+    note: int  # index of the note that produced it
+    stroke: str
+    span: Span | None = field(default=None, compare=False)
+
+
+@dataclass(frozen=True, slots=True)
+class Marker:
+    """Start of a note, rest or inserted preparation."""
+
+    time: float
+    label: str
+    kind: str  # "note" | "rest" | "prep"
+    note: int | None = None
+    span: Span | None = field(default=None, compare=False)
+
+
+@dataclass(frozen=True, eq=False)
+class MotorStream:
+    """angles: (n,) rad at ``controller.rate`` Hz; sample i is at t = i / rate."""
+
+    name: str
+    angles: np.ndarray
+    onsets: tuple[Onset, ...]
+    markers: tuple[Marker, ...]
+    controller: Controller
+    tempo_map: object | None = None  # drumc.timing.TempoMap
+    source: str | None = None
+
+    @property
+    def rate(self) -> int:
+        return self.controller.rate
+
+    @property
+    def duration(self) -> float:
+        return len(self.angles) / self.rate
+
+    @property
+    def times(self) -> np.ndarray:
+        return np.arange(len(self.angles)) / self.rate
