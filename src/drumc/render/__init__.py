@@ -1,0 +1,42 @@
+"""Output backends, registered by name behind one small interface.
+
+A renderer is ``write(stream, path, options) -> None`` for one output file;
+``drumc build`` writes every registered renderer's file unless flags select a
+subset.  Renderer modules register themselves on import (see ``load_all``).
+"""
+
+from __future__ import annotations
+
+import importlib
+from collections.abc import Callable
+from dataclasses import dataclass
+
+from ..stream import MotorStream
+
+RENDERER_MODULES = ()  # filled in as backends land, e.g. ("controller", "midi", "audio", "plot")
+
+
+@dataclass(frozen=True)
+class Renderer:
+    name: str  # flag name, e.g. "midi"
+    suffix: str  # output file is DIR/NAME<suffix>, e.g. ".mid"
+    help: str
+    write: Callable[[MotorStream, str, dict], None]
+    extra: str | None = None  # pip extra it needs ("plot"), if any
+
+
+RENDERERS: dict[str, Renderer] = {}
+
+
+def register(name: str, suffix: str, help: str, extra: str | None = None):
+    def decorator(write):
+        RENDERERS[name] = Renderer(name, suffix, help, write, extra)
+        return write
+
+    return decorator
+
+
+def load_all() -> dict[str, Renderer]:
+    for module in RENDERER_MODULES:
+        importlib.import_module(f"{__name__}.{module}")
+    return RENDERERS
