@@ -13,7 +13,7 @@ from dataclasses import dataclass
 
 from ..stream import MotorStream
 
-RENDERER_MODULES = ()  # filled in as backends land, e.g. ("controller", "midi", "audio", "plot")
+RENDERER_MODULES = ("audio",)
 
 
 @dataclass(frozen=True)
