@@ -1,0 +1,319 @@
+"""Assemble: realized phrases, rests and preparations → one MotorStream.
+
+Time grid
+    A note placed at ``start`` seconds begins at sample ``round(start · rate)``
+    (numpy's round-half-to-even) and lasts as many samples as its realized
+    phrase.  Its onsets are at ``start_sample / rate + t_impact``: the impact
+    times keep their sub-sample precision relative to the samples the arm
+    actually plays.  When rounding alone makes a note begin one sample before
+    the previous one ends, the earlier phrase loses that sample; a real overlap
+    (more than half a sample) is an error at the later note.
+
+Between notes
+    The stick waits at the previous phrase's last angle.  When the next note
+    starts at another angle, a preparation is inserted at the end of the gap,
+    ending exactly where the note begins.  Before the first note the stick
+    waits at the program's ``rest_angle`` (the arm's home position).
+
+Rests
+    A rest holds the stick at its angle.  The move into a rest starts when the
+    rest starts and must end within it; the move out of a rest may use the
+    rest's remaining time.  So ``r +`` right after a note still works: the
+    rest's own time carries the preparations.
+
+Preparations
+    The minimum-jerk curve ``s(u) = 10u³ − 15u⁴ + 6u⁵``: zero velocity *and*
+    acceleration at both ends, so joins are smooth.  Its peak speed is
+    1.875·D/T and its peak acceleration (10/√3)·D/T² for a move of D rad in T
+    s, which gives the shortest feasible T under the controller's max_speed
+    and max_accel.  A preparation takes ``PREP_PREFERRED_S``, or the shortest
+    feasible time if that is longer, or the whole gap if that is shorter but
+    still feasible; a gap shorter than feasible is an error at the later note.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+
+from .errors import DrumcError, SourceError, Span, raise_collected
+from .program import PlacedRest, Program
+from .realize import Phrase
+from .stream import Controller, Marker, MotorStream, Onset
+
+PREP_PREFERRED_S = 0.25  # an unhurried preparation, when the gap allows it
+MIN_JERK_PEAK_SPEED = 1.875  # max s'(u) of the minimum-jerk curve
+MIN_JERK_PEAK_ACCEL = 10 / math.sqrt(3)  # max |s''(u)|
+SAME_ANGLE = 1e-9  # rad: closer angles need no preparation
+MAX_DURATION_S = 4 * 3600.0  # a longer stream is surely a mistake (and ~0.1 GB)
+
+
+@dataclass(frozen=True, slots=True)
+class Segment:
+    """A stretch of samples [start, stop) and the score item responsible for it."""
+
+    start: int
+    stop: int
+    kind: str  # "note" | "rest" | "prep" | "hold"
+    label: str
+    span: Span | None
+    note: int | None = None
+
+
+@dataclass(frozen=True, eq=False)
+class Assembly:
+    """The stream plus what safety needs to blame the right score line.
+
+    floor: the drumhead angle (highest finite floor of the phrases), rad.
+    """
+
+    stream: MotorStream
+    segments: tuple[Segment, ...]
+    floor: float
+
+
+@dataclass(slots=True)
+class _Item:
+    start: int
+    stop: int
+    first: float
+    last: float
+    exact_start: float
+    exact_end: float
+    label: str
+    span: Span | None
+    phrase: Phrase | None = None
+    rest: PlacedRest | None = None
+
+
+def min_prep_seconds(distance: float, controller: Controller) -> float:
+    """Shortest minimum-jerk move of ``distance`` rad within the controller's limits."""
+    d = abs(distance)
+    return max(
+        MIN_JERK_PEAK_SPEED * d / controller.max_speed,
+        math.sqrt(MIN_JERK_PEAK_ACCEL * d / controller.max_accel),
+    )
+
+
+def prep_curve(a: float, b: float, length: int) -> np.ndarray:
+    """(length,) samples of a minimum-jerk move from ``a`` (just before) to ``b`` (last)."""
+    u = np.arange(1, length + 1) / length
+    return a + (b - a) * (u**3 * (10 - 15 * u + 6 * u * u))
+
+
+def assemble(phrases: tuple[Phrase, ...], program: Program) -> Assembly:
+    """Lay out ``phrases`` and ``program.rests`` on the sample grid (see module doc)."""
+    rate = program.controller.rate
+    items = _items(phrases, program.rests, rate)
+    _resolve_overlaps(items, rate)
+    floors = [p.result.floor for p in phrases if math.isfinite(p.result.floor)]
+    return _Builder(program).run(items, max(floors) if floors else -math.inf)
+
+
+def _items(phrases, rests, rate: int) -> list[_Item]:
+    items = []
+    for ph in phrases:
+        start = int(round(ph.note.start * rate))
+        angles = ph.result.angles
+        items.append(
+            _Item(
+                start,
+                start + len(angles),
+                float(angles[0]),
+                float(angles[-1]),
+                ph.note.start,
+                ph.note.start + len(angles) / rate,
+                ph.note.stroke,
+                ph.note.span,
+                phrase=ph,
+            )
+        )
+    for rest in rests:
+        start, stop = int(round(rest.start * rate)), int(round((rest.start + rest.duration) * rate))
+        items.append(
+            _Item(
+                start,
+                stop,
+                rest.angle,
+                rest.angle,
+                rest.start,
+                rest.start + rest.duration,
+                "rest",
+                rest.span,
+                rest=rest,
+            )
+        )
+    items.sort(key=lambda it: (it.start, it.rest is not None))
+    return items
+
+
+def _resolve_overlaps(items: list[_Item], rate: int) -> None:
+    errors: list[DrumcError] = []
+    for prev, item in zip(items, items[1:], strict=False):
+        if item.start >= prev.stop:
+            continue
+        if item.exact_start < prev.exact_end - 0.5 / rate or prev.phrase is None:
+            errors.append(
+                SourceError(
+                    f"'{item.label}' at {item.exact_start:.4f} s overlaps '{prev.label}', which "
+                    f"lasts until {prev.exact_end:.4f} s: one stick plays one stroke at a time",
+                    item.span,
+                    hint=f"start it at {prev.exact_end:.4f} s or later ('+')",
+                )
+            )
+        else:
+            prev.stop = item.start
+            prev.last = float(prev.phrase.result.angles[prev.stop - prev.start - 1])
+    raise_collected(errors)
+
+
+class _Builder:
+    """Walks the sorted items once, appending sample pieces and segments."""
+
+    def __init__(self, program: Program):
+        self.program = program
+        self.controller = program.controller
+        self.rate = self.controller.rate
+        self.pieces: list[np.ndarray] = []
+        self.segments: list[Segment] = []
+        self.onsets: list[Onset] = []
+        self.markers: list[Marker] = []
+        self.errors: list[DrumcError] = []
+        self.pos = 0
+        self.angle = program.rest_angle
+        self.free_from = 0  # earliest sample a preparation may start
+        self.owner: tuple[str, Span | None] = ("start", None)
+
+    def run(self, items: list[_Item], floor: float) -> Assembly:
+        limit = int(MAX_DURATION_S * self.rate)
+        for item in items:
+            if item.stop > limit:
+                self.errors.append(
+                    SourceError(
+                        f"'{item.label}' ends at {item.exact_end:.1f} s, beyond the "
+                        f"{MAX_DURATION_S / 3600:g}-hour limit of a stream",
+                        item.span,
+                    )
+                )
+                break
+            self._place(item)
+        raise_collected(self.errors)
+        return self._finish(max((it.stop for it in items), default=0), floor)
+
+    def _place(self, item: _Item) -> None:
+        if self.owner[0] == "start":
+            self.owner = (item.label, item.span)
+        needs_move = abs(item.first - self.angle) > SAME_ANGLE
+        if item.rest is not None:
+            moved = self._prep_into_rest(item) if needs_move else 0
+            self._hold_until(item.start, self.angle)
+            self._emit_rest(item)
+            self.free_from = item.start + moved
+        else:
+            if needs_move:
+                self._prep_into_note(item)
+            self._hold_until(item.start, self.angle)
+            self._emit_note(item)
+            self.free_from = item.stop
+        self.angle = item.last
+
+    def _prep_length(self, item: _Item, available: int) -> int | None:
+        need = math.ceil(min_prep_seconds(item.first - self.angle, self.controller) * self.rate)
+        if need > available:
+            self.errors.append(
+                SourceError(
+                    f"not enough time to prepare '{item.label}': moving the stick from "
+                    f"{self.angle:.4f} to {item.first:.4f} rad needs at least {need} ms within the "
+                    f"controller's limits (max_speed {self.controller.max_speed:g} rad/s, "
+                    f"max_accel {self.controller.max_accel:g} rad/s²), but only "
+                    f"{max(available, 0)} ms are free",
+                    item.span,
+                    hint="start it later, shorten the note before it, or compose a rest",
+                )
+            )
+            return None
+        return max(need, min(available, int(round(PREP_PREFERRED_S * self.rate))))
+
+    def _prep_into_note(self, item: _Item) -> None:
+        length = self._prep_length(item, item.start - max(self.free_from, self.pos))
+        if length is None:
+            self.angle = item.first  # report once, not again at every later note
+            return
+        self._hold_until(item.start - length, self.angle)
+        self._emit_prep(item, length)
+
+    def _prep_into_rest(self, item: _Item) -> int:
+        start = max(self.pos, item.start)
+        length = self._prep_length(item, item.stop - start)
+        if length is None:
+            self.angle = item.first
+            return 0
+        self._hold_until(start, self.angle)
+        self._emit_prep(item, length)
+        return self.pos - item.start
+
+    def _hold_until(self, stop: int, angle: float) -> None:
+        if stop > self.pos:
+            self._append(np.full(stop - self.pos, angle), "hold", *self.owner)
+
+    def _emit_prep(self, item: _Item, length: int) -> None:
+        self.markers.append(
+            Marker(
+                self.pos / self.rate,
+                f"prep {item.label}",
+                "prep",
+                self._note_index(item),
+                item.span,
+            )
+        )
+        self._append(
+            prep_curve(self.angle, item.first, length),
+            "prep",
+            item.label,
+            item.span,
+            self._note_index(item),
+        )
+        self.angle = item.first
+
+    def _emit_rest(self, item: _Item) -> None:
+        # The hold itself is laid down lazily: the next preparation may use its tail.
+        self.markers.append(Marker(item.start / self.rate, "rest", "rest", None, item.span))
+        self.owner = (item.label, item.span)
+
+    def _emit_note(self, item: _Item) -> None:
+        note = item.phrase.note
+        result = item.phrase.result
+        length = item.stop - item.start
+        t0 = item.start / self.rate
+        self.markers.append(Marker(t0, note.stroke, "note", note.index, note.span))
+        keep = result.impact_times < length / self.rate
+        for t, v in zip(result.impact_times[keep], result.impact_speeds[keep], strict=True):
+            self.onsets.append(Onset(t0 + float(t), float(v), note.index, note.stroke, note.span))
+        self._append(result.angles[:length], "note", note.stroke, note.span, note.index)
+        self.owner = (note.stroke, note.span)
+
+    @staticmethod
+    def _note_index(item: _Item) -> int | None:
+        return item.phrase.note.index if item.phrase is not None else None
+
+    def _append(self, samples, kind, label, span, note=None) -> None:
+        stop = self.pos + len(samples)
+        self.pieces.append(samples)
+        self.segments.append(Segment(self.pos, stop, kind, label, span, note))
+        self.pos = stop
+
+    def _finish(self, end: int, floor: float) -> Assembly:
+        self._hold_until(end, self.angle)
+        angles = np.concatenate(self.pieces) if self.pieces else np.empty(0)
+        stream = MotorStream(
+            name=self.program.name,
+            angles=angles,
+            onsets=tuple(self.onsets),
+            markers=tuple(self.markers),
+            controller=self.controller,
+            tempo_map=self.program.tempo_map,
+            source=self.program.source,
+        )
+        return Assembly(stream, tuple(self.segments), floor)

@@ -1,0 +1,59 @@
+"""The compiler's front door: a score file or a placed Program → a verified MotorStream.
+
+The stages are plain functions (``frontend.load_program``, ``realize.realize``,
+``assemble.assemble``, ``safety.verify``); this module only chains them, so a
+caller can stop after any stage.
+"""
+
+from __future__ import annotations
+
+import os
+from dataclasses import dataclass
+
+from .assemble import Assembly, assemble
+from .program import Program
+from .realize import Phrase, Simulator, realize
+from .safety import Verdict, verify
+from .stream import MotorStream
+
+
+@dataclass(frozen=True, eq=False)
+class Compilation:
+    """Everything one compile produced, for commands that report on it."""
+
+    program: Program
+    phrases: tuple[Phrase, ...]
+    assembly: Assembly
+    verdict: Verdict
+
+    @property
+    def stream(self) -> MotorStream:
+        return self.assembly.stream
+
+
+def compile_program_full(program: Program, simulate: Simulator | None = None) -> Compilation:
+    """realize → assemble → verify; raises the collected errors of the first failing stage."""
+    phrases = realize(program, simulate)
+    assembly = assemble(phrases, program)
+    return Compilation(program, phrases, assembly, verify(assembly))
+
+
+def compile_program(program: Program, simulate: Simulator | None = None) -> MotorStream:
+    """The verified motor stream of a placed program."""
+    return compile_program_full(program, simulate).stream
+
+
+def load_program(path: str | os.PathLike) -> Program:
+    """parse → resolve → place (the language stages, ``drumc.frontend``)."""
+    from .frontend import load_program as frontend_load
+
+    return frontend_load(path)
+
+
+def compile_file_full(path: str | os.PathLike) -> Compilation:
+    return compile_program_full(load_program(path))
+
+
+def compile_file(path: str | os.PathLike) -> MotorStream:
+    """The verified motor stream of a ``.drum`` score file."""
+    return compile_file_full(path).stream

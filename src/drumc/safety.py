@@ -1,0 +1,194 @@
+"""Verify: the safety envelope a stream must satisfy before anything is written.
+
+Checks, on the assembled samples at the controller rate:
+
+floor
+    no sample below the drumhead angle (the highest floor of the score's
+    strokes); the stick cannot go through the head.
+limits
+    every sample within the controller's ``min_angle``..``max_angle``.
+speed
+    |Δθ| · rate ≤ ``max_speed`` between every pair of samples.
+jump
+    the same bound where two pieces of the stream join (a note, a rest, a
+    preparation): a step there means the pieces do not meet.
+accel
+    |second difference| · rate² ≤ ``max_accel``, except on the three samples
+    around each impact: there the drumhead, not the motor, reverses the
+    stick, and the kink of ω_after = −c·ω_before is an impulse by design.
+
+Every violation is blamed on the score item that owns the offending samples
+(a preparation belongs to the note it prepares, a hold to the item before
+it); one error per check and item, all raised together.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+
+from .assemble import Assembly, Segment
+from .errors import SafetyError, raise_collected
+
+ANGLE_TOLERANCE = 1e-9  # rad: float round-off at the head is not a violation
+LIMIT_TOLERANCE = 1e-9  # relative slack on speed and acceleration bounds
+
+
+@dataclass(frozen=True, eq=False)
+class Verdict:
+    """Outcome of the envelope check, with the figures build prints."""
+
+    floor: float
+    lowest: float
+    highest: float
+    peak_speed: float
+    peak_accel: float
+    max_speed: float
+    max_accel: float
+    errors: tuple[SafetyError, ...]
+
+    @property
+    def ok(self) -> bool:
+        return not self.errors
+
+    def summary(self) -> str:
+        head = "ok" if self.ok else f"{len(self.errors)} violation(s)"
+        floor = f" (head {self.floor:.4f})" if math.isfinite(self.floor) else ""
+        return (
+            f"{head}: angles {self.lowest:.4f}..{self.highest:.4f} rad{floor}, "
+            f"peak speed {self.peak_speed:.1f} of {self.max_speed:g} rad/s, "
+            f"peak accel {self.peak_accel:.0f} of {self.max_accel:g} rad/s² away from impacts"
+        )
+
+
+def check(assembly: Assembly) -> Verdict:
+    """Run every check; never raises for violations (see ``verify``)."""
+    stream, c = assembly.stream, assembly.stream.controller
+    theta = stream.angles
+    if len(theta) == 0:
+        return Verdict(assembly.floor, 0.0, 0.0, 0.0, 0.0, c.max_speed, c.max_accel, ())
+    owners = _owners(assembly.segments, len(theta))
+    speed = np.abs(np.diff(theta)) * c.rate
+    accel = np.abs(np.diff(theta, 2)) * c.rate**2
+    accel[_near_impacts(stream, len(accel))] = 0.0
+    joins = np.zeros(len(speed), dtype=bool)
+    starts = np.array([s.start for s in assembly.segments[1:]], dtype=int)
+    joins[starts[(starts > 0) & (starts <= len(speed))] - 1] = True
+    report = _Reporter(assembly, owners)
+    if math.isfinite(assembly.floor):
+        report.low(theta < assembly.floor - ANGLE_TOLERANCE, theta, "floor", assembly.floor)
+    report.low(theta < c.min_angle - ANGLE_TOLERANCE, theta, "min_angle", c.min_angle)
+    report.high(theta > c.max_angle + ANGLE_TOLERANCE, theta, c.max_angle)
+    too_fast = speed > c.max_speed * (1 + LIMIT_TOLERANCE)
+    report.bound(too_fast & joins, speed, 1, "jump", c.max_speed)
+    report.bound(too_fast & ~joins, speed, 1, "speed", c.max_speed)
+    report.bound(accel > c.max_accel * (1 + LIMIT_TOLERANCE), accel, 1, "accel", c.max_accel)
+    return Verdict(
+        assembly.floor,
+        float(theta.min()),
+        float(theta.max()),
+        float(speed.max(initial=0.0)),
+        float(accel.max(initial=0.0)),
+        c.max_speed,
+        c.max_accel,
+        tuple(report.errors),
+    )
+
+
+def verify(assembly: Assembly) -> Verdict:
+    """``check``, then raise every violation together (``raise_collected``)."""
+    verdict = check(assembly)
+    raise_collected(list(verdict.errors))
+    return verdict
+
+
+def _owners(segments: tuple[Segment, ...], n: int) -> np.ndarray:
+    """(n,) index of the segment owning each sample."""
+    lengths = np.array([s.stop - s.start for s in segments], dtype=int)
+    return np.repeat(np.arange(len(segments)), lengths)[:n]
+
+
+def _near_impacts(stream, n_accel: int) -> np.ndarray:
+    """Indices into the (n−2,) accel array whose 3-sample stencil contains an impact."""
+    if not stream.onsets:
+        return np.empty(0, dtype=int)
+    p = np.array([o.time for o in stream.onsets]) * stream.rate
+    centres = np.floor(p)[:, None] + np.arange(-1, 3)[None, :]
+    centres = centres[np.abs(centres - p[:, None]) <= 1 + 1e-9].astype(int)
+    # accel[j] is centred on sample j + 1.
+    j = centres - 1
+    return j[(j >= 0) & (j < n_accel)]
+
+
+class _Reporter:
+    """Turns violation masks into one SafetyError per (check, score item)."""
+
+    def __init__(self, assembly: Assembly, owners: np.ndarray):
+        self.segments = assembly.segments
+        self.rate = assembly.stream.rate
+        self.owners = owners
+        self.errors: list[SafetyError] = []
+
+    def low(self, mask, theta, what, bound) -> None:
+        where = "below the drumhead" if what == "floor" else "below the joint limit min_angle"
+        for seg, i in self._worst(mask, -theta, 0):
+            self._add(
+                seg,
+                f"drives the stick to {theta[i]:.4f} rad at {i / self.rate:.3f} s, "
+                f"{where} at {bound:.4f} rad",
+            )
+
+    def high(self, mask, theta, bound) -> None:
+        for seg, i in self._worst(mask, theta, 0):
+            self._add(
+                seg,
+                f"drives the stick to {theta[i]:.4f} rad at {i / self.rate:.3f} s, "
+                f"above the joint limit max_angle {bound:.4f} rad",
+            )
+
+    def bound(self, mask, values, offset, what, bound) -> None:
+        for seg, i in self._worst(mask, values, offset):
+            t = (i + offset) / self.rate
+            if what == "jump":
+                text = (
+                    f"jumps by {values[i] / self.rate:.4f} rad between samples at {t:.3f} s "
+                    f"(the pieces before and after it do not meet)"
+                )
+            elif what == "speed":
+                text = (
+                    f"moves at {values[i]:.1f} rad/s at {t:.3f} s, faster than the "
+                    f"controller's max_speed {bound:g} rad/s"
+                )
+            else:
+                text = (
+                    f"accelerates at {values[i]:.0f} rad/s² at {t:.3f} s, beyond the "
+                    f"controller's max_accel {bound:g} rad/s²"
+                )
+            self._add(seg, text)
+
+    def _worst(self, mask, score, offset):
+        """(segment, index) of the worst violation per responsible item."""
+        idx = np.flatnonzero(mask)
+        if idx.size == 0:
+            return []
+        seg_ids = self.owners[np.minimum(idx + offset, len(self.owners) - 1)]
+        worst: dict[tuple, tuple[Segment, int]] = {}
+        for seg_id in np.unique(seg_ids):
+            members = idx[seg_ids == seg_id]
+            i = int(members[np.argmax(score[members])])
+            seg = self.segments[seg_id]
+            key = (seg.note if seg.note is not None else seg.label, seg.span)
+            if key not in worst or score[i] > score[worst[key][1]]:
+                worst[key] = (seg, i)
+        return list(worst.values())
+
+    def _add(self, seg: Segment, text: str) -> None:
+        if seg.kind == "prep":
+            who = f"the preparation for '{seg.label}'"
+        elif seg.kind == "hold":
+            who = f"the stick's wait next to '{seg.label}'"
+        else:
+            who = f"'{seg.label}'"
+        self.errors.append(SafetyError(f"{who} {text}", seg.span))
