@@ -13,7 +13,7 @@ import sys
 from . import __version__
 from .errors import DrumcError
 
-COMMANDS = ("stroke",)
+COMMANDS = ("stroke", "listen_test")
 
 
 def build_parser() -> argparse.ArgumentParser:
