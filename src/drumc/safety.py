@@ -82,6 +82,10 @@ def check(assembly: Assembly) -> Verdict:
     report.low(theta < c.min_angle - ANGLE_TOLERANCE, theta, "min_angle", c.min_angle)
     report.high(theta > c.max_angle + ANGLE_TOLERANCE, theta, c.max_angle)
     too_fast = speed > c.max_speed * (1 + LIMIT_TOLERANCE)
+    jumps = np.flatnonzero(too_fast & joins)
+    # A jump is reported once, not again as the acceleration it implies.
+    if len(accel):
+        accel[np.clip(np.concatenate([jumps - 1, jumps]), 0, len(accel) - 1)] = 0.0
     report.bound(too_fast & joins, speed, 1, "jump", c.max_speed)
     report.bound(too_fast & ~joins, speed, 1, "speed", c.max_speed)
     report.bound(accel > c.max_accel * (1 + LIMIT_TOLERANCE), accel, 1, "accel", c.max_accel)

@@ -1,0 +1,156 @@
+import math
+
+import numpy as np
+import pytest
+from synthetic import FLOOR, bounce, ramp
+
+from drumc.assemble import (
+    MIN_JERK_PEAK_ACCEL,
+    MIN_JERK_PEAK_SPEED,
+    PREP_PREFERRED_S,
+    assemble,
+    min_prep_seconds,
+    prep_curve,
+)
+from drumc.errors import ErrorList, SourceError, Span
+from drumc.physics.spec import BounceStroke, SigmoidStroke
+from drumc.program import PlacedNote, PlacedRest, Program
+from drumc.realize import realize
+from drumc.stream import Controller
+
+HIT = BounceStroke(theta0=0.3, length_samples=1000)
+DEFAULT = Controller()
+LIFT = SigmoidStroke(start=0.0, end=0.4, length_samples=300)
+FLAT = SigmoidStroke(start=0.3, end=0.3, length_samples=1000)
+RESULTS = {HIT: bounce(n=1000), LIFT: ramp(0.0, 0.4, n=300), FLAT: ramp(0.3, 0.3, n=1000)}
+
+
+def simulate(spec):
+    return RESULTS[spec]
+
+
+def note(i, start, spec=HIT, line=None, **kw):
+    span = Span("t.drum", line, 1) if line else None
+    name = {HIT: "hit", LIFT: "lift", FLAT: "flat"}[spec]
+    return PlacedNote(i, start, name, spec, span=span, **kw)
+
+
+def compile_(notes, rests=(), controller=DEFAULT, rest_angle=0.3):
+    program = Program("t", "t.drum", tuple(notes), tuple(rests), controller, None, rest_angle)
+    return assemble(realize(program, simulate), program)
+
+
+def test_min_jerk_constants_match_the_curve():
+    u = np.linspace(0, 1, 200001)
+    ds = 30 * u**2 - 60 * u**3 + 30 * u**4
+    dds = 60 * u - 180 * u**2 + 120 * u**3
+    assert ds.max() == pytest.approx(MIN_JERK_PEAK_SPEED, rel=1e-6)
+    assert np.abs(dds).max() == pytest.approx(MIN_JERK_PEAK_ACCEL, rel=1e-6)
+
+
+def test_prep_curve_is_smooth_and_ends_on_target():
+    c = prep_curve(0.0, 1.0, 100)
+    assert c[-1] == 1.0 and c[0] > 0.0
+    assert np.all(np.diff(c) >= 0)
+    # Zero velocity at both ends: first and last steps are tiny.
+    assert c[0] < 1e-4 and 1.0 - c[-2] < 1e-4
+
+
+def test_min_prep_time_by_hand():
+    c = Controller(max_speed=10.0, max_accel=100.0)
+    # speed bound 1.875·0.5/10 = 0.09375 s; accel bound sqrt(5.7735·0.5/100) = 0.16990 s
+    assert min_prep_seconds(0.5, c) == pytest.approx(math.sqrt(10 / math.sqrt(3) * 0.005))
+    assert min_prep_seconds(-0.5, c) == min_prep_seconds(0.5, c)
+
+
+def test_notes_land_on_rounded_samples_with_subsample_onsets():
+    a = compile_([note(0, 0.0), note(1, 1.2004)])
+    s = a.stream
+    assert len(s.angles) == 1000 + 200 + 1000
+    hit = RESULTS[HIT]
+    np.testing.assert_array_equal(s.angles[1200:2200], hit.angles)
+    second = [o.time for o in s.onsets if o.note == 1]
+    np.testing.assert_allclose(second, 1.2 + hit.impact_times)
+    assert [m.kind for m in s.markers] == ["note", "prep", "note"]
+
+
+def test_preparation_inserted_at_end_of_gap_with_preferred_length():
+    # hit ends at the floor, the next hit starts at 0.3 rad: a preparation is needed.
+    a = compile_([note(0, 0.0), note(1, 2.0)])
+    preps = [seg for seg in a.segments if seg.kind == "prep"]
+    assert len(preps) == 1
+    prep = preps[0]
+    assert prep.stop == 2000 and prep.stop - prep.start == round(PREP_PREFERRED_S * 1000)
+    np.testing.assert_array_equal(a.stream.angles[1000 : prep.start], FLOOR)
+    assert a.stream.angles[prep.stop - 1] == pytest.approx(0.3)
+
+
+def test_short_gap_uses_whole_gap_when_feasible():
+    a = compile_([note(0, 0.0), note(1, 1.1)])
+    (prep,) = [seg for seg in a.segments if seg.kind == "prep"]
+    assert (prep.start, prep.stop) == (1000, 1100)
+
+
+def test_too_short_gap_is_an_error_at_the_later_note():
+    slow = Controller(max_speed=2.0, max_accel=50.0)  # 0.56 rad needs > 0.5 s
+    with pytest.raises(SourceError) as info:
+        compile_([note(0, 0.0, line=3), note(1, 1.05, line=4)], controller=slow)
+    assert info.value.span.line == 4
+    assert "not enough time to prepare 'hit'" in info.value.message
+    assert "50 ms are free" in info.value.message
+
+
+def test_overlap_is_an_error_at_the_later_note():
+    with pytest.raises(SourceError) as info:
+        compile_([note(0, 0.0, line=3), note(1, 0.5, line=4)])
+    assert info.value.span.line == 4 and "overlaps 'hit'" in info.value.message
+
+
+def test_all_overlaps_reported_together():
+    with pytest.raises(ErrorList) as info:
+        compile_([note(0, 0.0, line=3), note(1, 0.5, line=4), note(2, 1.0, line=5)])
+    assert [e.span.line for e in info.value.errors] == [4, 5]
+
+
+def test_rounding_overlap_of_one_sample_trims_the_earlier_phrase():
+    # Starts round to samples 1 and 1000, but the first phrase would end at 1001.
+    a = compile_([note(0, 0.0006, spec=FLAT), note(1, 1.0004, spec=FLAT)], rest_angle=0.3)
+    assert len(a.stream.angles) == 1000 + 1000
+    first = [seg for seg in a.segments if seg.note == 0 and seg.kind == "note"][0]
+    assert (first.start, first.stop) == (1, 1000)
+
+
+def test_rest_holds_its_angle_and_carries_the_preparations():
+    rest = PlacedRest(1.0, 1.0, 0.1)
+    a = compile_([note(0, 0.0), note(1, 2.0)], rests=[rest])
+    s = a.stream.angles
+    kinds = [(seg.kind, seg.start, seg.stop) for seg in a.segments]
+    assert kinds[1] == ("prep", 1000, 1250)  # into the rest, at its start
+    assert kinds[-2] == ("prep", 1750, 2000)  # out of it, at the end of the gap
+    np.testing.assert_array_equal(s[1250:1750], 0.1)
+    assert [m.kind for m in a.stream.markers] == ["note", "prep", "rest", "prep", "note"]
+
+
+def test_first_note_is_prepared_from_the_rest_angle():
+    a = compile_([note(0, 0.5, spec=LIFT)], rest_angle=0.3)
+    assert a.stream.angles[0] == 0.3
+    (prep,) = [seg for seg in a.segments if seg.kind == "prep"]
+    assert prep.stop == 500
+
+
+def test_first_note_at_zero_far_from_rest_angle_is_an_error():
+    with pytest.raises(SourceError, match="not enough time to prepare 'lift'"):
+        compile_([note(0, 0.0, spec=LIFT, line=2)], rest_angle=0.3)
+
+
+def test_head_floor_taken_from_striking_strokes():
+    a = compile_([note(0, 0.0), note(1, 1.5, spec=LIFT)])
+    assert a.floor == FLOOR
+    assert compile_([note(0, 0.3, spec=LIFT)], rest_angle=0.0).floor == -math.inf
+
+
+def test_stream_is_deterministic_and_array_based():
+    notes = [note(i, 1.5 * i) for i in range(50)]
+    a, b = compile_(notes), compile_(notes)
+    np.testing.assert_array_equal(a.stream.angles, b.stream.angles)
+    assert len(a.stream.onsets) == 50 * len(RESULTS[HIT].impact_times)
