@@ -69,7 +69,7 @@ class Curve(Profile):
         times = [p[0] for p in self.points]
         if any(not math.isfinite(v) for p in self.points for v in p):
             raise ParameterError("curve points must be finite numbers")
-        if any(b <= a for a, b in zip(times, times[1:])):
+        if any(b <= a for a, b in zip(times[:-1], times[1:], strict=True)):
             raise ParameterError(f"curve times must increase strictly, got {times}")
         shapes = self.shapes or ("linear",) * (len(self.points) - 1)
         if len(shapes) != len(self.points) - 1:
@@ -79,7 +79,8 @@ class Curve(Profile):
             )
         for i, shape in enumerate(shapes):
             if shape not in SEGMENT_SHAPES:
-                raise ParameterError(f"segment shape must be one of {SEGMENT_SHAPES}, got {shape!r}")
+                raise ParameterError(
+                    f"segment shape must be one of {SEGMENT_SHAPES}, got {shape!r}")
             if shape == "exp":
                 a, b = self.points[i][1], self.points[i + 1][1]
                 if a == 0 or b == 0 or (a > 0) != (b > 0):
@@ -133,7 +134,8 @@ class Pulse(Profile):
         if not (math.isfinite(self.phase) and math.isfinite(self.start)):
             raise ParameterError("pulse phase and start must be finite")
         if self.stop <= self.start:
-            raise ParameterError(f"pulse stop ({self.stop:g} s) must be after start ({self.start:g} s)")
+            raise ParameterError(
+                f"pulse stop ({self.stop:g} s) must be after start ({self.start:g} s)")
 
     def __call__(self, t):
         t = np.asarray(t, dtype=float)
@@ -159,7 +161,9 @@ class Sum(Profile):
     terms: tuple[Profile, ...]
 
     def __call__(self, t):
-        return np.sum([term(t) for term in self.terms], axis=0) if self.terms else np.zeros(np.shape(t))
+        if not self.terms:
+            return np.zeros(np.shape(t))
+        return np.sum([term(t) for term in self.terms], axis=0)
 
     def breakpoints(self, t0, t1):
         parts = [term.breakpoints(t0, t1) for term in self.terms]

@@ -56,7 +56,8 @@ class OscillatorStroke:
     traversed in ``traversal`` seconds.  ``hits`` are (time s, amplitude)
     messages: each moves the reference r to its amplitude for ``hit_duration``
     s, pumping energy in.  ``constraint`` is an upper bound on y with
-    restitution ``restitution`` (the drumhead; y is an angle in rad).
+    restitution ``restitution`` (the drumhead; y is an angle in rad);
+    ``constraint_side`` says whether it bounds y from above or below.
     """
 
     stiffness: Profile = Constant(400.0)
@@ -72,13 +73,17 @@ class OscillatorStroke:
     restitution: float = 0.4
     length_samples: int = 5000
     rate: int = DEFAULT_RATE
+    # "upper": y <= constraint (Fig. 11); "lower": y >= constraint, the drumhead
+    # in the bounce model's angle convention (down is negative).
+    constraint_side: str = "upper"
+    rest_threshold: float = 0.05  # rad/s, as BounceStroke.rest_threshold
 
 
 @dataclass(frozen=True, slots=True)
 class SigmoidStroke:
     """A smooth preparation move from ``start`` to ``end`` rad (thesis 5.2.1)."""
 
-    start: float = -0.2623
+    start: float = SNARE.theta_max(MINIBALL)  # the Table 1 drumhead angle, −0.26227 rad
     end: float = 0.0
     length_samples: int = 5000
     rate: int = DEFAULT_RATE

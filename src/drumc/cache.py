@@ -1,0 +1,93 @@
+"""On-disk cache of simulated strokes.
+
+Key: sha256 of the engine version and ``repr(spec)`` (specs are frozen
+dataclasses whose repr spells every parameter, floats exactly).  Location:
+``$DRUMC_CACHE_DIR``, else the platform's user cache folder for "drumc".
+Entries are ``.npz`` files written to a temporary file and renamed into place,
+so a concurrent reader sees either nothing or a whole file.  An entry is
+trusted only if it loads, names the same key, has the shapes the spec implies
+and matches its stored checksum; anything else is rebuilt.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import json
+import os
+import zipfile
+from pathlib import Path
+
+import numpy as np
+import platformdirs
+
+from .outputs import atomic_write
+from .physics.engine import ENGINE_VERSION
+from .physics.spec import StrokeResult, StrokeSpec
+
+_ARRAYS = ("angles", "impact_times", "impact_speeds", "grip")
+
+
+def cache_dir() -> Path:
+    """The folder holding cached strokes (not created here)."""
+    return Path(os.environ.get("DRUMC_CACHE_DIR") or platformdirs.user_cache_dir("drumc"))
+
+
+def spec_key(spec: StrokeSpec) -> str:
+    """Hex sha256 naming ``spec`` simulated by this engine version."""
+    text = f"drumc-engine {ENGINE_VERSION}\n{spec!r}"
+    return hashlib.sha256(text.encode("utf-8")).hexdigest()
+
+
+def _entry(key: str) -> Path:
+    return cache_dir() / f"{key}.npz"
+
+
+def _checksum(arrays: dict[str, np.ndarray], floor: float, rate: int, info: str) -> str:
+    digest = hashlib.sha256()
+    for name in _ARRAYS:
+        digest.update(np.ascontiguousarray(arrays[name], dtype=np.float64).tobytes())
+    digest.update(repr((float(floor), int(rate), info)).encode("utf-8"))
+    return digest.hexdigest()
+
+
+def load(spec: StrokeSpec) -> StrokeResult | None:
+    """The cached result for ``spec``, or None when missing, corrupt or stale."""
+    key = spec_key(spec)
+    try:
+        with np.load(_entry(key), allow_pickle=False) as data:
+            stored = {name: data[name] for name in data.files}
+    except (OSError, ValueError, KeyError, EOFError, zipfile.BadZipFile):
+        return None
+    return _validated(spec, key, stored)
+
+
+def _validated(spec: StrokeSpec, key: str, stored: dict) -> StrokeResult | None:
+    try:
+        arrays = {name: stored[name] for name in _ARRAYS}
+        floor, rate = float(stored["floor"]), int(stored["rate"])
+        info, checksum = str(stored["info"]), str(stored["checksum"])
+        ok = str(stored["key"]) == key
+    except (KeyError, ValueError, TypeError):
+        return None
+    n = spec.length_samples
+    ok = ok and all(a.ndim == 1 and a.dtype == np.float64 for a in arrays.values())
+    ok = ok and len(arrays["angles"]) == n and len(arrays["grip"]) == n
+    ok = ok and len(arrays["impact_times"]) == len(arrays["impact_speeds"])
+    ok = ok and rate == spec.rate and checksum == _checksum(arrays, floor, rate, info)
+    if not ok:
+        return None
+    return StrokeResult(spec=spec, floor=floor, rate=rate, info=json.loads(info), **arrays)
+
+
+def store(result: StrokeResult) -> None:
+    """Write ``result`` atomically; an unwritable cache folder is skipped silently."""
+    key = spec_key(result.spec)
+    arrays = {name: np.asarray(getattr(result, name), dtype=np.float64) for name in _ARRAYS}
+    info = json.dumps(result.info, sort_keys=True)
+    checksum = _checksum(arrays, result.floor, result.rate, info)
+    try:
+        with atomic_write(_entry(key), "wb") as handle:
+            np.savez(handle, key=key, floor=result.floor, rate=result.rate, info=info,
+                     checksum=checksum, **arrays)
+    except OSError:
+        return

@@ -1,0 +1,152 @@
+"""The hybrid bounce model of thesis Chapter 4: free flight (Eq. 15), impacts (Eq. 17),
+resting contact on the drumhead and the restoring sigmoid at the end of the stroke.
+
+Restore policy, in order:
+
+1. The switch is requested when the stick comes to rest (``Restore.at`` and
+   ``Restore.after_impacts`` unset), at ``Restore.at`` seconds, or right after
+   impact ``Restore.after_impacts`` (or at rest, if it rests sooner).
+2. The restore must end by the last sample, so a switch is never later than
+   ``t_end − duration``; a later request is brought forward to that time.
+3. A restore path never goes below the drumhead.  If the stick is falling so
+   fast at the switch that the path would dip below it, the switch moves to the
+   next rebound (if that is still early enough), else back to the last
+   rebound.  Without any rebound to use, the switch waits for the first impact
+   and the restore is shortened to fit; if the stick never lands, there is no
+   restore (``info["restore"] == "none"``).  The stream is continuous in every case.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+from ..errors import ParameterError
+from .hybrid import Contact, HybridIntegrator
+from .restore import dips_below, fill_restore, quintic
+from .scalar import clamped, compile_profile, segment_edges
+from .spec import BounceStroke, StrokeResult
+from .validate import check_common
+
+
+def make_rhs_factory(spec: BounceStroke):
+    """Eq. 15 as θ'' = −cos θ · (α g(t) + β a_ext(t)), one closure per segment."""
+    alpha, beta = spec.stick.gains
+    gravity, grip = compile_profile(spec.gravity), compile_profile(spec.grip)
+
+    def make(lo: float, hi: float):
+        g, a = clamped(gravity, lo, hi), clamped(grip, lo, hi)
+
+        def rhs(t, y):
+            return np.array([y[1], -math.cos(y[0]) * (alpha * g(t) + beta * a(t))])
+
+        return rhs
+
+    return make
+
+
+def validate(spec: BounceStroke, floor: float) -> None:
+    check_common(spec)
+    for name in ("theta0", "omega0", "rest_threshold"):
+        value = getattr(spec, name)
+        if not isinstance(value, (int, float)) or not math.isfinite(value):
+            raise ParameterError(f"{name} must be a finite number, got {value!r}")
+    if spec.theta0 < floor:
+        raise ParameterError(f"theta0 must be >= the drumhead angle theta_max = {floor:.4f} rad, "
+                             f"got {spec.theta0:g} rad")
+    if spec.rest_threshold <= 0:
+        raise ParameterError(f"rest_threshold must be > 0 rad/s, got {spec.rest_threshold:g}")
+    if spec.restore is not None:
+        _validate_restore(spec, floor)
+
+
+def _validate_restore(spec: BounceStroke, floor: float) -> None:
+    r = spec.restore
+    span = (spec.length_samples - 1) / spec.rate
+    if not (math.isfinite(r.duration) and 0 < r.duration <= span):
+        raise ParameterError(f"restore duration must be in (0, {span:g}] s (the stroke's length), "
+                             f"got {r.duration:g} s")
+    if not math.isfinite(r.target) or r.target < floor:
+        raise ParameterError(f"restore target must be >= theta_max = {floor:.4f} rad, "
+                             f"got {r.target:g} rad")
+    if r.at is not None and r.after_impacts is not None:
+        raise ParameterError("restore takes either 'at' or 'after_impacts', not both")
+    if r.at is not None and not (math.isfinite(r.at) and r.at >= 0):
+        raise ParameterError(f"restore at must be >= 0 s, got {r.at!r}")
+    if r.after_impacts is not None and (isinstance(r.after_impacts, bool)
+                                        or not isinstance(r.after_impacts, int)
+                                        or r.after_impacts < 1):
+        raise ParameterError(
+            f"restore after_impacts must be an integer >= 1, got {r.after_impacts!r}")
+
+
+def simulate_bounce(spec: BounceStroke) -> StrokeResult:
+    """Simulate one bounce stroke; see the module docstring for the restore policy."""
+    floor = spec.drum.theta_max(spec.stick)
+    validate(spec, floor)
+    times = np.arange(spec.length_samples) / spec.rate
+    contact = Contact(floor, 1.0, spec.drum.restitution, spec.rest_threshold)
+    edges = segment_edges([spec.grip, spec.gravity], 0.0, float(times[-1]))
+    integ = HybridIntegrator(make_rhs_factory(spec), edges, contact, times,
+                             (spec.theta0, spec.omega0))
+    if spec.theta0 == floor:
+        integ.start_on_contact()
+    info = {"model": "bounce"}
+    if spec.restore is None:
+        integ.run(float(times[-1]))
+        info["restore"] = "none"
+    else:
+        info.update(_run_with_restore(integ, spec, floor, times))
+    n_hits = len(integ.impact_times)
+    info["rebound_speeds"] = integ.rebound_speeds[:n_hits]
+    return StrokeResult(
+        angles=integ.samples,
+        impact_times=np.array(integ.impact_times),
+        impact_speeds=np.array(integ.impact_speeds),
+        grip=spec.grip(times),
+        spec=spec,
+        floor=floor,
+        rate=spec.rate,
+        info=info,
+    )
+
+
+def _run_with_restore(integ: HybridIntegrator, spec: BounceStroke, floor: float,
+                      times: np.ndarray) -> dict:
+    r = spec.restore
+    t_end = float(times[-1])
+    t_late = t_end - r.duration
+    t_req = r.at if r.at is not None else math.inf
+    reason = integ.run(min(t_req, t_late), stop_after_impacts=r.after_impacts,
+                       stop_at_rest=r.at is None)
+    forced = reason == "time" and t_late < t_req
+    trigger = "end of stroke" if forced else {"time": "at"}.get(reason, reason)
+    t_s, theta, omega = integ.state()
+    if not dips_below(quintic(theta, omega, r.target, r.duration), floor):
+        return _switch(integ, times, t_s, theta, omega, r.duration, r.target, trigger)
+    next_hit = len(integ.impact_times) + 1
+    if not forced and integ.run(t_late, stop_after_impacts=next_hit) == "impacts":
+        t_s, theta, omega = integ.state()
+        return _switch(integ, times, t_s, theta, omega, r.duration, r.target, "next rebound")
+    if integ.impact_times:
+        t_s = integ.impact_times[-1]
+        return _switch(integ, times, t_s, floor, integ.rebound_speeds[-1], r.duration, r.target,
+                       "last rebound")
+    if integ.run(t_end, stop_after_impacts=1) == "impacts":
+        t_s, theta, omega = integ.state()
+        duration = t_end - t_s
+        if duration * spec.rate >= 1:
+            return _switch(integ, times, t_s, theta, omega, duration, r.target, "first impact")
+    return {"restore": "none"}
+
+
+def _switch(integ: HybridIntegrator, times: np.ndarray, t_s: float, theta: float, omega: float,
+            duration: float, target: float, trigger: str) -> dict:
+    """Replace everything after ``t_s`` by the restore path; drop later impacts."""
+    start = int(np.searchsorted(times, t_s, side="right"))
+    fill_restore(integ.samples, times, start, t_s, quintic(theta, omega, target, duration),
+                 duration, target)
+    keep = int(np.searchsorted(integ.impact_times, t_s, side="right"))
+    del integ.impact_times[keep:], integ.impact_speeds[keep:], integ.rebound_speeds[keep:]
+    return {"restore": trigger, "restore_start": t_s, "restore_duration": duration}

@@ -1,0 +1,231 @@
+"""Hybrid integration of a 1-DOF system against a one-sided contact (the drumhead).
+
+The state is y = (position, velocity).  Free flight is integrated with scipy's
+DOP853 stepper one step at a time; every step's dense output is probed at the
+1 kHz sample times inside it plus a few interior points, so an impact is seen
+even when a short bounce starts and ends inside one step.  An impact is the
+first root of the gap on the dense output (brentq, ~1e-14 s), after which the
+velocity is reflected, v → −c·v, and a fresh stepper starts from the contact.
+
+Resting contact (the Zeno limit): when a rebound would be slower than
+``rest_threshold`` the body stays on the contact with zero velocity for as
+long as the contact acceleration presses it into the contact; the lift-off
+time is located as the root of that acceleration.  Integration also restarts
+at every profile breakpoint, so no step straddles a jump in the forcing.
+"""
+
+from __future__ import annotations
+
+from bisect import bisect_right
+from collections.abc import Callable
+from dataclasses import dataclass
+
+import numpy as np
+from scipy.integrate import DOP853
+from scipy.optimize import brentq
+
+from ..errors import ParameterError
+
+Rhs = Callable[[float, np.ndarray], np.ndarray]
+RhsFactory = Callable[[float, float], Rhs]  # (segment start, segment end) -> f(t, y)
+
+RTOL = 1e-10  # relative tolerance of the stepper: impact times land well under 1 µs
+ATOL = 1e-12
+PROBES = 4  # interior probe points per step, besides the sample times it covers
+LIFTOFF_PROBES = 17  # points per breakpoint segment when searching for a lift-off
+ROOT_XTOL = 1e-14  # s, impact and lift-off times
+MAX_IMPACTS = 100_000  # a runaway guard: a real stroke has tens of impacts
+
+
+@dataclass(frozen=True, slots=True)
+class Contact:
+    """One-sided contact: ``side`` · (position − ``bound``) ≥ 0 always.
+
+    side is +1 for a floor (the drumhead below the stick), −1 for a ceiling.
+    """
+
+    bound: float
+    side: float
+    restitution: float
+    rest_threshold: float
+
+
+class HybridIntegrator:
+    """Integrates from (t0, y0), filling ``samples`` on the grid ``times``.
+
+    ``run`` may be called repeatedly with increasing stop times; the integrator
+    keeps its state (time, y, resting) between calls.
+    """
+
+    def __init__(self, make_rhs: RhsFactory, edges: list[float], contact: Contact,
+                 times: np.ndarray, y0: tuple[float, float]):
+        self.make_rhs = make_rhs
+        self.edges = edges
+        self.contact = contact
+        self.times = times
+        self.samples = np.full(len(times), np.nan)
+        self.samples[0] = y0[0]
+        self.next_sample = 1
+        self.t = float(times[0])
+        self.y = np.array(y0, dtype=float)
+        self.resting = False
+        self.impact_times: list[float] = []
+        self.impact_speeds: list[float] = []
+        self.rebound_speeds: list[float] = []
+
+    def start_on_contact(self) -> None:
+        """Start exactly on the contact: an impact at once if moving in, else resting."""
+        if self.contact.side * self.y[1] < 0:
+            self._impact(self.t, self.y)
+        elif self.y[1] == 0:
+            self.resting = True
+
+    def gap(self, position):
+        c = self.contact
+        return c.side * (position - c.bound)
+
+    def run(self, t_stop: float, stop_after_impacts: int | None = None,
+            stop_at_rest: bool = False) -> str:
+        """Advance to ``t_stop``; return why it stopped: "time", "impacts" or "rest"."""
+        while self.t < t_stop:
+            if self.resting:
+                if stop_at_rest:
+                    return "rest"
+                self._rest(t_stop)
+                continue
+            seg_end = min(self._next_edge(), t_stop)
+            if self._fly(seg_end) and stop_after_impacts is not None:
+                if len(self.impact_times) >= stop_after_impacts:
+                    return "impacts"
+        return "rest" if self.resting and stop_at_rest else "time"
+
+    def state(self) -> tuple[float, float, float]:
+        """(t, position, velocity) now."""
+        return self.t, float(self.y[0]), float(self.y[1])
+
+    def _next_edge(self) -> float:
+        i = bisect_right(self.edges, self.t)
+        return self.edges[i] if i < len(self.edges) else np.inf
+
+    def _fill(self, t_end: float, values) -> None:
+        """Fill the samples up to ``t_end`` from ``values(times)`` (or a constant)."""
+        stop = int(np.searchsorted(self.times, t_end, side="right"))
+        if stop <= self.next_sample:
+            return
+        ts = self.times[self.next_sample:stop]
+        vals = values(ts)[0] if callable(values) else values
+        c = self.contact
+        # The exact solution never crosses the contact; clip the interpolant's
+        # ~1e-12 rad wobble right next to an impact.
+        vals = np.maximum(vals, c.bound) if c.side > 0 else np.minimum(vals, c.bound)
+        self.samples[self.next_sample:stop] = vals
+        self.next_sample = stop
+
+    def _max_step(self, rhs: Rhs) -> float:
+        """A quarter of the expected flight time when leaving the contact, else unbounded."""
+        c = self.contact
+        if self.gap(self.y[0]) > 1e-9:
+            return np.inf
+        accel = -c.side * rhs(self.t, self.y)[1]
+        speed = c.side * self.y[1]
+        if accel <= 0 or speed <= 0:
+            return np.inf
+        return max(0.5 * speed / accel, 1e-6)
+
+    def _fly(self, seg_end: float) -> bool:
+        """Free flight to ``seg_end`` or the first impact; True on an impact."""
+        if seg_end - self.t <= 1e-13:
+            self.t = seg_end
+            return False
+        rhs = self.make_rhs(self.t, seg_end)
+        solver = DOP853(rhs, self.t, self.y, seg_end, rtol=RTOL, atol=ATOL,
+                        max_step=self._max_step(rhs))
+        while solver.status == "running":
+            message = solver.step()
+            if solver.status == "failed":
+                raise ParameterError(f"the stroke cannot be integrated at t = {solver.t:g} s: "
+                                     f"{message}; check the grip and gravity profiles")
+            dense = solver.dense_output()
+            hit = self._find_impact(dense, solver.t_old, solver.t)
+            if hit is not None:
+                self._fill(hit, dense)
+                self._impact(hit, dense(hit))
+                return True
+            self._fill(solver.t, dense)
+        self.t, self.y = solver.t, solver.y.copy()
+        return False
+
+    def _find_impact(self, dense, t_old: float, t_new: float) -> float | None:
+        lo = int(np.searchsorted(self.times, t_old, side="right"))
+        hi = int(np.searchsorted(self.times, t_new, side="right"))
+        probes = np.linspace(t_old, t_new, PROBES + 2)[1:]
+        points = np.union1d(self.times[lo:hi], probes)
+        gaps = self.gap(dense(points)[0])
+        below = np.flatnonzero(gaps < 0)
+        if not below.size:
+            return None
+        j = below[0]
+        a = points[j - 1] if j > 0 else t_old
+        b = points[j]
+        if self.gap(dense(a)[0]) <= 0:
+            a = self._positive_point(dense, a, b)
+            if a is None:
+                return t_old  # an excursion too small to resolve: a touch, not a flight
+        return brentq(lambda s: self.gap(dense(s)[0]), a, b, xtol=ROOT_XTOL, rtol=1e-15)
+
+    def _positive_point(self, dense, a: float, b: float) -> float | None:
+        """A point strictly off the contact before the first crossing in (a, b)."""
+        fine = np.linspace(a, b, 66)[1:-1]
+        gaps = self.gap(dense(fine)[0])
+        for k, g in enumerate(gaps):
+            if g < 0:
+                break
+            if g > 0:
+                return fine[k]
+        return None
+
+    def _impact(self, t_hit: float, y_hit: np.ndarray) -> None:
+        c = self.contact
+        if len(self.impact_times) >= MAX_IMPACTS:
+            raise ParameterError(f"more than {MAX_IMPACTS} impacts: raise the rest threshold "
+                                 f"(now {c.rest_threshold:g} rad/s) or lower the restitution")
+        speed = abs(float(y_hit[1]))
+        rebound = c.restitution * speed
+        self.impact_times.append(float(t_hit))
+        self.impact_speeds.append(speed)
+        self.t = float(t_hit)
+        self.resting = rebound < c.rest_threshold
+        self.rebound_speeds.append(0.0 if self.resting else rebound)
+        self.y = np.array([c.bound, 0.0 if self.resting else c.side * rebound])
+
+    def _contact_accel(self, lo: float, hi: float) -> Callable[[float], float]:
+        """Outward acceleration at the contact with zero velocity, inside [lo, hi]."""
+        rhs = self.make_rhs(lo, hi)
+        at_rest = np.array([self.contact.bound, 0.0])
+        return lambda t: self.contact.side * float(rhs(t, at_rest)[1])
+
+    def _rest(self, t_stop: float) -> None:
+        """Stay on the contact until lift-off or ``t_stop``."""
+        t_lift = self._liftoff(t_stop)
+        end = t_stop if t_lift is None else t_lift
+        self._fill(end, self.contact.bound)
+        self.t = end
+        self.y = np.array([self.contact.bound, 0.0])
+        if t_lift is not None:
+            self.resting = False
+
+    def _liftoff(self, t_stop: float) -> float | None:
+        """First time in [t, t_stop) when the contact acceleration turns outward."""
+        bounds = [self.t, *[e for e in self.edges if self.t < e < t_stop], t_stop]
+        for lo, hi in zip(bounds[:-1], bounds[1:], strict=True):
+            q = self._contact_accel(lo, hi)
+            ts = np.linspace(lo, hi, LIFTOFF_PROBES)
+            qs = np.array([q(s) for s in ts])
+            up = np.flatnonzero(qs > 0)
+            if not up.size:
+                continue
+            k = up[0]
+            if k == 0:
+                return lo
+            return brentq(q, ts[k - 1], ts[k], xtol=ROOT_XTOL)
+        return None
