@@ -1,0 +1,217 @@
+"""Value converters: syntax-tree values → the Python values of the engine.
+
+Each converter takes an AST value (and a context for names and the sample
+rate) and returns an SI value, or raises :class:`~drumc.errors.SourceError` at
+the value's span.  They are shared by orchestra declarations and by per-note
+overrides in scores.
+"""
+
+from __future__ import annotations
+
+import difflib
+import math
+from dataclasses import dataclass, field
+
+from ..errors import DrumcError, ParameterError, SourceError, Span
+from ..physics.profiles import ZERO, Constant, Curve, Profile, Pulse, Sum
+from ..physics.spec import Restore
+from ..physics.stick import MINIBALL, SNARE
+from . import ast
+from .units import convert, convert_samples, integer
+
+MAX_LENGTH_SAMPLES = 3_600_000  # one hour at 1 kHz: a stroke longer than that is a typo
+
+
+def did_you_mean(name: str, known) -> str | None:
+    """A hint naming the closest known names, or None."""
+    close = difflib.get_close_matches(name, list(known), n=3, cutoff=0.6)
+    return f"did you mean {' or '.join(repr(c) for c in close)}?" if close else None
+
+
+def span_of(value) -> Span | None:
+    return getattr(value, "span", None)
+
+
+def fail(message: str, node, hint: str | None = None) -> SourceError:
+    """The one way semantic errors are made: a SourceError at ``node``'s span."""
+    return SourceError(message, span_of(node), hint)
+
+
+def at(node, error: DrumcError) -> SourceError:
+    """Re-raise a ParameterError (or a span-less error) at ``node``."""
+    if error.span is not None:
+        return error
+    return SourceError(error.message, span_of(node), error.hint)
+
+
+@dataclass
+class Context:
+    """What converters may look up: declared sticks and drums, the current rate."""
+
+    sticks: dict = field(default_factory=dict)
+    drums: dict = field(default_factory=dict)
+    rate: float = 1000.0
+    # The angle the name `head` stands for: the drumhead θ_max of the default stick and drum.
+    head: float = SNARE.theta_max(MINIBALL)
+
+
+def quantity(value, kind: str, what: str, ctx: Context) -> float:
+    if kind == "angle" and isinstance(value, ast.Name) and value.name == "head":
+        return ctx.head
+    if not isinstance(value, ast.Quantity):
+        raise fail(f"{what} must be a number with a unit", value)
+    return convert(value, kind, ctx.rate)
+
+
+def _scalar(kind):
+    def conv(value, what, ctx):
+        return quantity(value, kind, what, ctx)
+
+    return conv
+
+
+def samples(value, what, ctx) -> int:
+    if not isinstance(value, ast.Quantity):
+        raise fail(f"{what} must be a length in samples (smp) or a time (s, ms)", value)
+    n = convert_samples(value, ctx.rate)
+    if not 1 <= n <= MAX_LENGTH_SAMPLES:
+        raise fail(f"{what} must be in [1, {MAX_LENGTH_SAMPLES}] samples, got {n}", value)
+    return n
+
+
+def rate(value, what, ctx) -> int:
+    hz = quantity(value, "frequency", what, ctx)
+    if hz != int(hz) or not 1 <= hz <= 100_000:
+        raise fail(f"{what} must be a whole number of Hz in [1, 100000], got {hz:g}", value)
+    return int(hz)
+
+
+def whole(value, what, ctx) -> int:
+    if not isinstance(value, ast.Quantity):
+        raise fail(f"{what} must be a whole number", value)
+    return integer(value, what)
+
+
+def optional_angle(value, what, ctx) -> float | None:
+    if isinstance(value, ast.Name) and value.name == "none":
+        return None
+    return quantity(value, "angle", what, ctx)
+
+
+def named(table_attr: str, thing: str):
+    def conv(value, what, ctx):
+        if not isinstance(value, ast.Name):
+            raise fail(f"{what} must name a {thing}", value)
+        table = getattr(ctx, table_attr)
+        if value.name not in table:
+            raise fail(f"unknown {thing} {value.name!r}", value, did_you_mean(value.name, table))
+        return table[value.name]
+
+    return conv
+
+
+def profile(kind: str):
+    """Converter for a time profile of ``kind`` (a number, curve(...), pulse(...) or a sum)."""
+
+    def conv(value, what, ctx) -> Profile:
+        if isinstance(value, ast.Sum):
+            return Sum(tuple(conv(term, what, ctx) for term in value.terms))
+        if isinstance(value, ast.Quantity):
+            return Constant(convert(value, kind, ctx.rate))
+        if isinstance(value, ast.Name) and value.name in ("none", "zero"):
+            return ZERO
+        if isinstance(value, ast.Call) and value.name == "curve":
+            return _curve(value, kind, ctx)
+        if isinstance(value, ast.Call) and value.name == "pulse":
+            return _pulse(value, kind, ctx)
+        raise fail(f"{what} must be a number, curve(...), pulse(...) or a sum of them", value)
+
+    return conv
+
+
+def _curve(call: ast.Call, kind: str, ctx: Context) -> Curve:
+    points, shapes = [], []
+    for arg in call.args:
+        items = list(arg.value.items) if isinstance(arg.value, ast.Seq) else []
+        shape = "linear"
+        if items and isinstance(items[0], ast.Name):
+            shape = items.pop(0).name
+        if arg.key is not None or len(items) != 2 or isinstance(items[1], ast.Name):
+            raise fail("a curve point is [linear|step|exp] TIME VALUE, e.g. `exp 1.6s 180`", arg)
+        points.append((quantity(items[0], "time", "curve time", ctx), convert(items[1], kind)))
+        shapes.append(shape)
+    try:
+        return Curve(tuple(points), tuple(shapes[1:]))
+    except ParameterError as error:
+        raise at(call, error) from None
+
+
+_PULSE_KEYS = {
+    "period": "time",
+    "duty": "fraction",
+    "amp": None,
+    "amplitude": None,
+    "phase": "time",
+    "start": "time",
+    "stop": "time",
+}
+
+
+def _pulse(call: ast.Call, kind: str, ctx: Context) -> Pulse:
+    values = {}
+    for arg in call.args:
+        if arg.key not in _PULSE_KEYS:
+            hint = did_you_mean(str(arg.key), _PULSE_KEYS)
+            raise fail("pulse(...) takes period= duty= amp= [phase= start= stop=]", arg, hint)
+        unit_kind = _PULSE_KEYS[arg.key] or kind
+        key = "amplitude" if arg.key == "amp" else arg.key
+        values[key] = quantity(arg.value, unit_kind, f"pulse {arg.key}", ctx)
+    missing = [k for k in ("period", "duty", "amplitude") if k not in values]
+    if missing:
+        raise fail(f"pulse(...) needs {', '.join(missing)}", call)
+    try:
+        return Pulse(**values)
+    except ParameterError as error:
+        raise at(call, error) from None
+
+
+_RESTORE_KEYS = {"target": "angle", "duration": "time", "at": "time", "after": None}
+
+
+def restore(value, what, ctx) -> Restore | None:
+    if isinstance(value, ast.Name) and value.name == "none":
+        return None
+    if not (isinstance(value, ast.Call) and value.name == "restore"):
+        raise fail(f"{what} must be restore(target= duration= [at=|after=]) or none", value)
+    values = {}
+    for arg in value.args:
+        if arg.key not in _RESTORE_KEYS:
+            hint = did_you_mean(str(arg.key), _RESTORE_KEYS)
+            raise fail("restore(...) takes target= duration= at= after=", arg, hint)
+        if arg.key == "after":
+            values["after_impacts"] = whole(arg.value, "restore after (impacts)", ctx)
+        else:
+            values[arg.key] = quantity(arg.value, _RESTORE_KEYS[arg.key], f"restore {arg.key}", ctx)
+    if "at" in values and "after_impacts" in values:
+        raise fail("restore(...) takes at= or after=, not both", value)
+    if values.get("duration", 1.0) <= 0:
+        raise fail("restore duration must be > 0 s", value)
+    return Restore(**values)
+
+
+def hits(value, what, ctx) -> tuple[tuple[float, float], ...]:
+    if not isinstance(value, ast.ListValue):
+        raise fail(f"{what} must be a list [TIME AMPLITUDE, ...]", value)
+    out = []
+    for item in value.items:
+        parts = item.items
+        if len(parts) != 2 or not all(isinstance(p, ast.Quantity) for p in parts):
+            raise fail("a hit is TIME AMPLITUDE, e.g. `0.2s 0.5rad`", item)
+        out.append((convert(parts[0], "time", ctx.rate), convert(parts[1], "angle")))
+    return tuple(out)
+
+
+def finite(value: float, what: str, node) -> float:
+    if not math.isfinite(value):
+        raise fail(f"{what} must be finite", node)
+    return value

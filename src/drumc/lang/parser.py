@@ -1,0 +1,289 @@
+"""Text → syntax tree, for orchestra (.orc) and score (.drum) files.
+
+The grammar is ``lang/drumc.lark``.  Lark's exceptions never leave this
+module: every syntax error becomes a :class:`~drumc.errors.SourceError` with a
+span and the list of what would have been accepted there.
+"""
+
+from __future__ import annotations
+
+import re
+from functools import lru_cache
+
+from lark import Lark, Token, Transformer, v_args
+from lark.exceptions import UnexpectedCharacters, UnexpectedInput, UnexpectedToken, VisitError
+
+from ..errors import DrumcError, SourceError, Span
+from ..resources import data_dir
+from . import ast
+
+# How terminals are named in "expected ..." messages.
+_TERMINAL_NAMES = {
+    "QUANTITY": "a number",
+    "NAME": "a name",
+    "STRING": 'a "string"',
+    "BARBEAT": "a bar:beat position",
+    "AFTER_END": "+offset",
+    "AFTER_START": "^+offset",
+    "_NL": "end of line",
+    "$END": "end of file",
+    "MINUS": "'-'",
+    "PLUS": "'+'",
+    "EQUAL": "'='",
+    "LPAR": "'('",
+    "RPAR": "')'",
+    "LSQB": "'['",
+    "RSQB": "']'",
+    "LBRACE": "'{'",
+    "RBRACE": "'}'",
+    "COMMA": "','",
+    "DOT": "'.'",
+}
+
+_QUANTITY = re.compile(r"(\d+(?:\.\d+)?)(?:/(\d+))?([eE][+-]?\d+)?(.*)", re.S)
+_BARBEAT = re.compile(r"(\d+):(\d+(?:\.\d+)?)(?:([+-])(\d+)/(\d+))?")
+
+
+@lru_cache(maxsize=1)
+def _lark() -> Lark:
+    grammar = (data_dir("lang") / "drumc.lark").read_text(encoding="utf-8")
+    return Lark(
+        grammar,
+        start=["orchestra", "score"],
+        parser="lalr",
+        propagate_positions=True,
+        maybe_placeholders=True,
+    )
+
+
+def parse_orchestra(text: str, file: str = "<orchestra>") -> ast.OrchestraFile:
+    """Parse orchestra source text into an :class:`~drumc.lang.ast.OrchestraFile`."""
+    statements = _parse(text, file, "orchestra")
+    return ast.OrchestraFile(tuple(statements), file, text)
+
+
+def parse_score(text: str, file: str = "<score>") -> ast.ScoreFile:
+    """Parse score source text into a :class:`~drumc.lang.ast.ScoreFile`."""
+    statements = _parse(text, file, "score")
+    return ast.ScoreFile(tuple(statements), file, text)
+
+
+def _parse(text: str, file: str, start: str) -> list:
+    try:
+        tree = _lark().parse(text + "\n", start=start)
+        return _ToAst(file, text).transform(tree).children
+    except UnexpectedInput as error:
+        raise _syntax_error(error, file, text) from None
+    except VisitError as error:
+        if isinstance(error.orig_exc, DrumcError):
+            raise error.orig_exc from None
+        raise
+
+
+def _syntax_error(error: UnexpectedInput, file: str, text: str) -> SourceError:
+    line = max(1, getattr(error, "line", 1) or 1)
+    column = max(1, getattr(error, "column", 1) or 1)
+    span = Span(file, line, column, line, column + 1, text=text)
+    expected = sorted({_TERMINAL_NAMES.get(t, repr(t.lower())) for t in _expected(error)})
+    wanted = f"; expected {_join(expected)}" if expected else ""
+    if isinstance(error, UnexpectedCharacters):
+        char = text[error.pos_in_stream] if error.pos_in_stream < len(text) else "end of file"
+        return SourceError(f"unexpected character {char!r}{wanted}", span)
+    if isinstance(error, UnexpectedToken):
+        token = error.token
+        if token.type == "$END":
+            return SourceError(f"unexpected end of file{wanted}", span)
+        if token.type == "_NL":
+            return SourceError(f"unexpected end of line{wanted}", span)
+        width = len(str(token)) or 1
+        span = Span(file, line, column, line, column + width, text=text)
+        return SourceError(f"unexpected {str(token)!r}{wanted}", span)
+    return SourceError(f"syntax error{wanted}", span)
+
+
+def _expected(error: UnexpectedInput) -> set[str]:
+    if isinstance(error, UnexpectedToken):
+        return set(error.expected or ())
+    return set(getattr(error, "allowed", None) or ())
+
+
+def _join(items: list[str]) -> str:
+    return items[0] if len(items) == 1 else ", ".join(items[:-1]) + " or " + items[-1]
+
+
+def parse_quantity_text(text: str, span: Span | None = None) -> ast.Quantity:
+    """``"1/3b"`` → Quantity(0.333…, "b", "1/3b")."""
+    match = _QUANTITY.fullmatch(text)
+    if not match:
+        raise SourceError(f"malformed number {text!r}", span)
+    number, denominator, exponent, unit = match.groups()
+    value = float(number + (exponent or ""))
+    if denominator is not None:
+        if int(denominator) == 0:
+            raise SourceError(f"division by zero in {text!r}", span)
+        value /= int(denominator)
+    return ast.Quantity(value, unit, text, span)
+
+
+@v_args(meta=True, inline=True)
+class _ToAst(Transformer):
+    """Tree → dataclasses; ``meta`` gives every node its span."""
+
+    def __init__(self, file: str, text: str):
+        super().__init__()
+        self.file = file
+        self.text = text
+
+    def _span(self, meta) -> Span | None:
+        if getattr(meta, "empty", True):
+            return None
+        return Span(self.file, meta.line, meta.column, meta.end_line, meta.end_column, self.text)
+
+    def _token_span(self, token: Token) -> Span:
+        return Span(
+            self.file, token.line, token.column, token.end_line, token.end_column, self.text
+        )
+
+    # -- files and blocks
+    def orchestra(self, meta, *statements):
+        return _Children(statements)
+
+    score = orchestra
+
+    def block(self, meta, *statements):
+        return tuple(statements)
+
+    # -- orchestra
+    def _decl(kind):
+        def build(self, meta, name, *args):
+            return ast.Decl(kind, str(name), tuple(args), self._span(meta))
+
+        return build
+
+    stick = _decl("stick")
+    drum = _decl("drum")
+    controller = _decl("controller")
+    stroke = _decl("stroke")
+
+    def family(self, meta, name, first, last, *args):
+        return ast.Family(str(name), str(first), str(last), tuple(args), self._span(meta))
+
+    def include(self, meta, path):
+        return ast.Include(str(path)[1:-1], self._span(meta))
+
+    # -- score
+    def use_orchestra(self, meta, name):
+        return ast.UseOrchestra(str(name)[1:-1], self._span(meta))
+
+    def use_controller(self, meta, name):
+        return ast.UseController(str(name), self._span(meta))
+
+    def tempo(self, meta, position, bpm, ramp=None):
+        to, until = ramp if ramp else (None, None)
+        return ast.Tempo(position, bpm, to, until, self._span(meta))
+
+    def ramp(self, meta, to, until):
+        return (to, until)
+
+    def meter(self, meta, position, signature):
+        return ast.Meter(position, signature, self._span(meta))
+
+    def origin(self, meta, time):
+        return ast.Origin(time, self._span(meta))
+
+    def home(self, meta, angle):
+        return ast.Home(angle, self._span(meta))
+
+    def motif(self, meta, name, body):
+        return ast.Motif(str(name), body, self._span(meta))
+
+    def note(self, meta, position, stroke, *args):
+        return ast.Note(position, stroke, tuple(args), self._span(meta))
+
+    def stroke_name(self, meta, name):
+        return str(name)
+
+    def stroke_carry(self, meta):
+        return None
+
+    def rest(self, meta, position, duration, *args):
+        return ast.Rest(position, duration, tuple(args), self._span(meta))
+
+    def play(self, meta, name, position, *args):
+        return ast.Play(str(name), position, tuple(args), self._span(meta))
+
+    def repeat(self, meta, count, position, *rest):
+        *args, body = rest
+        return ast.Repeat(count, position, tuple(args), body, self._span(meta))
+
+    # -- positions
+    def pos_barbeat(self, meta, token):
+        span = self._token_span(token)
+        bar, beat, sign, num, den = _BARBEAT.fullmatch(str(token)).groups()
+        value = float(beat)
+        if num is not None:
+            if int(den) == 0:
+                raise SourceError(f"division by zero in {str(token)!r}", span)
+            value += (1 if sign == "+" else -1) * int(num) / int(den)
+        return ast.Position("barbeat", None, int(bar), value, span)
+
+    def pos_abs(self, meta, quantity):
+        return ast.Position("abs", quantity, span=self._span(meta))
+
+    def pos_after_end(self, meta, token=None):
+        if token is None or str(token) == "+":
+            return ast.Position("after_end", None, span=self._span(meta))
+        offset = parse_quantity_text(str(token)[1:], self._token_span(token))
+        return ast.Position("after_end", offset, span=self._token_span(token))
+
+    def pos_after_start(self, meta, token):
+        offset = parse_quantity_text(str(token)[2:], self._token_span(token))
+        return ast.Position("after_start", offset, span=self._token_span(token))
+
+    # -- values
+    def kwarg(self, meta, key, value):
+        return ast.Arg(str(key), value, self._span(meta))
+
+    def flag(self, meta, key):
+        return ast.Arg(str(key), None, self._span(meta))
+
+    def callarg(self, meta, seq):
+        return ast.Arg(None, seq, self._span(meta))
+
+    def sum(self, meta, *terms):
+        return ast.Sum(tuple(terms), self._span(meta))
+
+    def range(self, meta, lo, hi):
+        return ast.Range(lo, hi, self._span(meta))
+
+    def call(self, meta, name, *args):
+        return ast.Call(str(name), tuple(a for a in args if a is not None), self._span(meta))
+
+    def list(self, meta, *items):
+        return ast.ListValue(tuple(i for i in items if i is not None), self._span(meta))
+
+    def seq(self, meta, *items):
+        return ast.Seq(tuple(items), self._span(meta))
+
+    def name(self, meta, token):
+        return ast.Name(str(token), self._token_span(token))
+
+    def string(self, meta, token):
+        return ast.String(str(token)[1:-1], self._token_span(token))
+
+    def carry(self, meta):
+        return ast.Carry(self._span(meta))
+
+    def quantity(self, meta, token):
+        return parse_quantity_text(str(token), self._token_span(token))
+
+    def negative(self, meta, token):
+        q = parse_quantity_text(str(token), self._token_span(token))
+        return ast.Quantity(-q.value, q.unit, "-" + q.text, self._span(meta))
+
+
+class _Children:
+    """The statements of a whole file (a plain holder, so ``transform`` returns it)."""
+
+    def __init__(self, children):
+        self.children = list(children)

@@ -1,0 +1,351 @@
+"""Orchestra resolution: includes, names, inheritance, families, units → specs.
+
+All semantic errors of the orchestra (and of the files it includes) are
+collected and raised together with :func:`~drumc.errors.raise_collected`.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+
+from ..errors import DrumcError, ParameterError, raise_collected
+from ..physics.stick import DRUM_PRESETS, STICK_PRESETS, Drum, Stick
+from ..resources import data_dir
+from ..stream import Controller
+from . import ast
+from . import fields as f
+from . import strokes as s
+from .parser import parse_orchestra
+
+LEVELS = ("ppp", "pp", "p", "mp", "mf", "f", "ff", "fff")
+
+
+@dataclass(frozen=True, eq=False)
+class Orchestra:
+    """Everything an orchestra declares, by name, as engine objects."""
+
+    strokes: dict
+    sticks: dict = field(default_factory=lambda: dict(STICK_PRESETS))
+    drums: dict = field(default_factory=lambda: dict(DRUM_PRESETS))
+    controllers: dict = field(default_factory=dict)
+    spans: dict = field(default_factory=dict)  # stroke name → declaration span
+    files: tuple[str, ...] = ()
+
+    def controller(self, name: str | None = None, node=None) -> Controller:
+        """The named controller, the only one declared, or the default Controller()."""
+        if name is None:
+            if len(self.controllers) > 1:
+                names = ", ".join(sorted(self.controllers))
+                raise f.fail(
+                    f"the orchestra declares several controllers ({names}); "
+                    "choose one with `controller NAME`",
+                    node,
+                )
+            return next(iter(self.controllers.values()), Controller())
+        if name not in self.controllers:
+            raise f.fail(
+                f"unknown controller {name!r}", node, f.did_you_mean(name, self.controllers)
+            )
+        return self.controllers[name]
+
+    def context(self) -> f.Context:
+        return f.Context(self.sticks, self.drums)
+
+
+def find_orchestra(name: str, relative_to: Path | None) -> Path:
+    """``name`` (``rdp``, ``my.orc``, ``../x``) next to ``relative_to``, else shipped."""
+    candidates = [name] if name.endswith(".orc") else [name + ".orc", name]
+    folders = ([relative_to] if relative_to is not None else []) + [data_dir("orchestra")]
+    for folder in folders:
+        for candidate in candidates:
+            path = folder / candidate
+            if path.is_file():
+                return path.resolve()
+    raise FileNotFoundError(name)
+
+
+def load_orchestra(path: str | Path) -> Orchestra:
+    """Read, parse and resolve the orchestra file at ``path``."""
+    path = Path(path)
+    try:
+        text = path.read_text(encoding="utf-8")
+    except (OSError, UnicodeDecodeError) as error:
+        raise DrumcError(f"cannot read orchestra {str(path)!r}: {error}") from None
+    return resolve_orchestra(parse_orchestra(text, str(path)))
+
+
+def resolve_orchestra(tree: ast.OrchestraFile) -> Orchestra:
+    """Resolve a parsed orchestra (and its includes) into an :class:`Orchestra`."""
+    resolver = _Resolver()
+    resolver.file(tree, ())
+    raise_collected(resolver.errors)
+    playable = {k: v for k, v in resolver.strokes.items() if not k.startswith("_")}
+    return Orchestra(
+        playable,
+        resolver.ctx.sticks,
+        resolver.ctx.drums,
+        resolver.controllers,
+        resolver.spans,
+        tuple(resolver.files),
+    )
+
+
+class _Resolver:
+    def __init__(self):
+        self.errors: list[DrumcError] = []
+        self.ctx = f.Context(dict(STICK_PRESETS), dict(DRUM_PRESETS))
+        self.strokes: dict = {}
+        self.controllers: dict = {}
+        self.spans: dict = {}
+        self.files: list[str] = []
+        self.declared: dict = {}
+
+    def file(self, tree: ast.OrchestraFile, stack: tuple[str, ...]) -> None:
+        key = _file_key(tree.file)
+        self.files.append(tree.file)
+        for statement in tree.statements:
+            try:
+                self.statement(statement, stack + (key,), tree.file)
+            except DrumcError as error:
+                self.errors.append(error)
+
+    def statement(self, st, stack, file) -> None:
+        if isinstance(st, ast.Include):
+            self.include(st, stack, file)
+        elif isinstance(st, ast.Family):
+            self.family(st)
+        elif st.kind == "stroke":
+            self.stroke(st.name, _argmap(st.args, self.errors), st)
+        else:
+            getattr(self, st.kind)(st)
+
+    # ------------------------------------------------------------ includes
+    def include(self, st: ast.Include, stack, file) -> None:
+        here = Path(file).parent if not file.startswith("<") else Path.cwd()
+        try:
+            path = find_orchestra(st.path, here)
+        except FileNotFoundError:
+            raise f.fail(
+                f"cannot find orchestra file {st.path!r} (looked next to "
+                f"{file!r} and in the shipped orchestras)",
+                st,
+            ) from None
+        key = _file_key(str(path))
+        if key in stack:
+            chain = " -> ".join(Path(k).name for k in stack[stack.index(key) :] + (key,))
+            raise f.fail(f"include cycle: {chain}", st)
+        if str(path) in self.files:
+            return  # included twice along different branches: its names already exist
+        try:
+            tree = parse_orchestra(path.read_text(encoding="utf-8"), str(path))
+        except (OSError, UnicodeDecodeError) as error:
+            raise f.fail(f"cannot read {str(path)!r}: {error}", st) from None
+        self.file(tree, stack)
+
+    # ------------------------------------------------------------ declarations
+    def _declare(self, kind: str, name: str, node) -> None:
+        """Names are declared once; built-in presets (miniball, snare) may be redeclared."""
+        where = self.declared.get((kind, name))
+        if where is not None:
+            raise f.fail(f"{kind} {name!r} is already declared at {where}", node)
+        self.declared[(kind, name)] = node.span
+
+    def stick(self, st: ast.Decl) -> None:
+        keys = {
+            "length": "length",
+            "pivot": "length",
+            "com": "length",
+            "thumb": "length",
+            "mass": "mass",
+        }
+        self.ctx.sticks[st.name] = self._geometry(st, self.ctx.sticks, Stick, keys, "stick")
+
+    def drum(self, st: ast.Decl) -> None:
+        keys = {"height": "length", "restitution": "fraction"}
+        self.ctx.drums[st.name] = self._geometry(st, self.ctx.drums, Drum, keys, "drum")
+
+    def _geometry(self, st, table, cls, keys, kind):
+        self._declare(kind, st.name, st)
+        args = _argmap(st.args, self.errors)
+        base = self._base(args, table, kind)
+        values = {}
+        for key, arg in args.items():
+            if key not in keys:
+                self.errors.append(
+                    f.fail(
+                        f"a {kind} has no field {key!r}",
+                        arg,
+                        f.did_you_mean(key, list(keys) + ["from"]),
+                    )
+                )
+                continue
+            try:
+                values[key] = f.quantity(arg.value, keys[key], key, self.ctx)
+            except DrumcError as error:
+                self.errors.append(f.at(arg, error))
+        try:
+            if base is not None:
+                return dataclasses.replace(base, **values)
+            missing = [k for k in keys if k not in values and k != "restitution"]
+            if missing:
+                raise f.fail(f"{kind} {st.name!r} needs {', '.join(missing)} (or from=...)", st)
+            return cls(**values)
+        except ParameterError as error:
+            raise f.at(st, error) from None
+
+    def _base(self, args: dict, table: dict, kind: str):
+        parent = args.pop("from", None)
+        if parent is None:
+            return None
+        if not isinstance(parent.value, ast.Name):
+            raise f.fail(f"from= must name a {kind}", parent)
+        name = parent.value.name
+        if name not in table:
+            raise f.fail(f"unknown {kind} {name!r}", parent.value, f.did_you_mean(name, table))
+        return table[name]
+
+    def controller(self, st: ast.Decl) -> None:
+        self._declare("controller", st.name, st)
+        args = _argmap(st.args, self.errors)
+        base = self._base(args, self.controllers, "controller") or Controller()
+        values = {"name": st.name}
+        for key, arg in args.items():
+            try:
+                values.update(_controller_field(key, arg, self.ctx))
+            except DrumcError as error:
+                self.errors.append(f.at(arg, error))
+        controller = dataclasses.replace(base, **values)
+        if controller.min_angle >= controller.max_angle:
+            raise f.fail("controller min_angle must be below max_angle", st)
+        self.controllers[st.name] = controller
+
+    # ------------------------------------------------------------ strokes
+    def stroke(self, name: str, args: dict, node, scales: dict | None = None) -> None:
+        self._declare("stroke", name, node)
+        self.spans[name] = node.span
+        model_arg = args.pop("model", None)
+        parent = self._base(args, self.strokes, "stroke")
+        model = s.model_of(parent) if parent is not None else "bounce"
+        if model_arg is not None:
+            wanted = getattr(model_arg.value, "name", None)
+            if wanted not in s.MODELS:
+                raise f.fail(
+                    f"model must be one of {', '.join(s.MODELS)}",
+                    model_arg,
+                    f.did_you_mean(str(wanted), s.MODELS),
+                )
+            if parent is not None and wanted != model:
+                raise f.fail(
+                    f"stroke inherits a {model} stroke; it cannot be a {wanted}", model_arg
+                )
+            model = wanted
+        self.ctx.rate = parent.rate if parent is not None else 1000
+        base = s.values_of(parent) if parent is not None else {}
+        errors: list = []
+        values = {**base, **s.convert_fields(model, args, self.ctx, errors)}
+        defaults = s.MODELS[model]()
+        for attr, (k, arg) in (scales or {}).items():
+            try:
+                values[attr] = s.scale_profile(values.get(attr, getattr(defaults, attr)), k, arg)
+            except (ParameterError, AttributeError) as error:
+                errors.append(f.fail(f"cannot scale {attr!r}: {error}", arg))
+        self.errors.extend(errors)
+        if not errors:
+            self.strokes[name] = s.build(model, values, node)
+
+    def family(self, st: ast.Family) -> None:
+        levels = _levels(st)
+        args = _argmap(st.args, self.errors)
+        per_level = {
+            k: _spread(a, len(levels))
+            for k, a in args.items()
+            if isinstance(a.value, (ast.Range, ast.ListValue))
+        }
+        for i, level in enumerate(levels):
+            level_args, scales = {}, {}
+            for key, arg in args.items():
+                value = per_level[key][i] if key in per_level else arg.value
+                if key.endswith("_scale"):
+                    scales[key[: -len("_scale")]] = (_plain(value), arg)
+                else:
+                    level_args[key] = ast.Arg(key, value, arg.span)
+            try:
+                self.stroke(f"{st.name}_{level}", level_args, st, scales)
+            except DrumcError as error:
+                self.errors.append(error)
+
+
+def _controller_field(key: str, arg: ast.Arg, ctx: f.Context) -> dict:
+    kinds = {
+        "min_angle": "angle",
+        "max_angle": "angle",
+        "max_speed": "speed",
+        "max_accel": "angular_accel",
+        "zero": "number",
+        "counts_per_rad": "number",
+    }
+    value = arg.value
+    if key in kinds:
+        return {key: f.quantity(value, kinds[key], key, ctx)}
+    if key == "rate":
+        return {"rate": f.rate(value, key, ctx)}
+    if key == "counts_per_rev":
+        return {"counts_per_rad": f.quantity(value, "number", key, ctx) / (2 * np.pi)}
+    if key == "direction":
+        q = f.quantity(value, "number", key, ctx) if isinstance(value, ast.Quantity) else None
+        if q not in (1.0, -1.0):
+            raise f.fail("direction must be 1 or -1", arg)
+        return {"direction": int(q)}
+    if key in ("integer", "float") and value is None:
+        return {"integer": key == "integer"}
+    known = list(kinds) + ["rate", "counts_per_rev", "direction", "integer", "float", "from"]
+    raise f.fail(f"a controller has no field {key!r}", arg, f.did_you_mean(key, known))
+
+
+def _argmap(args, errors) -> dict:
+    out: dict = {}
+    for arg in args:
+        if arg.key in out:
+            errors.append(f.fail(f"{arg.key!r} is given twice", arg))
+        out[arg.key] = arg
+    return out
+
+
+def _levels(st: ast.Family) -> tuple[str, ...]:
+    for name in (st.first, st.last):
+        if name not in LEVELS:
+            raise f.fail(
+                f"unknown dynamic level {name!r}; levels are {' '.join(LEVELS)}",
+                st,
+                f.did_you_mean(name, LEVELS),
+            )
+    i, j = LEVELS.index(st.first), LEVELS.index(st.last)
+    if j < i:
+        raise f.fail(f"dynamic levels run soft to loud: write {st.last}..{st.first}", st)
+    return LEVELS[i : j + 1]
+
+
+def _spread(arg: ast.Arg, n: int) -> list:
+    """One value per level: a range lo..hi spaced evenly, or a list with n items."""
+    value = arg.value
+    if isinstance(value, ast.Range):
+        unit = value.hi.unit or value.lo.unit
+        steps = np.linspace(value.lo.value, value.hi.value, n)
+        return [ast.Quantity(float(v), unit, f"{v:g}{unit}", value.span) for v in steps]
+    if len(value.items) != n or any(len(item.items) != 1 for item in value.items):
+        raise f.fail(f"{arg.key} needs one value per dynamic level ({n})", arg)
+    return [item.items[0] for item in value.items]
+
+
+def _plain(value) -> float:
+    if not isinstance(value, ast.Quantity) or value.unit not in ("", "%"):
+        raise f.fail("a *_scale value is a plain factor or a percentage", value)
+    return value.value / 100 if value.unit == "%" else value.value
+
+
+def _file_key(file: str) -> str:
+    return file if file.startswith("<") else str(Path(file).resolve())
