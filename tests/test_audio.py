@@ -6,7 +6,7 @@ import warnings
 import numpy as np
 import pytest
 import soundfile as sf
-from scipy.signal import resample_poly
+from scipy.signal import correlate, resample_poly
 
 from drumc.errors import ParameterError
 from drumc.render import audio
@@ -62,7 +62,7 @@ def test_onsets_in_a_file_match_too():
 def _lag_samples(a: np.ndarray, b: np.ndarray, up: int = 16) -> float:
     """Delay of b relative to a in samples, from the cross-correlation peak after upsampling."""
     a, b = resample_poly(a, up, 1), resample_poly(b, up, 1)
-    corr = np.correlate(b, a, mode="full")
+    corr = correlate(b, a, mode="full", method="fft")
     k = int(np.argmax(corr))
     y0, y1, y2 = corr[k - 1 : k + 2]
     return (k - (len(a) - 1) + 0.5 * (y0 - y2) / (y0 - 2 * y1 + y2)) / up

@@ -13,7 +13,7 @@ from dataclasses import dataclass
 
 from ..stream import MotorStream
 
-RENDERER_MODULES = ("audio",)
+RENDERER_MODULES = ("controller", "audio")
 
 
 @dataclass(frozen=True)
