@@ -25,7 +25,7 @@ import numpy as np
 from ..errors import ParameterError
 from .hybrid import Contact, HybridIntegrator
 from .restore import dips_below, fill_restore, quintic
-from .scalar import clamped, compile_profile, segment_edges
+from .scalar import clamped, compile_profile, constant_on, segment_edges
 from .spec import BounceStroke, StrokeResult
 from .validate import check_common
 
@@ -36,6 +36,14 @@ def make_rhs_factory(spec: BounceStroke):
     gravity, grip = compile_profile(spec.gravity), compile_profile(spec.grip)
 
     def make(lo: float, hi: float):
+        g_const, a_const = constant_on(spec.gravity, lo, hi), constant_on(spec.grip, lo, hi)
+        if g_const is not None and a_const is not None:
+            gain = alpha * g_const + beta * a_const
+
+            def rhs_constant(t, y):
+                return np.array([y[1], -gain * math.cos(y[0])])
+
+            return rhs_constant
         g, a = clamped(gravity, lo, hi), clamped(grip, lo, hi)
 
         def rhs(t, y):

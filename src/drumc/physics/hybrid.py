@@ -35,6 +35,7 @@ PROBES = 4  # interior probe points per step, besides the sample times it covers
 LIFTOFF_PROBES = 17  # points per breakpoint segment when searching for a lift-off
 ROOT_XTOL = 1e-14  # s, impact and lift-off times
 MAX_IMPACTS = 100_000  # a runaway guard: a real stroke has tens of impacts
+_FRACTIONS = np.linspace(0.0, 1.0, PROBES + 2)[1:]  # probe points within a step, end included
 
 
 @dataclass(frozen=True, slots=True)
@@ -110,10 +111,12 @@ class HybridIntegrator:
     def _fill(self, t_end: float, values) -> None:
         """Fill the samples up to ``t_end`` from ``values(times)`` (or a constant)."""
         stop = int(np.searchsorted(self.times, t_end, side="right"))
-        if stop <= self.next_sample:
-            return
-        ts = self.times[self.next_sample:stop]
-        vals = values(ts)[0] if callable(values) else values
+        if stop > self.next_sample:
+            ts = self.times[self.next_sample:stop]
+            self._store(stop, values(ts)[0] if callable(values) else values)
+
+    def _store(self, stop: int, vals) -> None:
+        """Write samples ``next_sample:stop``, clipped to the allowed side of the contact."""
         c = self.contact
         # The exact solution never crosses the contact; clip the interpolant's
         # ~1e-12 rad wobble right next to an impact.
@@ -122,7 +125,11 @@ class HybridIntegrator:
         self.next_sample = stop
 
     def _max_step(self, rhs: Rhs) -> float:
-        """A quarter of the expected flight time when leaving the contact, else unbounded."""
+        """The expected flight time when leaving the contact, else unbounded.
+
+        Bounds a step so one step never swallows a bounce and the next one; the
+        probes in ``_find_impact`` then see every crossing.
+        """
         c = self.contact
         if self.gap(self.y[0]) > 1e-9:
             return np.inf
@@ -130,7 +137,7 @@ class HybridIntegrator:
         speed = c.side * self.y[1]
         if accel <= 0 or speed <= 0:
             return np.inf
-        return max(0.5 * speed / accel, 1e-6)
+        return max(2.0 * speed / accel, 1e-6)
 
     def _fly(self, seg_end: float) -> bool:
         """Free flight to ``seg_end`` or the first impact; True on an impact."""
@@ -146,32 +153,36 @@ class HybridIntegrator:
                 raise ParameterError(f"the stroke cannot be integrated at t = {solver.t:g} s: "
                                      f"{message}; check the grip and gravity profiles")
             dense = solver.dense_output()
-            hit = self._find_impact(dense, solver.t_old, solver.t)
+            stop = int(np.searchsorted(self.times, solver.t, side="right"))
+            probes = solver.t_old + (solver.t - solver.t_old) * _FRACTIONS
+            points = np.concatenate([self.times[self.next_sample:stop], probes])
+            positions = dense(points)[0]
+            hit = self._find_impact(dense, solver.t_old, points, positions)
             if hit is not None:
                 self._fill(hit, dense)
                 self._impact(hit, dense(hit))
                 return True
-            self._fill(solver.t, dense)
+            self._store(stop, positions[:len(points) - len(probes)])
         self.t, self.y = solver.t, solver.y.copy()
         return False
 
-    def _find_impact(self, dense, t_old: float, t_new: float) -> float | None:
-        lo = int(np.searchsorted(self.times, t_old, side="right"))
-        hi = int(np.searchsorted(self.times, t_new, side="right"))
-        probes = np.linspace(t_old, t_new, PROBES + 2)[1:]
-        points = np.union1d(self.times[lo:hi], probes)
-        gaps = self.gap(dense(points)[0])
-        below = np.flatnonzero(gaps < 0)
-        if not below.size:
+    def _find_impact(self, dense, t_old: float, points: np.ndarray,
+                     positions: np.ndarray) -> float | None:
+        """First crossing into the contact in this step, from positions at ``points``."""
+        gaps = self.gap(positions)
+        if gaps.min() >= 0:
             return None
-        j = below[0]
+        order = np.argsort(points)
+        points, gaps = points[order], gaps[order]
+        j = int(np.flatnonzero(gaps < 0)[0])
         a = points[j - 1] if j > 0 else t_old
         b = points[j]
-        if self.gap(dense(a)[0]) <= 0:
+        if (gaps[j - 1] if j > 0 else 0.0) <= 0:
             a = self._positive_point(dense, a, b)
             if a is None:
                 return t_old  # an excursion too small to resolve: a touch, not a flight
-        return brentq(lambda s: self.gap(dense(s)[0]), a, b, xtol=ROOT_XTOL, rtol=1e-15)
+        position = _position_of(dense)
+        return brentq(lambda s: self.gap(position(s)), a, b, xtol=ROOT_XTOL, rtol=1e-15)
 
     def _positive_point(self, dense, a: float, b: float) -> float | None:
         """A point strictly off the contact before the first crossing in (a, b)."""
@@ -229,3 +240,25 @@ class HybridIntegrator:
                 return lo
             return brentq(q, ts[k - 1], ts[k], xtol=ROOT_XTOL)
         return None
+
+
+def _position_of(dense) -> Callable[[float], float]:
+    """The dense output's position as a plain-float function, for fast root finding.
+
+    Evaluates DOP853's interpolant (nested in x and 1 − x, as scipy does) on
+    Python floats; falls back to the dense output object for other steppers.
+    """
+    try:
+        coeffs = [float(f) for f in reversed(dense.F[:, 0])]
+        t_old, h, y_old = float(dense.t_old), float(dense.h), float(dense.y_old[0])
+    except AttributeError:
+        return lambda s: float(dense(s)[0])
+
+    def position(s: float) -> float:
+        x = (s - t_old) / h
+        y = 0.0
+        for i, f in enumerate(coeffs):
+            y = (y + f) * (x if i % 2 == 0 else 1.0 - x)
+        return y + y_old
+
+    return position

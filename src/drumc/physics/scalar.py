@@ -81,6 +81,29 @@ def clamped(fn: ScalarFn, lo: float, hi: float) -> ScalarFn:
     return lambda t: fn(min(max(t, lo_in), hi_in))
 
 
+def constant_on(profile: Profile, lo: float, hi: float) -> float | None:
+    """The profile's value if it is constant on the open segment (lo, hi), else None.
+
+    (lo, hi) must not contain a breakpoint of ``profile``; then a pulse is
+    constant and so is a step segment of a curve.  The ODE right-hand side
+    uses this to skip profile evaluation altogether, the common case.
+    """
+    mid = 0.5 * (lo + hi)
+    if isinstance(profile, (Constant, Pulse)):
+        return profile.at(mid)
+    if isinstance(profile, Curve):
+        times = [p[0] for p in profile.points]
+        if mid <= times[0] or mid >= times[-1]:
+            return profile.at(mid)
+        i = bisect_right(times, mid) - 1
+        same = profile.points[i][1] == profile.points[i + 1][1]
+        return profile.at(mid) if profile.shapes[i] == "step" or same else None
+    if isinstance(profile, Sum):
+        parts = [constant_on(term, lo, hi) for term in profile.terms]
+        return None if any(p is None for p in parts) else math.fsum(parts)
+    return None
+
+
 def segment_edges(profiles: list[Profile], t0: float, t1: float, scale: float = 1.0) -> list[float]:
     """Sorted times in (t0, t1) where any profile (time-scaled by ``scale``) jumps or bends."""
     edges: set[float] = set()
