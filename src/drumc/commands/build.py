@@ -1,0 +1,258 @@
+"""``drumc build FILE -o DIR``: compile a score and write every output.
+
+Outputs are ``DIR/NAME<suffix>`` with NAME the score's file name without
+``.drum``: the stream itself (``.angles.txt``), its onsets (``.onsets.csv``)
+and every registered renderer's file.  Nothing is written unless the whole
+compile passes the safety check; then every output is rendered to a
+temporary file in DIR and all are renamed into place only when all have
+succeeded, so a failed build leaves earlier outputs byte-identical.
+"""
+
+from __future__ import annotations
+
+import contextlib
+import csv
+import difflib
+import importlib
+import importlib.util
+import os
+import sys
+import tempfile
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+
+from .. import render
+from ..compiler import Compilation, compile_file_full
+from ..errors import ParameterError
+from ..stream import MotorStream
+from ..timeline import format_timeline
+from .check import add_source_argument, summary_line
+
+
+def write_angles(stream: MotorStream, path: str, options: dict) -> None:
+    """The stream in rad, one sample per line, ``%.9f`` (byte-deterministic)."""
+    with open(path, "w", encoding="ascii", newline="\n") as handle:
+        np.savetxt(handle, stream.angles, fmt="%.9f")
+
+
+def write_onsets(stream: MotorStream, path: str, options: dict) -> None:
+    """One row per impact: time, speed, note index, stroke, and the score line/column."""
+    with open(path, "w", encoding="utf-8", newline="") as handle:
+        out = csv.writer(handle, lineterminator="\n")
+        out.writerow(["time_s", "speed_rad_s", "note", "stroke", "line", "column"])
+        for o in stream.onsets:
+            line, column = (o.span.line, o.span.column) if o.span else ("", "")
+            out.writerow([f"{o.time:.9f}", f"{o.speed:.6f}", o.note, o.stroke, line, column])
+
+
+@dataclass(frozen=True)
+class Output:
+    name: str
+    suffix: str
+    help: str
+    write: object
+    extra: str | None = None
+
+
+CORE = (
+    Output(
+        "angles", ".angles.txt", "the motor-angle stream, rad, one sample per line", write_angles
+    ),
+    Output("onsets", ".onsets.csv", "impact times and speeds with their score lines", write_onsets),
+)
+
+
+def available_outputs() -> tuple[dict[str, Output], dict[str, str]]:
+    """Every known output by name, and renderer modules that could not load (with why)."""
+    outputs = {o.name: o for o in CORE}
+    broken = {}
+    for module in render.RENDERER_MODULES:
+        try:
+            importlib.import_module(f"{render.__name__}.{module}")
+        except ImportError as error:
+            broken[module] = str(error)
+    for r in render.RENDERERS.values():
+        outputs.setdefault(r.name, Output(r.name, r.suffix, r.help, r.write, r.extra))
+    return outputs, broken
+
+
+def register(subparsers) -> None:
+    outputs, _ = available_outputs()
+    listing = "; ".join(f"{o.name} (NAME{o.suffix}): {o.help}" for o in outputs.values())
+    parser = subparsers.add_parser(
+        "build",
+        help="compile a score and write the stream, onsets, controller files, MIDI, audio",
+        description="Compile FILE (parse, resolve, place, realize, assemble, verify) and "
+        "write every output to DIR/NAME.<ext>, NAME being FILE's name without .drum. "
+        "Nothing is written or replaced unless the whole build succeeds. "
+        f"Outputs: {listing}.",
+    )
+    add_source_argument(parser)
+    parser.add_argument(
+        "-o",
+        "--output",
+        metavar="DIR",
+        default=".",
+        help="folder for the outputs (created if missing; default: .)",
+    )
+    parser.add_argument(
+        "--only",
+        metavar="LIST",
+        help=f"comma-separated outputs to write (from: {', '.join(outputs)})",
+    )
+    for name in outputs:
+        parser.add_argument(
+            f"--no-{name}",
+            dest="skip",
+            action="append_const",
+            const=name,
+            default=[],
+            help=f"do not write the {name} output",
+        )
+    parser.add_argument(
+        "--timeline",
+        action="store_true",
+        help="print every note's position in beats and seconds first",
+    )
+    parser.add_argument("--seed", type=int, default=0, help="audio noise seed (default 0)")
+    parser.add_argument(
+        "--audio-rate",
+        type=int,
+        default=44100,
+        metavar="HZ",
+        help="audio sample rate (default 44100)",
+    )
+    parser.add_argument(
+        "--audio-format",
+        default="PCM_16",
+        metavar="SUBTYPE",
+        help="WAV subtype: PCM_16, PCM_24 or FLOAT (default PCM_16)",
+    )
+    parser.add_argument(
+        "--no-snares",
+        dest="snares",
+        action="store_false",
+        help="synthesize the drum with its snares off",
+    )
+    parser.add_argument("--sample", metavar="WAV", help="play this WAV at every impact instead")
+    parser.add_argument(
+        "--set",
+        dest="options",
+        metavar="KEY=VALUE",
+        action="append",
+        default=[],
+        help="pass an option to the renderers (repeatable)",
+    )
+    parser.set_defaults(run=run)
+
+
+def selected(args, outputs: dict[str, Output], broken: dict[str, str]) -> list[Output]:
+    """The outputs the flags ask for, in registry order; unknown names are errors."""
+    names = list(outputs)
+    if args.only:
+        names = [n.strip() for n in args.only.split(",") if n.strip()]
+        for n in names:
+            if n not in outputs:
+                close = difflib.get_close_matches(n, outputs, n=1)
+                why = f" ({broken[n]})" if n in broken else ""
+                raise ParameterError(
+                    f"--only: unknown output {n!r}{why}",
+                    hint=f"did you mean {close[0]}?" if close else f"known: {', '.join(outputs)}",
+                )
+    chosen = [outputs[n] for n in names if n not in args.skip]
+    if not args.only:
+        chosen = [o for o in chosen if o.extra is None or _extra_available(o.extra)]
+    return chosen
+
+
+def _extra_available(extra: str) -> bool:
+    # The only optional extra with a renderer is "plot", which needs matplotlib.
+    return extra != "plot" or importlib.util.find_spec("matplotlib") is not None
+
+
+def renderer_options(args) -> dict:
+    options = {
+        "seed": args.seed,
+        "audio_rate": args.audio_rate,
+        "audio_format": args.audio_format,
+        "snares": args.snares,
+        "progress": sys.stderr.isatty(),
+    }
+    if args.sample:
+        options["sample"] = args.sample
+    for item in args.options:
+        key, sep, value = item.partition("=")
+        if not sep or not key:
+            raise ParameterError(f"--set expects KEY=VALUE, got {item!r}")
+        options[key.strip()] = _parse_value(value.strip())
+    return options
+
+
+def _parse_value(text: str):
+    if text.lower() in ("true", "false"):
+        return text.lower() == "true"
+    for kind in (int, float):
+        with contextlib.suppress(ValueError):
+            return kind(text)
+    return text
+
+
+def score_name(path: str) -> str:
+    name = Path(path).name
+    return name[: -len(".drum")] if name.endswith(".drum") else Path(name).stem
+
+
+def write_all(
+    stream: MotorStream, outputs: list[Output], folder: Path, name: str, options: dict
+) -> list[Path]:
+    """Render every output to a temporary file in ``folder``, then rename all into place."""
+    created = not folder.exists()
+    folder.mkdir(parents=True, exist_ok=True)
+    staged: list[tuple[Path, Path]] = []
+    try:
+        for out in outputs:
+            if options.get("progress"):
+                print(f"drumc: rendering {out.name} ...", file=sys.stderr)
+            fd, tmp = tempfile.mkstemp(
+                prefix=f".{name}{out.suffix}.", suffix=out.suffix, dir=folder
+            )
+            os.close(fd)
+            staged.append((Path(tmp), folder / f"{name}{out.suffix}"))
+            out.write(stream, tmp, options)
+    except BaseException:
+        for tmp, _ in staged:
+            with contextlib.suppress(OSError):
+                tmp.unlink()
+        if created:
+            with contextlib.suppress(OSError):
+                folder.rmdir()
+        raise
+    for tmp, target in staged:
+        os.replace(tmp, target)
+    return [target for _, target in staged]
+
+
+def run(args) -> int:
+    outputs, broken = available_outputs()
+    chosen = selected(args, outputs, broken)
+    options = renderer_options(args)
+    compilation = compile_file_full(args.file)
+    if args.timeline:
+        print(format_timeline(compilation.program))
+    try:
+        written = write_all(
+            compilation.stream, chosen, Path(args.output), score_name(args.file), options
+        )
+    except OSError as error:
+        raise ParameterError(f"cannot write to {args.output}: {error.strerror or error}") from None
+    print_summary(compilation, written)
+    return 0
+
+
+def print_summary(compilation: Compilation, written: list[Path]) -> None:
+    print(summary_line(compilation))
+    print(f"safety: {compilation.verdict.summary()}")
+    for path in written:
+        print(f"wrote {path}")

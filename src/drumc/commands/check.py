@@ -1,0 +1,45 @@
+"""``drumc check FILE``: compile and verify a score, write nothing."""
+
+from __future__ import annotations
+
+from ..compiler import Compilation, compile_file_full
+from ..timeline import format_timeline
+
+
+def add_source_argument(parser) -> None:
+    parser.add_argument("file", metavar="FILE", help="score file (.drum)")
+
+
+def summary_line(compilation: Compilation) -> str:
+    """``NAME: duration, notes, impacts`` of a compile."""
+    stream = compilation.stream
+    n_notes, n_impacts = len(compilation.program.notes), len(stream.onsets)
+    return (
+        f"{stream.name}: {stream.duration:.3f} s, {n_notes} note{'s' if n_notes != 1 else ''}, "
+        f"{n_impacts} impact{'s' if n_impacts != 1 else ''}"
+    )
+
+
+def register(subparsers) -> None:
+    parser = subparsers.add_parser(
+        "check",
+        help="compile and verify a score without writing anything",
+        description="Parse, resolve, place, realize, assemble and verify FILE against the "
+        "controller's safety envelope. Prints a one-line summary and writes no file; "
+        "exit code 0 when the score is playable, 2 with every error otherwise.",
+    )
+    add_source_argument(parser)
+    parser.add_argument(
+        "--timeline",
+        action="store_true",
+        help="also print every note's position in beats and seconds",
+    )
+    parser.set_defaults(run=run)
+
+
+def run(args) -> int:
+    compilation = compile_file_full(args.file)
+    if args.timeline:
+        print(format_timeline(compilation.program))
+    print(f"OK {summary_line(compilation)}; safety {compilation.verdict.summary()}")
+    return 0

@@ -1,0 +1,57 @@
+"""The sorted score: every note and rest with its place in beats and seconds.
+
+Like Csound's sorted score listing, this shows where the placement stage put
+each event after tempo, meter, ``+`` starts, motifs and repeats were applied,
+so a composer can check the arithmetic of a score without listening to it.
+"""
+
+from __future__ import annotations
+
+from .program import PlacedNote, PlacedRest, Program
+
+HEADER = (
+    f"{'#':>5}  {'line':>5}  {'event':<16} {'bar:beat':>10} {'beats':>9} "
+    f"{'start s':>10} {'dur s':>8}  transforms"
+)
+
+
+def bar_beat(program: Program, beats: float | None) -> str:
+    """``bar:beat`` of a metric position, or ``-`` for a note placed in seconds."""
+    convert = getattr(program.tempo_map, "beats_to_bar_beat", None)
+    if beats is None or convert is None:
+        return "-"
+    bar, beat = convert(beats)
+    return f"{bar}:{beat:g}"
+
+
+def _transforms(note: PlacedNote) -> str:
+    parts = []
+    if note.stretch != 1.0:
+        parts.append(f"stretch={note.stretch:g}")
+    if note.range is not None:
+        parts.append(f"range={note.range[0]:g}..{note.range[1]:g}")
+    if note.reverse:
+        parts.append("reverse")
+    return " ".join(parts)
+
+
+def _row(program: Program, event: PlacedNote | PlacedRest) -> str:
+    line = str(event.span.line) if event.span is not None else "-"
+    beats = f"{event.beats:9.3f}" if event.beats is not None else f"{'-':>9}"
+    if isinstance(event, PlacedNote):
+        index, label, extra = str(event.index), event.stroke, _transforms(event)
+    else:
+        index, label, extra = "r", f"rest {event.angle:g} rad", ""
+    return (
+        f"{index:>5}  {line:>5}  {label:<16} {bar_beat(program, event.beats):>10} {beats} "
+        f"{event.start:10.4f} {event.duration:8.4f}  {extra}"
+    ).rstrip()
+
+
+def format_timeline(program: Program) -> str:
+    """One line per note and rest, in time order, under a header."""
+    events = sorted(
+        [*program.notes, *program.rests],
+        key=lambda e: (e.start, isinstance(e, PlacedRest)),
+    )
+    return "\n".join([HEADER, *(_row(program, e) for e in events)])

@@ -1,0 +1,187 @@
+"""`drumc check` / `drumc build` run as a user would: a subprocess of the real CLI."""
+
+import csv
+import subprocess
+import sys
+from dataclasses import replace
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from drumc.commands.build import CORE, score_name, write_all
+from drumc.errors import ParameterError
+from drumc.stream import Controller, MotorStream, Onset
+
+GOOD = """\
+orchestra "rdp"
+home 0rad
+i 0.5s   single
+i +      gravity_mf
+i 7s     gravity_p   stretch=0.5 reverse
+"""
+
+# The third note starts before the second has ended (gravity_mf lasts 5 s).
+OVERLAP = """\
+orchestra "rdp"
+home 0rad
+i 0.5s   single
+i +      gravity_mf
+i 3s     gravity_p
+"""
+
+TYPO = """\
+orchestra "rdp"
+i 0.5s   singel
+"""
+
+
+def drumc(*args, cwd=None):
+    return subprocess.run(
+        [sys.executable, "-m", "drumc.cli", *map(str, args)],
+        capture_output=True,
+        text=True,
+        cwd=cwd,
+        timeout=300,
+    )
+
+
+@pytest.fixture
+def score(tmp_path):
+    def write(text, name="piece.drum"):
+        path = tmp_path / name
+        path.write_text(text, encoding="utf-8")
+        return path
+
+    return write
+
+
+def test_help_of_every_command_is_complete():
+    top = drumc("--help")
+    assert top.returncode == 0 and "check" in top.stdout and "build" in top.stdout
+    for command in ("check", "build"):
+        result = drumc(command, "--help")
+        assert result.returncode == 0 and result.stderr == ""
+        assert "FILE" in result.stdout
+    build = drumc("build", "--help").stdout
+    for flag in ("--only", "--no-angles", "--no-onsets", "--timeline", "-o DIR"):
+        assert flag in build
+
+
+def test_check_prints_one_line_and_writes_nothing(score, tmp_path):
+    path = score(GOOD)
+    before = sorted(tmp_path.iterdir())
+    result = drumc("check", path, cwd=tmp_path)
+    assert result.returncode == 0, result.stderr
+    assert result.stderr == ""
+    (line,) = result.stdout.splitlines()
+    assert line.startswith("OK piece: ") and "3 notes" in line and "safety ok" in line
+    assert sorted(tmp_path.iterdir()) == before
+
+
+def test_build_writes_angles_and_onsets(score, tmp_path):
+    out = tmp_path / "out"
+    result = drumc("build", score(GOOD), "-o", out, "--only", "angles,onsets")
+    assert result.returncode == 0, result.stderr
+    angles = np.loadtxt(out / "piece.angles.txt")
+    with open(out / "piece.onsets.csv", newline="") as handle:
+        rows = list(csv.DictReader(handle))
+    assert list(rows[0])[:2] == ["time_s", "speed_rad_s"]
+    assert {row["line"] for row in rows} == {"3", "4", "5"}
+    times = np.array([float(r["time_s"]) for r in rows])
+    assert np.all(np.diff(times) > 0) and times[-1] < len(angles) / 1000
+    # Every onset is at the drumhead: the samples around it are the lowest nearby.
+    head = angles.min()
+    for t in times[:5]:
+        i = int(t * 1000)
+        assert min(angles[i], angles[i + 1]) - head < 0.01
+    assert "wrote" in result.stdout and "safety: ok" in result.stdout
+    assert sorted(p.name for p in out.iterdir()) == ["piece.angles.txt", "piece.onsets.csv"]
+
+
+def test_two_builds_are_byte_identical(score, tmp_path):
+    path = score(GOOD)
+    for folder in ("a", "b"):
+        result = drumc("build", path, "-o", tmp_path / folder, "--only", "angles,onsets")
+        assert result.returncode == 0, result.stderr
+    for name in ("piece.angles.txt", "piece.onsets.csv"):
+        assert (tmp_path / "a" / name).read_bytes() == (tmp_path / "b" / name).read_bytes()
+
+
+def test_source_error_exit_code_stderr_and_caret(score, tmp_path):
+    result = drumc("check", score(OVERLAP))
+    assert result.returncode == 2 and result.stdout == ""
+    assert "piece.drum:5:" in result.stderr and "overlaps 'gravity_mf'" in result.stderr
+    assert "^" in result.stderr and "Traceback" not in result.stderr
+
+
+def test_unknown_stroke_names_its_line_without_traceback(score):
+    result = drumc("check", score(TYPO))
+    assert result.returncode == 2
+    assert "piece.drum:2:" in result.stderr and "Traceback" not in result.stderr
+
+
+def test_failed_build_leaves_previous_outputs_byte_identical(score, tmp_path):
+    out = tmp_path / "out"
+    good = drumc("build", score(GOOD), "-o", out, "--only", "angles,onsets")
+    assert good.returncode == 0, good.stderr
+    before = {p.name: p.read_bytes() for p in out.iterdir()}
+    bad = drumc("build", score(OVERLAP), "-o", out, "--only", "angles,onsets")
+    assert bad.returncode == 2
+    assert {p.name: p.read_bytes() for p in out.iterdir()} == before
+
+
+def test_failed_build_creates_no_folder(score, tmp_path):
+    result = drumc("build", score(OVERLAP), "-o", tmp_path / "never")
+    assert result.returncode == 2 and not (tmp_path / "never").exists()
+
+
+def test_timeline_lists_notes_in_seconds(score):
+    result = drumc(
+        "build", score(GOOD), "--timeline", "--only", "onsets", "-o", score("").parent / "t"
+    )
+    assert result.returncode == 0, result.stderr
+    lines = result.stdout.splitlines()
+    assert lines[0].split()[:3] == ["#", "line", "event"]
+    assert lines[1].split()[:3] == ["0", "3", "single"]
+    assert "0.5000" in lines[1] and "stretch=0.5 reverse" in lines[3]
+
+
+def test_unknown_output_name_is_a_parameter_error(score, tmp_path):
+    result = drumc("build", score(GOOD), "-o", tmp_path, "--only", "angels")
+    assert result.returncode == 2 and "unknown output 'angels'" in result.stderr
+    assert "did you mean angles?" in result.stderr
+
+
+# ---- staged writing, without the CLI
+
+
+def _stream():
+    onsets = (Onset(0.0125, 3.5, 0, "single"),)
+    return MotorStream("s", np.array([0.0, -0.1, -0.2]), onsets, (), Controller())
+
+
+def test_write_all_renames_only_when_every_output_succeeded(tmp_path):
+    def broken(stream, path, options):
+        Path(path).write_text("half")
+        raise ParameterError("renderer failed")
+
+    (tmp_path / "s.angles.txt").write_text("old")
+    failing = [CORE[0], replace(CORE[1], write=broken)]
+    with pytest.raises(ParameterError):
+        write_all(_stream(), failing, tmp_path, "s", {})
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["s.angles.txt"]
+    assert (tmp_path / "s.angles.txt").read_text() == "old"
+
+
+def test_core_file_formats_by_hand(tmp_path):
+    write_all(_stream(), list(CORE), tmp_path, "s", {})
+    assert (tmp_path / "s.angles.txt").read_text() == "0.000000000\n-0.100000000\n-0.200000000\n"
+    assert (tmp_path / "s.onsets.csv").read_text() == (
+        "time_s,speed_rad_s,note,stroke,line,column\n0.012500000,3.500000,0,single,,\n"
+    )
+
+
+def test_score_name_strips_drum_suffix():
+    assert score_name("scores/alive.drum") == "alive"
+    assert score_name("x/take.2.drum") == "take.2"
