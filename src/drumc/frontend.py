@@ -1,0 +1,58 @@
+"""The language stages in one place: parse → resolve → place.
+
+``load_program(path)`` is what the compiler calls; the stage functions are
+public so tests and tools can stop at any stage.
+"""
+
+from __future__ import annotations
+
+import os
+from pathlib import Path
+
+from .errors import DrumcError
+from .lang.parser import parse_orchestra, parse_score
+from .lang.resolve import Orchestra, load_orchestra, resolve_orchestra
+from .lang.score import ResolvedScore, resolve_score
+from .place import place
+from .program import Program
+
+__all__ = [
+    "Orchestra",
+    "ResolvedScore",
+    "load_orchestra",
+    "load_program",
+    "parse_orchestra",
+    "parse_score",
+    "place",
+    "program_from_text",
+    "resolve_orchestra",
+    "resolve_score",
+]
+
+
+def _read(path: Path) -> str:
+    try:
+        return path.read_text(encoding="utf-8")
+    except FileNotFoundError:
+        raise DrumcError(f"no such score file: {str(path)!r}") from None
+    except (OSError, UnicodeDecodeError) as error:
+        raise DrumcError(f"cannot read {str(path)!r}: {error}") from None
+
+
+def load_program(path: str | os.PathLike, orchestra: Orchestra | None = None) -> Program:
+    """Read the score at ``path`` and run parse → resolve → place.
+
+    The score's ``orchestra "name"`` line (default ``rdp``) is looked up next
+    to the score, then among the shipped orchestras; ``orchestra`` overrides it.
+    """
+    path = Path(path)
+    return program_from_text(_read(path), str(path), orchestra)
+
+
+def program_from_text(
+    text: str, file: str = "<score>", orchestra: Orchestra | None = None
+) -> Program:
+    """parse → resolve → place for score source text (``file`` names it in errors)."""
+    tree = parse_score(text, file)
+    base = None if file.startswith("<") else Path(file).resolve().parent
+    return place(resolve_score(tree, orchestra, base))

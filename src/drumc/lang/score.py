@@ -1,0 +1,424 @@
+"""Score resolution: orchestra, meters and tempo, stroke names, carry, units.
+
+The result, :class:`ResolvedScore`, still holds positions symbolically
+(``+``, ``^+1b``, offsets inside motifs); :mod:`drumc.place` turns it into
+exact times.  All semantic errors of the score are reported together.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field, replace
+from pathlib import Path
+
+from ..errors import DrumcError, ParameterError, raise_collected
+from ..timing import MeterChange, TempoMap, TempoPoint, check_meter
+from . import ast
+from . import fields as f
+from . import strokes as s
+from .resolve import Orchestra, find_orchestra, load_orchestra
+from .units import convert, integer, time_or_beats
+
+MAX_NOTES = 1_000_000  # after expanding motifs and repeats
+MAX_REPEAT = 100_000
+MAX_STRETCH = 1000.0
+NOTE_KEYS = ("stretch", "dur", "range", "reverse")
+_YES = {"yes": True, "true": True, "on": True, "no": False, "false": False, "off": False}
+
+
+@dataclass(frozen=True, slots=True)
+class When:
+    """A start: ``kind`` abs | after_end | after_start, ``value`` in ``unit`` s or b.
+
+    ``top``: an absolute beat counted from bar 1 (not from the enclosing block)."""
+
+    kind: str
+    unit: str = "s"
+    value: float = 0.0
+    top: bool = False
+
+
+@dataclass(frozen=True, slots=True)
+class RNote:
+    when: When
+    stroke: str
+    spec: object
+    stretch: float = 1.0
+    dur: tuple[str, float] | None = None
+    range: tuple[float, float] | None = None
+    reverse: bool = False
+    span: object = field(default=None, compare=False)
+
+
+@dataclass(frozen=True, slots=True)
+class RRest:
+    when: When
+    duration: tuple[str, float]
+    angle: float | None
+    span: object = field(default=None, compare=False)
+
+
+@dataclass(frozen=True, slots=True)
+class RPlay:
+    when: When
+    motif: str
+    stretch: float = 1.0
+    reverse: bool = False
+    span: object = field(default=None, compare=False)
+
+
+@dataclass(frozen=True, slots=True)
+class RRepeat:
+    when: When
+    count: int
+    every: tuple[str, float] | None
+    body: tuple
+    span: object = field(default=None, compare=False)
+
+
+@dataclass(frozen=True, eq=False)
+class ResolvedScore:
+    name: str
+    source: str
+    orchestra: Orchestra
+    controller: object
+    tempo_map: TempoMap
+    home: float
+    events: tuple
+    motifs: dict
+    note_count: int
+
+
+def resolve_score(
+    tree: ast.ScoreFile, orchestra: Orchestra | None = None, base_dir: Path | None = None
+) -> ResolvedScore:
+    """Resolve a parsed score; ``orchestra`` overrides the score's ``orchestra`` line."""
+    r = _ScoreResolver(tree, base_dir)
+    r.run(orchestra)
+    raise_collected(r.errors)
+    return ResolvedScore(
+        Path(tree.file).stem if not tree.file.startswith("<") else "score",
+        tree.file,
+        r.orchestra,
+        r.controller,
+        r.tempo_map,
+        r.home,
+        r.events,
+        r.motifs,
+        r.count,
+    )
+
+
+class _ScoreResolver:
+    def __init__(self, tree: ast.ScoreFile, base_dir: Path | None):
+        self.tree = tree
+        self.errors: list[DrumcError] = []
+        if base_dir is None and not tree.file.startswith("<"):
+            base_dir = Path(tree.file).resolve().parent
+        self.base_dir = base_dir
+        self.home = 0.0
+        self.motifs: dict = {}
+        self.events: tuple = ()
+        self.count = 0
+
+    def _of(self, cls):
+        return [st for st in self.tree.statements if isinstance(st, cls)]
+
+    def _guard(self, fn, *args):
+        try:
+            return fn(*args)
+        except DrumcError as error:
+            self.errors.append(error)
+            return None
+
+    def run(self, orchestra: Orchestra | None) -> None:
+        self.orchestra = orchestra or self._load_orchestra()
+        self.ctx = self.orchestra.context()
+        self.controller = self._controller()
+        self.tempo_map = self._tempo_map()
+        for st in self._of(ast.Origin)[1:] + self._of(ast.Home)[1:]:
+            self.errors.append(f.fail("only one origin and one home statement per score", st))
+        for st in self._of(ast.Home)[:1]:
+            self.home = self._guard(f.quantity, st.angle, "angle", "home angle", self.ctx) or 0.0
+        self._motifs()
+        body = [st for st in self.tree.statements if isinstance(st, ast.BodyStatement)]
+        self.events = self.block(body, top=True, prev=None)
+        if not self.errors:
+            self.count = self._guard(self._count, self.events, ()) or 0
+
+    # ------------------------------------------------------------ header
+    def _load_orchestra(self) -> Orchestra:
+        uses = self._of(ast.UseOrchestra)
+        for st in uses[1:]:
+            self.errors.append(f.fail("only one orchestra statement per score", st))
+        name = uses[0].name if uses else "rdp"
+        try:
+            return load_orchestra(find_orchestra(name, self.base_dir))
+        except FileNotFoundError:
+            self.errors.append(f.fail(f"cannot find orchestra {name!r}", uses[0]))
+        except DrumcError as error:
+            self.errors.append(error)
+        raise_collected(self.errors)
+
+    def _controller(self):
+        uses = self._of(ast.UseController)
+        st = uses[0] if uses else None
+        return self._guard(self.orchestra.controller, st.name if st else None, st)
+
+    def _tempo_map(self) -> TempoMap:
+        meters = [m for m in map(self._meter, self._of(ast.Meter)) if m]
+        origin = 0.0
+        for st in self._of(ast.Origin)[:1]:
+            origin = self._guard(f.quantity, st.time, "time", "origin", self.ctx) or 0.0
+        grid = self._guard(TempoMap, (), meters)
+        if grid is None:
+            return TempoMap(origin=origin)
+        self.grid = grid
+        points = []
+        for st in self._of(ast.Tempo):
+            point = self._guard(self._tempo, st)
+            try:
+                TempoMap(points + [point] if point else points)
+            except ParameterError as error:
+                self.errors.append(f.at(st, error))
+                continue
+            if point:
+                points.append(point)
+        return TempoMap(points, meters, origin)
+
+    def _meter(self, st: ast.Meter) -> MeterChange | None:
+        bar = 1
+        if st.position is not None:
+            if st.position.kind != "barbeat" or st.position.beat != 1:
+                self.errors.append(f.fail("a meter changes at the start of a bar: BAR:1", st))
+                return None
+            bar = st.position.bar
+        num, _, den = st.signature.text.partition("/")
+        if not den or st.signature.unit:
+            self.errors.append(f.fail("a meter is written N/D, e.g. 3/4 or 6/8", st.signature))
+            return None
+        try:
+            check_meter(int(num), int(den))
+        except ParameterError as error:
+            self.errors.append(f.at(st.signature, error))
+            return None
+        return MeterChange(bar, int(num), int(den))
+
+    def _beat_of(self, position: ast.Position, what: str) -> float:
+        if position.kind == "barbeat":
+            try:
+                return self.grid.bar_beat_to_beats(position.bar, position.beat)
+            except ParameterError as error:
+                raise f.at(position, error) from None
+        if position.kind == "abs" and position.offset.unit == "b":
+            return position.offset.value
+        raise f.fail(f"{what} must be at a bar:beat (5:1) or a beat (16b)", position)
+
+    def _tempo(self, st: ast.Tempo) -> TempoPoint:
+        beat = 0.0 if st.position is None else self._beat_of(st.position, "a tempo change")
+        bpm = _bpm(st.bpm)
+        if st.ramp_to is None:
+            return TempoPoint(beat, bpm)
+        until = self._beat_of(st.until, "a tempo ramp's end")
+        if until <= beat:
+            raise f.fail("a tempo ramp must end after it starts", st.until)
+        return TempoPoint(beat, bpm, _bpm(st.ramp_to), until)
+
+    # ------------------------------------------------------------ body
+    def _motifs(self) -> None:
+        defs = self._of(ast.Motif)
+        for st in defs:
+            if st.name in self.motifs:
+                self.errors.append(f.fail(f"motif {st.name!r} is defined twice", st))
+            self.motifs[st.name] = ()
+        for st in defs:
+            self.motifs[st.name] = self.block(st.body, top=False, prev=None)
+
+    def block(self, statements, top: bool, prev) -> tuple:
+        out = []
+        for st in statements:
+            event = self._guard(self.event, st, top, prev)
+            if isinstance(st, ast.Note) and isinstance(event, tuple):
+                prev = event[1]
+                event = event[0]
+            if event is not None:
+                out.append(event)
+        return tuple(out)
+
+    def event(self, st, top: bool, prev):
+        if isinstance(st, ast.Note):
+            return self.note(st, top, prev)
+        when = self.when(st.position, top) if st.position is not None else When("after_end")
+        if isinstance(st, ast.Rest):
+            return self.rest(st, when)
+        if isinstance(st, ast.Play):
+            return self.play(st, when)
+        return self.repeat(st, when, prev)
+
+    def when(self, position: ast.Position, top: bool) -> When:
+        if position.kind == "barbeat":
+            if not top:
+                raise f.fail(
+                    "bar:beat is absolute; inside a motif or repeat write an offset "
+                    "such as 1b, 0.5s or +",
+                    position,
+                )
+            return When("abs", "b", self._beat_of(position, "a note"), True)
+        if position.offset is None:
+            return When(position.kind)
+        unit, value = time_or_beats(position.offset, self.controller.rate)
+        if value < 0:
+            raise f.fail("a start position cannot be negative", position)
+        return When(position.kind, unit, value, top)
+
+    def note(self, st: ast.Note, top: bool, prev):
+        args = _carry(st, prev)
+        stroke = st.stroke if st.stroke is not None else prev[0]
+        when = self.when(st.position, top)
+        spec = self._spec(stroke, st)
+        options = {k: a for k, a in args.items() if k in NOTE_KEYS}
+        physics = tuple(a for k, a in args.items() if k not in NOTE_KEYS)
+        errors: list = []
+        spec = s.override(spec, physics, self.ctx, errors) if physics else spec
+        note = self._note_options(RNote(when, stroke, spec, span=st.span), options, errors)
+        for error in errors:
+            if error.hint is None and "has no field" in error.message:
+                error.hint = f.did_you_mean(error.message.split("'")[1], NOTE_KEYS)
+        self.errors.extend(errors)
+        return note, (stroke, args)
+
+    def _spec(self, stroke: str, st: ast.Note):
+        strokes = self.orchestra.strokes
+        if stroke not in strokes:
+            hint = f.did_you_mean(stroke, strokes)
+            raise f.fail(f"unknown stroke {stroke!r}", st, hint)
+        return strokes[stroke]
+
+    def _note_options(self, note: RNote, options: dict, errors: list) -> RNote:
+        values = {}
+        for key, arg in options.items():
+            try:
+                values[key] = _OPTION[key](arg, self.controller.rate)
+            except DrumcError as error:
+                errors.append(f.at(arg, error))
+        if "stretch" in values and "dur" in values:
+            errors.append(f.fail("give stretch= or dur=, not both", options["dur"]))
+        return replace(note, **values)
+
+    def rest(self, st: ast.Rest, when: When) -> RRest:
+        duration = _duration(st.duration, self.controller.rate, "rest duration")
+        angle = None
+        for arg in st.args:
+            if arg.key != "angle":
+                raise f.fail(f"a rest takes angle=, not {arg.key!r}", arg)
+            angle = f.quantity(arg.value, "angle", "rest angle", self.ctx)
+        return RRest(when, duration, angle, st.span)
+
+    def play(self, st: ast.Play, when: When) -> RPlay:
+        if st.motif not in self.motifs:
+            raise f.fail(f"unknown motif {st.motif!r}", st, f.did_you_mean(st.motif, self.motifs))
+        values = {}
+        for arg in st.args:
+            if arg.key not in ("stretch", "reverse"):
+                hint = f.did_you_mean(arg.key, ("stretch", "reverse"))
+                raise f.fail(f"play takes stretch= and reverse, not {arg.key!r}", arg, hint)
+            values[arg.key] = _OPTION[arg.key](arg, self.controller.rate)
+        return RPlay(when, st.motif, span=st.span, **values)
+
+    def repeat(self, st: ast.Repeat, when: When, prev) -> RRepeat:
+        count = integer(st.count, "a repeat count")
+        if not 1 <= count <= MAX_REPEAT:
+            raise f.fail(f"a repeat count must be in [1, {MAX_REPEAT}], got {count}", st.count)
+        every = None
+        for arg in st.args:
+            if arg.key != "every":
+                raise f.fail(f"repeat takes every=, not {arg.key!r}", arg)
+            every = _duration(arg.value, self.controller.rate, "repeat every")
+        body = self.block(st.body, top=False, prev=prev)
+        return RRepeat(when, count, every, body, st.span)
+
+    def _count(self, events, stack) -> int:
+        total = 0
+        for ev in events:
+            if isinstance(ev, RNote):
+                total += 1
+            elif isinstance(ev, RPlay):
+                if ev.motif in stack:
+                    chain = " -> ".join(stack[stack.index(ev.motif) :] + (ev.motif,))
+                    raise f.fail(f"motif plays itself: {chain}", ev)
+                total += self._count(self.motifs[ev.motif], stack + (ev.motif,))
+            elif isinstance(ev, RRepeat):
+                total += ev.count * self._count(ev.body, stack)
+            if total > MAX_NOTES:
+                raise f.fail(f"the score expands to more than {MAX_NOTES} notes", ev)
+        return total
+
+
+def _bpm(q: ast.Quantity) -> float:
+    if q.unit not in ("", "bpm"):
+        raise f.fail(f"a tempo is in quarter notes per minute (bpm), got {q.text!r}", q)
+    return q.value
+
+
+def _duration(q, rate: float, what: str) -> tuple[str, float]:
+    if not isinstance(q, ast.Quantity):
+        raise f.fail(f"{what} must be a time (s, ms, smp) or beats (b)", q)
+    unit, value = time_or_beats(q, rate)
+    if not value > 0:
+        raise f.fail(f"{what} must be > 0", q)
+    return unit, value
+
+
+def _stretch(arg: ast.Arg, rate: float) -> float:
+    value = arg.value
+    if not isinstance(value, ast.Quantity) or value.unit:
+        raise f.fail("stretch is a plain factor, e.g. stretch=1.5", arg)
+    if not 1 / MAX_STRETCH <= value.value <= MAX_STRETCH:
+        raise f.fail(f"stretch must be in [{1 / MAX_STRETCH:g}, {MAX_STRETCH:g}]", arg)
+    return value.value
+
+
+def _dur(arg: ast.Arg, rate: float) -> tuple[str, float]:
+    return _duration(arg.value, rate, "dur")
+
+
+def _range(arg: ast.Arg, rate: float) -> tuple[float, float]:
+    value = arg.value
+    if not isinstance(value, ast.Range):
+        raise f.fail("range is LO..HI, e.g. range=-0.26..0.35rad", arg)
+    unit = value.lo.unit or value.hi.unit
+    lo = convert(
+        ast.Quantity(value.lo.value, value.lo.unit or unit, value.lo.text, value.lo.span), "angle"
+    )
+    hi = convert(
+        ast.Quantity(value.hi.value, value.hi.unit or unit, value.hi.text, value.hi.span), "angle"
+    )
+    if not lo < hi:
+        raise f.fail(f"range needs lo < hi, got {lo:g}..{hi:g} rad", arg)
+    return lo, hi
+
+
+def _reverse(arg: ast.Arg, rate: float) -> bool:
+    if arg.value is None:
+        return True
+    if isinstance(arg.value, ast.Name) and arg.value.name in _YES:
+        return _YES[arg.value.name]
+    raise f.fail("reverse is a flag: reverse, reverse=yes or reverse=no", arg)
+
+
+_OPTION = {"stretch": _stretch, "dur": _dur, "range": _range, "reverse": _reverse}
+
+
+def _carry(st: ast.Note, prev) -> dict:
+    """The note's arguments after carry: ``.`` as stroke takes every field of the
+    previous note; ``key=.`` takes that one field."""
+    if (st.stroke is None or any(isinstance(a.value, ast.Carry) for a in st.args)) and not prev:
+        raise f.fail("nothing to carry: there is no previous note in this block", st)
+    args = dict(prev[1]) if st.stroke is None else {}
+    for arg in st.args:
+        if isinstance(arg.value, ast.Carry):
+            if arg.key not in prev[1]:
+                raise f.fail(f"nothing to carry: the previous note has no {arg.key}=", arg)
+            args[arg.key] = prev[1][arg.key]
+        else:
+            args[arg.key] = arg
+    return args

@@ -1,0 +1,177 @@
+"""Placement: a resolved score → every note and rest at an exact time (a Program).
+
+Events are laid out in order with a cursor holding the previous event's start
+and end.  ``+`` starts at the previous end, ``^+x`` at the previous start plus
+x; offsets in beats are added on the beat axis of the tempo map (so ``+1b``
+after a note that ends mid-ramp lasts one beat at the ramp's tempo there).
+
+A motif is laid out at its start as if it were the score, then transformed as
+a whole: ``stretch=k`` scales every onset offset and duration by k around the
+motif's start (augmentation, diminution); ``reverse`` mirrors the phrase in
+time (retrograde) — each event moves to ``L − (offset + duration)`` for the
+phrase length L, and each note is itself reversed.  A repeat lays out its
+body ``count`` times, each pass starting where the last one ended (or every
+``every=`` after the previous pass's start).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+from .errors import SourceError
+from .lang.score import ResolvedScore, RNote, RPlay, RRepeat, RRest, When
+from .program import PlacedNote, PlacedRest, Program
+
+MAX_SECONDS = 4 * 3600.0  # a score longer than four hours is a mistake, not a piece
+
+
+@dataclass(slots=True)
+class _Item:
+    """A laid-out event: note or rest, with its start and duration in s."""
+
+    start: float
+    duration: float
+    event: RNote | RRest
+    stretch: float = 1.0
+    reverse: bool = False
+
+
+class _Cursor:
+    def __init__(self, start: float, beat0: float):
+        self.origin = start  # block start, s
+        self.beat0 = beat0  # beats that absolute beat offsets count from
+        self.prev_start = start
+        self.prev_end = start
+
+
+def place(score: ResolvedScore) -> Program:
+    """Lay out a resolved score: notes sorted by start (ties keep score order)."""
+    placer = _Placer(score)
+    items = placer.block(score.events, _Cursor(0.0, 0.0))
+    notes, rests = [], []
+    for item in sorted(items, key=lambda it: it.start):
+        if isinstance(item.event, RNote):
+            notes.append(placer.note(item, len(notes)))
+        else:
+            rests.append(placer.rest(item))
+    return Program(
+        score.name,
+        score.source,
+        tuple(notes),
+        tuple(rests),
+        score.controller,
+        score.tempo_map,
+        score.home,
+    )
+
+
+class _Placer:
+    def __init__(self, score: ResolvedScore):
+        self.score = score
+        self.tm = score.tempo_map
+
+    # ------------------------------------------------------------ times
+    def _after(self, base: float, unit: str, value: float) -> float:
+        if unit == "b":
+            return float(self.tm.seconds(self.tm.beats(base) + value))
+        return base + value
+
+    def start(self, when: When, cur: _Cursor) -> float:
+        if when.kind == "after_end":
+            return self._after(cur.prev_end, when.unit, when.value)
+        if when.kind == "after_start":
+            return self._after(cur.prev_start, when.unit, when.value)
+        if when.unit == "b":
+            beat0 = 0.0 if when.top else cur.beat0
+            return float(self.tm.seconds(beat0 + when.value))
+        return cur.origin + when.value
+
+    def length(self, start: float, duration: tuple[str, float]) -> float:
+        unit, value = duration
+        return self._after(start, unit, value) - start if unit == "b" else value
+
+    # ------------------------------------------------------------ layout
+    def block(self, events, cur: _Cursor) -> list[_Item]:
+        items: list[_Item] = []
+        for ev in events:
+            start = self.start(ev.when, cur)
+            if start > MAX_SECONDS:
+                raise SourceError(
+                    f"this event starts at {start:.0f} s, beyond the {MAX_SECONDS / 3600:g} h "
+                    "limit of a score",
+                    ev.span,
+                )
+            new = self.event(ev, start)
+            items.extend(new)
+            cur.prev_start = start
+            cur.prev_end = max([start] + [it.start + it.duration for it in new])
+        return items
+
+    def event(self, ev, start: float) -> list[_Item]:
+        if isinstance(ev, RNote):
+            stretch = ev.stretch
+            natural = ev.spec.length_samples / ev.spec.rate
+            if ev.dur is not None:
+                stretch = self.length(start, ev.dur) / natural
+            return [_Item(start, natural * stretch, ev, stretch, ev.reverse)]
+        if isinstance(ev, RRest):
+            return [_Item(start, self.length(start, ev.duration), ev)]
+        if isinstance(ev, RPlay):
+            return self.play(ev, start)
+        return self.repeat(ev, start)
+
+    def _sub(self, body, start: float) -> list[_Item]:
+        return self.block(body, _Cursor(start, float(self.tm.beats(start))))
+
+    def play(self, ev: RPlay, start: float) -> list[_Item]:
+        items = self._sub(self.score.motifs[ev.motif], start)
+        k = ev.stretch
+        for it in items:
+            it.start = start + (it.start - start) * k
+            it.duration *= k
+            it.stretch *= k
+        if ev.reverse:
+            end = max((it.start + it.duration for it in items), default=start)
+            for it in items:
+                it.start = start + (end - (it.start + it.duration))
+                it.reverse = not it.reverse
+        return items
+
+    def repeat(self, ev: RRepeat, start: float) -> list[_Item]:
+        items: list[_Item] = []
+        origin = start
+        for _ in range(ev.count):
+            new = self._sub(ev.body, origin)
+            items.extend(new)
+            end = max([origin] + [it.start + it.duration for it in new])
+            nxt = self._after(origin, *ev.every) if ev.every else end
+            if nxt <= origin:
+                raise SourceError("a repeat body must take time (or give every=)", ev.span)
+            if nxt > MAX_SECONDS:
+                raise SourceError(
+                    f"this repeat runs past the {MAX_SECONDS / 3600:g} h limit of a score",
+                    ev.span,
+                )
+            origin = nxt
+        return items
+
+    # ------------------------------------------------------------ output
+    def note(self, item: _Item, index: int) -> PlacedNote:
+        ev = item.event
+        return PlacedNote(
+            index=index,
+            start=item.start,
+            stroke=ev.stroke,
+            spec=ev.spec,
+            stretch=item.stretch,
+            range=ev.range,
+            reverse=item.reverse,
+            beats=float(self.tm.beats(item.start)),
+            span=ev.span,
+        )
+
+    def rest(self, item: _Item) -> PlacedRest:
+        ev = item.event
+        angle = self.score.home if ev.angle is None else ev.angle
+        beats = float(self.tm.beats(item.start))
+        return PlacedRest(item.start, item.duration, angle, beats, ev.span)
