@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import csv
+import json
 import re
 from pathlib import Path
 
@@ -282,3 +283,20 @@ def test_round_trip_with_perfect_listeners(exported):
     report = analyze(trials, runs=1000, seed=0)
     assert report["incorrect"]["mean"] == 0
     assert report["binomial"]["p"] == pytest.approx(2 * 0.5**18)
+
+
+def test_json_plan_equals_toml_plan(tmp_path):
+    make_recordings(tmp_path, 2)
+    export(write_plan(tmp_path, wav_pairs(2), participants=4), tmp_path / "toml")
+    plan = {
+        "participants": 4,
+        "seed": 7,
+        "level": {"rule": "loudness", "target_lufs": -30},
+        "pair": [
+            {"id": f"p{k}", "stroke_type": kind, "human": f"h{k}.wav", "robot": f"r{k}.wav"}
+            for k, kind in enumerate(("only_gravity", "low_to_high"))
+        ],
+    }
+    (tmp_path / "plan.json").write_text(json.dumps(plan))
+    export(tmp_path / "plan.json", tmp_path / "json")
+    assert read_key(tmp_path / "toml") == read_key(tmp_path / "json")
