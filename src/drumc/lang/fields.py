@@ -98,6 +98,20 @@ def optional_angle(value, what, ctx) -> float | None:
     return quantity(value, "angle", what, ctx)
 
 
+def choice(options: tuple[str, ...]):
+    def conv(value, what, ctx) -> str:
+        if not (isinstance(value, ast.Name) and value.name in options):
+            name = getattr(value, "name", "")
+            raise fail(
+                f"{what} must be one of {', '.join(options)}",
+                value,
+                did_you_mean(name, options) if name else None,
+            )
+        return value.name
+
+    return conv
+
+
 def named(table_attr: str, thing: str):
     def conv(value, what, ctx):
         if not isinstance(value, ast.Name):

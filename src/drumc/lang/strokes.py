@@ -40,6 +40,8 @@ FIELDS = {
         "hit_duration": ("hit_duration", f._scalar("time")),
         "constraint": ("constraint", f.optional_angle),
         "restitution": ("restitution", f._scalar("fraction")),
+        "constraint_side": ("constraint_side", f.choice(("upper", "lower"))),
+        "rest_threshold": ("rest_threshold", f._scalar("speed")),
         **_COMMON,
     },
     "sigmoid": {
