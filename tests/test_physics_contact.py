@@ -1,0 +1,82 @@
+"""Resting contact on the drumhead and lift-off when the net torque reverses."""
+
+import numpy as np
+import pytest
+from scipy.integrate import solve_ivp
+
+from drumc.physics.engine import simulate
+from drumc.physics.profiles import Constant, Curve
+from drumc.physics.spec import BounceStroke
+from drumc.physics.stick import MINIBALL, STANDARD_GRAVITY, Drum
+
+ALPHA, BETA = MINIBALL.gains
+
+
+def test_bounces_die_into_resting_contact_on_the_head():
+    result = simulate(BounceStroke(theta0=0.2, restore=None, length_samples=4000))
+    last = result.impact_times[-1]
+    t = np.arange(4000) / 1000
+    after = result.angles[t > last]
+    assert after.size > 1000
+    assert np.all(after == result.floor)
+    # The last rebound would have been slower than the threshold; the one before not.
+    rebounds = 0.86 * result.impact_speeds
+    assert rebounds[-1] < 0.05 <= rebounds[-2]
+
+
+def test_pressing_harder_while_resting_changes_nothing():
+    grip = Curve(((0.0, 0.0), (2.5, 0.0), (2.6, 200.0)))
+    pressed = simulate(BounceStroke(grip=grip, restore=None, length_samples=4000))
+    free = simulate(BounceStroke(restore=None, length_samples=4000))
+    assert free.impact_times[-1] < 2.5
+    assert np.array_equal(pressed.angles, free.angles)
+
+
+def _liftoff_reference(t_lift, t_end, accel):
+    """Independent flight from rest on the head, integrated by plain solve_ivp."""
+    floor = -np.arcsin(0.07 / 0.27)
+
+    def rhs(t, y):
+        return [y[1], -np.cos(y[0]) * accel(t)]
+
+    ts = np.arange(np.ceil(t_lift * 1000), t_end * 1000) / 1000
+    sol = solve_ivp(rhs, (t_lift, ts[-1]), [floor, 0.0], t_eval=ts, rtol=1e-12, atol=1e-14)
+    return ts, sol.y[0]
+
+
+def test_lift_off_when_gravity_reverses():
+    gravity = Curve(((0.0, 9.8), (2.0, -9.8)), ("step",))
+    result = simulate(BounceStroke(gravity=gravity, restore=None, length_samples=2300))
+    assert result.impact_times[-1] < 1.9
+    t = np.arange(2300) / 1000
+    assert np.all(result.angles[(t > result.impact_times[-1]) & (t <= 2.0)] == result.floor)
+    ts, ref = _liftoff_reference(2.0, 2.3, lambda s: ALPHA * -STANDARD_GRAVITY)
+    np.testing.assert_allclose(result.angles[-len(ts):], ref, atol=1e-8)
+
+
+def test_lift_off_time_located_on_a_grip_ramp():
+    # Net acceleration α g + β a(t) crosses zero at a = −α g / β on the ramp 0 → −200 m/s².
+    grip = Curve(((0.0, 0.0), (2.0, 0.0), (3.0, -200.0)))
+    result = simulate(BounceStroke(grip=grip, restore=None, length_samples=3000))
+    t_lift = 2.0 + (ALPHA * STANDARD_GRAVITY / BETA) / 200.0
+    t = np.arange(3000) / 1000
+    on_head = result.angles == result.floor
+    assert np.all(on_head[(t > result.impact_times[-1]) & (t <= t_lift)])
+    assert not np.any(on_head[t > t_lift + 0.02])
+
+    def accel(s):
+        return ALPHA * STANDARD_GRAVITY + BETA * (-200.0 * (s - 2.0))
+
+    ts, ref = _liftoff_reference(t_lift, 3.0, accel)
+    np.testing.assert_allclose(result.angles[-len(ts):], ref, atol=1e-8)
+
+
+@pytest.mark.parametrize("c", [0.3, 0.86, 1.0])
+def test_start_on_the_head_moving_down_is_an_impact_at_once(c):
+    floor = -np.arcsin(0.07 / 0.27)
+    spec = BounceStroke(theta0=floor, omega0=-3.0, drum=Drum(0.07, c), restore=None,
+                        grip=Constant(0.0), length_samples=500)
+    result = simulate(spec)
+    assert result.impact_times[0] == 0.0
+    assert result.impact_speeds[0] == 3.0
+    assert result.info["rebound_speeds"][0] == pytest.approx(3.0 * c, rel=1e-15)
