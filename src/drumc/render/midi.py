@@ -1,0 +1,263 @@
+"""MIDI preview: one drum note per impact, on the score's own tempo and meters.
+
+A type-1 file: track 0 carries tempo, time signatures and the note markers;
+track 1 the drum notes; track 2, if asked for, the stick angle as a control
+change.  The score's tempo map (ramps stepped every ``ramp_step`` beats) is
+written first; every event time in seconds is then turned into ticks by
+inverting *this file's* stepped tempo map, so a reader that sums
+``tick2second`` over the tempo changes gets the compiled times back to within
+one tick.  Events are kept in absolute ticks and turned into deltas only when
+a track is built.
+
+Free time before beat 0 (a score ``origin`` later than 0 s) becomes a pickup
+of whole bars whose tempo makes it last exactly that long, so bar 1 of the
+score is a bar line in a DAW.  Without a tempo map: 120 bpm in 4/4.
+"""
+
+from __future__ import annotations
+
+import math
+import os
+from dataclasses import dataclass
+
+import mido
+import numpy as np
+
+from ..errors import ParameterError
+from ..outputs import atomic_write
+from ..stream import MotorStream
+from . import register
+
+GM_SNARE = 38  # General MIDI acoustic snare
+DRUM_CHANNEL = 10  # General MIDI percussion channel (1-based; mido's channel 9)
+PPQ = 960
+NOTE_SECONDS = 0.05  # note length; cut short where the next impact comes sooner
+DEFAULT_BPM = 120.0  # used only when the stream has no tempo map
+DEFAULT_METER = (4, 4)
+MAX_TEMPO_US = 0xFFFFFF  # largest µs per quarter a set_tempo event can hold
+
+
+@dataclass(frozen=True)
+class VelocityCurve:
+    """Impact speed (rad/s) → MIDI velocity, logarithmic between two speeds.
+
+    velocity = 1 + 126 · ln(v / soft) / ln(loud / soft), rounded and clipped
+    to 1..127: ``soft`` rad/s and slower → 1, ``loud`` and faster → 127.  Equal
+    speed ratios give equal velocity steps, as loudness follows the log of the
+    impact energy.
+    """
+
+    soft: float = 0.3
+    loud: float = 12.0
+
+    def __post_init__(self) -> None:
+        if not (0 < self.soft < self.loud and math.isfinite(self.loud)):
+            raise ParameterError(
+                f"velocity curve needs 0 < soft < loud rad/s, got soft={self.soft!r}, "
+                f"loud={self.loud!r}"
+            )
+
+    def __call__(self, speeds) -> np.ndarray:
+        v = np.maximum(np.asarray(speeds, dtype=float), 1e-12)
+        x = 1 + 126 * np.log(v / self.soft) / math.log(self.loud / self.soft)
+        return np.clip(np.rint(x), 1, 127).astype(int)
+
+
+@dataclass(frozen=True)
+class MidiOptions:
+    """note: GM note number; channel: 1..16 (10 = GM drums); angle_cc: controller
+    number for the angle track (None: no track), sampled at ``cc_rate`` Hz."""
+
+    note: int = GM_SNARE
+    channel: int = DRUM_CHANNEL
+    ppq: int = PPQ
+    velocity: VelocityCurve = VelocityCurve()
+    angle_cc: int | None = None
+    cc_rate: float = 100.0
+    ramp_step: float = 0.125
+
+    def __post_init__(self) -> None:
+        _in_range("MIDI note", self.note, 0, 127)
+        _in_range("MIDI channel", self.channel, 1, 16)
+        _in_range("MIDI ticks per quarter", self.ppq, 24, 32767)
+        if self.angle_cc is not None:
+            _in_range("MIDI angle controller", self.angle_cc, 0, 119)
+        if not (math.isfinite(self.cc_rate) and 0 < self.cc_rate <= 1000):
+            raise ParameterError(f"MIDI cc rate must be in (0, 1000] Hz, got {self.cc_rate!r}")
+        if not (math.isfinite(self.ramp_step) and self.ramp_step > 0):
+            raise ParameterError(f"MIDI ramp step must be > 0 beats, got {self.ramp_step!r}")
+
+    @classmethod
+    def from_options(cls, options: dict) -> MidiOptions:
+        """From renderer options: midi_note, midi_channel, midi_ppq, midi_soft,
+        midi_loud, midi_cc, midi_cc_rate, midi_ramp_step."""
+        curve = VelocityCurve(options.get("midi_soft", 0.3), options.get("midi_loud", 12.0))
+        return cls(
+            note=options.get("midi_note", GM_SNARE),
+            channel=options.get("midi_channel", DRUM_CHANNEL),
+            ppq=options.get("midi_ppq", PPQ),
+            velocity=curve,
+            angle_cc=options.get("midi_cc"),
+            cc_rate=options.get("midi_cc_rate", 100.0),
+            ramp_step=options.get("midi_ramp_step", 0.125),
+        )
+
+
+def _in_range(name: str, value, lo: int, hi: int) -> None:
+    if not (isinstance(value, int) and not isinstance(value, bool) and lo <= value <= hi):
+        raise ParameterError(f"{name} must be an integer in {lo}..{hi}, got {value!r}")
+
+
+class TickMap:
+    """The file's stepped tempo map: segment i starts at tick ``ticks[i]``, tempo ``tempos[i]``."""
+
+    def __init__(self, ticks: np.ndarray, tempos: np.ndarray, ppq: int):
+        self.ticks, self.tempos, self.ppq = ticks, tempos, ppq
+        lengths = np.diff(ticks) * tempos[:-1] / (ppq * 1e6)
+        self.starts = np.concatenate([[0.0], np.cumsum(lengths)])  # seconds at segment starts
+
+    def to_ticks(self, seconds) -> np.ndarray:
+        """Nearest tick of each time (s), (k,) → (k,) int64."""
+        t = np.asarray(seconds, dtype=float)
+        i = np.clip(np.searchsorted(self.starts, t, side="right") - 1, 0, None)
+        exact = self.ticks[i] + (t - self.starts[i]) * self.ppq * 1e6 / self.tempos[i]
+        return np.rint(exact).astype(np.int64)
+
+
+def _pickup_beats(first_bar: float, lead_seconds: float) -> float:
+    """Whole bars before beat 0 long enough that their tempo fits a set_tempo event."""
+    bars = max(1, math.ceil(lead_seconds * 1e6 / (MAX_TEMPO_US * first_bar)))
+    return bars * first_bar
+
+
+def tempo_grid(tempo_map, options: MidiOptions):
+    """(TickMap, [(tick, µs)], [(tick, num, den)]) of the file for a score tempo map."""
+    ppq = options.ppq
+    if tempo_map is None:
+        tempo = round(60e6 / DEFAULT_BPM)
+        return TickMap(np.array([0]), np.array([tempo]), ppq), [(0, tempo)], [(0, *DEFAULT_METER)]
+    meters = tempo_map.meter_events()
+    first_bar = meters[0][1] * 4.0 / meters[0][2]
+    lead = float(tempo_map.seconds(0.0))  # clock time of beat 0
+    steps = [(b, round(60e6 / bpm)) for b, bpm in tempo_map.tempo_events(options.ramp_step)]
+    if lead > 0:
+        shift = _pickup_beats(first_bar, lead)
+        steps = [(0.0, round(lead * 1e6 / shift))] + [(b + shift, us) for b, us in steps]
+    else:
+        shift = -float(tempo_map.beats(0.0))
+        steps = [(b + shift, us) for b, us in steps]
+        steps = [(0.0, us) for b, us in steps if b <= 0][-1:] + [
+            (b, us) for b, us in steps if b > 0
+        ]
+    tempo_events = _dedupe([(round(b * ppq), us) for b, us in steps])
+    meter_events = [(round((b + shift) * ppq), n, d) for b, n, d in meters]
+    if shift > 0:  # the pickup bars are in the first meter
+        meter_events.insert(0, (0, *meters[0][1:]))
+    meter_events = [(0, n, d) for t, n, d in meter_events if t <= 0][-1:] + [
+        e for e in meter_events if e[0] > 0
+    ]
+    ticks = np.array([t for t, _ in tempo_events], dtype=np.int64)
+    tempos = np.array([us for _, us in tempo_events], dtype=float)
+    return TickMap(ticks, tempos, ppq), tempo_events, meter_events
+
+
+def _dedupe(events: list[tuple[int, int]]) -> list[tuple[int, int]]:
+    """One tempo per tick (the last wins) and no repeats of the current tempo."""
+    out: list[tuple[int, int]] = []
+    for tick, us in events:
+        if out and out[-1][0] == tick:
+            out.pop()
+        if not out or out[-1][1] != us:
+            out.append((tick, us))
+    return out
+
+
+def _track(events: list[tuple[int, int, mido.Message]], name: str) -> mido.MidiTrack:
+    """Absolute (tick, order, message) events → a track with delta times."""
+    track = mido.MidiTrack([mido.MetaMessage("track_name", name=name, time=0)])
+    now = 0
+    for tick, _, msg in sorted(events, key=lambda e: (e[0], e[1])):
+        track.append(msg.copy(time=int(tick - now)))
+        now = tick
+    track.append(mido.MetaMessage("end_of_track", time=0))
+    return track
+
+
+def _text(label: str) -> str:
+    return label.encode("latin-1", "replace").decode("latin-1")
+
+
+def _conductor(stream: MotorStream, grid) -> list:
+    tick_map, tempos, meters = grid
+    events = [(t, 0, mido.MetaMessage("set_tempo", tempo=int(us))) for t, us in tempos]
+    for t, n, d in meters:
+        events.append((t, 1, mido.MetaMessage("time_signature", numerator=n, denominator=d)))
+    marks = list(stream.markers)
+    for tick, m in zip(tick_map.to_ticks([m.time for m in marks]), marks, strict=True):
+        events.append((int(tick), 2, mido.MetaMessage("marker", text=_text(m.label))))
+    return events
+
+
+def _notes(stream: MotorStream, tick_map: TickMap, options: MidiOptions) -> list:
+    onsets = sorted(stream.onsets, key=lambda o: o.time)
+    if not onsets:
+        return []
+    times = np.array([o.time for o in onsets])
+    on = tick_map.to_ticks(times)
+    off = tick_map.to_ticks(times + NOTE_SECONDS)
+    off[:-1] = np.minimum(off[:-1], on[1:])
+    velocity = options.velocity([o.speed for o in onsets])
+    ch, note = options.channel - 1, options.note
+    events = []
+    # Ordering key 2i / 2i + 1 keeps on_i ≤ off_i ≤ on_(i+1) even when they share a tick.
+    for i, (a, b, v) in enumerate(zip(on.tolist(), off.tolist(), velocity.tolist(), strict=True)):
+        events.append((a, 2 * i, mido.Message("note_on", channel=ch, note=note, velocity=v)))
+        events.append((b, 2 * i + 1, mido.Message("note_off", channel=ch, note=note, velocity=0)))
+    return events
+
+
+def _angle_cc(stream: MotorStream, tick_map: TickMap, options: MidiOptions) -> list:
+    """The angle on 0..127 over the controller's joint range, sent when it changes."""
+    c = stream.controller
+    step = max(1, round(stream.rate / options.cc_rate))
+    angles = np.asarray(stream.angles[::step], dtype=float)
+    if not len(angles):
+        return []
+    values = np.clip(np.rint(127 * (angles - c.min_angle) / (c.max_angle - c.min_angle)), 0, 127)
+    keep = np.concatenate([[True], values[1:] != values[:-1]])
+    ticks = tick_map.to_ticks(np.flatnonzero(keep) * step / stream.rate)
+    ch = options.channel - 1
+    return [
+        (int(t), 0, mido.Message("control_change", channel=ch, control=options.angle_cc, value=v))
+        for t, v in zip(ticks.tolist(), values[keep].astype(int).tolist(), strict=True)
+    ]
+
+
+def build_midi(stream: MotorStream, options: MidiOptions | None = None) -> mido.MidiFile:
+    """The preview of ``stream`` as a mido.MidiFile (type 1)."""
+    options = options or MidiOptions()
+    grid = tempo_grid(stream.tempo_map, options)
+    tick_map = grid[0]
+    midi = mido.MidiFile(type=1, ticks_per_beat=options.ppq)
+    midi.tracks.append(_track(_conductor(stream, grid), _text(stream.name)))
+    midi.tracks.append(_track(_notes(stream, tick_map, options), "snare"))
+    if options.angle_cc is not None:
+        midi.tracks.append(_track(_angle_cc(stream, tick_map, options), "stick angle"))
+    return midi
+
+
+def save(stream: MotorStream, filename=None, file=None, options: MidiOptions | None = None):
+    """Write the preview to ``filename`` (atomically) or to a binary ``file`` object."""
+    midi = build_midi(stream, options)
+    if file is not None:
+        midi.save(file=file)
+        return
+    if not isinstance(filename, (str, os.PathLike)):
+        raise ParameterError("save() needs a filename or a file object")
+    with atomic_write(filename, "wb") as handle:
+        midi.save(file=handle)
+
+
+@register("midi", ".mid", "MIDI preview: a drum note per impact on the score's tempo and meters")
+def write(stream: MotorStream, path, options: dict) -> None:
+    save(stream, path, options=MidiOptions.from_options(options))

@@ -1,0 +1,208 @@
+"""MIDI preview read back with mido: onsets to one tick, tempo and meters, velocity."""
+
+import io
+import math
+
+import mido
+import numpy as np
+import pytest
+
+from drumc.errors import ParameterError
+from drumc.render import midi
+from drumc.render.midi import MidiOptions, VelocityCurve
+from drumc.stream import Controller, Marker, MotorStream, Onset
+from drumc.timing import MeterChange, TempoMap, TempoPoint
+
+
+def _stream(times, speeds=None, tempo_map=None, markers=(), angles=None):
+    speeds = speeds if speeds is not None else [3.0] * len(times)
+    onsets = tuple(
+        Onset(t, v, i, "single") for i, (t, v) in enumerate(zip(times, speeds, strict=True))
+    )
+    n = int(math.ceil((max(times, default=0) + 1) * 1000))
+    angles = np.zeros(n) if angles is None else angles
+    return MotorStream("piece", angles, onsets, markers, Controller(), tempo_map)
+
+
+def _read(stream, options=None):
+    buffer = io.BytesIO()
+    midi.save(stream, file=buffer, options=options)
+    buffer.seek(0)
+    return mido.MidiFile(file=buffer)
+
+
+def _absolute(file: mido.MidiFile):
+    """(seconds, message) for every message, summing mido's own tick2second deltas."""
+    now, out = 0.0, []
+    for msg in file:  # mido applies every set_tempo while merging the tracks
+        now += msg.time
+        out.append((now, msg))
+    return out
+
+
+def _tick_seconds(file, at_seconds):
+    """Length of one tick at a given time, from the file's own tempo events."""
+    tempo = 500000
+    for t, msg in _absolute(file):
+        if msg.type == "set_tempo" and t <= at_seconds + 1e-12:
+            tempo = msg.tempo
+    return tempo / file.ticks_per_beat / 1e6
+
+
+def _note_on_times(file):
+    return np.array([t for t, m in _absolute(file) if m.type == "note_on"])
+
+
+def _track_ticks(track, kind):
+    now, out = 0, []
+    for msg in track:
+        now += msg.time
+        if msg.type == kind:
+            out.append((now, msg))
+    return out
+
+
+RAMPED = TempoMap(
+    [
+        TempoPoint(0.0, 72.0),
+        TempoPoint(8.0, 72.0, ramp_to=96.0, until=24.0),
+        TempoPoint(40.0, 50.0),
+    ],
+    [MeterChange(1, 4, 4), MeterChange(3, 3, 4), MeterChange(7, 7, 8)],
+)
+
+
+@pytest.mark.parametrize(
+    "tempo_map",
+    [None, RAMPED, TempoMap(origin=2.5), TempoMap([TempoPoint(0.0, 90.0)], origin=31.7)],
+    ids=["default", "ramps", "origin", "long-origin"],
+)
+def test_read_back_gives_onsets_to_one_tick(tempo_map):
+    rng = np.random.default_rng(3)
+    times = np.sort(rng.uniform(0, 60, 300))
+    file = _read(_stream(times, tempo_map=tempo_map))
+    back = _note_on_times(file)
+    assert len(back) == len(times)
+    for t, b in zip(times, back, strict=True):
+        assert abs(b - t) <= _tick_seconds(file, t) * 1.0001
+
+
+def test_metric_positions_land_on_ticks():
+    beats = np.array([0.0, 1.0, 8.0, 9.5, 16.0, 24.0, 30.0])  # across the ramp and after
+    file = _read(_stream(RAMPED.seconds(beats), tempo_map=RAMPED))
+    ticks = np.array([t for t, _ in _track_ticks(file.tracks[1], "note_on")])
+    assert np.all(np.abs(ticks - beats * midi.PPQ) <= 1)
+
+
+def test_tempo_and_meter_events():
+    file = _read(_stream([1.0], tempo_map=RAMPED))
+    tempos = [
+        (t / midi.PPQ, mido.tempo2bpm(m.tempo))
+        for t, m in _track_ticks(file.tracks[0], "set_tempo")
+    ]
+    meters = [
+        (t / midi.PPQ, m.numerator, m.denominator)
+        for t, m in _track_ticks(file.tracks[0], "time_signature")
+    ]
+    # Bars 1-2 in 4/4 (8 beats), bars 3-6 in 3/4 (12 beats) -> 7/8 at beat 20.
+    assert meters == [(0.0, 4, 4), (8.0, 3, 4), (20.0, 7, 8)]
+    assert tempos[0] == (0.0, pytest.approx(72.0, abs=1e-3))
+    assert tempos[-1] == (40.0, pytest.approx(50.0, abs=1e-3))
+    ramp = [(b, bpm) for b, bpm in tempos if 8 <= b < 24]
+    assert len(ramp) == 128  # one step per 1/8 beat over 16 beats
+    assert all(72 < bpm < 96 for _, bpm in ramp) and np.all(np.diff([x for _, x in ramp]) > 0)
+    assert tempos[len(ramp) + 1] == (24.0, pytest.approx(96.0, abs=1e-3))
+    # The stepped ramp keeps the clock: beat 24 at the score's time to within a tick.
+    end = [t for t, m in _absolute(file) if m.type == "set_tempo"][len(ramp) + 1]
+    assert end == pytest.approx(RAMPED.seconds(24.0), abs=60 / 96 / midi.PPQ)
+
+
+def test_pickup_keeps_bar_one_on_a_bar_line():
+    tempo_map = TempoMap([TempoPoint(0.0, 60.0)], origin=2.5)
+    file = _read(_stream([0.5, 2.5, 3.5], tempo_map=tempo_map))
+    signatures = [t for t, _ in _track_ticks(file.tracks[0], "time_signature")]
+    assert signatures == [0, 4 * midi.PPQ]  # one 4/4 pickup bar, then the score's bar 1
+    tempos = [m.tempo for _, m in _track_ticks(file.tracks[0], "set_tempo")]
+    assert tempos == [625000, 1000000]  # 4 beats in 2.5 s, then 60 bpm
+    np.testing.assert_allclose(_note_on_times(file), [0.5, 2.5, 3.5], atol=1e-3)
+
+
+def test_no_tempo_map_means_120_bpm_in_4_4():
+    file = _read(_stream([0.5, 1.0]))
+    assert [m.tempo for _, m in _track_ticks(file.tracks[0], "set_tempo")] == [500000]
+    sig = [(m.numerator, m.denominator) for _, m in _track_ticks(file.tracks[0], "time_signature")]
+    assert sig == [(4, 4)]
+    assert [t for t, _ in _track_ticks(file.tracks[1], "note_on")] == [960, 1920]
+
+
+def test_velocity_curve():
+    curve = VelocityCurve(soft=0.5, loud=8.0)
+    # The geometric mean of soft and loud is the middle: 1 + 63 = 64.
+    np.testing.assert_array_equal(curve([0.1, 0.5, 2.0, 8.0, 100.0]), [1, 1, 64, 127, 127])
+    assert np.all(np.diff(curve(np.geomspace(0.5, 8.0, 50))) >= 0)
+    with pytest.raises(ParameterError, match="0 < soft < loud"):
+        VelocityCurve(soft=2.0, loud=1.0)
+
+
+def test_notes_carry_velocity_note_and_channel():
+    file = _read(_stream([0.1, 0.2, 0.3], speeds=[0.3, 2.0, 12.0]), MidiOptions(note=40))
+    ons = [m for _, m in _track_ticks(file.tracks[1], "note_on")]
+    assert [m.velocity for m in ons] == [1, 66, 127]  # 1 + 126·ln(2/0.3)/ln(40) = 65.6
+    assert {(m.note, m.channel) for m in ons} == {(40, 9)}
+    assert len(_track_ticks(file.tracks[1], "note_off")) == 3
+
+
+def test_close_impacts_keep_note_order():
+    # Two impacts inside one tick, then a buzz: every note_on is followed by its note_off.
+    file = _read(_stream([0.1, 0.1000001, 0.103, 0.106]))
+    kinds = [m.type for m in file.tracks[1] if m.type in ("note_on", "note_off")]
+    assert kinds == ["note_on", "note_off"] * 4
+
+
+def test_markers_at_note_starts():
+    markers = (Marker(0.25, "gravity_f", "note", 0), Marker(1.25, "prep", "prep", None))
+    file = _read(_stream([0.3], markers=markers))
+    found = [(t, m.text) for t, m in _absolute(file) if m.type == "marker"]
+    assert [text for _, text in found] == ["gravity_f", "prep"]
+    np.testing.assert_allclose([t for t, _ in found], [0.25, 1.25], atol=0.001)
+
+
+def test_angle_controller_track():
+    c = Controller()
+    angles = np.linspace(c.min_angle, c.max_angle, 2001)  # sample 2000 is sent (every 10th)
+    stream = _stream([0.5], angles=angles)
+    file = _read(stream, MidiOptions(angle_cc=16, cc_rate=100))
+    assert len(file.tracks) == 3
+    ccs = [(t, m) for t, m in _absolute(file) if m.type == "control_change"]
+    assert {m.control for _, m in ccs} == {16}
+    assert ccs[0][1].value == 0 and ccs[-1][1].value == 127
+    span = c.max_angle - c.min_angle
+    for t, m in ccs:
+        expected = 127 * (np.interp(t, stream.times, angles) - c.min_angle) / span
+        assert abs(m.value - expected) <= 1.5
+
+
+def test_bytes_are_deterministic_and_saved_atomically(tmp_path):
+    stream = _stream([0.1, 0.5, 0.9], tempo_map=RAMPED)
+    a, b = io.BytesIO(), io.BytesIO()
+    midi.save(stream, file=a)
+    midi.save(stream, file=b)
+    assert a.getvalue() == b.getvalue()
+    path = tmp_path / "piece.mid"
+    midi.write(stream, path, {"midi_note": 38})
+    assert path.read_bytes() == a.getvalue()
+    assert [p.name for p in tmp_path.iterdir()] == ["piece.mid"]
+
+
+@pytest.mark.parametrize(
+    "options, match",
+    [
+        ({"midi_channel": 17}, "channel must be an integer in 1..16"),
+        ({"midi_note": 128}, "note must be an integer in 0..127"),
+        ({"midi_cc": 120}, "controller must be an integer in 0..119"),
+        ({"midi_soft": 0}, "0 < soft < loud"),
+    ],
+)
+def test_bad_options(options, match):
+    with pytest.raises(ParameterError, match=match):
+        MidiOptions.from_options(options)
