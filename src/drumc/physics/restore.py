@@ -46,7 +46,9 @@ def fill_restore(angles: np.ndarray, times: np.ndarray, start: int, t_s: float,
     angles, times: (n,) rad and s; ``start`` is the first sample after the switch.
     """
     u = (times[start:] - t_s) / duration
-    tail = np.where(u < 1.0, path(np.clip(u, 0.0, 1.0)), target)
+    # The path is flat to ~1e-27 rad within 1e-9 of its end: a sample that lands on
+    # the end up to rounding gets the exact target.
+    tail = np.where(u < 1.0 - 1e-9, path(np.clip(u, 0.0, 1.0)), target)
     angles[start:] = tail
 
 
