@@ -141,3 +141,12 @@ def test_missing_file_is_a_drumc_error(tmp_path):
 def _write(path: Path, text: str) -> Path:
     path.write_text(text)
     return path
+
+
+def test_conclusion_in_plain_words(thesis_report):
+    text = thesis_report["conclusion"]
+    assert "no significant difference from guessing" in text
+    assert "not evidence that listeners cannot tell the two apart" in text
+    assert "better than chance" in text  # pooled binomial, p = 0.026
+    assert "listener-level t-test" in text  # the two chance tests disagree
+    assert "indistinguishability is not established" in text

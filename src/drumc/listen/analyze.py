@@ -13,10 +13,8 @@ from scipy import stats
 
 from ..errors import ParameterError
 from . import stats as lstats
+from .report import conclusion
 from .responses import Trials
-
-ALPHA = 0.05
-POWER = 0.8
 
 
 def analyze(
@@ -30,7 +28,7 @@ def analyze(
     incorrect = np.bincount(index, weights=~trials.correct).astype(int)
     correct_total = int(trials.correct.sum())
     welch, sim = lstats.thesis_welch(incorrect, heard, runs=runs, seed=seed)
-    return {
+    report = {
         "participants": _per_participant(trials, ids, index, heard, incorrect),
         "trials": len(trials),
         "incorrect": _summary(incorrect) | {"proportion": float(incorrect.sum() / len(trials))},
@@ -44,6 +42,7 @@ def analyze(
         "equivalence": _tost_dict(lstats.tost_proportion(correct_total, len(trials), *bounds)),
         "trials_needed": _needed_dict(lstats.tost_trials_needed(*bounds), heard),
     }
+    return report | {"conclusion": conclusion(report)}
 
 
 def _summary(values) -> dict:

@@ -13,7 +13,7 @@ def format_report(r: dict) -> str:
         _correlations(r),
         _thesis_test(r),
         _sound_tests(r),
-        _verdict(r),
+        "Conclusion: " + conclusion(r),
     ]
     return "\n\n".join(parts) + "\n"
 
@@ -102,29 +102,51 @@ def _sound_tests(r) -> str:
     )
 
 
-def _verdict(r) -> str:
-    b, e = r["binomial"], r["equivalence"]
-    lo, hi = e["bounds"]
+def conclusion(r: dict) -> str:
+    """The plain-words reading of an analysis report."""
+    parts = [
+        _thesis_verdict(r["welch"]),
+        _binomial_verdict(r["binomial"]),
+        _clustering(r),
+        _equivalence_verdict(r["equivalence"]),
+    ]
+    return " ".join(p for p in parts if p)
+
+
+def _thesis_verdict(w) -> str:
+    if w["p"] < ALPHA:
+        return f"The thesis's test finds a significant difference from guessing (p = {w['p']:.4f})."
+    return (
+        f"The thesis's test finds no significant difference from guessing (p = {w['p']:.4f}). "
+        "That is not evidence that listeners cannot tell the two apart: a small test misses "
+        "real differences, and only an equivalence test can support such a claim."
+    )
+
+
+def _binomial_verdict(b) -> str:
     if b["p"] < ALPHA:
         side = "better" if b["proportion_correct"] > 0.5 else "worse"
-        first = f"Listeners told human from drumc {side} than chance (binomial p = {b['p']:.4f})."
-    else:
-        first = (
-            "The listeners' accuracy did not differ significantly from chance. That alone "
-            "is not evidence that the strokes are indistinguishable: a small test fails "
-            "to find real differences too."
+        return (
+            f"Pooled over all trials, listeners told the human from drumc {side} than "
+            f"chance (exact binomial p = {b['p']:.4f})."
         )
+    return (
+        f"Pooled over all trials, accuracy did not differ significantly from chance "
+        f"(exact binomial p = {b['p']:.4f})."
+    )
+
+
+def _equivalence_verdict(e) -> str:
+    lo, hi = e["bounds"]
     if e["equivalent"]:
-        second = (
-            f"The equivalence test does support accuracy between {lo} and {hi}: the "
-            "listeners were, within those bounds, at chance."
+        return (
+            f"The equivalence test shows accuracy between {lo} and {hi} (p = {e['p']:.4f}): "
+            "within those bounds, listeners were at chance."
         )
-    else:
-        second = (
-            f"The equivalence test does not show accuracy within {lo}..{hi}, so "
-            "indistinguishability is not established."
-        )
-    return "Conclusion: " + " ".join([first, _clustering(r), second]).replace("  ", " ")
+    return (
+        f"The equivalence test does not show accuracy within {lo}..{hi} (p = {e['p']:.4f}), "
+        "so indistinguishability is not established."
+    )
 
 
 def _clustering(r) -> str:
