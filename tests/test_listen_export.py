@@ -300,3 +300,15 @@ def test_json_plan_equals_toml_plan(tmp_path):
     (tmp_path / "plan.json").write_text(json.dumps(plan))
     export(tmp_path / "plan.json", tmp_path / "json")
     assert read_key(tmp_path / "toml") == read_key(tmp_path / "json")
+
+
+def test_stereo_recordings_beside_a_rendering_get_a_note(tmp_path):
+    sf.write(tmp_path / "h0.wav", 0.1 * bounces([0.1], [1], 0, channels=2), RATE)
+    (tmp_path / "hits.csv").write_text("time_s,speed_rad_s\n0.2,3.0\n")
+    body = (
+        '[[pair]]\nid = "x"\nstroke_type = "g"\nhuman = "h0.wav"\nrobot = { onsets = "hits.csv" }\n'
+    )
+    summary = export(write_plan(tmp_path, body, participants=2), tmp_path / "out")
+    assert any("stereo" in n for n in summary.notes)
+    audio, _ = sf.read(tmp_path / "out/P01/trial01-A.wav")
+    assert audio.shape[1] == 2

@@ -179,6 +179,12 @@ def _notes(plan: Plan, stimuli) -> tuple[str, ...]:
             f"{plan.participants} participants is odd: in every pair the human "
             "is at A one time more (or less) often than at B"
         )
+    rendered = [p.id for p in plan.pairs if p.robot.kind != "wav"]
+    if rendered and stimuli[rendered[0], "robot"].audio.shape[1] > 1:
+        notes.append(
+            "drumc's renderings are mono, copied to every channel of the stereo "
+            "recordings; a stereo image can give the answer away (prefer mono)"
+        )
     for pair in plan.pairs:
         a, b = stimuli[pair.id, "human"].audio, stimuli[pair.id, "robot"].audio
         if len(a) != len(b):
