@@ -13,7 +13,7 @@ import sys
 from . import __version__
 from .errors import DrumcError
 
-COMMANDS = ("stroke", "listen_test", "check", "build")
+COMMANDS = ("stroke", "listen_test", "check", "build", "plot")
 
 
 def build_parser() -> argparse.ArgumentParser:

@@ -13,7 +13,7 @@ from dataclasses import dataclass
 
 from ..stream import MotorStream
 
-RENDERER_MODULES = ("controller", "midi", "audio")
+RENDERER_MODULES = ("controller", "midi", "audio", "plot")
 
 
 @dataclass(frozen=True)

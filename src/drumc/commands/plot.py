@@ -1,0 +1,109 @@
+"""``drumc plot TARGET``: the angle with its impacts and the grip below (thesis Figs. 24-28).
+
+TARGET is a library stroke name or a score file; for a score, ``--notes`` or
+``--start``/``--end`` pick a window.  The file type follows ``-o``'s suffix
+(.png or .svg).  Needs the ``plot`` extra (matplotlib).
+"""
+
+from __future__ import annotations
+
+import os
+from pathlib import Path
+
+from .. import library
+from ..errors import ParameterError
+from ..render import plot
+
+
+def register(subparsers) -> None:
+    parser = subparsers.add_parser(
+        "plot",
+        help="plot a library stroke or a score: angle, impacts and grip (PNG/SVG)",
+        description="Plot TARGET, a library stroke name or a score file (.drum): the stick "
+        "angle with the impacts marked and, below, the thumb's grip acceleration, like the "
+        "thesis's Figs. 24-28. For a score, --notes or --start/--end select a window. "
+        "Needs matplotlib (pip install 'drumc[plot]').",
+    )
+    parser.add_argument(
+        "target",
+        metavar="TARGET",
+        help=f"a score file, or a library stroke: {', '.join(library.RDP_STROKES)}",
+    )
+    parser.add_argument(
+        "-o",
+        "--output",
+        metavar="FILE",
+        help="image to write, .png or .svg (default: TARGET's name + .png in this folder)",
+    )
+    parser.add_argument(
+        "--notes",
+        metavar="A-B",
+        help="score notes A to B inclusive, numbered as in 'drumc check --timeline' (or one: A)",
+    )
+    parser.add_argument("--start", type=float, metavar="S", help="window start, s")
+    parser.add_argument("--end", type=float, metavar="S", help="window end, s")
+    parser.add_argument("--title", help="figure title (default: the stroke or score name)")
+    parser.set_defaults(run=run)
+
+
+def _is_score(target: str) -> bool:
+    return target.endswith(".drum") or os.path.isfile(target) or os.sep in target
+
+
+def parse_notes(text: str) -> tuple[int, int]:
+    """``A-B`` or ``A`` → (A, B), note indices with A <= B."""
+    first, _, last = text.partition("-")
+    try:
+        a, b = int(first), int(last or first)
+    except ValueError:
+        raise ParameterError(f"--notes expects A-B or A (note numbers), got {text!r}") from None
+    if not 0 <= a <= b:
+        raise ParameterError(f"--notes needs 0 <= A <= B, got {text!r}")
+    return a, b
+
+
+def note_window(compilation, first: int, last: int) -> tuple[float, float]:
+    """Seconds from the start of note ``first`` to the end of note ``last``."""
+    rate = compilation.stream.rate
+    spans = [
+        s for s in compilation.assembly.segments if s.kind == "note" and first <= s.note <= last
+    ]
+    if not spans:
+        count = len(compilation.program.notes)
+        raise ParameterError(f"--notes {first}-{last}: the score has notes 0..{count - 1}")
+    return spans[0].start / rate, spans[-1].stop / rate
+
+
+def _plot_score(args, output: Path) -> Path:
+    from ..compiler import compile_file_full
+
+    compilation = compile_file_full(args.target)
+    start, end = args.start, args.end
+    if args.notes:
+        lo, hi = note_window(compilation, *parse_notes(args.notes))
+        start = lo if start is None else start
+        end = hi if end is None else end
+    return plot.plot_stream(
+        compilation.stream,
+        output,
+        grip=plot.compilation_grip(compilation),
+        start=start,
+        end=end,
+        floor=compilation.assembly.floor,
+        title=args.title,
+    )
+
+
+def run(args) -> int:
+    score = _is_score(args.target)
+    name = Path(args.target).name.removesuffix(".drum") if score else args.target
+    output = Path(args.output) if args.output else Path(f"{name}.png")
+    if score:
+        written = _plot_score(args, output)
+    else:
+        if args.notes or args.start is not None or args.end is not None:
+            raise ParameterError("--notes, --start and --end apply to scores, not to a stroke")
+        result = library.simulate(library.stroke(args.target))
+        written = plot.plot_stroke(result, output, title=args.title or args.target)
+    print(f"wrote {written}")
+    return 0

@@ -1,0 +1,212 @@
+"""Plots in the style of the thesis's Figs. 24-28: the angle with its impacts, the grip below.
+
+matplotlib is an optional extra (``pip install 'drumc[plot]'``); it is imported
+only when a plot is drawn, and its absence is one clear DrumcError.  Figures
+are drawn on the Agg canvas without pyplot, so nothing needs a display and no
+global figure state leaks between calls.  The file type follows the suffix:
+``.png`` or ``.svg``.
+"""
+
+from __future__ import annotations
+
+import os
+from pathlib import Path
+
+import numpy as np
+
+from ..errors import DrumcError, ParameterError
+from ..outputs import atomic_path
+from ..stream import MotorStream
+from . import register
+
+FORMATS = (".png", ".svg")
+FIGURE_SIZE = (10.0, 6.0)  # inches
+DPI = 120
+MAX_POINTS = 4000  # longer curves are drawn as a per-bin min/max envelope
+MAX_LABELS = 40  # note names are written only when this few markers are in view
+LABEL_GAP = 0.012  # fraction of the window between two written note names
+INSTALL_HINT = "pip install 'drumc[plot]'"
+
+
+def _matplotlib():
+    """The ``matplotlib.figure`` and Agg canvas modules, or a DrumcError saying how to get them."""
+    try:
+        import matplotlib
+        from matplotlib.backends import backend_agg
+        from matplotlib.figure import Figure
+    except ImportError:
+        raise DrumcError(
+            "plotting needs matplotlib, which is not installed", hint=INSTALL_HINT
+        ) from None
+    return matplotlib, Figure, backend_agg.FigureCanvasAgg
+
+
+def envelope(t: np.ndarray, y: np.ndarray, max_points: int = MAX_POINTS):
+    """A curve thinned for drawing: (m,) times and values keeping each bin's min and max."""
+    n = len(y)
+    if n <= max_points:
+        return t, y
+    bins = max_points // 2
+    size = -(-n // bins)
+    pad = bins * size - n
+    yy = np.concatenate([y, np.full(pad, y[-1])]).reshape(bins, size)
+    tt = np.concatenate([t, np.full(pad, t[-1])]).reshape(bins, size)
+    lo, hi = yy.argmin(axis=1), yy.argmax(axis=1)
+    first, second = np.minimum(lo, hi), np.maximum(lo, hi)
+    rows = np.arange(bins)
+    times = np.stack([tt[rows, first], tt[rows, second]], axis=1).reshape(-1)
+    values = np.stack([yy[rows, first], yy[rows, second]], axis=1).reshape(-1)
+    return times, values
+
+
+def _check_suffix(path) -> str:
+    suffix = Path(path).suffix.lower()
+    if suffix not in FORMATS:
+        raise ParameterError(
+            f"plot file must end in {' or '.join(FORMATS)}, got {os.fspath(path)!r}"
+        )
+    return suffix
+
+
+def _figure(title: str, with_grip: bool):
+    matplotlib, Figure, Canvas = _matplotlib()
+    fig = Figure(figsize=FIGURE_SIZE, dpi=DPI, layout="constrained")
+    Canvas(fig)
+    top, bottom = fig.subplots(2, 1, sharex=True, height_ratios=(2, 1))
+    top.set_title(title)
+    top.set_ylabel("stick angle (rad)")
+    bottom.set_xlabel("time (s)")
+    bottom.set_ylabel("thumb acceleration (m/s²)" if with_grip else "impact speed (rad/s)")
+    for ax in (top, bottom):
+        ax.grid(True, alpha=0.3)
+    return fig, top, bottom
+
+
+def _draw_angle(ax, t, angles, impact_times, floor: float | None) -> None:
+    ax.plot(*envelope(t, angles), color="tab:blue", linewidth=0.9, label="angle")
+    if floor is not None and np.isfinite(floor):
+        ax.axhline(floor, color="0.4", linestyle="--", linewidth=0.8, label="drumhead")
+    if len(impact_times):
+        y = (
+            floor
+            if floor is not None and np.isfinite(floor)
+            else np.interp(impact_times, t, angles)
+        )
+        ax.plot(
+            impact_times,
+            np.broadcast_to(y, np.shape(impact_times)),
+            "v",
+            color="tab:red",
+            markersize=4,
+            label=f"impacts ({len(impact_times)})",
+        )
+    ax.legend(loc="upper right", fontsize="small")
+
+
+def _draw_lower(ax, t, grip, impact_times, impact_speeds) -> None:
+    if grip is not None:
+        ax.plot(*envelope(t, grip), color="tab:green", linewidth=0.9)
+    elif len(impact_times):
+        ax.vlines(impact_times, 0, impact_speeds, color="tab:red", linewidth=0.8)
+        ax.set_ylim(bottom=0)
+
+
+def save_figure(fig, path) -> Path:
+    """Write ``fig`` to ``path`` (.png or .svg) atomically, without time stamps in the file."""
+    suffix = _check_suffix(path)
+    matplotlib = _matplotlib()[0]
+    metadata = {"Date": None} if suffix == ".svg" else {}
+    with matplotlib.rc_context({"svg.hashsalt": "drumc"}), atomic_path(path) as tmp:
+        fig.savefig(tmp, format=suffix[1:], metadata=metadata)
+    return Path(path)
+
+
+def plot_stroke(result, path, title: str = "stroke") -> Path:
+    """Angle (with impacts on the drumhead line) and grip a_ext(t) of one StrokeResult."""
+    _check_suffix(path)
+    fig, top, bottom = _figure(title, with_grip=True)
+    t = np.arange(len(result.angles)) / result.rate
+    _draw_angle(top, t, result.angles, result.impact_times, result.floor)
+    _draw_lower(bottom, t, result.grip, result.impact_times, result.impact_speeds)
+    return save_figure(fig, path)
+
+
+def _window(stream: MotorStream, start: float | None, end: float | None) -> slice:
+    lo = 0 if start is None else max(0, int(np.floor(start * stream.rate)))
+    hi = (
+        len(stream.angles)
+        if end is None
+        else min(len(stream.angles), int(np.ceil(end * stream.rate)) + 1)
+    )
+    if hi - lo < 2:
+        raise ParameterError(
+            f"plot window {start}..{end} s holds no samples of the {stream.duration:g} s stream"
+        )
+    return slice(lo, hi)
+
+
+def _draw_markers(ax, stream: MotorStream, t0: float, t1: float) -> None:
+    marks = [m for m in stream.markers if t0 <= m.time <= t1 and m.kind != "rest"]
+    for m in marks:
+        ax.axvline(m.time, color="0.6", linestyle=":", linewidth=0.7)
+    if len(marks) > MAX_LABELS:
+        return
+    last = -np.inf
+    for m in marks:
+        # Labels closer than LABEL_GAP of the window would print over each other.
+        if m.time - last >= LABEL_GAP * (t1 - t0):
+            ax.annotate(
+                m.label,
+                (m.time, 1.0),
+                xycoords=("data", "axes fraction"),
+                rotation=90,
+                va="top",
+                ha="right",
+                fontsize="x-small",
+                color="0.35",
+            )
+            last = m.time
+
+
+def plot_stream(
+    stream: MotorStream,
+    path,
+    *,
+    grip: np.ndarray | None = None,
+    start: float | None = None,
+    end: float | None = None,
+    floor: float | None = None,
+    title: str | None = None,
+) -> Path:
+    """A stream (or its window ``start``..``end`` s): angle, impacts, note starts; below, the
+    grip (n,) m/s² if given, else the impact speeds."""
+    _check_suffix(path)
+    window = _window(stream, start, end)
+    t = stream.times[window]
+    onsets = [o for o in stream.onsets if t[0] <= o.time <= t[-1]]
+    times = np.array([o.time for o in onsets])
+    speeds = np.array([o.speed for o in onsets])
+    fig, top, bottom = _figure(title or stream.name, with_grip=grip is not None)
+    _draw_angle(top, t, stream.angles[window], times, floor)
+    _draw_markers(top, stream, t[0], t[-1])
+    _draw_lower(bottom, t, None if grip is None else grip[window], times, speeds)
+    return save_figure(fig, path)
+
+
+def compilation_grip(compilation) -> np.ndarray:
+    """The thumb acceleration along a compiled stream, (n,) m/s² (0 outside notes)."""
+    stream = compilation.stream
+    grip = np.zeros(len(stream.angles))
+    phrases = {p.note.index: p for p in compilation.phrases}
+    for seg in compilation.assembly.segments:
+        if seg.kind == "note" and seg.note in phrases:
+            source = phrases[seg.note].result.grip[: seg.stop - seg.start]
+            grip[seg.start : seg.start + len(source)] = source
+    return grip
+
+
+@register("plot", ".png", "plot of the angle with impacts and note starts (PNG)", extra="plot")
+def write(stream: MotorStream, path, options: dict) -> None:
+    # The stream alone knows neither the drumhead angle nor the grip: impacts are
+    # marked on the curve and the lower panel shows their speeds.
+    plot_stream(stream, path)

@@ -1,0 +1,129 @@
+"""Plots: valid PNG/SVG files, envelope thinning, the command, and a missing matplotlib."""
+
+import sys
+import xml.etree.ElementTree as ET
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from drumc import cli
+from drumc.errors import DrumcError, ParameterError
+from drumc.physics.spec import SigmoidStroke, StrokeResult
+from drumc.render import load_all, plot
+from drumc.stream import Controller, Marker, MotorStream, Onset
+
+PNG_MAGIC = b"\x89PNG\r\n\x1a\n"
+EXAMPLES = Path(__file__).resolve().parent.parent / "scores" / "examples"
+
+
+def _result():
+    t = np.arange(1500) / 1000
+    angles = -0.2623 + 0.3 * np.abs(np.cos(2 * np.pi * t))
+    return StrokeResult(
+        angles=angles,
+        impact_times=np.array([0.25, 0.75, 1.25]),
+        impact_speeds=np.array([3.0, 2.0, 1.0]),
+        grip=np.where(t < 0.5, 150.0, 0.0),
+        spec=SigmoidStroke(),
+        floor=-0.2623,
+    )
+
+
+def _stream(n=3000):
+    onsets = (Onset(0.5, 3.0, 0, "single"), Onset(2.0, 1.0, 1, "gravity_pp"))
+    markers = (Marker(0.4, "single", "note", 0), Marker(1.9, "gravity_pp", "note", 1))
+    return MotorStream("piece", np.sin(np.arange(n) / 300) * 0.2, onsets, markers, Controller())
+
+
+def _is_svg(path):
+    return ET.parse(path).getroot().tag.endswith("svg")
+
+
+def test_stroke_plot_png_and_svg(tmp_path):
+    import matplotlib.image
+
+    png = plot.plot_stroke(_result(), tmp_path / "s.png", title="test")
+    assert png.read_bytes()[:8] == PNG_MAGIC
+    height, width = matplotlib.image.imread(png).shape[:2]
+    assert (width, height) == (1200, 720)
+    assert _is_svg(plot.plot_stroke(_result(), tmp_path / "s.svg"))
+
+
+def test_svg_is_reproducible(tmp_path):
+    a = plot.plot_stroke(_result(), tmp_path / "a.svg").read_bytes()
+    b = plot.plot_stroke(_result(), tmp_path / "b.svg").read_bytes()
+    assert a == b
+
+
+def test_stream_plot_window_and_grip(tmp_path):
+    stream = _stream()
+    grip = np.linspace(0, 100, 3000)
+    path = plot.plot_stream(stream, tmp_path / "w.png", grip=grip, start=0.3, end=1.0)
+    assert path.read_bytes()[:8] == PNG_MAGIC
+    with pytest.raises(ParameterError, match="holds no samples"):
+        plot.plot_stream(stream, tmp_path / "x.png", start=10.0, end=11.0)
+
+
+def test_envelope_keeps_extremes_and_order():
+    rng = np.random.default_rng(0)
+    y = rng.normal(size=100_003)
+    t = np.arange(len(y)) / 1000
+    tt, yy = plot.envelope(t, y)
+    assert len(yy) <= plot.MAX_POINTS
+    assert yy.max() == y.max() and yy.min() == y.min()
+    assert np.all(np.diff(tt) >= 0)
+    short_t, short_y = plot.envelope(t[:100], y[:100])
+    assert np.array_equal(short_y, y[:100])
+
+
+def test_bad_suffix(tmp_path):
+    with pytest.raises(ParameterError, match=r"\.png or \.svg"):
+        plot.plot_stroke(_result(), tmp_path / "s.jpg")
+
+
+@pytest.fixture
+def no_matplotlib(monkeypatch):
+    for name in (
+        "matplotlib",
+        "matplotlib.figure",
+        "matplotlib.backends",
+        "matplotlib.backends.backend_agg",
+    ):
+        monkeypatch.setitem(sys.modules, name, None)  # import now raises ImportError
+
+
+def test_missing_matplotlib_is_one_clear_error(tmp_path, no_matplotlib, capsys):
+    with pytest.raises(DrumcError, match="needs matplotlib") as info:
+        plot.plot_stroke(_result(), tmp_path / "s.png")
+    assert "pip install 'drumc[plot]'" in info.value.format()
+    assert cli.main(["plot", "single", "-o", str(tmp_path / "s.png")]) == 2
+    err = capsys.readouterr().err
+    assert "error: plotting needs matplotlib" in err and "Traceback" not in err
+    assert not list(tmp_path.iterdir())
+
+
+def test_command_plots_a_library_stroke(tmp_path, capsys):
+    out = tmp_path / "single.svg"
+    assert cli.main(["plot", "single", "-o", str(out)]) == 0
+    assert _is_svg(out) and f"wrote {out}" in capsys.readouterr().out
+
+
+def test_command_plots_a_note_range_of_a_score(tmp_path, capsys):
+    out = tmp_path / "bars.png"
+    assert cli.main(["plot", str(EXAMPLES / "bars.drum"), "--notes", "0-1", "-o", str(out)]) == 0
+    assert out.read_bytes()[:8] == PNG_MAGIC
+    assert cli.main(["plot", str(EXAMPLES / "bars.drum"), "--notes", "500", "-o", str(out)]) == 2
+    assert "--notes 500-500: the score has notes 0.." in capsys.readouterr().err
+
+
+def test_command_rejects_windows_for_strokes(tmp_path, capsys):
+    assert cli.main(["plot", "single", "--start", "1", "-o", str(tmp_path / "a.png")]) == 2
+    assert "apply to scores" in capsys.readouterr().err
+
+
+def test_registered_as_an_extra(tmp_path):
+    renderer = load_all()["plot"]
+    assert (renderer.suffix, renderer.extra) == (".png", "plot")
+    renderer.write(_stream(), tmp_path / "piece.png", {})
+    assert (tmp_path / "piece.png").read_bytes()[:8] == PNG_MAGIC
