@@ -33,6 +33,9 @@ Preparations
 
 from __future__ import annotations
 
+import contextlib
+import functools
+import gc
 import math
 from dataclasses import dataclass
 
@@ -97,10 +100,16 @@ def min_prep_seconds(distance: float, controller: Controller) -> float:
     )
 
 
+@functools.lru_cache(maxsize=1024)
 def prep_curve(a: float, b: float, length: int) -> np.ndarray:
-    """(length,) samples of a minimum-jerk move from ``a`` (just before) to ``b`` (last)."""
+    """(length,) samples of a minimum-jerk move from ``a`` (just before) to ``b`` (last).
+
+    Cached, since scores repeat the same moves; the array is read-only.
+    """
     u = np.arange(1, length + 1) / length
-    return a + (b - a) * (u**3 * (10 - 15 * u + 6 * u * u))
+    curve = a + (b - a) * (u**3 * (10 - 15 * u + 6 * u * u))
+    curve.flags.writeable = False
+    return curve
 
 
 def assemble(phrases: tuple[Phrase, ...], program: Program) -> Assembly:
@@ -169,6 +178,22 @@ def _resolve_overlaps(items: list[_Item], rate: int) -> None:
     raise_collected(errors)
 
 
+@contextlib.contextmanager
+def _gc_paused():
+    """Pause the cyclic garbage collector while building many small objects.
+
+    Assembly creates a few objects per note and no reference cycles; with the
+    collector running, its generation scans make a 100k-note score quadratic.
+    """
+    was_enabled = gc.isenabled()
+    gc.disable()
+    try:
+        yield
+    finally:
+        if was_enabled:
+            gc.enable()
+
+
 class _Builder:
     """Walks the sorted items once, appending sample pieces and segments."""
 
@@ -181,12 +206,18 @@ class _Builder:
         self.onsets: list[Onset] = []
         self.markers: list[Marker] = []
         self.errors: list[DrumcError] = []
+        # Keyed by id(); the result is stored alongside so the id stays valid.
+        self.impact_lists: dict[int, tuple[object, list[tuple[float, float]]]] = {}
         self.pos = 0
         self.angle = program.rest_angle
         self.free_from = 0  # earliest sample a preparation may start
         self.owner: tuple[str, Span | None] = ("start", None)
 
     def run(self, items: list[_Item], floor: float) -> Assembly:
+        with _gc_paused():
+            return self._run(items, floor)
+
+    def _run(self, items: list[_Item], floor: float) -> Assembly:
         limit = int(MAX_DURATION_S * self.rate)
         for item in items:
             if item.stop > limit:
@@ -222,13 +253,14 @@ class _Builder:
     def _prep_length(self, item: _Item, available: int) -> int | None:
         need = math.ceil(min_prep_seconds(item.first - self.angle, self.controller) * self.rate)
         if need > available:
+            ms, c = 1000 / self.rate, self.controller
             self.errors.append(
                 SourceError(
                     f"not enough time to prepare '{item.label}': moving the stick from "
-                    f"{self.angle:.4f} to {item.first:.4f} rad needs at least {need} ms within the "
-                    f"controller's limits (max_speed {self.controller.max_speed:g} rad/s, "
-                    f"max_accel {self.controller.max_accel:g} rad/s²), but only "
-                    f"{max(available, 0)} ms are free",
+                    f"{self.angle:.4f} to {item.first:.4f} rad needs at least {need * ms:g} ms "
+                    f"within the controller's limits (max_speed {c.max_speed:g} rad/s, "
+                    f"max_accel {c.max_accel:g} rad/s²), but only "
+                    f"{max(available, 0) * ms:g} ms are free",
                     item.span,
                     hint="start it later, shorten the note before it, or compose a rest",
                 )
@@ -288,11 +320,20 @@ class _Builder:
         length = item.stop - item.start
         t0 = item.start / self.rate
         self.markers.append(Marker(t0, note.stroke, "note", note.index, note.span))
-        keep = result.impact_times < length / self.rate
-        for t, v in zip(result.impact_times[keep], result.impact_speeds[keep], strict=True):
-            self.onsets.append(Onset(t0 + float(t), float(v), note.index, note.stroke, note.span))
+        for t, v in self._impacts(result):
+            if t >= length / self.rate:
+                break
+            self.onsets.append(Onset(t0 + t, v, note.index, note.stroke, note.span))
         self._append(result.angles[:length], "note", note.stroke, note.span, note.index)
         self.owner = (note.stroke, note.span)
+
+    def _impacts(self, result) -> list[tuple[float, float]]:
+        """(time, speed) pairs of a phrase as floats, converted once per distinct phrase."""
+        key = id(result)
+        if key not in self.impact_lists:
+            pairs = zip(result.impact_times.tolist(), result.impact_speeds.tolist(), strict=True)
+            self.impact_lists[key] = (result, list(pairs))
+        return self.impact_lists[key][1]
 
     @staticmethod
     def _note_index(item: _Item) -> int | None:

@@ -69,14 +69,14 @@ def check(assembly: Assembly) -> Verdict:
     theta = stream.angles
     if len(theta) == 0:
         return Verdict(assembly.floor, 0.0, 0.0, 0.0, 0.0, c.max_speed, c.max_accel, ())
-    owners = _owners(assembly.segments, len(theta))
+    starts = np.array([s.start for s in assembly.segments], dtype=int)
     speed = np.abs(np.diff(theta)) * c.rate
     accel = np.abs(np.diff(theta, 2)) * c.rate**2
     accel[_near_impacts(stream, len(accel))] = 0.0
     joins = np.zeros(len(speed), dtype=bool)
-    starts = np.array([s.start for s in assembly.segments[1:]], dtype=int)
-    joins[starts[(starts > 0) & (starts <= len(speed))] - 1] = True
-    report = _Reporter(assembly, owners)
+    inner = starts[(starts > 0) & (starts <= len(speed))]
+    joins[inner - 1] = True
+    report = _Reporter(assembly, starts)
     if math.isfinite(assembly.floor):
         report.low(theta < assembly.floor - ANGLE_TOLERANCE, theta, "floor", assembly.floor)
     report.low(theta < c.min_angle - ANGLE_TOLERANCE, theta, "min_angle", c.min_angle)
@@ -108,10 +108,9 @@ def verify(assembly: Assembly) -> Verdict:
     return verdict
 
 
-def _owners(segments: tuple[Segment, ...], n: int) -> np.ndarray:
-    """(n,) index of the segment owning each sample."""
-    lengths = np.array([s.stop - s.start for s in segments], dtype=int)
-    return np.repeat(np.arange(len(segments)), lengths)[:n]
+def _owner_of(starts: np.ndarray, samples: np.ndarray) -> np.ndarray:
+    """Index of the segment owning each sample index in ``samples``."""
+    return np.searchsorted(starts, samples, side="right") - 1
 
 
 def _near_impacts(stream, n_accel: int) -> np.ndarray:
@@ -129,10 +128,11 @@ def _near_impacts(stream, n_accel: int) -> np.ndarray:
 class _Reporter:
     """Turns violation masks into one SafetyError per (check, score item)."""
 
-    def __init__(self, assembly: Assembly, owners: np.ndarray):
+    def __init__(self, assembly: Assembly, starts: np.ndarray):
         self.segments = assembly.segments
         self.rate = assembly.stream.rate
-        self.owners = owners
+        self.starts = starts
+        self.n = len(assembly.stream.angles)
         self.errors: list[SafetyError] = []
 
     def low(self, mask, theta, what, bound) -> None:
@@ -177,7 +177,7 @@ class _Reporter:
         idx = np.flatnonzero(mask)
         if idx.size == 0:
             return []
-        seg_ids = self.owners[np.minimum(idx + offset, len(self.owners) - 1)]
+        seg_ids = _owner_of(self.starts, np.minimum(idx + offset, self.n - 1))
         worst: dict[tuple, tuple[Segment, int]] = {}
         for seg_id in np.unique(seg_ids):
             members = idx[seg_ids == seg_id]
