@@ -1,0 +1,99 @@
+"""`drumc stroke` run as a real subprocess."""
+
+import csv
+import subprocess
+import sys
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from drumc import library
+from drumc.physics.engine import simulate
+from drumc.physics.profiles import Constant, Curve, Pulse, Sum
+from drumc.physics.spec import BounceStroke, OscillatorStroke, Restore
+from drumc.physics.stick import Drum
+
+ENTRY = "import sys; from drumc.cli import main; sys.exit(main())"
+
+
+def drumc(*args):
+    return subprocess.run([sys.executable, "-c", ENTRY, "stroke", *args],
+                          capture_output=True, text=True, timeout=120)
+
+
+def _read(folder: Path):
+    angles = np.loadtxt(folder / "stroke.txt")
+    with open(folder / "impacts.csv", newline="") as handle:
+        rows = list(csv.reader(handle))
+    return angles, rows
+
+
+def test_library_stroke_by_name(tmp_path):
+    done = drumc("gravity_f", "-o", str(tmp_path))
+    assert done.returncode == 0, done.stderr
+    angles, rows = _read(tmp_path)
+    expected = library.simulate(library.RDP_STROKES["gravity_f"])
+    np.testing.assert_allclose(angles, expected.angles, atol=1e-10)
+    assert rows[0] == ["time_s", "speed_rad_s"]
+    times = np.array([float(r[0]) for r in rows[1:]])
+    speeds = np.array([float(r[1]) for r in rows[1:]])
+    np.testing.assert_allclose(times, expected.impact_times, atol=1e-9)
+    np.testing.assert_allclose(speeds, expected.impact_speeds, atol=1e-6)
+    assert np.all(speeds > 0)
+
+
+def test_stroke_from_options(tmp_path):
+    done = drumc("--theta0", "0.3", "--omega0", "-1", "--restitution", "0.7",
+                 "--grip", "curve:0,0;0.5,0;0.6,180;1,20", "--gravity", "9.8+pulse:period=0.4,"
+                 "duty=5%,amp=2", "--length", "1500", "--restore-after-impacts", "4",
+                 "--restore-duration", "0.2", "-o", str(tmp_path))
+    assert done.returncode == 0, done.stderr
+    angles, rows = _read(tmp_path)
+    spec = BounceStroke(
+        theta0=0.3, omega0=-1.0, drum=Drum(0.07, 0.7), length_samples=1500,
+        grip=Curve(((0.0, 0.0), (0.5, 0.0), (0.6, 180.0), (1.0, 20.0))),
+        gravity=Sum((Constant(9.8), Pulse(period=0.4, duty=0.05, amplitude=2.0))),
+        restore=Restore(duration=0.2, after_impacts=4))
+    np.testing.assert_allclose(angles, simulate(spec).angles, atol=1e-10)
+    assert len(rows) == 1 + 4
+
+
+def test_oscillator_from_options(tmp_path):
+    done = drumc("--model", "oscillator", "--y0", "-4", "--constraint", "0.1",
+                 "--restitution", "0.4", "--hit", "1.0:-2", "--length", "2000", "-o", str(tmp_path))
+    assert done.returncode == 0, done.stderr
+    angles, _ = _read(tmp_path)
+    spec = OscillatorStroke(y0=-4.0, constraint=0.1, restitution=0.4, hits=((1.0, -2.0),),
+                            length_samples=2000)
+    np.testing.assert_allclose(angles, simulate(spec).angles, atol=1e-10)
+
+
+@pytest.mark.parametrize(
+    ("args", "needle"),
+    [
+        (["gravty_f"], "did you mean gravity_f"),
+        (["--restitution", "-0.86"], "magnitude"),
+        (["--restitution", "1.5"], "restitution must be in (0, 1]"),
+        (["--theta0", "-1"], "theta0 must be >="),
+        (["--grip", "pulse:period=0.4"], "bad profile"),
+        (["--pivot", "0.5"], "pivot must lie on the stick"),
+        (["prep", "--theta0", "0.1"], "does not apply to the sigmoid model"),
+        (["--no-restore", "--restore-at", "1"], "--no-restore cannot be combined"),
+        (["--length", "x"], "invalid int value"),
+    ],
+)
+def test_bad_options_exit_2_with_a_one_line_error(tmp_path, args, needle):
+    done = drumc(*args, "-o", str(tmp_path / "out"))
+    assert done.returncode == 2
+    assert needle in done.stderr
+    assert "Traceback" not in done.stderr
+    assert not (tmp_path / "out").exists()
+    errors = [line for line in done.stderr.splitlines() if "error:" in line]
+    assert len(errors) == 1
+
+
+def test_help_documents_the_profile_syntax():
+    done = drumc("--help")
+    assert done.returncode == 0
+    assert "curve:0,0;1.5,0;1.6,180;2,20" in done.stdout and "pulse:" in done.stdout

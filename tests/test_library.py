@@ -1,0 +1,110 @@
+"""The default RDP stroke library (thesis 5.2.1) and cached simulation."""
+
+import math
+
+import numpy as np
+import pytest
+
+from drumc import library
+from drumc.errors import ParameterError
+from drumc.physics.engine import simulate as simulate_uncached
+from drumc.physics.profiles import Constant
+from drumc.physics.spec import BounceStroke, SigmoidStroke
+from drumc.physics.stick import MINIBALL, STANDARD_GRAVITY
+
+LEVELS = ("pp", "p", "mp", "mf", "f")
+
+
+def test_library_names_and_lengths():
+    names = ["single", "prep"] + [f"{fam}_{lv}" for fam in ("gravity", "l2h", "h2l")
+                                  for lv in LEVELS] + ["constant", "pulse"]
+    assert list(library.RDP_STROKES) == names
+    lengths = {name: spec.length_samples for name, spec in library.RDP_STROKES.items()}
+    assert lengths.pop("single") == 454
+    assert set(lengths.values()) == {5000}
+    assert isinstance(library.RDP_STROKES["prep"], SigmoidStroke)
+
+
+@pytest.fixture(scope="module")
+def results():
+    return dict(zip(library.RDP_STROKES, library.simulate_many(library.RDP_STROKES.values()),
+                    strict=True))
+
+
+def test_every_library_stroke_is_safe_and_restored(results):
+    for name, result in results.items():
+        spec = result.spec
+        assert np.all(np.isfinite(result.angles)), name
+        assert np.all(result.angles >= result.floor), name
+        assert np.max(np.abs(np.diff(result.angles))) < 0.02, name  # < 20 rad/s per sample
+        if isinstance(spec, BounceStroke):
+            assert result.angles[0] == spec.theta0, name
+            assert result.angles[-1] == 0.0, name
+            assert result.impact_times.size >= 1, name
+
+
+def test_single_hits_once(results):
+    single = results["single"]
+    assert single.impact_times.size == 1
+    assert single.info["restore_start"] == single.impact_times[0]
+
+
+def test_dynamic_levels_order_the_first_impact_speed(results):
+    alpha = MINIBALL.gains[0]
+    for family in ("gravity", "l2h", "h2l"):
+        speeds = [results[f"{family}_{lv}"].impact_speeds[0] for lv in LEVELS]
+        assert speeds == sorted(speeds) and len(set(speeds)) == 5, family
+    floor = results["gravity_pp"].floor
+    for lv in LEVELS:
+        # A drop from rest under gravity alone: v² = 2 α g (sin θ0 − sin θ_max).
+        drop = 2 * alpha * STANDARD_GRAVITY * (math.sin(library.LEVEL_THETA0[lv]) - math.sin(floor))
+        assert results[f"gravity_{lv}"].impact_speeds[0] == pytest.approx(math.sqrt(drop), rel=1e-8)
+
+
+def test_grip_shapes_change_the_bounce_rate(results):
+    def count(name, lo, hi):
+        t = results[name].impact_times
+        return np.count_nonzero((t > lo) & (t < hi))
+
+    # The firm squeeze from 0.5 s to 0.9 s packs the bounces closer than gravity alone
+    # (pp is left out: its free bounce has died into a buzz by then anyway).
+    for lv in LEVELS[1:]:
+        assert count(f"l2h_{lv}", 0.5, 1.0) >= 1.5 * count(f"gravity_{lv}", 0.5, 1.0), lv
+    # The squeeze at the start makes the first bounces quicker than gravity alone.
+    for lv in LEVELS:
+        first = np.diff(results[f"h2l_{lv}"].impact_times[:3])
+        assert np.all(first < 0.7 * np.diff(results[f"gravity_{lv}"].impact_times[:3])), lv
+
+
+def test_constant_grip_compresses_the_free_bounce_in_time(results):
+    constant = results["constant"]
+    free = simulate_uncached(BounceStroke(theta0=0.0, grip=Constant(0.0)))
+    alpha, beta = MINIBALL.gains
+    scale = math.sqrt(alpha * STANDARD_GRAVITY / (alpha * STANDARD_GRAVITY + beta * 100.0))
+    n = min(len(constant.impact_times), len(free.impact_times)) - 1
+    np.testing.assert_allclose(constant.impact_times[:n], free.impact_times[:n] * scale,
+                               rtol=1e-7)
+
+
+def test_pulses_sustain_the_bounce(results):
+    pulse = results["pulse"]
+    assert pulse.info["restore"] != "rest"
+    late = pulse.impact_times[(pulse.impact_times > 3.0)]
+    assert late.size >= 3
+    # 5 % of 0.4 s: on for the first 20 ms of each period (the edge sample rounds either way).
+    np.testing.assert_array_equal(pulse.grip[:20], 189.0)
+    assert pulse.grip[21:400].max() == 0.0
+
+
+def test_simulate_many_keeps_order_and_simulates_each_spec_once():
+    a, b = library.RDP_STROKES["single"], library.RDP_STROKES["prep"]
+    out = library.simulate_many([a, b, a])
+    assert [r.spec for r in out] == [a, b, a]
+    assert out[0] is out[2]
+
+
+def test_unknown_stroke_name_suggests_close_ones():
+    with pytest.raises(ParameterError) as info:
+        library.stroke("gravty_f")
+    assert "gravity_f" in info.value.format()
+    assert library.stroke("pulse") is library.RDP_STROKES["pulse"]
