@@ -150,3 +150,11 @@ def test_conclusion_in_plain_words(thesis_report):
     assert "better than chance" in text  # pooled binomial, p = 0.026
     assert "listener-level t-test" in text  # the two chance tests disagree
     assert "indistinguishability is not established" in text
+
+
+def test_listener_level_confidence_correlation_by_hand(thesis_report):
+    people = thesis_report["participants"]
+    wrong = np.array([p["incorrect"] for p in people], float)
+    conf = np.array([p["mean_confidence"] for p in people])
+    r = np.corrcoef(wrong, conf)[0, 1]
+    assert thesis_report["listener_confidence_vs_incorrect"]["r"] == pytest.approx(r, abs=1e-12)

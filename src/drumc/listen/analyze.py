@@ -36,6 +36,7 @@ def analyze(
         "by_stroke_type": _by_stroke_type(trials),
         "confidence_vs_correct": _point_biserial(trials.correct, trials.confidence),
         "similarity_vs_correct": _point_biserial(trials.correct, trials.similarity),
+        "listener_confidence_vs_incorrect": _pearson(incorrect, trials.confidence, index),
         "welch": _welch_dict(welch, sim),
         "listener_t_test": _listener_t(incorrect, heard),
         "binomial": _binomial_dict(lstats.binomial_test(correct_total, len(trials))),
@@ -108,6 +109,15 @@ def _point_biserial(correct, ratings) -> dict:
         warnings.simplefilter("ignore", RuntimeWarning)
         result = stats.pointbiserialr(correct, ratings)
     return {"r": float(result.statistic), "p": float(result.pvalue), "n": len(correct)}
+
+
+def _pearson(incorrect, ratings, index) -> dict:
+    """Across listeners: incorrect count vs mean rating (the thesis's scatter plot)."""
+    mean_rating = np.bincount(index, weights=ratings) / np.bincount(index)
+    if np.ptp(incorrect) == 0 or np.ptp(mean_rating) == 0:
+        return {"r": None, "p": None, "n": len(incorrect), "note": "undefined: no variation"}
+    result = stats.pearsonr(incorrect, mean_rating)
+    return {"r": float(result.statistic), "p": float(result.pvalue), "n": len(incorrect)}
 
 
 def _welch_dict(welch, sim) -> dict:

@@ -56,12 +56,15 @@ def _by_type(r) -> str:
 
 
 def _correlations(r) -> str:
-    c, s = r["confidence_vs_correct"], r["similarity_vs_correct"]
-    return (
-        f"point-biserial r, confidence vs correct: {_f(c['r'])} (p {_f(c['p'])}, "
-        f"n {c['n']})\npoint-biserial r, similarity vs correct: {_f(s['r'])} "
-        f"(p {_f(s['p'])}, n {s['n']})"
-    )
+    rows = [
+        ("point-biserial r, confidence vs correct (trials)", r["confidence_vs_correct"]),
+        ("point-biserial r, similarity vs correct (trials)", r["similarity_vs_correct"]),
+        (
+            "Pearson r, mean confidence vs incorrect (listeners)",
+            r["listener_confidence_vs_incorrect"],
+        ),
+    ]
+    return "\n".join(f"{label}: {_f(c['r'])} (p {_f(c['p'])}, n {c['n']})" for label, c in rows)
 
 
 def _thesis_test(r) -> str:
