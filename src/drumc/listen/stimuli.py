@@ -30,7 +30,7 @@ class Stimulus:
     audio: np.ndarray
     source: str
     gain_db: float
-    loudness_lufs: float | None  # after the gain (None for rule "gain" without pyloudnorm)
+    loudness_lufs: float | None  # after the gain; None under the "gain" rule (not measured)
 
 
 def build_stimuli(plan: Plan) -> dict[tuple[str, str], Stimulus]:
