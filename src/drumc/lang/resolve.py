@@ -112,6 +112,8 @@ class _Resolver:
                 self.statement(statement, stack + (key,), tree.file)
             except DrumcError as error:
                 self.errors.append(error)
+            except _Failed:
+                pass
 
     def statement(self, st, stack, file) -> None:
         if isinstance(st, ast.Include):
@@ -204,9 +206,12 @@ class _Resolver:
         if not isinstance(parent.value, ast.Name):
             raise f.fail(f"from= must name a {kind}", parent)
         name = parent.value.name
-        if name not in table:
-            raise f.fail(f"unknown {kind} {name!r}", parent.value, f.did_you_mean(name, table))
-        return table[name]
+        if name in table:
+            return table[name]
+        if (kind, name) in self.declared:
+            raise _Failed  # the parent's own errors are already reported
+        known = set(table) | {n for k, n in self.declared if k == kind}
+        raise f.fail(f"unknown {kind} {name!r}", parent.value, f.did_you_mean(name, known))
 
     def controller(self, st: ast.Decl) -> None:
         self._declare("controller", st.name, st)
@@ -277,6 +282,12 @@ class _Resolver:
                 self.stroke(f"{st.name}_{level}", level_args, st, scales)
             except DrumcError as error:
                 self.errors.append(error)
+            except _Failed:
+                return
+
+
+class _Failed(Exception):
+    """A declaration builds on one that failed: nothing new to report."""
 
 
 def _controller_field(key: str, arg: ast.Arg, ctx: f.Context) -> dict:

@@ -7,6 +7,7 @@ exact times.  All semantic errors of the score are reported together.
 
 from __future__ import annotations
 
+import re
 from dataclasses import dataclass, field, replace
 from pathlib import Path
 
@@ -165,43 +166,45 @@ class _ScoreResolver:
         return self._guard(self.orchestra.controller, st.name if st else None, st)
 
     def _tempo_map(self) -> TempoMap:
-        meters = [m for m in map(self._meter, self._of(ast.Meter)) if m]
         origin = 0.0
         for st in self._of(ast.Origin)[:1]:
             origin = self._guard(f.quantity, st.time, "time", "origin", self.ctx) or 0.0
-        grid = self._guard(TempoMap, (), meters)
-        if grid is None:
-            return TempoMap(origin=origin)
-        self.grid = grid
-        points = []
-        for st in self._of(ast.Tempo):
-            point = self._guard(self._tempo, st)
+        meters = self._checked(self._of(ast.Meter), self._meter, lambda ms: TempoMap((), ms))
+        self.grid = TempoMap((), meters)
+        points = self._checked(self._of(ast.Tempo), self._tempo, lambda ps: TempoMap(ps, meters))
+        return TempoMap(points, meters, origin)
+
+    def _checked(self, statements, convert, build) -> list:
+        """Convert statements one by one, keeping those that still make a valid map;
+        an error is reported at the statement that breaks it."""
+        kept: list = []
+        for st in statements:
+            item = self._guard(convert, st)
+            if item is None:
+                continue
             try:
-                TempoMap(points + [point] if point else points)
+                build(kept + [item])
             except ParameterError as error:
                 self.errors.append(f.at(st, error))
                 continue
-            if point:
-                points.append(point)
-        return TempoMap(points, meters, origin)
+            kept.append(item)
+        return kept
 
-    def _meter(self, st: ast.Meter) -> MeterChange | None:
+    def _meter(self, st: ast.Meter) -> MeterChange:
         bar = 1
         if st.position is not None:
             if st.position.kind != "barbeat" or st.position.beat != 1:
-                self.errors.append(f.fail("a meter changes at the start of a bar: BAR:1", st))
-                return None
+                raise f.fail("a meter changes at the start of a bar: BAR:1", st)
             bar = st.position.bar
-        num, _, den = st.signature.text.partition("/")
-        if not den or st.signature.unit:
-            self.errors.append(f.fail("a meter is written N/D, e.g. 3/4 or 6/8", st.signature))
-            return None
+        match = re.fullmatch(r"(\d+)/(\d+)", st.signature.text)
+        if not match:
+            raise f.fail("a meter is written N/D, e.g. 3/4 or 6/8", st.signature)
+        num, den = int(match[1]), int(match[2])
         try:
-            check_meter(int(num), int(den))
+            check_meter(num, den)
         except ParameterError as error:
-            self.errors.append(f.at(st.signature, error))
-            return None
-        return MeterChange(bar, int(num), int(den))
+            raise f.at(st.signature, error) from None
+        return MeterChange(bar, num, den)
 
     def _beat_of(self, position: ast.Position, what: str) -> float:
         if position.kind == "barbeat":
