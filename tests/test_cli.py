@@ -17,7 +17,7 @@ GOOD = """\
 orchestra "rdp"
 home 0rad
 i 0.5s   single
-i +      gravity_mf
+i +0.3s  gravity_mf
 i 7s     gravity_p   stretch=0.5 reverse
 """
 
@@ -136,15 +136,16 @@ def test_failed_build_creates_no_folder(score, tmp_path):
     assert result.returncode == 2 and not (tmp_path / "never").exists()
 
 
-def test_timeline_lists_notes_in_seconds(score):
-    result = drumc(
-        "build", score(GOOD), "--timeline", "--only", "onsets", "-o", score("").parent / "t"
-    )
+def test_timeline_lists_notes_in_beats_and_seconds(score, tmp_path):
+    result = drumc("build", score(GOOD), "--timeline", "--only", "onsets", "-o", tmp_path / "t")
     assert result.returncode == 0, result.stderr
     lines = result.stdout.splitlines()
     assert lines[0].split()[:3] == ["#", "line", "event"]
-    assert lines[1].split()[:3] == ["0", "3", "single"]
-    assert "0.5000" in lines[1] and "stretch=0.5 reverse" in lines[3]
+    # index, line, stroke, bar:beat, beats, start s, duration s (tempo 60 by default)
+    assert lines[1].split() == ["0", "3", "single", "1:1.5", "0.500", "0.5000", "0.4540"]
+    assert lines[2].split()[5:7] == ["1.2540", "5.0000"]
+    assert lines[3].endswith("stretch=0.5 reverse")
+    assert lines[4].startswith("piece: 9.500 s, 3 notes")
 
 
 def test_unknown_output_name_is_a_parameter_error(score, tmp_path):
