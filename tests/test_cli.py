@@ -1,6 +1,8 @@
 """`drumc check` / `drumc build` run as a user would: a subprocess of the real CLI."""
 
 import csv
+import os
+import stat
 import subprocess
 import sys
 from dataclasses import replace
@@ -177,6 +179,9 @@ def test_write_all_renames_only_when_every_output_succeeded(tmp_path):
 
 def test_core_file_formats_by_hand(tmp_path):
     write_all(_stream(), list(CORE), tmp_path, "s", {})
+    umask = os.umask(0)
+    os.umask(umask)
+    assert stat.S_IMODE((tmp_path / "s.angles.txt").stat().st_mode) == 0o666 & ~umask
     assert (tmp_path / "s.angles.txt").read_text() == "0.000000000\n-0.100000000\n-0.200000000\n"
     assert (tmp_path / "s.onsets.csv").read_text() == (
         "time_s,speed_rad_s,note,stroke,line,column\n0.012500000,3.500000,0,single,,\n"

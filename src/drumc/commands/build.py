@@ -229,9 +229,17 @@ def write_all(
             with contextlib.suppress(OSError):
                 folder.rmdir()
         raise
+    mode = 0o666 & ~_umask()  # mkstemp makes 0600 files; outputs get ordinary permissions
     for tmp, target in staged:
+        os.chmod(tmp, mode)
         os.replace(tmp, target)
     return [target for _, target in staged]
+
+
+def _umask() -> int:
+    current = os.umask(0)
+    os.umask(current)
+    return current
 
 
 def run(args) -> int:
