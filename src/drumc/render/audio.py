@@ -6,15 +6,17 @@ The voice of one impact at speed v (rad/s) is
 
 ``dark`` and ``bright`` are sums of exponentially decaying membrane modes
 (ideal circular membrane frequency ratios) plus a short stick click, with the
-high modes weighted up in ``bright``; ``wires`` is band-passed seeded noise (the
-snare wires) under a fast-attack envelope.  b(v) and w(v) grow with speed, so
+high modes weighted up in ``bright``; ``wires`` is one of WIRE_VARIANTS
+segments of band-passed seeded noise (the snare wires) under a fast-attack
+envelope, picked at random per impact.  b(v) and w(v) grow with speed, so
 harder impacts are louder, brighter and buzzier.  The gain is fixed (no
 per-file normalisation), so levels compare across files: an isolated impact
 peaks near ``CALIBRATION · v`` full scale.
 
-Onsets are placed to 1/PHASES of a sample: every template is precomputed at
-PHASES sub-sample offsets of its analytic formula, so no interpolation filter
-smears the attack.  Files are rendered in blocks, so memory does not grow with
+Onsets are placed to 1/PHASES of a sample: the modal templates are
+precomputed at PHASES sub-sample offsets of their analytic formula, so no
+interpolation filter smears the attack (the wire noise, having no phase to
+keep, starts on the sample grid).  Files are rendered in blocks, so memory does not grow with
 the length of the piece.
 """
 
@@ -28,6 +30,7 @@ from dataclasses import dataclass
 
 import numpy as np
 import soundfile as sf
+from scipy.linalg.blas import saxpy
 
 from ..errors import ParameterError
 from ..outputs import atomic_path
@@ -50,7 +53,7 @@ WIRE_DECAY_S = 0.06
 TAIL_DB = 60.0  # templates end where the slowest component has fallen by this much
 TAPER_FRACTION = 0.1  # raised-cosine fade over the template's last 10 %
 PHASES = 64  # sub-sample onset resolution: 1/64 sample
-NOISE_TABLE = 1 << 17  # seeded snare-wire noise, reused at random offsets
+WIRE_VARIANTS = 64  # distinct seeded wire-noise segments, one picked per impact
 
 CALIBRATION = 0.05  # full scale per rad/s: a 10 rad/s impact peaks near -6 dBFS
 BRIGHT_SPEED = 8.0  # rad/s at which the bright voice makes up half the mix
@@ -82,11 +85,10 @@ class AudioReport:
 
 @dataclass(frozen=True)
 class _Voice:
-    """Templates at PHASES sub-sample offsets: tone (2, PHASES, L), envelope (PHASES, Ln)."""
+    """Tone templates at PHASES sub-sample offsets (rows, PHASES, L); wires (WIRE_VARIANTS, Ln)."""
 
     tone: np.ndarray
-    envelope: np.ndarray | None
-    wires: np.ndarray | None  # (NOISE_TABLE + Ln,) unit-RMS band-passed noise
+    wires: np.ndarray | None  # envelope · unit-RMS band-passed noise
 
     @property
     def length(self) -> int:
@@ -107,6 +109,11 @@ def _taper(length: int) -> np.ndarray:
     return window
 
 
+def ring_seconds(snares: bool = True) -> float:
+    """How long one impact rings (s): until the slowest mode has fallen by TAIL_DB."""
+    return DECAY_S * (1.0 if snares else SNARES_OFF_DECAY) * TAIL_DB / 20 * math.log(10)
+
+
 def _modes(rate: int, snares: bool) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """Mode frequencies (Hz), 1/e times (s) and (2, M) gains, below 0.45 · rate."""
     decay = DECAY_S * (1.0 if snares else SNARES_OFF_DECAY)
@@ -123,46 +130,53 @@ def _modes(rate: int, snares: bool) -> tuple[np.ndarray, np.ndarray, np.ndarray]
     return freqs[keep], taus[keep], gains[:, keep]
 
 
+@functools.lru_cache(maxsize=4)
 def _tone_templates(rate: int, snares: bool) -> np.ndarray:
     """Dark and bright modal templates, (2, PHASES, L) float32, each peaking at 1."""
     freqs, taus, gains = _modes(rate, snares)
-    length = int(math.ceil(taus.max() * TAIL_DB / 20 * math.log(10) * rate))
+    length = int(math.ceil(ring_seconds(snares) * rate))
     phase, base = _exponentials(-1 / taus + 2j * np.pi * freqs, length, rate)
-    taper = _taper(length)
-    tones = []
-    for g in gains:
+    taper = _taper(length).astype(np.float32)
+    tones = np.empty((len(gains), PHASES, length), dtype=np.float32)
+    for tone, g in zip(tones, gains, strict=True):
         weighted = base * g[:, None]
         # Im(phase·base) = Re(phase)·Im(base) + Im(phase)·Re(base): exact shifted sines.
-        tone = (phase.real @ weighted.imag + phase.imag @ weighted.real) * taper
-        tones.append(tone / np.abs(tone[0]).max())
-    return np.stack(tones).astype(np.float32)
+        np.matmul(phase.real.astype(np.float32), weighted.imag.astype(np.float32), out=tone)
+        tone += phase.imag.astype(np.float32) @ weighted.real.astype(np.float32)
+        tone *= taper
+        tone /= np.abs(tone[0]).max()
+    return tones
 
 
 def _wire_envelope(rate: int) -> np.ndarray:
-    """(1 − e^(−t/attack))·e^(−t/decay), (PHASES, Ln) float32, peak 1."""
-    length = int(math.ceil(WIRE_DECAY_S * TAIL_DB / 20 * math.log(10) * rate))
-    poles = np.array([-1 / WIRE_DECAY_S, -1 / WIRE_DECAY_S - 1 / WIRE_ATTACK_S])
-    phase, base = _exponentials(poles, length, rate)
-    envelope = (phase.real @ (base.real * np.array([[1.0], [-1.0]]))) * _taper(length)
-    return (envelope / envelope[0].max()).astype(np.float32)
+    """(1 − e^(−t/attack))·e^(−t/decay) on the sample grid, (Ln,), peak 1, tapered."""
+    t = np.arange(int(math.ceil(WIRE_DECAY_S * TAIL_DB / 20 * math.log(10) * rate))) / rate
+    envelope = -np.expm1(-t / WIRE_ATTACK_S) * np.exp(-t / WIRE_DECAY_S) * _taper(len(t))
+    return envelope / envelope.max()
 
 
-def _wire_noise(rate: int, rng: np.random.Generator, extra: int) -> np.ndarray:
-    """Circularly band-passed white noise, unit RMS, extended so slices never wrap."""
-    spectrum = np.fft.rfft(rng.standard_normal(NOISE_TABLE))
-    freqs = np.fft.rfftfreq(NOISE_TABLE, 1 / rate)
+@functools.lru_cache(maxsize=4)
+def _wires(rate: int, seed: int) -> np.ndarray:
+    """WIRE_VARIANTS seeded noise bursts, (WIRE_VARIANTS, Ln) float32.
+
+    Each row is white noise band-passed circularly (so it stays stationary to
+    the end), scaled to unit RMS, under the wire envelope.
+    """
+    envelope = _wire_envelope(rate)
+    n = len(envelope)
+    rng = np.random.default_rng(seed)
+    spectrum = np.fft.rfft(rng.standard_normal((WIRE_VARIANTS, n)), axis=1)
+    freqs = np.fft.rfftfreq(n, 1 / rate)
     lo, hi = WIRE_BAND_HZ
     # Second-order Butterworth-like skirts on both sides of the band.
-    with np.errstate(divide="ignore"):
-        band = 1 / np.sqrt(1 + (lo / np.maximum(freqs, 1e-9)) ** 4) / np.sqrt(1 + (freqs / hi) ** 4)
-    noise = np.fft.irfft(spectrum * band, NOISE_TABLE)
-    noise /= np.sqrt(np.mean(noise**2))
-    return np.concatenate([noise, noise[:extra]]).astype(np.float32)
+    band = 1 / np.sqrt(1 + (lo / np.maximum(freqs, 1e-9)) ** 4) / np.sqrt(1 + (freqs / hi) ** 4)
+    noise = np.fft.irfft(spectrum * band, n, axis=1)
+    noise /= np.sqrt(np.mean(noise**2, axis=1, keepdims=True))
+    return (noise * envelope).astype(np.float32)
 
 
-@functools.lru_cache(maxsize=8)
-def _synth_voice(rate: int, snares: bool) -> tuple[np.ndarray, np.ndarray | None]:
-    return _tone_templates(rate, snares), _wire_envelope(rate) if snares else None
+def _synth_voice(rate: int, snares: bool, seed: int) -> _Voice:
+    return _Voice(_tone_templates(rate, snares), _wires(rate, seed) if snares else None)
 
 
 def _fractional_shifts(signal: np.ndarray) -> np.ndarray:
@@ -203,12 +217,9 @@ def load_sample(sample, sample_rate: int) -> np.ndarray:
 
 
 def _voice(sample_rate: int, snares: bool, sample, seed: int) -> _Voice:
-    rng = np.random.default_rng(seed)
     if sample is not None:
-        return _Voice(_fractional_shifts(load_sample(sample, sample_rate))[None], None, None)
-    tone, envelope = _synth_voice(sample_rate, snares)
-    wires = _wire_noise(sample_rate, rng, envelope.shape[1]) if envelope is not None else None
-    return _Voice(tone, envelope, wires)
+        return _Voice(_fractional_shifts(load_sample(sample, sample_rate))[None], None)
+    return _synth_voice(sample_rate, snares, seed)
 
 
 @dataclass(frozen=True)
@@ -219,7 +230,7 @@ class _Plan:
     phase: np.ndarray  # (k,) int64 template row
     gains: np.ndarray  # (k, tone rows) float32
     wire_gain: np.ndarray  # (k,) float32
-    wire_offset: np.ndarray  # (k,) int64
+    wire_variant: np.ndarray  # (k,) int64 row of _Voice.wires
 
 
 def _plan(times: np.ndarray, speeds: np.ndarray, voice: _Voice, rate: int, seed: int) -> _Plan:
@@ -233,15 +244,15 @@ def _plan(times: np.ndarray, speeds: np.ndarray, voice: _Voice, rate: int, seed:
         bright = speeds / (speeds + BRIGHT_SPEED)
         gains = np.stack([amp * (1 - bright), amp * bright], axis=1)
     wire_gain = amp * WIRE_MAX * speeds / (speeds + WIRE_SPEED)
-    # Offsets come from their own stream so they do not depend on the noise table draw.
-    offsets = np.random.default_rng([seed, 1]).integers(0, NOISE_TABLE, len(times))
+    # Their own random stream, so the choice does not depend on how the noise was drawn.
+    variants = np.random.default_rng([seed, 1]).integers(0, WIRE_VARIANTS, len(times))
     order = np.argsort(start, kind="stable")
     return _Plan(
         start[order],
         phase[order],
         gains[order].astype(np.float32),
         wire_gain[order].astype(np.float32),
-        offsets[order],
+        variants[order],
     )
 
 
@@ -254,21 +265,15 @@ def _render_block(voice: _Voice, plan: _Plan, b0: int, b1: int) -> np.ndarray:
         n0, k = int(plan.start[i]), int(plan.phase[i])
         lo, hi = max(n0, b0), min(n0 + length, b1)
         part = out[lo - b0 : hi - b0]
+        # saxpy adds in place, without the temporary that `part += g * row` makes.
         for row, gain in zip(voice.tone, plan.gains[i], strict=True):
-            part += gain * row[k, lo - n0 : hi - n0]
-        if voice.envelope is not None:
-            _add_wires(out, voice, plan, i, b0, b1)
+            saxpy(row[k, lo - n0 : hi - n0], part, a=gain)
+        if voice.wires is not None:
+            hi = min(n0 + voice.wires.shape[1], b1)
+            if hi > lo:
+                burst = voice.wires[plan.wire_variant[i], lo - n0 : hi - n0]
+                saxpy(burst, out[lo - b0 : hi - b0], a=plan.wire_gain[i])
     return out
-
-
-def _add_wires(out: np.ndarray, voice: _Voice, plan: _Plan, i: int, b0: int, b1: int) -> None:
-    n0, k = int(plan.start[i]), int(plan.phase[i])
-    lo, hi = max(n0, b0), min(n0 + voice.envelope.shape[1], b1)
-    if hi <= lo:
-        return
-    offset = int(plan.wire_offset[i]) - n0
-    noise = voice.wires[lo + offset : hi + offset]
-    out[lo - b0 : hi - b0] += plan.wire_gain[i] * voice.envelope[k, lo - n0 : hi - n0] * noise
 
 
 def _check(times, speeds, duration, sample_rate: int) -> tuple[np.ndarray, np.ndarray, int]:
@@ -398,8 +403,8 @@ def write(stream, path, options: dict) -> None:
     times = np.array([o.time for o in stream.onsets], dtype=float)
     speeds = np.array([o.speed for o in stream.onsets], dtype=float)
     # Let the last impact ring out instead of cutting it at the stream's end.
-    ring = _synth_voice(rate, options.get("snares", True))[0].shape[-1] / rate if len(times) else 0
-    duration = max(stream.duration, float(times.max()) + ring if len(times) else 0.0)
+    ring = ring_seconds(bool(options.get("snares", True)))
+    duration = max(stream.duration, float(times.max()) + ring if len(times) else 0.0, 1 / rate)
     write_wav(
         path,
         times,
