@@ -23,6 +23,7 @@ FORMATS = (".png", ".svg")
 FIGURE_SIZE = (10.0, 6.0)  # inches
 DPI = 120
 MAX_POINTS = 4000  # longer curves are drawn as a per-bin min/max envelope
+MAX_MARKER_LINES = 300  # note starts are drawn only when this few are in view
 MAX_LABELS = 40  # note names are written only when this few markers are in view
 LABEL_GAP = 0.012  # fraction of the window between two written note names
 INSTALL_HINT = "pip install 'drumc[plot]'"
@@ -147,6 +148,8 @@ def _window(stream: MotorStream, start: float | None, end: float | None) -> slic
 
 def _draw_markers(ax, stream: MotorStream, t0: float, t1: float) -> None:
     marks = [m for m in stream.markers if t0 <= m.time <= t1 and m.kind != "rest"]
+    if len(marks) > MAX_MARKER_LINES:  # a whole long piece: lines would fill the plot
+        return
     for m in marks:
         ax.axvline(m.time, color="0.6", linestyle=":", linewidth=0.7)
     if len(marks) > MAX_LABELS:
