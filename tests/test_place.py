@@ -190,3 +190,13 @@ def test_every_example_score_places():
     for path in sorted(folder.rglob("*.drum")):
         p = load_program(path)
         assert p.notes, path
+
+
+def test_alive_uses_every_library_stroke_and_transform():
+    p = load_program(data_dir("orchestra").parent / "scores" / "alive.drum")
+    assert {n.stroke for n in p.notes} == set(RDP_STROKES)
+    assert any(n.reverse for n in p.notes) and any(n.range for n in p.notes)
+    assert any(n.stretch > 1 for n in p.notes) and any(n.stretch < 1 for n in p.notes)
+    assert p.rests
+    end = max(n.start + n.duration for n in p.notes)
+    assert 120 <= end <= 240
