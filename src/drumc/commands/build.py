@@ -18,6 +18,7 @@ import importlib.util
 import os
 import sys
 import tempfile
+import warnings
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -249,12 +250,20 @@ def run(args) -> int:
     compilation = compile_file_full(args.file)
     if args.timeline:
         print(format_timeline(compilation.program))
-    try:
-        written = write_all(
-            compilation.stream, chosen, Path(args.output), score_name(args.file), options
-        )
-    except OSError as error:
-        raise ParameterError(f"cannot write to {args.output}: {error.strerror or error}") from None
+    # Renderers report soft problems (e.g. the audio clip guard) as warnings;
+    # show them as drumc messages, not as Python's file:line warning format.
+    with warnings.catch_warnings(record=True) as caught:
+        warnings.simplefilter("always")
+        try:
+            written = write_all(
+                compilation.stream, chosen, Path(args.output), score_name(args.file), options
+            )
+        except OSError as error:
+            raise ParameterError(
+                f"cannot write to {args.output}: {error.strerror or error}"
+            ) from None
+    for warning in caught:
+        print(f"drumc: warning: {warning.message}", file=sys.stderr)
     print_summary(compilation, written)
     return 0
 
