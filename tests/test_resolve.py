@@ -233,3 +233,9 @@ def test_too_many_notes_is_caught_before_expansion():
 def test_motif_recursion_is_an_error():
     errors = score_errors("motif a {\n play b 0\n}\nmotif b {\n play a 0\n}\nplay a 0s\n")
     assert "motif plays itself: a -> b -> a" in errors[0].message
+
+
+def test_templates_are_not_playable_and_names_point_at_the_stroke():
+    errors = score_errors("i 1s _drop\ni 2s gravty_f\n")
+    assert "'_drop' is a template" in errors[0].message
+    assert (errors[1].span.line, errors[1].span.column, errors[1].span.end_column) == (2, 6, 14)

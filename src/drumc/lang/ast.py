@@ -154,6 +154,7 @@ class Note:
     stroke: str | None
     args: tuple[Arg, ...] = ()
     span: Span | None = _span()
+    stroke_span: Span | None = _span()
 
 
 @dataclass(frozen=True, slots=True)

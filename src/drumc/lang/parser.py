@@ -198,13 +198,14 @@ class _ToAst(Transformer):
         return ast.Motif(str(name), body, self._span(meta))
 
     def note(self, meta, position, stroke, *args):
-        return ast.Note(position, stroke, tuple(args), self._span(meta))
+        name, span = stroke
+        return ast.Note(position, name, tuple(args), self._span(meta), span)
 
     def stroke_name(self, meta, name):
-        return str(name)
+        return str(name), self._token_span(name)
 
     def stroke_carry(self, meta):
-        return None
+        return None, self._span(meta)
 
     def rest(self, meta, position, duration, *args):
         return ast.Rest(position, duration, tuple(args), self._span(meta))

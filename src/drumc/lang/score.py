@@ -11,7 +11,7 @@ import re
 from dataclasses import dataclass, field, replace
 from pathlib import Path
 
-from ..errors import DrumcError, ParameterError, raise_collected
+from ..errors import DrumcError, ParameterError, SourceError, raise_collected
 from ..timing import MeterChange, TempoMap, TempoPoint, check_meter
 from . import ast
 from . import fields as f
@@ -292,8 +292,11 @@ class _ScoreResolver:
     def _spec(self, stroke: str, st: ast.Note):
         strokes = self.orchestra.strokes
         if stroke not in strokes:
+            where = st.stroke_span or st.span
+            if stroke.startswith("_"):
+                raise SourceError(f"{stroke!r} is a template, not a playable stroke", where)
             hint = f.did_you_mean(stroke, strokes)
-            raise f.fail(f"unknown stroke {stroke!r}", st, hint)
+            raise SourceError(f"unknown stroke {stroke!r}", where, hint)
         return strokes[stroke]
 
     def _note_options(self, note: RNote, options: dict, errors: list) -> RNote:
