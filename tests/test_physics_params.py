@@ -56,6 +56,7 @@ def test_the_printed_preset_drives_the_engine():
         (lambda: simulate(BounceStroke(length_samples=1)), "length_samples must be an integer"),
         (lambda: simulate(BounceStroke(omega0=math.inf)), "omega0 must be a finite number"),
         (lambda: simulate("single"), "not a stroke specification"),
+        (lambda: simulate(BounceStroke(grip=100.0)), "grip must be a profile"),
     ],
 )
 def test_invalid_parameters_name_the_parameter_and_range(build, message):

@@ -5,6 +5,7 @@ import pytest
 
 from drumc.errors import ParameterError
 from drumc.physics.engine import simulate
+from drumc.physics.profiles import Constant
 from drumc.physics.restore import dips_below, quintic, smoothstep
 from drumc.physics.spec import BounceStroke, Restore, SigmoidStroke
 
@@ -103,3 +104,32 @@ def test_sigmoid_stroke_is_a_smoothstep_between_its_ends():
     np.testing.assert_allclose(result.angles, -0.2 + 0.6 * (10 * u**3 - 15 * u**4 + 6 * u**5))
     assert result.angles[0] == -0.2 and result.angles[-1] == pytest.approx(0.4)
     assert smoothstep(np.array([0.5]))[0] == 0.5
+
+
+FLOOR = -np.arcsin(0.07 / 0.27)
+
+
+def test_thrown_down_with_no_rebound_yet_the_restore_waits_for_the_first_impact():
+    spec = BounceStroke(theta0=0.5, omega0=-8.0, length_samples=300,
+                        restore=Restore(target=0.0, duration=0.25))
+    result = simulate(spec)
+    assert result.info["restore"] == "first impact"
+    assert result.info["restore_start"] == result.impact_times[0]
+    assert result.info["restore_duration"] == pytest.approx(0.299 - result.impact_times[0])
+    assert result.angles[-1] == 0.0
+    assert np.all(result.angles >= result.floor)
+
+
+def test_a_stroke_that_never_lands_is_left_unrestored_rather_than_pushed_through_the_head():
+    # Gravity reversed: the stick is thrown down, slows and turns back just above the
+    # head.  At the latest switch time it is still falling fast, so a restore onto the
+    # head would overshoot it, and no rebound ever comes.
+    spec = BounceStroke(theta0=0.24, omega0=-14.0, gravity=Constant(-50.0), length_samples=100,
+                        restore=Restore(target=FLOOR, duration=0.05))
+    result = simulate(spec)
+    assert result.info["restore"] == "none"
+    assert result.impact_times.size == 0
+    assert np.all(result.angles > result.floor)
+    free = simulate(BounceStroke(theta0=0.24, omega0=-14.0, gravity=Constant(-50.0),
+                                 length_samples=100, restore=None))
+    np.testing.assert_array_equal(result.angles, free.angles)

@@ -27,7 +27,7 @@ from .hybrid import Contact, HybridIntegrator
 from .restore import dips_below, fill_restore, quintic
 from .scalar import clamped, compile_profile, constant_on, segment_edges
 from .spec import BounceStroke, StrokeResult
-from .validate import check_common
+from .validate import check_common, check_profiles
 
 
 def make_rhs_factory(spec: BounceStroke):
@@ -56,6 +56,7 @@ def make_rhs_factory(spec: BounceStroke):
 
 def validate(spec: BounceStroke, floor: float) -> None:
     check_common(spec)
+    check_profiles(spec, "grip", "gravity")
     for name in ("theta0", "omega0", "rest_threshold"):
         value = getattr(spec, name)
         if not isinstance(value, (int, float)) or not math.isfinite(value):

@@ -19,7 +19,7 @@ from ..errors import ParameterError
 from .hybrid import Contact, HybridIntegrator
 from .scalar import clamped, compile_profile, segment_edges
 from .spec import OscillatorStroke, StrokeResult
-from .validate import check_common
+from .validate import check_common, check_profiles
 
 
 def _finite(name: str, value) -> float:
@@ -30,6 +30,7 @@ def _finite(name: str, value) -> float:
 
 def validate(spec: OscillatorStroke) -> None:
     check_common(spec)
+    check_profiles(spec, "stiffness", "damping")
     for name in ("traversal", "mass", "hit_duration", "rest_threshold"):
         if _finite(name, getattr(spec, name)) <= 0:
             raise ParameterError(f"{name} must be > 0, got {getattr(spec, name):g}")
