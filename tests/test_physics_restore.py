@@ -132,4 +132,5 @@ def test_a_stroke_that_never_lands_is_left_unrestored_rather_than_pushed_through
     assert np.all(result.angles > result.floor)
     free = simulate(BounceStroke(theta0=0.24, omega0=-14.0, gravity=Constant(-50.0),
                                  length_samples=100, restore=None))
-    np.testing.assert_array_equal(result.angles, free.angles)
+    # Equal up to the stepper's restart at the latest switch time.
+    np.testing.assert_allclose(result.angles, free.angles, atol=1e-9)
