@@ -4,7 +4,7 @@ import numpy as np
 import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
-from scipy.interpolate import CubicSpline
+from scipy.interpolate import CubicSpline, PchipInterpolator
 from synthetic import FLOOR, bounce, bounce_path, ramp
 
 from drumc import transforms
@@ -41,6 +41,25 @@ def test_stretch_never_rings_below_the_head_where_a_cubic_spline_would():
     s = transforms.stretch(r, 5.0)
     assert s.angles.min() >= FLOOR
     assert s.angles.max() <= r.angles.max()
+
+
+def test_stretch_equals_scipy_pchip_on_each_flight_segment():
+    r = bounce(n=800, g=120.0, c=0.7)
+    factor = 1.37
+    s = transforms.stretch(r, factor)
+    t_new = np.minimum(np.arange(len(s.angles)) / (1000 * factor), 0.799)
+    t = np.arange(800) / 1000
+    bounds = np.concatenate([[0.0], r.impact_times, [t[-1]]])
+    expected = np.empty_like(t_new)
+    for i, (lo, hi) in enumerate(zip(bounds[:-1], bounds[1:], strict=True)):
+        inside = (t > lo + 1e-9) & (t < hi - 1e-9)
+        x = np.concatenate([[lo], t[inside], [hi]])
+        y = np.concatenate([[FLOOR if i else r.angles[0]], r.angles[inside], [FLOOR]])
+        if i == len(bounds) - 2:
+            y[-1] = r.angles[-1]
+        want = (t_new >= lo) & (t_new <= hi)
+        expected[want] = PchipInterpolator(x, y)(t_new[want])
+    np.testing.assert_allclose(s.angles, expected, atol=1e-12)
 
 
 @settings(max_examples=25, deadline=None)

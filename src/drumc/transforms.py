@@ -20,7 +20,6 @@ import math
 from dataclasses import replace
 
 import numpy as np
-from scipy.interpolate import PchipInterpolator
 
 from .errors import ParameterError
 from .physics.spec import BounceStroke, OscillatorStroke, StrokeResult
@@ -76,37 +75,83 @@ def stretch(result: StrokeResult, factor: float) -> StrokeResult:
 
 def _resample_with_impacts(result: StrokeResult, t: np.ndarray) -> np.ndarray:
     """Evaluate the piecewise-PCHIP trajectory at times ``t`` (m,) s."""
-    sample_t = np.arange(len(result.angles)) / result.rate
-    if len(sample_t) == 1:
+    if len(result.angles) == 1:
         return np.full(t.shape, result.angles[0])
-    impacts = result.impact_times if math.isfinite(result.floor) else np.empty(0)
-    impacts = np.clip(impacts, sample_t[0], sample_t[-1])
-    bounds = np.concatenate([[sample_t[0]], impacts, [sample_t[-1]]])
-    out = np.empty(t.shape)
-    for i in range(len(bounds) - 1):
-        lo, hi = bounds[i], bounds[i + 1]
-        want = (t >= lo) & (t <= hi) if i == len(bounds) - 2 else (t >= lo) & (t < hi)
-        if want.any():
-            out[want] = _segment(result, sample_t, lo, hi, i > 0, i < len(bounds) - 2)(t[want])
-    return out
+    x, y, cut = _knots(result)
+    left, right = _slopes(x, y, cut)
+    i = np.clip(np.searchsorted(x, t, side="right") - 1, 0, len(x) - 2)
+    h = x[i + 1] - x[i]
+    u = (t - x[i]) / h
+    # Cubic Hermite basis on each interval.
+    h00, h10 = (1 + 2 * u) * (1 - u) ** 2, u * (1 - u) ** 2
+    h01, h11 = u * u * (3 - 2 * u), u * u * (u - 1)
+    out = h00 * y[i] + h10 * h * left[i] + h01 * y[i + 1] + h11 * h * right[i]
+    # PCHIP stays between its knot values; the clip only removes float round-off.
+    return np.clip(out, np.minimum(y[i], y[i + 1]), np.maximum(y[i], y[i + 1]))
 
 
-def _segment(result, sample_t, lo, hi, impact_lo, impact_hi):
-    """Interpolant of one flight segment; impact ends are knots at the floor."""
-    inside = (sample_t > lo + KNOT_MERGE_S) & (sample_t < hi - KNOT_MERGE_S)
-    knots_t, knots_y = [sample_t[inside]], [result.angles[inside]]
-    for at_lo, edge, is_impact in ((True, lo, impact_lo), (False, hi, impact_hi)):
-        value = result.floor if is_impact else result.angles[int(round(edge * result.rate))]
-        if at_lo:
-            knots_t.insert(0, [edge])
-            knots_y.insert(0, [value])
-        else:
-            knots_t.append([edge])
-            knots_y.append([value])
-    kt, ky = np.concatenate(knots_t), np.concatenate(knots_y)
-    if len(kt) < 3 or kt[-1] - kt[0] <= KNOT_MERGE_S:
-        return lambda x: np.interp(x, kt, ky)
-    return PchipInterpolator(kt, ky, extrapolate=True)
+def _knots(result: StrokeResult) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Knot times (K,), values (K,) and impact flags (K,): samples plus impacts at the floor.
+
+    Samples within ``KNOT_MERGE_S`` of an impact give way to it, and impacts
+    closer than that to each other count once, so knot times increase strictly.
+    """
+    sample_t = np.arange(len(result.angles)) / result.rate
+    impacts = np.empty(0)
+    if math.isfinite(result.floor) and len(result.impact_times):
+        impacts = np.clip(result.impact_times, sample_t[0], sample_t[-1])
+        impacts = impacts[np.concatenate([[True], np.diff(impacts) > KNOT_MERGE_S])]
+    gap = np.full(sample_t.shape, np.inf)
+    if impacts.size:
+        j = np.clip(np.searchsorted(impacts, sample_t), 1, len(impacts)) - 1
+        near = np.minimum(
+            np.abs(sample_t - impacts[j]),
+            np.abs(sample_t - impacts[np.minimum(j + 1, len(impacts) - 1)]),
+        )
+        gap = near
+    keep = gap > KNOT_MERGE_S
+    x = np.concatenate([sample_t[keep], impacts])
+    y = np.concatenate([result.angles[keep], np.full(impacts.shape, result.floor)])
+    cut = np.concatenate([np.zeros(keep.sum(), dtype=bool), np.ones(impacts.shape, dtype=bool)])
+    order = np.argsort(x, kind="stable")
+    return x[order], y[order], cut[order]
+
+
+def _slopes(x: np.ndarray, y: np.ndarray, cut: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """PCHIP slopes at the left and right end of each of the K−1 intervals.
+
+    Fritsch–Carlson (as scipy's PchipInterpolator): the weighted harmonic mean
+    of the neighbouring secants inside a flight segment, zero at a local
+    extremum, the limited three-point formula at a segment's ends.  Impact
+    knots end one segment and start the next, so they get two one-sided slopes.
+    """
+    h = np.diff(x)
+    d = np.diff(y) / h
+    k = len(h)
+    # Interior slope at knot j (1..K−2) from intervals j−1 and j.
+    w1, w2 = 2 * h[1:] + h[:-1], h[1:] + 2 * h[:-1]
+    same = (np.sign(d[:-1]) * np.sign(d[1:])) > 0
+    with np.errstate(divide="ignore", invalid="ignore"):
+        inner = np.where(same, (w1 + w2) / (w1 / d[:-1] + w2 / d[1:]), 0.0)
+    starts = np.concatenate([[True], cut[1:-1]])  # interval i starts a segment
+    ends = np.concatenate([cut[1:-1], [True]])  # interval i ends a segment
+    left = np.concatenate([[0.0], inner])
+    right = np.concatenate([inner, [0.0]])
+    idx = np.arange(k)
+    has_next = (idx + 1 < k) & ~np.concatenate([ends[:-1], [True]])
+    has_prev = (idx >= 1) & ~np.concatenate([[True], starts[1:]])
+    nxt, prv = np.minimum(idx + 1, k - 1), np.maximum(idx - 1, 0)
+    edge_l = np.where(has_next, _edge(h, h[nxt], d, d[nxt]), d)
+    edge_r = np.where(has_prev, _edge(h, h[prv], d, d[prv]), d)
+    return np.where(starts, edge_l, left), np.where(ends, edge_r, right)
+
+
+def _edge(h0, h1, m0, m1):
+    """scipy's one-sided three-point PCHIP end slope, limited to stay monotone."""
+    slope = ((2 * h0 + h1) * m0 - h0 * m1) / (h0 + h1)
+    slope = np.where(np.sign(slope) != np.sign(m0), 0.0, slope)
+    limit = (np.sign(m0) != np.sign(m1)) & (np.abs(slope) > 3 * np.abs(m0))
+    return np.where(limit, 3 * m0, slope)
 
 
 def change_range(result: StrokeResult, lo: float, hi: float) -> StrokeResult:
