@@ -154,3 +154,44 @@ def test_stream_is_deterministic_and_array_based():
     a, b = compile_(notes), compile_(notes)
     np.testing.assert_array_equal(a.stream.angles, b.stream.angles)
     assert len(a.stream.onsets) == 50 * len(RESULTS[HIT].impact_times)
+
+
+# ---- realize
+
+
+def test_realize_simulates_each_spec_once_and_transforms_each_variant_once():
+    calls = []
+
+    def counting(spec):
+        calls.append(spec)
+        return RESULTS[spec]
+
+    notes = [note(i, 2.0 * i, stretch=1.5 if i % 2 else 1.0) for i in range(6)]
+    program = Program("t", "t.drum", tuple(notes), (), DEFAULT, None, 0.3)
+    phrases = realize(program, counting)
+    assert calls == [HIT]
+    assert phrases[1].result is phrases[3].result and phrases[0].result is RESULTS[HIT]
+    assert phrases[1].length == 1500
+
+
+def test_range_lo_near_the_head_snaps_onto_it():
+    program = Program("t", "t.drum", (note(0, 0.0, range=(-0.2605, 0.5)),), (), DEFAULT, None)
+    (phrase,) = realize(program, simulate)
+    assert phrase.result.angles.min() == FLOOR and phrase.result.angles.max() == 0.5
+
+
+def test_range_lo_off_the_head_is_an_error_per_note():
+    notes = (note(0, 0.0, line=3, range=(0.0, 0.5)), note(1, 2.0, line=4, range=(-0.4, 0.5)))
+    program = Program("t", "t.drum", notes, (), DEFAULT, None)
+    with pytest.raises(ErrorList) as info:
+        realize(program, simulate)
+    first, second = info.value.errors
+    assert (first.span.line, second.span.line) == (3, 4)
+    assert "in the air" in first.message and "below the head" in second.message
+
+
+def test_bad_stretch_is_reported_at_its_note():
+    program = Program("t", "t.drum", (note(0, 0.0, line=7, stretch=500.0),), (), DEFAULT, None)
+    with pytest.raises(SourceError) as info:
+        realize(program, simulate)
+    assert info.value.span.line == 7 and "stretch factor must be in" in info.value.message
