@@ -21,9 +21,12 @@ DEFAULT_RATE = 1000  # Hz, the RDP's control rate
 class Restore:
     """End of stroke: gravity off, a sigmoid back to ``target`` over ``duration`` s.
 
-    The switch happens when the stick comes to rest on the head, or at ``at``
-    seconds, or right after impact number ``after_impacts`` — whichever is
-    given (``at`` and ``after_impacts`` are exclusive).
+    The switch happens when the stick comes to rest on the head (neither
+    ``at`` nor ``after_impacts`` given), at ``at`` seconds, or right after
+    impact number ``after_impacts`` (or at rest, if that comes first); ``at``
+    and ``after_impacts`` are exclusive.  The restore always ends by the
+    stroke's last sample and never dips below the head: the exact policy is
+    in ``drumc.physics.bounce`` and docs/physics.md.
     """
 
     target: float = 0.0
