@@ -147,7 +147,7 @@ def test_velocity_curve():
 def test_notes_carry_velocity_note_and_channel():
     file = _read(_stream([0.1, 0.2, 0.3], speeds=[0.3, 2.0, 12.0]), MidiOptions(note=40))
     ons = [m for _, m in _track_ticks(file.tracks[1], "note_on")]
-    assert [m.velocity for m in ons] == [1, 66, 127]  # 1 + 126·ln(2/0.3)/ln(40) = 65.6
+    assert [m.velocity for m in ons] == [1, 53, 102]  # 1 + 126·ln(v/0.3)/ln(100): 52.9, 101.9
     assert {(m.note, m.channel) for m in ons} == {(40, 9)}
     assert len(_track_ticks(file.tracks[1], "note_off")) == 3
 

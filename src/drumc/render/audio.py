@@ -52,10 +52,10 @@ WIRE_ATTACK_S = 0.001
 WIRE_DECAY_S = 0.06
 TAIL_DB = 60.0  # templates end where the slowest component has fallen by this much
 TAPER_FRACTION = 0.1  # raised-cosine fade over the template's last 10 %
-PHASES = 64  # sub-sample onset resolution: 1/64 sample
-WIRE_VARIANTS = 64  # distinct seeded wire-noise segments, one picked per impact
+PHASES = 32  # sub-sample onset resolution: 1/32 sample
+WIRE_VARIANTS = 16  # distinct seeded wire-noise bursts, one picked at random per impact
 
-CALIBRATION = 0.05  # full scale per rad/s: a 10 rad/s impact peaks near -6 dBFS
+CALIBRATION = 0.015  # full scale per rad/s: headroom for the overlapping rings of fast strokes
 BRIGHT_SPEED = 8.0  # rad/s at which the bright voice makes up half the mix
 WIRE_MAX = 0.35  # wire noise RMS relative to the membrane peak at very high speed
 WIRE_SPEED = 4.0  # rad/s at which the wires reach half of WIRE_MAX

@@ -48,7 +48,7 @@ class VelocityCurve:
     """
 
     soft: float = 0.3
-    loud: float = 12.0
+    loud: float = 30.0
 
     def __post_init__(self) -> None:
         if not (0 < self.soft < self.loud and math.isfinite(self.loud)):
@@ -91,7 +91,7 @@ class MidiOptions:
     def from_options(cls, options: dict) -> MidiOptions:
         """From renderer options: midi_note, midi_channel, midi_ppq, midi_soft,
         midi_loud, midi_cc, midi_cc_rate, midi_ramp_step."""
-        curve = VelocityCurve(options.get("midi_soft", 0.3), options.get("midi_loud", 12.0))
+        curve = VelocityCurve(options.get("midi_soft", 0.3), options.get("midi_loud", 30.0))
         return cls(
             note=options.get("midi_note", GM_SNARE),
             channel=options.get("midi_channel", DRUM_CHANNEL),
