@@ -182,8 +182,8 @@ def _resolve_overlaps(items: list[_Item], rate: int) -> None:
 def _gc_paused():
     """Pause the cyclic garbage collector while building many small objects.
 
-    Assembly creates a few objects per note and no reference cycles; with the
-    collector running, its generation scans make a 100k-note score quadratic.
+    Assembly creates a few objects per note and no reference cycles; the
+    collector's scans of them about doubled the time of a 100k-note score.
     """
     was_enabled = gc.isenabled()
     gc.disable()
