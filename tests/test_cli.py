@@ -191,3 +191,12 @@ def test_core_file_formats_by_hand(tmp_path):
 def test_score_name_strips_drum_suffix():
     assert score_name("scores/alive.drum") == "alive"
     assert score_name("x/take.2.drum") == "take.2"
+
+
+def test_unwritable_output_folder_is_a_clear_error(score, tmp_path):
+    blocker = tmp_path / "file"
+    blocker.write_text("not a folder")
+    result = drumc("build", score(GOOD), "-o", blocker, "--only", "angles")
+    assert result.returncode == 2 and "Traceback" not in result.stderr
+    assert f"cannot write to {blocker}" in result.stderr
+    assert blocker.read_text() == "not a folder"
