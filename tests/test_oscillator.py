@@ -4,11 +4,13 @@ import math
 
 import numpy as np
 import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
 from scipy.optimize import brentq
 
 from drumc.errors import ParameterError
 from drumc.physics.engine import simulate
-from drumc.physics.profiles import Constant
+from drumc.physics.profiles import Constant, Curve
 from drumc.physics.spec import OscillatorStroke
 
 K, D, M = 400.0, 2.0, 1.0
@@ -93,3 +95,27 @@ def test_a_lower_constraint_is_the_drumhead_convention():
 def test_oscillator_parameters_are_checked(changes, message):
     with pytest.raises(ParameterError, match=message):
         simulate(OscillatorStroke(**changes))
+
+
+@settings(max_examples=40, deadline=None)
+@given(
+    k=st.floats(1.0, 2000.0), d=st.floats(0.0, 40.0), y0=st.floats(-5.0, 0.1),
+    # Speeds like 1e-165 only make scipy's error estimate underflow (0/0); not physics.
+    v0=st.floats(-50.0, 50.0).filter(lambda v: v == 0 or abs(v) > 1e-9),
+    cor=st.floats(0.05, 1.0),
+    hits=st.lists(st.tuples(st.floats(0.0, 1.5), st.floats(-3.0, 3.0)), max_size=4),
+    side=st.sampled_from(["upper", "lower"]),
+)
+def test_random_oscillators_respect_the_constraint(k, d, y0, v0, cor, hits, side):
+    bound = 0.1 if side == "upper" else -0.1
+    y0 = y0 if side == "upper" else -y0
+    spec = OscillatorStroke(stiffness=Curve(((0.0, k), (1.0, k / 2))), damping=Constant(d),
+                            traversal=1.5, y0=y0, v0=v0, constraint=bound, restitution=cor,
+                            hits=tuple(hits), constraint_side=side, length_samples=1500)
+    result = simulate(spec)
+    assert np.all(np.isfinite(result.angles))
+    if side == "upper":
+        assert np.all(result.angles <= bound)
+    else:
+        assert np.all(result.angles >= bound)
+    assert np.all(np.diff(result.impact_times) > 0)

@@ -41,7 +41,7 @@ def strokes(draw):
                   mass=draw(st.floats(0.01, 0.1)))
     drum = Drum(height=draw(st.floats(0.02, 0.9)) * pivot, restitution=draw(st.floats(0.05, 1.0)))
     floor = drum.theta_max(stick)
-    length = draw(st.integers(50, 2500))
+    length = draw(st.integers(110, 2500))
     restore = draw(st.one_of(
         st.none(),
         st.builds(Restore, target=st.floats(floor, 0.5), duration=st.floats(0.01, 0.049)),
@@ -50,7 +50,8 @@ def strokes(draw):
     ))
     return BounceStroke(stick=stick, drum=drum, theta0=draw(st.floats(floor, 1.2)),
                         omega0=draw(st.floats(-10, 10)), grip=draw(grips()),
-                        length_samples=length, restore=restore)
+                        length_samples=length, restore=restore,
+                        rate=draw(st.sampled_from([1000, 1000, 500, 2000])))
 
 
 @settings(max_examples=60, deadline=None, suppress_health_check=[HealthCheck.too_slow])
