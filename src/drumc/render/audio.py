@@ -30,7 +30,6 @@ from dataclasses import dataclass
 
 import numpy as np
 import soundfile as sf
-from scipy.linalg.blas import saxpy
 
 from ..errors import ParameterError
 from ..outputs import atomic_path
@@ -259,20 +258,21 @@ def _plan(times: np.ndarray, speeds: np.ndarray, voice: _Voice, rate: int, seed:
 def _render_block(voice: _Voice, plan: _Plan, b0: int, b1: int) -> np.ndarray:
     """Samples [b0, b1) of the mix, (b1 − b0,) float32; the same values however blocks are cut."""
     out = np.zeros(b1 - b0, dtype=np.float32)
-    length = voice.length
-    first, last = np.searchsorted(plan.start, [b0 - length + 1, b1])
+    # One scratch buffer for every product: no allocation per impact.  (BLAS saxpy
+    # would fuse the two passes but spawns threads that cost more than they save.)
+    scratch = np.empty(voice.length, dtype=np.float32)
+    first, last = np.searchsorted(plan.start, [b0 - voice.length + 1, b1])
     for i in range(first, last):
         n0, k = int(plan.start[i]), int(plan.phase[i])
-        lo, hi = max(n0, b0), min(n0 + length, b1)
-        part = out[lo - b0 : hi - b0]
-        # saxpy adds in place, without the temporary that `part += g * row` makes.
+        lo, hi = max(n0, b0), min(n0 + voice.length, b1)
+        part, tmp = out[lo - b0 : hi - b0], scratch[: hi - lo]
         for row, gain in zip(voice.tone, plan.gains[i], strict=True):
-            saxpy(row[k, lo - n0 : hi - n0], part, a=gain)
+            part += np.multiply(row[k, lo - n0 : hi - n0], gain, out=tmp)
         if voice.wires is not None:
             hi = min(n0 + voice.wires.shape[1], b1)
             if hi > lo:
                 burst = voice.wires[plan.wire_variant[i], lo - n0 : hi - n0]
-                saxpy(burst, out[lo - b0 : hi - b0], a=plan.wire_gain[i])
+                out[lo - b0 : hi - b0] += np.multiply(burst, plan.wire_gain[i], out=tmp[: hi - lo])
     return out
 
 
