@@ -5,7 +5,7 @@ import pytest
 from scipy.integrate import solve_ivp
 
 from drumc.physics.engine import simulate
-from drumc.physics.profiles import Constant, Curve
+from drumc.physics.profiles import Constant, Curve, Pulse
 from drumc.physics.spec import BounceStroke
 from drumc.physics.stick import MINIBALL, STANDARD_GRAVITY, Drum
 
@@ -80,3 +80,19 @@ def test_start_on_the_head_moving_down_is_an_impact_at_once(c):
     assert result.impact_times[0] == 0.0
     assert result.impact_speeds[0] == 3.0
     assert result.info["rebound_speeds"][0] == pytest.approx(3.0 * c, rel=1e-15)
+
+
+def test_a_microsecond_kick_lifts_the_resting_stick_and_it_lands_again():
+    # Gravity turns upward for 5 µs every 0.5 s from t = 2 s, after the bounce has died.
+    gravity = Constant(9.8) + Pulse(period=0.5, duty=1e-5, amplitude=-100.0, start=2.0)
+    result = simulate(BounceStroke(gravity=gravity, restore=None, length_samples=4000))
+    kicks = np.array([2.0, 2.5, 3.0, 3.5])
+    late = result.impact_times[result.impact_times > 1.9]
+    assert len(late) == len(kicks)
+    # Net upward acceleration a1 ∝ 90.2 for τ = 5 µs, then a2 ∝ 9.8 down (cos θ is
+    # constant over the ~1e-12 rad lift): two parabolas land τ (1 + r (1 + √(1 + 1/r)))
+    # after the kick starts, r = a1 / a2.
+    r = 90.2 / 9.8
+    lag = 5e-6 * (1 + r * (1 + np.sqrt(1 + 1 / r)))
+    np.testing.assert_allclose(late - kicks, lag, rtol=1e-3)
+    assert np.all(result.angles >= result.floor)

@@ -180,7 +180,9 @@ class HybridIntegrator:
         if (gaps[j - 1] if j > 0 else 0.0) <= 0:
             a = self._positive_point(dense, a, b)
             if a is None:
-                return t_old  # an excursion too small to resolve: a touch, not a flight
+                # An excursion too small to resolve: a touch, recorded where the stick
+                # is first seen on the head so that time always moves on.
+                return b
         position = _position_of(dense)
         return brentq(lambda s: self.gap(position(s)), a, b, xtol=ROOT_XTOL, rtol=1e-15)
 
