@@ -71,7 +71,9 @@ def _check_suffix(path) -> str:
 
 def _figure(title: str, with_grip: bool):
     matplotlib, Figure, Canvas = _matplotlib()
-    fig = Figure(figsize=FIGURE_SIZE, dpi=DPI, layout="constrained")
+    fig = Figure(figsize=FIGURE_SIZE, dpi=DPI)
+    # Fixed margins: a constrained layout costs extra drawing passes for the same result.
+    fig.subplots_adjust(left=0.08, right=0.98, top=0.94, bottom=0.08, hspace=0.08)
     Canvas(fig)
     top, bottom = fig.subplots(2, 1, sharex=True, height_ratios=(2, 1))
     top.set_title(title)
@@ -210,6 +212,7 @@ def compilation_grip(compilation) -> np.ndarray:
 
 @register("plot", ".png", "plot of the angle with impacts and note starts (PNG)", extra="plot")
 def write(stream: MotorStream, path, options: dict) -> None:
-    # The stream alone knows neither the drumhead angle nor the grip: impacts are
-    # marked on the curve and the lower panel shows their speeds.
-    plot_stream(stream, path)
+    # A MotorStream carries no drumhead angle, and a grip only if the assembler
+    # adds one: impacts are marked on the curve, and without a grip the lower
+    # panel shows their speeds.
+    plot_stream(stream, path, grip=getattr(stream, "grip", None))
