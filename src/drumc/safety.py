@@ -70,8 +70,7 @@ def check(assembly: Assembly) -> Verdict:
     if len(theta) == 0:
         return Verdict(assembly.floor, 0.0, 0.0, 0.0, 0.0, c.max_speed, c.max_accel, ())
     starts = np.array([s.start for s in assembly.segments], dtype=int)
-    speed = np.abs(np.diff(theta)) * c.rate
-    accel = np.abs(np.diff(theta, 2)) * c.rate**2
+    speed, accel = _finite_differences(theta, c.rate)
     accel[_near_impacts(stream, len(accel))] = 0.0
     joins = np.zeros(len(speed), dtype=bool)
     inner = starts[(starts > 0) & (starts <= len(speed))]
@@ -108,6 +107,17 @@ def verify(assembly: Assembly) -> Verdict:
     return verdict
 
 
+def _finite_differences(theta: np.ndarray, rate: int) -> tuple[np.ndarray, np.ndarray]:
+    """|velocity| (n−1,) and |acceleration| (n−2,), computed in place (streams are large)."""
+    velocity = np.diff(theta)
+    velocity *= rate
+    accel = np.diff(velocity)
+    np.abs(accel, out=accel)
+    accel *= rate
+    np.abs(velocity, out=velocity)
+    return velocity, accel
+
+
 def _owner_of(starts: np.ndarray, samples: np.ndarray) -> np.ndarray:
     """Index of the segment owning each sample index in ``samples``."""
     return np.searchsorted(starts, samples, side="right") - 1
@@ -137,7 +147,7 @@ class _Reporter:
 
     def low(self, mask, theta, what, bound) -> None:
         where = "below the drumhead" if what == "floor" else "below the joint limit min_angle"
-        for seg, i in self._worst(mask, -theta, 0):
+        for seg, i in self._worst(mask, theta, 0, sign=-1.0):
             self._add(
                 seg,
                 f"drives the stick to {theta[i]:.4f} rad at {i / self.rate:.3f} s, "
@@ -172,7 +182,7 @@ class _Reporter:
                 )
             self._add(seg, text)
 
-    def _worst(self, mask, score, offset):
+    def _worst(self, mask, values, offset, sign=1.0):
         """(segment, index) of the worst violation per responsible item."""
         idx = np.flatnonzero(mask)
         if idx.size == 0:
@@ -181,10 +191,10 @@ class _Reporter:
         worst: dict[tuple, tuple[Segment, int]] = {}
         for seg_id in np.unique(seg_ids):
             members = idx[seg_ids == seg_id]
-            i = int(members[np.argmax(score[members])])
+            i = int(members[np.argmax(sign * values[members])])
             seg = self.segments[seg_id]
             key = (seg.note if seg.note is not None else seg.label, seg.span)
-            if key not in worst or score[i] > score[worst[key][1]]:
+            if key not in worst or sign * values[i] > sign * values[worst[key][1]]:
                 worst[key] = (seg, i)
         return list(worst.values())
 
