@@ -9,6 +9,7 @@ import numpy as np
 import pytest
 
 from drumc import library
+from drumc.cli import main
 from drumc.physics.engine import simulate
 from drumc.physics.profiles import Constant, Curve, Pulse, Sum
 from drumc.physics.spec import BounceStroke, OscillatorStroke, Restore
@@ -69,28 +70,40 @@ def test_oscillator_from_options(tmp_path):
     np.testing.assert_allclose(angles, simulate(spec).angles, atol=1e-10)
 
 
-@pytest.mark.parametrize(
-    ("args", "needle"),
-    [
-        (["gravty_f"], "did you mean gravity_f"),
-        (["--restitution", "-0.86"], "magnitude"),
-        (["--restitution", "1.5"], "restitution must be in (0, 1]"),
-        (["--theta0", "-1"], "theta0 must be >="),
-        (["--grip", "pulse:period=0.4"], "bad profile"),
-        (["--pivot", "0.5"], "pivot must lie on the stick"),
-        (["prep", "--theta0", "0.1"], "does not apply to the sigmoid model"),
-        (["--no-restore", "--restore-at", "1"], "--no-restore cannot be combined"),
-        (["--length", "x"], "invalid int value"),
-    ],
-)
+BAD_OPTIONS = [
+    (["gravty_f"], "did you mean gravity_f"),
+    (["--restitution", "-0.86"], "magnitude"),
+    (["--restitution", "1.5"], "restitution must be in (0, 1]"),
+    (["--theta0", "-1"], "theta0 must be >="),
+    (["--grip", "pulse:period=0.4"], "bad profile"),
+    (["--pivot", "0.5"], "pivot must lie on the stick"),
+    (["prep", "--theta0", "0.1"], "does not apply to the sigmoid model"),
+    (["--no-restore", "--restore-at", "1"], "--no-restore cannot be combined"),
+    (["--length", "x"], "invalid int value"),
+]
+
+
+def _check_error(code, stderr, needle, out):
+    assert code == 2
+    assert needle in stderr
+    assert "Traceback" not in stderr
+    assert not out.exists()
+    assert len([line for line in stderr.splitlines() if "error:" in line]) == 1
+
+
+@pytest.mark.parametrize(("args", "needle"), [BAD_OPTIONS[0], BAD_OPTIONS[1], BAD_OPTIONS[-1]])
 def test_bad_options_exit_2_with_a_one_line_error(tmp_path, args, needle):
     done = drumc(*args, "-o", str(tmp_path / "out"))
-    assert done.returncode == 2
-    assert needle in done.stderr
-    assert "Traceback" not in done.stderr
-    assert not (tmp_path / "out").exists()
-    errors = [line for line in done.stderr.splitlines() if "error:" in line]
-    assert len(errors) == 1
+    _check_error(done.returncode, done.stderr, needle, tmp_path / "out")
+
+
+@pytest.mark.parametrize(("args", "needle"), BAD_OPTIONS)
+def test_bad_options_in_process(tmp_path, capsys, args, needle):
+    try:
+        code = main(["stroke", *args, "-o", str(tmp_path / "out")])
+    except SystemExit as exit_:  # argparse's own usage errors
+        code = exit_.code
+    _check_error(code, capsys.readouterr().err, needle, tmp_path / "out")
 
 
 def test_help_documents_the_profile_syntax():
