@@ -110,3 +110,11 @@ def test_meter_errors():
         TempoMap(meters=[MeterChange(1, 3, 5)])
     with pytest.raises(ParameterError, match="two meter changes"):
         TempoMap(meters=[MeterChange(2, 3, 4), MeterChange(2, 4, 4)])
+
+
+def test_scalar_and_array_paths_agree():
+    tm = TempoMap([TempoPoint(0, 80), TempoPoint(8, 80, 140, 24), TempoPoint(30, 50)], origin=3.0)
+    beats = np.linspace(-3, 50, 107)
+    assert np.allclose([tm.seconds(float(b)) for b in beats], tm.seconds(beats), rtol=1e-13)
+    times = tm.seconds(beats)
+    assert np.allclose([tm.beats(float(t)) for t in times], tm.beats(times), rtol=1e-13, atol=1e-12)

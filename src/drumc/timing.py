@@ -15,6 +15,7 @@ seconds; before beat 0 and after the last tempo point the tempo is held.
 
 from __future__ import annotations
 
+import bisect
 import math
 from dataclasses import dataclass
 
@@ -111,6 +112,9 @@ class TempoMap:
         self._slope = np.where(np.isfinite(lengths), (self._v1 - self._v0) / lengths, 0.0)
         piece_seconds = self._elapsed(np.arange(len(starts) - 1), np.diff(self._starts))
         self._seconds = self.origin + np.concatenate([[0.0], np.cumsum(piece_seconds)])
+        self._lists = tuple(
+            a.tolist() for a in (self._starts, self._v0, self._slope, self._seconds)
+        )
 
     @staticmethod
     def _cut(starts, v0, v1, beat) -> None:
@@ -130,6 +134,8 @@ class TempoMap:
 
     def seconds(self, beats):
         """Clock time in s of ``beats`` (scalar or array of quarter-note beats)."""
+        if isinstance(beats, (int, float)):
+            return self._scalar_seconds(float(beats))
         b = np.asarray(beats, dtype=float)
         idx = np.clip(np.searchsorted(self._starts, b, side="right") - 1, 0, None)
         out = self._seconds[idx] + self._elapsed(idx, b - self._starts[idx])
@@ -139,6 +145,8 @@ class TempoMap:
 
     def beats(self, seconds):
         """Quarter-note beats at clock time ``seconds`` (scalar or array); inverse of seconds()."""
+        if isinstance(seconds, (int, float)):
+            return self._scalar_beats(float(seconds))
         t = np.asarray(seconds, dtype=float)
         idx = np.clip(np.searchsorted(self._seconds, t, side="right") - 1, 0, None)
         tau = t - self._seconds[idx]
@@ -148,6 +156,24 @@ class TempoMap:
         out = self._starts[idx] + np.where(r != 0, d_ramp, tau * v / 60.0)
         out = np.where(t < self.origin, (t - self.origin) * self._v0[0] / 60.0, out)
         return float(out) if out.ndim == 0 else out
+
+    # Scalar versions of the same formulas: placement converts one event at a time,
+    # where numpy's per-call overhead would dominate.
+    def _scalar_seconds(self, b: float) -> float:
+        if b < 0:
+            return self.origin + 60.0 * b / self._lists[1][0]
+        starts, v0, slope, secs = self._lists
+        i = max(bisect.bisect_right(starts, b) - 1, 0)
+        d, v, r = b - starts[i], v0[i], slope[i]
+        return secs[i] + (60.0 / r * math.log1p(r * d / v) if r else 60.0 * d / v)
+
+    def _scalar_beats(self, t: float) -> float:
+        starts, v0, slope, secs = self._lists
+        if t < self.origin:
+            return (t - self.origin) * v0[0] / 60.0
+        i = max(bisect.bisect_right(secs, t) - 1, 0)
+        tau, v, r = t - secs[i], v0[i], slope[i]
+        return starts[i] + (v / r * math.expm1(r * tau / 60.0) if r else tau * v / 60.0)
 
     def bpm(self, beats):
         """Instantaneous tempo at ``beats``."""

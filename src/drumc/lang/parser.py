@@ -10,10 +10,10 @@ from __future__ import annotations
 import re
 from functools import lru_cache
 
-from lark import Lark, Token, Transformer, v_args
-from lark.exceptions import UnexpectedCharacters, UnexpectedInput, UnexpectedToken, VisitError
+from lark import Lark, Token, Tree
+from lark.exceptions import UnexpectedCharacters, UnexpectedInput, UnexpectedToken
 
-from ..errors import DrumcError, SourceError, Span
+from ..errors import SourceError, Span
 from ..resources import data_dir
 from . import ast
 
@@ -51,7 +51,9 @@ def _lark() -> Lark:
         grammar,
         start=["orchestra", "score"],
         parser="lalr",
-        propagate_positions=True,
+        # Spans are computed from the tokens in _ToAst: lark's propagate_positions
+        # would double the parse time.  Keywords are kept so spans start at them.
+        keep_all_tokens=True,
         maybe_placeholders=True,
     )
 
@@ -71,13 +73,9 @@ def parse_score(text: str, file: str = "<score>") -> ast.ScoreFile:
 def _parse(text: str, file: str, start: str) -> list:
     try:
         tree = _lark().parse(text + "\n", start=start)
-        return _ToAst(file, text).transform(tree).children
     except UnexpectedInput as error:
         raise _syntax_error(error, file, text) from None
-    except VisitError as error:
-        if isinstance(error.orig_exc, DrumcError):
-            raise error.orig_exc from None
-        raise
+    return _ToAst(file, text).convert(tree).children
 
 
 def _syntax_error(error: UnexpectedInput, file: str, text: str) -> SourceError:
@@ -125,14 +123,53 @@ def parse_quantity_text(text: str, span: Span | None = None) -> ast.Quantity:
     return ast.Quantity(value, unit, text, span)
 
 
-@v_args(meta=True, inline=True)
-class _ToAst(Transformer):
-    """Tree → dataclasses; ``meta`` gives every node its span."""
+# Tokens that carry a value; all others (keywords, punctuation) only extend spans.
+_VALUE_TOKENS = frozenset({"QUANTITY", "BARBEAT", "NAME", "STRING", "AFTER_END", "AFTER_START"})
+
+
+class _Meta:
+    """The extent of a rule's tokens (what lark's ``meta`` would hold)."""
+
+    __slots__ = ("line", "column", "end_line", "end_column", "empty")
+
+    def __init__(self, start, end):
+        self.empty = start is None
+        if start is not None:
+            self.line, self.column = start
+            self.end_line, self.end_column = end
+
+
+class _ToAst:
+    """Tree → dataclasses; every node gets the span of its tokens.
+
+    A plain recursive walk: one method per rule, called as ``rule(meta, *children)``
+    with the value tokens and converted subtrees as children.
+    """
 
     def __init__(self, file: str, text: str):
-        super().__init__()
         self.file = file
         self.text = text
+
+    def convert(self, tree: Tree):
+        return self._walk(tree)[0]
+
+    def _walk(self, node):
+        if node is None:
+            return None, None, None
+        if isinstance(node, Token):
+            if node.type == "_NL":
+                return None, None, None
+            return node, (node.line, node.column), (node.end_line, node.end_column)
+        children, start, end = [], None, None
+        for child in node.children:
+            value, first, last = self._walk(child)
+            if first is not None:
+                start = start or first
+                end = last
+            if not isinstance(child, Token) or child.type in _VALUE_TOKENS:
+                children.append(value)
+        value = getattr(self, node.data)(_Meta(start, end), *children)
+        return value, start, end
 
     def _span(self, meta) -> Span | None:
         if getattr(meta, "empty", True):
