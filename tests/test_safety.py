@@ -9,7 +9,7 @@ from drumc.errors import ErrorList, SafetyError, Span
 from drumc.physics.spec import BounceStroke, SigmoidStroke, StrokeResult
 from drumc.program import PlacedNote, Program
 from drumc.realize import realize
-from drumc.safety import check, verify
+from drumc.safety import MAX_REPORTED, check, verify
 from drumc.stream import Controller, MotorStream
 
 HIT = BounceStroke(theta0=0.3, length_samples=1000)
@@ -99,3 +99,15 @@ def test_all_violations_collected_and_raised_together():
     assert all(isinstance(e, SafetyError) for e in info.value.errors)
     lines = sorted((e.span.line, e.message.split(" at ")[0]) for e in info.value.errors)
     assert lines == [(4, "'fast' accelerates"), (4, "'fast' moves"), (7, "'steep' accelerates")]
+
+
+def test_many_violations_are_listed_in_line_order_and_capped():
+    spec = SigmoidStroke(length_samples=5, end=0.4)
+    notes = [PlacedNote(i, 1.0 + i, "fast", spec, span=span(300 - i)) for i in range(150)]
+    result = ramp(0.0, 0.4, n=5)
+    # Each note returns to 0 through a preparation, then jumps to 100 rad/s again.
+    errors = check(compile_(notes, {spec: result}, rest_angle=0.0)).errors
+    assert len(errors) == MAX_REPORTED + 1
+    lines = [e.span.line for e in errors[:-1]]
+    assert lines == sorted(lines) and lines[0] == 151
+    assert errors[-1].message == "... and 200 more safety violations not shown"

@@ -34,6 +34,7 @@ from .errors import SafetyError, raise_collected
 
 ANGLE_TOLERANCE = 1e-9  # rad: float round-off at the head is not a violation
 LIMIT_TOLERANCE = 1e-9  # relative slack on speed and acceleration bounds
+MAX_REPORTED = 100  # violations listed in full; the rest are counted
 
 
 @dataclass(frozen=True, eq=False)
@@ -96,7 +97,7 @@ def check(assembly: Assembly) -> Verdict:
         float(accel.max(initial=0.0)),
         c.max_speed,
         c.max_accel,
-        tuple(report.errors),
+        report.collected(),
     )
 
 
@@ -188,15 +189,26 @@ class _Reporter:
         if idx.size == 0:
             return []
         seg_ids = _owner_of(self.starts, np.minimum(idx + offset, self.n - 1))
+        # Worst first within each segment: one sort, no per-segment scans.
+        order = np.lexsort((-sign * values[idx], seg_ids))
+        firsts = order[np.unique(seg_ids[order], return_index=True)[1]]
         worst: dict[tuple, tuple[Segment, int]] = {}
-        for seg_id in np.unique(seg_ids):
-            members = idx[seg_ids == seg_id]
-            i = int(members[np.argmax(sign * values[members])])
+        for seg_id, i in zip(seg_ids[firsts].tolist(), idx[firsts].tolist(), strict=True):
             seg = self.segments[seg_id]
             key = (seg.note if seg.note is not None else seg.label, seg.span)
             if key not in worst or sign * values[i] > sign * values[worst[key][1]]:
                 worst[key] = (seg, i)
         return list(worst.values())
+
+    def collected(self) -> tuple[SafetyError, ...]:
+        """The errors, capped at MAX_REPORTED so a broken long score stays readable."""
+        errors = sorted(
+            self.errors, key=lambda e: (e.span.line, e.span.column) if e.span else (0, 0)
+        )
+        if len(errors) <= MAX_REPORTED:
+            return tuple(errors)
+        more = SafetyError(f"... and {len(errors) - MAX_REPORTED} more safety violations not shown")
+        return (*errors[:MAX_REPORTED], more)
 
     def _add(self, seg: Segment, text: str) -> None:
         if seg.kind == "prep":
