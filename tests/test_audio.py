@@ -2,6 +2,7 @@
 
 import io
 import warnings
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -202,3 +203,20 @@ def test_renderer_writes_the_stream_onsets(tmp_path):
     x, rate = sf.read(path)
     assert rate == 22050 and len(x) / rate >= stream.duration
     assert np.max(np.abs(detect_onsets(x, rate) - [0.2, 0.9])) < 0.002
+
+
+@pytest.mark.parametrize("score", ["bars", "tempo_ramp", "seconds"])
+def test_compiled_score_onsets_are_heard_where_compiled(score):
+    from drumc.compiler import compile_file
+
+    examples = Path(__file__).resolve().parent.parent / "scores" / "examples"
+    stream = compile_file(examples / f"{score}.drum")
+    times = np.array([o.time for o in stream.onsets])
+    x = render_onsets(times, [o.speed for o in stream.onsets], stream.duration + 1.0)
+    found = detect_onsets(x, RATE)
+    # Every detection is a compiled impact, to 2 ms ...
+    assert max(np.min(np.abs(times - t)) for t in found) < 0.002
+    # ... and every impact 50 ms clear of the one before is detected (the closely
+    # packed bounces at the end of a multiple-bounce stroke merge into one rise).
+    isolated = times[np.diff(times, prepend=-1.0) > 0.05]
+    assert all(np.min(np.abs(found - t)) < 0.002 for t in isolated)

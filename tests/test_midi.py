@@ -2,6 +2,7 @@
 
 import io
 import math
+from pathlib import Path
 
 import mido
 import numpy as np
@@ -206,3 +207,30 @@ def test_bytes_are_deterministic_and_saved_atomically(tmp_path):
 def test_bad_options(options, match):
     with pytest.raises(ParameterError, match=match):
         MidiOptions.from_options(options)
+
+
+def test_compiled_score_reads_back_on_its_beats():
+    from drumc.compiler import compile_file_full
+
+    examples = Path(__file__).resolve().parent.parent / "scores" / "examples"
+    compilation = compile_file_full(examples / "tempo_ramp.drum")
+    stream = compilation.stream
+    file = _read(stream)
+    back = _note_on_times(file)
+    times = sorted(o.time for o in stream.onsets)
+    assert len(back) == len(times)
+    for t, b in zip(times, back, strict=True):
+        assert abs(b - t) <= _tick_seconds(file, t) * 1.0001
+    # Note starts (markers) sit on the notes' beats in the file's grid; a start is
+    # rounded to a control tick (1 ms), so allow that plus one MIDI tick.
+    notes = {n.index: n for n in compilation.program.notes}
+    ticks = [t for t, _ in _track_ticks(file.tracks[0], "marker")]
+    checked = 0
+    for tick, marker in zip(ticks, stream.markers, strict=True):
+        note = notes.get(marker.note) if marker.kind == "note" else None
+        if note is None or note.beats is None:
+            continue
+        tick_ms = _tick_seconds(file, marker.time) * 1000
+        assert abs(tick - note.beats * midi.PPQ) <= 1 + 0.5 / tick_ms
+        checked += 1
+    assert checked >= 10
