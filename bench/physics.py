@@ -53,8 +53,9 @@ def time_library(names: list[str]) -> tuple[list[float], list[float]]:
     return cold, warm
 
 
-def rk4_impacts(A: float, theta0: float, omega0: float, floor: float, c: float, count: int,
-                interpolate: bool) -> np.ndarray:
+def rk4_impacts(
+    A: float, theta0: float, omega0: float, floor: float, c: float, count: int, interpolate: bool
+) -> np.ndarray:
     """Fixed-step 1 kHz RK4; an impact is noticed at the first sample below the head.
 
     Plain: the impact is put on that sample and its velocity reflected (what a
@@ -99,8 +100,14 @@ def accuracy(count: int) -> list[tuple[str, float, float, float]]:
     for theta0, omega0, grip in CASES:
         A = alpha * STANDARD_GRAVITY + beta * grip
         exact, _ = exact_impacts(A, theta0, omega0, floor, c, N_IMPACTS)
-        spec = BounceStroke(theta0=theta0, omega0=omega0, grip=Constant(grip), restore=None,
-                            rest_threshold=1e-4, length_samples=int(exact[-1] * 1000) + 100)
+        spec = BounceStroke(
+            theta0=theta0,
+            omega0=omega0,
+            grip=Constant(grip),
+            restore=None,
+            rest_threshold=1e-4,
+            length_samples=int(exact[-1] * 1000) + 100,
+        )
         exact = exact[:count]
         engine = simulate(spec).impact_times[:count]
         grid = rk4_impacts(A, theta0, omega0, floor, c, count, interpolate=False)
@@ -113,10 +120,14 @@ def accuracy(count: int) -> list[tuple[str, float, float, float]]:
 def report_times(label: str, names: list[str]) -> None:
     cold, warm = time_library(names)
     print(f"{label}: {len(names)} strokes, {REPEATS} runs (median / min), {os.cpu_count()} cores")
-    print(f"  cold (simulate + write cache): {statistics.median(cold):.3f} / {min(cold):.3f} s"
-          f"   target <= 0.5 s")
-    print(f"  warm (read cache):             {statistics.median(warm):.4f} / {min(warm):.4f} s"
-          f"  target <= 0.05 s")
+    print(
+        f"  cold (simulate + write cache): {statistics.median(cold):.3f} / {min(cold):.3f} s"
+        f"   target <= 0.5 s"
+    )
+    print(
+        f"  warm (read cache):             {statistics.median(warm):.4f} / {min(warm):.4f} s"
+        f"  target <= 0.05 s"
+    )
 
 
 def report_accuracy(count: int) -> None:

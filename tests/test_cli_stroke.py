@@ -19,8 +19,9 @@ ENTRY = "import sys; from drumc.cli import main; sys.exit(main())"
 
 
 def drumc(*args):
-    return subprocess.run([sys.executable, "-c", ENTRY, "stroke", *args],
-                          capture_output=True, text=True, timeout=120)
+    return subprocess.run(
+        [sys.executable, "-c", ENTRY, "stroke", *args], capture_output=True, text=True, timeout=120
+    )
 
 
 def _read(folder: Path):
@@ -45,28 +46,63 @@ def test_library_stroke_by_name(tmp_path):
 
 
 def test_stroke_from_options(tmp_path):
-    done = drumc("--theta0", "0.3", "--omega0", "-1", "--restitution", "0.7",
-                 "--grip", "curve:0,0;0.5,0;0.6,180;1,20", "--gravity", "9.8+pulse:period=0.4,"
-                 "duty=5%,amp=2", "--length", "1500", "--restore-after-impacts", "4",
-                 "--restore-duration", "0.2", "-o", str(tmp_path))
+    done = drumc(
+        "--theta0",
+        "0.3",
+        "--omega0",
+        "-1",
+        "--restitution",
+        "0.7",
+        "--grip",
+        "curve:0,0;0.5,0;0.6,180;1,20",
+        "--gravity",
+        "9.8+pulse:period=0.4,duty=5%,amp=2",
+        "--length",
+        "1500",
+        "--restore-after-impacts",
+        "4",
+        "--restore-duration",
+        "0.2",
+        "-o",
+        str(tmp_path),
+    )
     assert done.returncode == 0, done.stderr
     angles, rows = _read(tmp_path)
     spec = BounceStroke(
-        theta0=0.3, omega0=-1.0, drum=Drum(0.07, 0.7), length_samples=1500,
+        theta0=0.3,
+        omega0=-1.0,
+        drum=Drum(0.07, 0.7),
+        length_samples=1500,
         grip=Curve(((0.0, 0.0), (0.5, 0.0), (0.6, 180.0), (1.0, 20.0))),
         gravity=Sum((Constant(9.8), Pulse(period=0.4, duty=0.05, amplitude=2.0))),
-        restore=Restore(duration=0.2, after_impacts=4))
+        restore=Restore(duration=0.2, after_impacts=4),
+    )
     np.testing.assert_allclose(angles, simulate(spec).angles, atol=1e-10)
     assert len(rows) == 1 + 4
 
 
 def test_oscillator_from_options(tmp_path):
-    done = drumc("--model", "oscillator", "--y0", "-4", "--constraint", "0.1",
-                 "--restitution", "0.4", "--hit", "1.0:-2", "--length", "2000", "-o", str(tmp_path))
+    done = drumc(
+        "--model",
+        "oscillator",
+        "--y0",
+        "-4",
+        "--constraint",
+        "0.1",
+        "--restitution",
+        "0.4",
+        "--hit",
+        "1.0:-2",
+        "--length",
+        "2000",
+        "-o",
+        str(tmp_path),
+    )
     assert done.returncode == 0, done.stderr
     angles, _ = _read(tmp_path)
-    spec = OscillatorStroke(y0=-4.0, constraint=0.1, restitution=0.4, hits=((1.0, -2.0),),
-                            length_samples=2000)
+    spec = OscillatorStroke(
+        y0=-4.0, constraint=0.1, restitution=0.4, hits=((1.0, -2.0),), length_samples=2000
+    )
     np.testing.assert_allclose(angles, simulate(spec).angles, atol=1e-10)
 
 

@@ -16,8 +16,11 @@ LEVELS = ("pp", "p", "mp", "mf", "f")
 
 
 def test_library_names_and_lengths():
-    names = ["single", "prep"] + [f"{fam}_{lv}" for fam in ("gravity", "l2h", "h2l")
-                                  for lv in LEVELS] + ["constant", "pulse"]
+    names = (
+        ["single", "prep"]
+        + [f"{fam}_{lv}" for fam in ("gravity", "l2h", "h2l") for lv in LEVELS]
+        + ["constant", "pulse"]
+    )
     assert list(library.RDP_STROKES) == names
     lengths = {name: spec.length_samples for name, spec in library.RDP_STROKES.items()}
     assert lengths.pop("single") == 454
@@ -27,8 +30,9 @@ def test_library_names_and_lengths():
 
 @pytest.fixture(scope="module")
 def results():
-    return dict(zip(library.RDP_STROKES, library.simulate_many(library.RDP_STROKES.values()),
-                    strict=True))
+    return dict(
+        zip(library.RDP_STROKES, library.simulate_many(library.RDP_STROKES.values()), strict=True)
+    )
 
 
 def test_every_library_stroke_is_safe_and_restored(results):
@@ -82,8 +86,7 @@ def test_constant_grip_compresses_the_free_bounce_in_time(results):
     alpha, beta = MINIBALL.gains
     scale = math.sqrt(alpha * STANDARD_GRAVITY / (alpha * STANDARD_GRAVITY + beta * 100.0))
     n = min(len(constant.impact_times), len(free.impact_times)) - 1
-    np.testing.assert_allclose(constant.impact_times[:n], free.impact_times[:n] * scale,
-                               rtol=1e-7)
+    np.testing.assert_allclose(constant.impact_times[:n], free.impact_times[:n] * scale, rtol=1e-7)
 
 
 def test_pulses_sustain_the_bounce(results):

@@ -36,8 +36,9 @@ def _collisions(y0, bound, cor, t_end):
         up = np.flatnonzero((gaps[:-1] < 0) & (gaps[1:] >= 0))
         if not up.size:
             return np.array(times), np.array(speeds)
-        tau = brentq(lambda s, y=y, v=v: _free(y, v, s)[0] - bound, grid[up[0]],
-                     grid[up[0] + 1], xtol=1e-15)
+        tau = brentq(
+            lambda s, y=y, v=v: _free(y, v, s)[0] - bound, grid[up[0]], grid[up[0] + 1], xtol=1e-15
+        )
         speed = _free(y, v, tau)[1]
         t0 += tau
         times.append(t0)
@@ -46,9 +47,16 @@ def _collisions(y0, bound, cor, t_end):
 
 
 def test_fig11_collisions_match_the_closed_form():
-    spec = OscillatorStroke(stiffness=Constant(K), damping=Constant(D), mass=M, y0=-4.0,
-                            constraint=0.1, restitution=0.4, length_samples=3000,
-                            rest_threshold=1e-6)
+    spec = OscillatorStroke(
+        stiffness=Constant(K),
+        damping=Constant(D),
+        mass=M,
+        y0=-4.0,
+        constraint=0.1,
+        restitution=0.4,
+        length_samples=3000,
+        rest_threshold=1e-6,
+    )
     result = simulate(spec)
     times, speeds = _collisions(-4.0, 0.1, 0.4, 2.999)
     assert len(times) >= 4
@@ -62,8 +70,13 @@ def test_fig11_collisions_match_the_closed_form():
 
 
 def test_a_hit_message_moves_the_reference_for_its_duration():
-    spec = OscillatorStroke(stiffness=Constant(K), damping=Constant(D), hits=((0.1, 1.0),),
-                            hit_duration=0.02, length_samples=300)
+    spec = OscillatorStroke(
+        stiffness=Constant(K),
+        damping=Constant(D),
+        hits=((0.1, 1.0),),
+        hit_duration=0.02,
+        length_samples=300,
+    )
     result = simulate(spec)
     t = np.arange(300) / 1000
     assert np.all(result.angles[t <= 0.1] == 0.0)
@@ -99,7 +112,9 @@ def test_oscillator_parameters_are_checked(changes, message):
 
 @settings(max_examples=40, deadline=None)
 @given(
-    k=st.floats(1.0, 2000.0), d=st.floats(0.0, 40.0), y0=st.floats(-5.0, 0.1),
+    k=st.floats(1.0, 2000.0),
+    d=st.floats(0.0, 40.0),
+    y0=st.floats(-5.0, 0.1),
     # Speeds like 1e-165 only make scipy's error estimate underflow (0/0); not physics.
     v0=st.floats(-50.0, 50.0).filter(lambda v: v == 0 or abs(v) > 1e-9),
     cor=st.floats(0.05, 1.0),
@@ -109,9 +124,18 @@ def test_oscillator_parameters_are_checked(changes, message):
 def test_random_oscillators_respect_the_constraint(k, d, y0, v0, cor, hits, side):
     bound = 0.1 if side == "upper" else -0.1
     y0 = y0 if side == "upper" else -y0
-    spec = OscillatorStroke(stiffness=Curve(((0.0, k), (1.0, k / 2))), damping=Constant(d),
-                            traversal=1.5, y0=y0, v0=v0, constraint=bound, restitution=cor,
-                            hits=tuple(hits), constraint_side=side, length_samples=1500)
+    spec = OscillatorStroke(
+        stiffness=Curve(((0.0, k), (1.0, k / 2))),
+        damping=Constant(d),
+        traversal=1.5,
+        y0=y0,
+        v0=v0,
+        constraint=bound,
+        restitution=cor,
+        hits=tuple(hits),
+        constraint_side=side,
+        length_samples=1500,
+    )
     result = simulate(spec)
     assert np.all(np.isfinite(result.angles))
     if side == "upper":

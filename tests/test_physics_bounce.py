@@ -13,9 +13,15 @@ from drumc.physics.stick import MINIBALL, SNARE, STANDARD_GRAVITY, Drum
 
 
 def _free(theta0=0.0, omega0=0.0, grip=0.0, c=0.86, length=6000):
-    return BounceStroke(theta0=theta0, omega0=omega0, grip=Constant(grip),
-                        drum=Drum(height=SNARE.height, restitution=c),
-                        restore=None, rest_threshold=1e-3, length_samples=length)
+    return BounceStroke(
+        theta0=theta0,
+        omega0=omega0,
+        grip=Constant(grip),
+        drum=Drum(height=SNARE.height, restitution=c),
+        restore=None,
+        rest_threshold=1e-3,
+        length_samples=length,
+    )
 
 
 @pytest.mark.parametrize(
@@ -26,8 +32,9 @@ def test_first_30_impacts_match_closed_form(theta0, omega0, grip, c):
     spec = _free(theta0, omega0, grip, c)
     result = simulate(spec)
     alpha, beta = MINIBALL.gains
-    times, speeds = exact_impacts(alpha * STANDARD_GRAVITY + beta * grip, theta0, omega0,
-                                  result.floor, c, 30)
+    times, speeds = exact_impacts(
+        alpha * STANDARD_GRAVITY + beta * grip, theta0, omega0, result.floor, c, 30
+    )
     assert len(result.impact_times) >= 30
     assert np.max(np.abs(result.impact_times[:30] - times)) < 1e-6
     np.testing.assert_allclose(result.impact_speeds[:30], speeds, rtol=1e-7)

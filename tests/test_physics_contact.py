@@ -51,7 +51,7 @@ def test_lift_off_when_gravity_reverses():
     t = np.arange(2300) / 1000
     assert np.all(result.angles[(t > result.impact_times[-1]) & (t <= 2.0)] == result.floor)
     ts, ref = _liftoff_reference(2.0, 2.3, lambda s: ALPHA * -STANDARD_GRAVITY)
-    np.testing.assert_allclose(result.angles[-len(ts):], ref, atol=1e-8)
+    np.testing.assert_allclose(result.angles[-len(ts) :], ref, atol=1e-8)
 
 
 def test_lift_off_time_located_on_a_grip_ramp():
@@ -68,14 +68,20 @@ def test_lift_off_time_located_on_a_grip_ramp():
         return ALPHA * STANDARD_GRAVITY + BETA * (-200.0 * (s - 2.0))
 
     ts, ref = _liftoff_reference(t_lift, 3.0, accel)
-    np.testing.assert_allclose(result.angles[-len(ts):], ref, atol=1e-8)
+    np.testing.assert_allclose(result.angles[-len(ts) :], ref, atol=1e-8)
 
 
 @pytest.mark.parametrize("c", [0.3, 0.86, 1.0])
 def test_start_on_the_head_moving_down_is_an_impact_at_once(c):
     floor = -np.arcsin(0.07 / 0.27)
-    spec = BounceStroke(theta0=floor, omega0=-3.0, drum=Drum(0.07, c), restore=None,
-                        grip=Constant(0.0), length_samples=500)
+    spec = BounceStroke(
+        theta0=floor,
+        omega0=-3.0,
+        drum=Drum(0.07, c),
+        restore=None,
+        grip=Constant(0.0),
+        length_samples=500,
+    )
     result = simulate(spec)
     assert result.impact_times[0] == 0.0
     assert result.impact_speeds[0] == 3.0

@@ -110,8 +110,9 @@ FLOOR = -np.arcsin(0.07 / 0.27)
 
 
 def test_thrown_down_with_no_rebound_yet_the_restore_waits_for_the_first_impact():
-    spec = BounceStroke(theta0=0.5, omega0=-8.0, length_samples=300,
-                        restore=Restore(target=0.0, duration=0.25))
+    spec = BounceStroke(
+        theta0=0.5, omega0=-8.0, length_samples=300, restore=Restore(target=0.0, duration=0.25)
+    )
     result = simulate(spec)
     assert result.info["restore"] == "first impact"
     assert result.info["restore_start"] == result.impact_times[0]
@@ -124,13 +125,21 @@ def test_a_stroke_that_never_lands_is_left_unrestored_rather_than_pushed_through
     # Gravity reversed: the stick is thrown down, slows and turns back just above the
     # head.  At the latest switch time it is still falling fast, so a restore onto the
     # head would overshoot it, and no rebound ever comes.
-    spec = BounceStroke(theta0=0.24, omega0=-14.0, gravity=Constant(-50.0), length_samples=100,
-                        restore=Restore(target=FLOOR, duration=0.05))
+    spec = BounceStroke(
+        theta0=0.24,
+        omega0=-14.0,
+        gravity=Constant(-50.0),
+        length_samples=100,
+        restore=Restore(target=FLOOR, duration=0.05),
+    )
     result = simulate(spec)
     assert result.info["restore"] == "none"
     assert result.impact_times.size == 0
     assert np.all(result.angles > result.floor)
-    free = simulate(BounceStroke(theta0=0.24, omega0=-14.0, gravity=Constant(-50.0),
-                                 length_samples=100, restore=None))
+    free = simulate(
+        BounceStroke(
+            theta0=0.24, omega0=-14.0, gravity=Constant(-50.0), length_samples=100, restore=None
+        )
+    )
     # Equal up to the stepper's restart at the latest switch time.
     np.testing.assert_allclose(result.angles, free.angles, atol=1e-9)

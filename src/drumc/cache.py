@@ -87,7 +87,14 @@ def store(result: StrokeResult) -> None:
     checksum = _checksum(arrays, result.floor, result.rate, info)
     try:
         with atomic_write(_entry(key), "wb") as handle:
-            np.savez(handle, key=key, floor=result.floor, rate=result.rate, info=info,
-                     checksum=checksum, **arrays)
+            np.savez(
+                handle,
+                key=key,
+                floor=result.floor,
+                rate=result.rate,
+                info=info,
+                checksum=checksum,
+                **arrays,
+            )
     except OSError:
         return

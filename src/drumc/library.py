@@ -28,8 +28,9 @@ LOW_TO_HIGH = Curve(((0.0, 10.0), (0.4, 10.0), (0.5, 150.0), (0.9, 150.0), (1.0,
 # Fig. 27: a firm squeeze released to nothing.
 HIGH_TO_LOW = Curve(((0.0, 150.0), (0.5, 150.0), (0.55, 0.0)))
 
-_SINGLE = BounceStroke(theta0=0.0, length_samples=454,
-                       restore=Restore(target=0.0, duration=0.3, after_impacts=1))
+_SINGLE = BounceStroke(
+    theta0=0.0, length_samples=454, restore=Restore(target=0.0, duration=0.3, after_impacts=1)
+)
 
 
 def _families() -> dict[str, StrokeSpec]:

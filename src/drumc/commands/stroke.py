@@ -25,17 +25,40 @@ MODELS = {"bounce": BounceStroke, "oscillator": OscillatorStroke, "sigmoid": Sig
 # option dest -> spec field; a field the chosen model lacks is reported as not applying.
 # Stick, drum and restore options build nested values and are handled apart.
 FIELD_OPTIONS = {
-    "theta0": "theta0", "omega0": "omega0", "grip": "grip", "gravity": "gravity",
-    "rest_threshold": "rest_threshold", "stiffness": "stiffness", "damping": "damping",
-    "traversal": "traversal", "osc_mass": "mass", "equilibrium": "equilibrium", "y0": "y0",
-    "v0": "v0", "hit": "hits", "hit_duration": "hit_duration", "constraint": "constraint",
-    "constraint_side": "constraint_side", "start": "start", "end": "end",
-    "length": "length_samples", "rate": "rate",
+    "theta0": "theta0",
+    "omega0": "omega0",
+    "grip": "grip",
+    "gravity": "gravity",
+    "rest_threshold": "rest_threshold",
+    "stiffness": "stiffness",
+    "damping": "damping",
+    "traversal": "traversal",
+    "osc_mass": "mass",
+    "equilibrium": "equilibrium",
+    "y0": "y0",
+    "v0": "v0",
+    "hit": "hits",
+    "hit_duration": "hit_duration",
+    "constraint": "constraint",
+    "constraint_side": "constraint_side",
+    "start": "start",
+    "end": "end",
+    "length": "length_samples",
+    "rate": "rate",
 }
-STICK_OPTIONS = {"stick_length": "length", "pivot": "pivot", "com": "com", "thumb": "thumb",
-                 "mass": "mass"}
-RESTORE_OPTIONS = {"restore_target": "target", "restore_duration": "duration",
-                   "restore_at": "at", "restore_after_impacts": "after_impacts"}
+STICK_OPTIONS = {
+    "stick_length": "length",
+    "pivot": "pivot",
+    "com": "com",
+    "thumb": "thumb",
+    "mass": "mass",
+}
+RESTORE_OPTIONS = {
+    "restore_target": "target",
+    "restore_duration": "duration",
+    "restore_at": "at",
+    "restore_after_impacts": "after_impacts",
+}
 
 
 def register(subparsers) -> None:
@@ -49,8 +72,9 @@ def register(subparsers) -> None:
         epilog=PROFILE_HELP,
         formatter_class=argparse.RawDescriptionHelpFormatter,
     )
-    p.add_argument("name", nargs="?", metavar="NAME",
-                   help=f"library stroke: {', '.join(library.RDP_STROKES)}")
+    p.add_argument(
+        "name", nargs="?", metavar="NAME", help=f"library stroke: {', '.join(library.RDP_STROKES)}"
+    )
     p.add_argument("-o", "--output", metavar="DIR", required=True, type=Path, help="output folder")
     p.add_argument("--model", choices=MODELS, help="stroke model (default: bounce, or NAME's)")
     p.add_argument("--length", type=int, metavar="SAMPLES", help="stroke length in samples")
@@ -67,14 +91,30 @@ def register(subparsers) -> None:
 def _bounce_options(g) -> None:
     g.add_argument("--theta0", type=float, metavar="RAD", help="initial angle (default 0)")
     g.add_argument("--omega0", type=float, metavar="RAD_PER_S", help="initial angular velocity")
-    g.add_argument("--grip", type=parse_profile, metavar="PROFILE",
-                   help="thumb acceleration a_ext(t) in m/s² (default 0)")
-    g.add_argument("--gravity", type=parse_profile, metavar="PROFILE",
-                   help="gravity g(t) in m/s² (default 9.8)")
-    g.add_argument("--restitution", type=float, metavar="C",
-                   help="coefficient of restitution c in (0, 1] (default 0.86)")
-    g.add_argument("--rest-threshold", type=float, metavar="RAD_PER_S",
-                   help="rebounds slower than this end in resting contact (default 0.05)")
+    g.add_argument(
+        "--grip",
+        type=parse_profile,
+        metavar="PROFILE",
+        help="thumb acceleration a_ext(t) in m/s² (default 0)",
+    )
+    g.add_argument(
+        "--gravity",
+        type=parse_profile,
+        metavar="PROFILE",
+        help="gravity g(t) in m/s² (default 9.8)",
+    )
+    g.add_argument(
+        "--restitution",
+        type=float,
+        metavar="C",
+        help="coefficient of restitution c in (0, 1] (default 0.86)",
+    )
+    g.add_argument(
+        "--rest-threshold",
+        type=float,
+        metavar="RAD_PER_S",
+        help="rebounds slower than this end in resting contact (default 0.05)",
+    )
     g.add_argument("--stick", choices=STICK_PRESETS, help="stick preset (default miniball)")
     g.add_argument("--stick-length", type=float, metavar="M", help="stick length L")
     g.add_argument("--pivot", type=float, metavar="M", help="pivot distance from the tip x")
@@ -89,28 +129,51 @@ def _restore_options(g) -> None:
     g.add_argument("--restore-target", type=float, metavar="RAD", help="angle to restore to")
     g.add_argument("--restore-duration", type=float, metavar="S", help="restore time (0.5)")
     g.add_argument("--restore-at", type=float, metavar="S", help="start restoring at this time")
-    g.add_argument("--restore-after-impacts", type=int, metavar="N",
-                   help="start restoring right after impact N")
-    g.add_argument("--no-restore", action="store_true",
-                   help="no restore: the stick stays wherever the physics leaves it")
+    g.add_argument(
+        "--restore-after-impacts",
+        type=int,
+        metavar="N",
+        help="start restoring right after impact N",
+    )
+    g.add_argument(
+        "--no-restore",
+        action="store_true",
+        help="no restore: the stick stays wherever the physics leaves it",
+    )
 
 
 def _oscillator_options(g) -> None:
-    g.add_argument("--stiffness", type=parse_profile, metavar="PROFILE",
-                   help="k over normalised time u in [0, 1] (default 400)")
-    g.add_argument("--damping", type=parse_profile, metavar="PROFILE",
-                   help="d over normalised time u (default 2)")
+    g.add_argument(
+        "--stiffness",
+        type=parse_profile,
+        metavar="PROFILE",
+        help="k over normalised time u in [0, 1] (default 400)",
+    )
+    g.add_argument(
+        "--damping",
+        type=parse_profile,
+        metavar="PROFILE",
+        help="d over normalised time u (default 2)",
+    )
     g.add_argument("--traversal", type=float, metavar="S", help="time to traverse u = 0..1")
     g.add_argument("--osc-mass", type=float, metavar="M", help="oscillator mass (default 1)")
     g.add_argument("--equilibrium", type=float, metavar="Y", help="rest reference (default 0)")
     g.add_argument("--y0", type=float, metavar="Y", help="initial displacement")
     g.add_argument("--v0", type=float, metavar="V", help="initial velocity")
-    g.add_argument("--hit", type=_hit, action="append", metavar="T:AMP",
-                   help="hit message at T s moving the reference to AMP (repeatable)")
+    g.add_argument(
+        "--hit",
+        type=_hit,
+        action="append",
+        metavar="T:AMP",
+        help="hit message at T s moving the reference to AMP (repeatable)",
+    )
     g.add_argument("--hit-duration", type=float, metavar="S", help="hit length (default 0.02)")
     g.add_argument("--constraint", type=float, metavar="Y", help="displacement constraint")
-    g.add_argument("--constraint-side", choices=("upper", "lower"),
-                   help="upper: y <= constraint (default); lower: y >= constraint")
+    g.add_argument(
+        "--constraint-side",
+        choices=("upper", "lower"),
+        help="upper: y <= constraint (default); lower: y >= constraint",
+    )
 
 
 def _hit(text: str) -> tuple[float, float]:
@@ -131,8 +194,9 @@ def build_spec(args: argparse.Namespace):
         if value is None:
             continue
         if not any(f.name == field for f in dataclasses.fields(model)):
-            raise ParameterError(f"--{dest.replace('_', '-')} does not apply to the "
-                                 f"{_model_name(model)} model")
+            raise ParameterError(
+                f"--{dest.replace('_', '-')} does not apply to the {_model_name(model)} model"
+            )
         changes[field] = tuple(value) if dest == "hit" else value
     if model is BounceStroke:
         changes.update(_bounce_parts(args, base))
@@ -153,8 +217,9 @@ def _base(args):
         return MODELS[args.model or "bounce"]()
     base = library.stroke(args.name)
     if args.model and MODELS[args.model] is not type(base):
-        raise ParameterError(f"stroke {args.name!r} uses the {_model_name(type(base))} model, "
-                             f"not {args.model}")
+        raise ParameterError(
+            f"stroke {args.name!r} uses the {_model_name(type(base))} model, not {args.model}"
+        )
     return base
 
 
@@ -172,8 +237,10 @@ def _bounce_parts(args, base: BounceStroke) -> dict:
         drum_changes["height"] = args.drum_height
     if args.restitution is not None:
         drum_changes["restitution"] = args.restitution
-    parts = {"stick": dataclasses.replace(stick, **geometry),
-             "drum": dataclasses.replace(drum, **drum_changes)}
+    parts = {
+        "stick": dataclasses.replace(stick, **geometry),
+        "drum": dataclasses.replace(drum, **drum_changes),
+    }
     restore = _given(args, RESTORE_OPTIONS)
     if args.no_restore:
         if restore:
@@ -196,8 +263,9 @@ def _reject_bounce_parts(args, model) -> None:
     if args.restitution is not None and model is not OscillatorStroke:
         given.append("restitution")
     if given:
-        raise ParameterError(f"--{given[0].replace('_', '-')} does not apply to the "
-                             f"{_model_name(model)} model")
+        raise ParameterError(
+            f"--{given[0].replace('_', '-')} does not apply to the {_model_name(model)} model"
+        )
 
 
 def run(args: argparse.Namespace) -> int:
@@ -210,7 +278,8 @@ def run(args: argparse.Namespace) -> int:
         handle.write("time_s,speed_rad_s\n")
         for t, v in zip(result.impact_times, result.impact_speeds, strict=True):
             handle.write(f"{t:.9f},{v:.6f}\n")
-    print(f"{len(result.angles)} samples at {result.rate} Hz, {len(result.impact_times)} impacts "
-          f"-> {out / 'stroke.txt'}, {out / 'impacts.csv'}")
+    print(
+        f"{len(result.angles)} samples at {result.rate} Hz, {len(result.impact_times)} impacts "
+        f"-> {out / 'stroke.txt'}, {out / 'impacts.csv'}"
+    )
     return 0
-

@@ -62,8 +62,10 @@ def validate(spec: BounceStroke, floor: float) -> None:
         if not isinstance(value, (int, float)) or not math.isfinite(value):
             raise ParameterError(f"{name} must be a finite number, got {value!r}")
     if spec.theta0 < floor:
-        raise ParameterError(f"theta0 must be >= the drumhead angle theta_max = {floor:.4f} rad, "
-                             f"got {spec.theta0:g} rad")
+        raise ParameterError(
+            f"theta0 must be >= the drumhead angle theta_max = {floor:.4f} rad, "
+            f"got {spec.theta0:g} rad"
+        )
     if spec.rest_threshold <= 0:
         raise ParameterError(f"rest_threshold must be > 0 rad/s, got {spec.rest_threshold:g}")
     if spec.restore is not None:
@@ -74,20 +76,26 @@ def _validate_restore(spec: BounceStroke, floor: float) -> None:
     r = spec.restore
     span = (spec.length_samples - 1) / spec.rate
     if not (math.isfinite(r.duration) and 0 < r.duration <= span):
-        raise ParameterError(f"restore duration must be in (0, {span:g}] s (the stroke's length), "
-                             f"got {r.duration:g} s")
+        raise ParameterError(
+            f"restore duration must be in (0, {span:g}] s (the stroke's length), "
+            f"got {r.duration:g} s"
+        )
     if not math.isfinite(r.target) or r.target < floor:
-        raise ParameterError(f"restore target must be >= theta_max = {floor:.4f} rad, "
-                             f"got {r.target:g} rad")
+        raise ParameterError(
+            f"restore target must be >= theta_max = {floor:.4f} rad, got {r.target:g} rad"
+        )
     if r.at is not None and r.after_impacts is not None:
         raise ParameterError("restore takes either 'at' or 'after_impacts', not both")
     if r.at is not None and not (math.isfinite(r.at) and r.at >= 0):
         raise ParameterError(f"restore at must be >= 0 s, got {r.at!r}")
-    if r.after_impacts is not None and (isinstance(r.after_impacts, bool)
-                                        or not isinstance(r.after_impacts, int)
-                                        or r.after_impacts < 1):
+    if r.after_impacts is not None and (
+        isinstance(r.after_impacts, bool)
+        or not isinstance(r.after_impacts, int)
+        or r.after_impacts < 1
+    ):
         raise ParameterError(
-            f"restore after_impacts must be an integer >= 1, got {r.after_impacts!r}")
+            f"restore after_impacts must be an integer >= 1, got {r.after_impacts!r}"
+        )
 
 
 def simulate_bounce(spec: BounceStroke) -> StrokeResult:
@@ -97,8 +105,9 @@ def simulate_bounce(spec: BounceStroke) -> StrokeResult:
     times = np.arange(spec.length_samples) / spec.rate
     contact = Contact(floor, 1.0, spec.drum.restitution, spec.rest_threshold)
     edges = segment_edges([spec.grip, spec.gravity], 0.0, float(times[-1]))
-    integ = HybridIntegrator(make_rhs_factory(spec), edges, contact, times,
-                             (spec.theta0, spec.omega0))
+    integ = HybridIntegrator(
+        make_rhs_factory(spec), edges, contact, times, (spec.theta0, spec.omega0)
+    )
     if spec.theta0 == floor:
         integ.start_on_contact()
     info = {"model": "bounce"}
@@ -121,14 +130,16 @@ def simulate_bounce(spec: BounceStroke) -> StrokeResult:
     )
 
 
-def _run_with_restore(integ: HybridIntegrator, spec: BounceStroke, floor: float,
-                      times: np.ndarray) -> dict:
+def _run_with_restore(
+    integ: HybridIntegrator, spec: BounceStroke, floor: float, times: np.ndarray
+) -> dict:
     r = spec.restore
     t_end = float(times[-1])
     t_late = t_end - r.duration
     t_req = r.at if r.at is not None else math.inf
-    reason = integ.run(min(t_req, t_late), stop_after_impacts=r.after_impacts,
-                       stop_at_rest=r.at is None)
+    reason = integ.run(
+        min(t_req, t_late), stop_after_impacts=r.after_impacts, stop_at_rest=r.at is None
+    )
     forced = reason == "time" and t_late < t_req
     trigger = "end of stroke" if forced else {"time": "at"}.get(reason, reason)
     t_s, theta, omega = integ.state()
@@ -140,8 +151,9 @@ def _run_with_restore(integ: HybridIntegrator, spec: BounceStroke, floor: float,
         return _switch(integ, times, t_s, theta, omega, r.duration, r.target, "next rebound")
     if integ.impact_times:
         t_s = integ.impact_times[-1]
-        return _switch(integ, times, t_s, floor, integ.rebound_speeds[-1], r.duration, r.target,
-                       "last rebound")
+        return _switch(
+            integ, times, t_s, floor, integ.rebound_speeds[-1], r.duration, r.target, "last rebound"
+        )
     if integ.run(t_end, stop_after_impacts=1) == "impacts":
         t_s, theta, omega = integ.state()
         duration = t_end - t_s
@@ -150,12 +162,21 @@ def _run_with_restore(integ: HybridIntegrator, spec: BounceStroke, floor: float,
     return {"restore": "none"}
 
 
-def _switch(integ: HybridIntegrator, times: np.ndarray, t_s: float, theta: float, omega: float,
-            duration: float, target: float, trigger: str) -> dict:
+def _switch(
+    integ: HybridIntegrator,
+    times: np.ndarray,
+    t_s: float,
+    theta: float,
+    omega: float,
+    duration: float,
+    target: float,
+    trigger: str,
+) -> dict:
     """Replace everything after ``t_s`` by the restore path; drop later impacts."""
     start = int(np.searchsorted(times, t_s, side="right"))
-    fill_restore(integ.samples, times, start, t_s, quintic(theta, omega, target, duration),
-                 duration, target)
+    fill_restore(
+        integ.samples, times, start, t_s, quintic(theta, omega, target, duration), duration, target
+    )
     keep = int(np.searchsorted(integ.impact_times, t_s, side="right"))
     del integ.impact_times[keep:], integ.impact_speeds[keep:], integ.rebound_speeds[keep:]
     return {"restore": trigger, "restore_start": t_s, "restore_duration": duration}

@@ -32,8 +32,9 @@ def _transit(A: float, E: float, lo: float, hi: float) -> float:
     return value
 
 
-def exact_impacts(A: float, theta0: float, omega0: float, floor: float, c: float,
-                  count: int) -> tuple[np.ndarray, np.ndarray]:
+def exact_impacts(
+    A: float, theta0: float, omega0: float, floor: float, c: float, count: int
+) -> tuple[np.ndarray, np.ndarray]:
     """The first ``count`` impact times (s) and speeds (rad/s), shapes (count,).
 
     Requires A > 0 and flights that stay below θ = π/2 (no swing over the top).

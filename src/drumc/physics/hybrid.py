@@ -58,8 +58,14 @@ class HybridIntegrator:
     keeps its state (time, y, resting) between calls.
     """
 
-    def __init__(self, make_rhs: RhsFactory, edges: list[float], contact: Contact,
-                 times: np.ndarray, y0: tuple[float, float]):
+    def __init__(
+        self,
+        make_rhs: RhsFactory,
+        edges: list[float],
+        contact: Contact,
+        times: np.ndarray,
+        y0: tuple[float, float],
+    ):
         self.make_rhs = make_rhs
         self.edges = edges
         self.contact = contact
@@ -85,8 +91,9 @@ class HybridIntegrator:
         c = self.contact
         return c.side * (position - c.bound)
 
-    def run(self, t_stop: float, stop_after_impacts: int | None = None,
-            stop_at_rest: bool = False) -> str:
+    def run(
+        self, t_stop: float, stop_after_impacts: int | None = None, stop_at_rest: bool = False
+    ) -> str:
         """Advance to ``t_stop``; return why it stopped: "time", "impacts" or "rest"."""
         while self.t < t_stop:
             if self.resting:
@@ -112,7 +119,7 @@ class HybridIntegrator:
         """Fill the samples up to ``t_end`` from ``values(times)`` (or a constant)."""
         stop = int(np.searchsorted(self.times, t_end, side="right"))
         if stop > self.next_sample:
-            ts = self.times[self.next_sample:stop]
+            ts = self.times[self.next_sample : stop]
             self._store(stop, values(ts)[0] if callable(values) else values)
 
     def _store(self, stop: int, vals) -> None:
@@ -121,7 +128,7 @@ class HybridIntegrator:
         # The exact solution never crosses the contact; clip the interpolant's
         # ~1e-12 rad wobble right next to an impact.
         vals = np.maximum(vals, c.bound) if c.side > 0 else np.minimum(vals, c.bound)
-        self.samples[self.next_sample:stop] = vals
+        self.samples[self.next_sample : stop] = vals
         self.next_sample = stop
 
     def _max_step(self, rhs: Rhs) -> float:
@@ -145,29 +152,33 @@ class HybridIntegrator:
             self.t = seg_end
             return False
         rhs = self.make_rhs(self.t, seg_end)
-        solver = DOP853(rhs, self.t, self.y, seg_end, rtol=RTOL, atol=ATOL,
-                        max_step=self._max_step(rhs))
+        solver = DOP853(
+            rhs, self.t, self.y, seg_end, rtol=RTOL, atol=ATOL, max_step=self._max_step(rhs)
+        )
         while solver.status == "running":
             message = solver.step()
             if solver.status == "failed":
-                raise ParameterError(f"the stroke cannot be integrated at t = {solver.t:g} s: "
-                                     f"{message}; check the grip and gravity profiles")
+                raise ParameterError(
+                    f"the stroke cannot be integrated at t = {solver.t:g} s: "
+                    f"{message}; check the grip and gravity profiles"
+                )
             dense = solver.dense_output()
             stop = int(np.searchsorted(self.times, solver.t, side="right"))
             probes = solver.t_old + (solver.t - solver.t_old) * _FRACTIONS
-            points = np.concatenate([self.times[self.next_sample:stop], probes])
+            points = np.concatenate([self.times[self.next_sample : stop], probes])
             positions = dense(points)[0]
             hit = self._find_impact(dense, solver.t_old, points, positions)
             if hit is not None:
                 self._fill(hit, dense)
                 self._impact(hit, dense(hit))
                 return True
-            self._store(stop, positions[:len(points) - len(probes)])
+            self._store(stop, positions[: len(points) - len(probes)])
         self.t, self.y = solver.t, solver.y.copy()
         return False
 
-    def _find_impact(self, dense, t_old: float, points: np.ndarray,
-                     positions: np.ndarray) -> float | None:
+    def _find_impact(
+        self, dense, t_old: float, points: np.ndarray, positions: np.ndarray
+    ) -> float | None:
         """First crossing into the contact in this step, from positions at ``points``."""
         gaps = self.gap(positions)
         if gaps.min() >= 0:
@@ -200,8 +211,10 @@ class HybridIntegrator:
     def _impact(self, t_hit: float, y_hit: np.ndarray) -> None:
         c = self.contact
         if len(self.impact_times) >= MAX_IMPACTS:
-            raise ParameterError(f"more than {MAX_IMPACTS} impacts: raise the rest threshold "
-                                 f"(now {c.rest_threshold:g} rad/s) or lower the restitution")
+            raise ParameterError(
+                f"more than {MAX_IMPACTS} impacts: raise the rest threshold "
+                f"(now {c.rest_threshold:g} rad/s) or lower the restitution"
+            )
         speed = abs(float(y_hit[1]))
         rebound = c.restitution * speed
         self.impact_times.append(float(t_hit))

@@ -37,15 +37,18 @@ def validate(spec: OscillatorStroke) -> None:
     for name in ("equilibrium", "y0", "v0"):
         _finite(name, getattr(spec, name))
     if not 0 < _finite("restitution", spec.restitution) <= 1:
-        raise ParameterError(f"restitution must be in (0, 1], got {spec.restitution:g}"
-                             + (" (drumc takes the magnitude c)" if spec.restitution < 0 else ""))
+        raise ParameterError(
+            f"restitution must be in (0, 1], got {spec.restitution:g}"
+            + (" (drumc takes the magnitude c)" if spec.restitution < 0 else "")
+        )
     for t, amp in spec.hits:
         if _finite("hit time", t) < 0:
             raise ParameterError(f"hit time must be >= 0 s, got {t:g}")
         _finite("hit amplitude", amp)
     if spec.constraint_side not in ("upper", "lower"):
         raise ParameterError(
-            f"constraint_side must be 'upper' or 'lower', got {spec.constraint_side!r}")
+            f"constraint_side must be 'upper' or 'lower', got {spec.constraint_side!r}"
+        )
     if spec.constraint is not None:
         bound, side = _finite("constraint", spec.constraint), _side(spec)
         if side * (spec.y0 - bound) < 0:
@@ -115,7 +118,10 @@ def simulate_oscillator(spec: OscillatorStroke) -> StrokeResult:
         spec=spec,
         floor=bound if side > 0 else -math.inf,
         rate=spec.rate,
-        info={"model": "oscillator", "constraint": spec.constraint,
-              "constraint_side": spec.constraint_side,
-              "rebound_speeds": integ.rebound_speeds},
+        info={
+            "model": "oscillator",
+            "constraint": spec.constraint,
+            "constraint_side": spec.constraint_side,
+            "rebound_speeds": integ.rebound_speeds,
+        },
     )

@@ -26,8 +26,15 @@ PROFILE_HELP = """profiles (--grip, --gravity, --stiffness, --damping):
                                        start, stop; duty as a fraction or with %)
   20+pulse:period=0.4,duty=0.05,amp=189   terms joined by + are summed"""
 
-_PULSE_KEYS = {"period": "period", "duty": "duty", "amp": "amplitude", "amplitude": "amplitude",
-               "phase": "phase", "start": "start", "stop": "stop"}
+_PULSE_KEYS = {
+    "period": "period",
+    "duty": "duty",
+    "amp": "amplitude",
+    "amplitude": "amplitude",
+    "phase": "phase",
+    "start": "start",
+    "stop": "stop",
+}
 
 
 def parse_profile(text: str) -> Profile:
@@ -42,9 +49,9 @@ def parse_profile(text: str) -> Profile:
 
 def _term(text: str) -> Profile:
     if text.startswith("curve:"):
-        return _curve(text[len("curve:"):])
+        return _curve(text[len("curve:") :])
     if text.startswith("pulse:"):
-        return _pulse(text[len("pulse:"):])
+        return _pulse(text[len("pulse:") :])
     try:
         return Constant(float(text))
     except ValueError:

@@ -80,7 +80,8 @@ class Curve(Profile):
         for i, shape in enumerate(shapes):
             if shape not in SEGMENT_SHAPES:
                 raise ParameterError(
-                    f"segment shape must be one of {SEGMENT_SHAPES}, got {shape!r}")
+                    f"segment shape must be one of {SEGMENT_SHAPES}, got {shape!r}"
+                )
             if shape == "exp":
                 a, b = self.points[i][1], self.points[i + 1][1]
                 if a == 0 or b == 0 or (a > 0) != (b > 0):
@@ -135,7 +136,8 @@ class Pulse(Profile):
             raise ParameterError("pulse phase and start must be finite")
         if self.stop <= self.start:
             raise ParameterError(
-                f"pulse stop ({self.stop:g} s) must be after start ({self.start:g} s)")
+                f"pulse stop ({self.stop:g} s) must be after start ({self.start:g} s)"
+            )
 
     def __call__(self, t):
         t = np.asarray(t, dtype=float)

@@ -39,8 +39,15 @@ def dips_below(path: Polynomial, floor: float) -> bool:
     return min(path(np.array(candidates))) < floor - 1e-12
 
 
-def fill_restore(angles: np.ndarray, times: np.ndarray, start: int, t_s: float,
-                 path: Polynomial, duration: float, target: float) -> None:
+def fill_restore(
+    angles: np.ndarray,
+    times: np.ndarray,
+    start: int,
+    t_s: float,
+    path: Polynomial,
+    duration: float,
+    target: float,
+) -> None:
     """Write the restore path into ``angles[start:]`` (in place), then hold ``target``.
 
     angles, times: (n,) rad and s; ``start`` is the first sample after the switch.

@@ -21,6 +21,8 @@ def check_profiles(spec, *names: str) -> None:
     for name in names:
         value = getattr(spec, name)
         if not isinstance(value, Profile):
-            raise ParameterError(f"{name} must be a profile (Constant, Curve, Pulse or a sum), "
-                                 f"got {type(value).__name__} {value!r}",
-                                 hint="wrap a number as Constant(value)")
+            raise ParameterError(
+                f"{name} must be a profile (Constant, Curve, Pulse or a sum), "
+                f"got {type(value).__name__} {value!r}",
+                hint="wrap a number as Constant(value)",
+            )
