@@ -191,7 +191,7 @@ def test_range_lo_off_the_head_is_an_error_per_note():
 
 
 def test_bad_stretch_is_reported_at_its_note():
-    program = Program("t", "t.drum", (note(0, 0.0, line=7, stretch=500.0),), (), DEFAULT, None)
+    program = Program("t", "t.drum", (note(0, 0.0, line=7, stretch=5000.0),), (), DEFAULT, None)
     with pytest.raises(SourceError) as info:
         realize(program, simulate)
     assert info.value.span.line == 7 and "stretch factor must be in" in info.value.message

@@ -73,7 +73,7 @@ def test_stretch_stays_within_floor_and_peak(factor, g, c):
 
 
 def test_stretch_rejects_absurd_factors():
-    with pytest.raises(ParameterError, match=r"stretch factor must be in \[0.01, 100\]"):
+    with pytest.raises(ParameterError, match=r"stretch factor must be in \[0.001, 1000\]"):
         transforms.stretch(bounce(), 0.0)
     with pytest.raises(ParameterError, match="finite"):
         transforms.stretch(bounce(), math.nan)

@@ -24,10 +24,10 @@ import numpy as np
 from .errors import ParameterError
 from .physics.spec import BounceStroke, OscillatorStroke, StrokeResult
 
-# Stretch factors beyond these would turn a stroke into a single sample or an
-# hours-long crawl; both are certainly mistakes in a score.
-MIN_STRETCH = 0.01
-MAX_STRETCH = 100.0
+# The language's documented range (lang/REFERENCE.md); beyond it a stroke becomes a
+# single sample or an hours-long crawl.
+MIN_STRETCH = 0.001
+MAX_STRETCH = 1000.0
 # Impacts closer than this to a sample replace that sample as the knot.
 KNOT_MERGE_S = 1e-9
 
