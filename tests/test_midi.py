@@ -43,10 +43,10 @@ def _absolute(file: mido.MidiFile):
 
 def _tick_seconds(file, at_seconds):
     """Length of one tick at a given time, from the file's own tempo events."""
-    tempo = 500000
-    for t, msg in _absolute(file):
-        if msg.type == "set_tempo" and t <= at_seconds + 1e-12:
-            tempo = msg.tempo
+    changes = [(t, m.tempo) for t, m in _absolute(file) if m.type == "set_tempo"]
+    times = np.array([t for t, _ in changes])
+    i = np.searchsorted(times, np.asarray(at_seconds) + 1e-12, side="right") - 1
+    tempo = np.where(i >= 0, np.array([us for _, us in changes])[np.maximum(i, 0)], 500000)
     return tempo / file.ticks_per_beat / 1e6
 
 
@@ -84,8 +84,7 @@ def test_read_back_gives_onsets_to_one_tick(tempo_map):
     file = _read(_stream(times, tempo_map=tempo_map))
     back = _note_on_times(file)
     assert len(back) == len(times)
-    for t, b in zip(times, back, strict=True):
-        assert abs(b - t) <= _tick_seconds(file, t) * 1.0001
+    assert np.all(np.abs(back - times) <= _tick_seconds(file, times) * 1.0001)
 
 
 def test_metric_positions_land_on_ticks():
@@ -217,20 +216,19 @@ def test_compiled_score_reads_back_on_its_beats():
     stream = compilation.stream
     file = _read(stream)
     back = _note_on_times(file)
-    times = sorted(o.time for o in stream.onsets)
+    times = np.sort([o.time for o in stream.onsets])
     assert len(back) == len(times)
-    for t, b in zip(times, back, strict=True):
-        assert abs(b - t) <= _tick_seconds(file, t) * 1.0001
+    assert np.all(np.abs(back - times) <= _tick_seconds(file, times) * 1.0001)
     # Note starts (markers) sit on the notes' beats in the file's grid; a start is
     # rounded to a control tick (1 ms), so allow that plus one MIDI tick.
     notes = {n.index: n for n in compilation.program.notes}
     ticks = [t for t, _ in _track_ticks(file.tracks[0], "marker")]
+    tick_ms = _tick_seconds(file, [m.time for m in stream.markers]) * 1000
     checked = 0
-    for tick, marker in zip(ticks, stream.markers, strict=True):
+    for tick, marker, ms in zip(ticks, stream.markers, tick_ms, strict=True):
         note = notes.get(marker.note) if marker.kind == "note" else None
         if note is None or note.beats is None:
             continue
-        tick_ms = _tick_seconds(file, marker.time) * 1000
-        assert abs(tick - note.beats * midi.PPQ) <= 1 + 0.5 / tick_ms
+        assert abs(tick - note.beats * midi.PPQ) <= 1 + 0.5 / ms
         checked += 1
     assert checked >= 10
