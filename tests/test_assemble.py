@@ -195,3 +195,8 @@ def test_bad_stretch_is_reported_at_its_note():
     with pytest.raises(SourceError) as info:
         realize(program, simulate)
     assert info.value.span.line == 7 and "stretch factor must be in" in info.value.message
+
+
+def test_an_empty_score_is_an_error_not_an_empty_stream():
+    with pytest.raises(SourceError, match="no notes or rests"):
+        compile_([])

@@ -116,6 +116,12 @@ def assemble(phrases: tuple[Phrase, ...], program: Program) -> Assembly:
     """Lay out ``phrases`` and ``program.rests`` on the sample grid (see module doc)."""
     rate = program.controller.rate
     items = _items(phrases, program.rests, rate)
+    if not items:
+        raise SourceError(
+            "the score has no notes or rests: there is nothing to play",
+            Span(program.source, 1, 1),
+            hint="add a note, e.g. `i 0s single`",
+        )
     _resolve_overlaps(items, rate)
     floors = [p.result.floor for p in phrases if math.isfinite(p.result.floor)]
     return _Builder(program).run(items, max(floors) if floors else -math.inf)
