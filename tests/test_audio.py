@@ -133,7 +133,18 @@ def test_block_rendering_equals_one_shot():
     speeds = rng.uniform(0.5, 9, 30)
     whole = render_onsets(times, speeds, 2.5, seed=5)
     buffer = io.BytesIO()
-    report = write_wav(buffer, times, speeds, 2.5, seed=5, subtype="FLOAT", block_samples=1003)
+    done = []
+    report = write_wav(
+        buffer,
+        times,
+        speeds,
+        2.5,
+        seed=5,
+        subtype="FLOAT",
+        block_samples=1003,
+        progress=done.append,
+    )
+    assert len(done) == -(-len(whole) // 1003) and done[-1] == 1.0 and done == sorted(done)
     buffer.seek(0)
     blocks, _ = sf.read(buffer, dtype="float32")
     np.testing.assert_array_equal(blocks, whole)

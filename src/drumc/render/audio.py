@@ -25,6 +25,7 @@ from __future__ import annotations
 import functools
 import math
 import os
+import sys
 import warnings
 from dataclasses import dataclass
 
@@ -360,12 +361,14 @@ def write_wav(
     snares=True,
     sample=None,
     block_samples=BLOCK_SAMPLES,
+    progress=None,
 ) -> AudioReport:
     """Render like :func:`render_onsets` straight into a WAV file, block by block.
 
     ``target`` is a path (written atomically) or a binary file object.
     ``subtype`` is one of SUBTYPES.  Memory stays O(block_samples) plus the
-    templates, whatever the duration.
+    templates, whatever the duration.  ``progress(fraction)``, if given, is
+    called after every block.
     """
     if subtype not in SUBTYPES:
         raise ParameterError(f"audio format must be one of {', '.join(SUBTYPES)}, got {subtype!r}")
@@ -374,14 +377,18 @@ def write_wav(
     voice, plan, total = _prepare(times, speeds, duration, sample_rate, seed, snares, sample)
     if isinstance(target, (str, os.PathLike)):
         with atomic_path(target) as tmp:
-            report = _write_blocks(tmp, voice, plan, total, sample_rate, subtype, block_samples)
+            report = _write_blocks(
+                tmp, voice, plan, total, sample_rate, subtype, block_samples, progress
+            )
     else:
-        report = _write_blocks(target, voice, plan, total, sample_rate, subtype, block_samples)
+        report = _write_blocks(
+            target, voice, plan, total, sample_rate, subtype, block_samples, progress
+        )
     _warn_clipping(report.clipped, report.peak)
     return report
 
 
-def _write_blocks(target, voice, plan, total, rate, subtype, block) -> AudioReport:
+def _write_blocks(target, voice, plan, total, rate, subtype, block, progress) -> AudioReport:
     peak, clipped = 0.0, 0
     with sf.SoundFile(target, "w", samplerate=rate, channels=1, subtype=subtype, format="WAV") as f:
         for b0 in range(0, total, block):
@@ -393,7 +400,17 @@ def _write_blocks(target, voice, plan, total, rate, subtype, block) -> AudioRepo
                 np.clip(out, -1, 1, out=out)
             clipped += over
             f.write(out)
+            if progress is not None:
+                progress(min(b0 + block, total) / total)
     return AudioReport(total, rate, peak, clipped)
+
+
+def _terminal_progress(fraction: float) -> None:
+    print(
+        f"\rdrumc: audio {100 * fraction:3.0f} %",
+        end="\n" if fraction >= 1 else "",
+        file=sys.stderr,
+    )
 
 
 @register("audio", ".wav", "synthesized snare audio of the impacts (WAV)")
@@ -415,4 +432,6 @@ def write(stream, path, options: dict) -> None:
         seed=options.get("seed", 0),
         snares=options.get("snares", True),
         sample=options.get("sample"),
+        # Only long renders on a terminal are worth a progress line.
+        progress=_terminal_progress if options.get("progress") and duration > 60 else None,
     )
