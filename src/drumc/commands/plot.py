@@ -98,6 +98,7 @@ def run(args) -> int:
     score = _is_score(args.target)
     name = Path(args.target).name.removesuffix(".drum") if score else args.target
     output = Path(args.output) if args.output else Path(f"{name}.png")
+    plot.check_suffix(output)  # before a compile, not after it
     if score:
         written = _plot_score(args, output)
     else:

@@ -60,7 +60,7 @@ def envelope(t: np.ndarray, y: np.ndarray, max_points: int = MAX_POINTS):
     return times, values
 
 
-def _check_suffix(path) -> str:
+def check_suffix(path) -> str:
     suffix = Path(path).suffix.lower()
     if suffix not in FORMATS:
         raise ParameterError(
@@ -116,7 +116,7 @@ def _draw_lower(ax, t, grip, impact_times, impact_speeds) -> None:
 
 def save_figure(fig, path) -> Path:
     """Write ``fig`` to ``path`` (.png or .svg) atomically, without time stamps in the file."""
-    suffix = _check_suffix(path)
+    suffix = check_suffix(path)
     matplotlib = _matplotlib()[0]
     metadata = {"Date": None} if suffix == ".svg" else {}
     with matplotlib.rc_context({"svg.hashsalt": "drumc"}), atomic_path(path) as tmp:
@@ -126,7 +126,7 @@ def save_figure(fig, path) -> Path:
 
 def plot_stroke(result, path, title: str = "stroke") -> Path:
     """Angle (with impacts on the drumhead line) and grip a_ext(t) of one StrokeResult."""
-    _check_suffix(path)
+    check_suffix(path)
     fig, top, bottom = _figure(title, with_grip=True)
     t = np.arange(len(result.angles)) / result.rate
     _draw_angle(top, t, result.angles, result.impact_times, result.floor)
@@ -185,7 +185,7 @@ def plot_stream(
 ) -> Path:
     """A stream (or its window ``start``..``end`` s): angle, impacts, note starts; below, the
     grip (n,) m/s² if given, else the impact speeds."""
-    _check_suffix(path)
+    check_suffix(path)
     window = _window(stream, start, end)
     t = stream.times[window]
     onsets = [o for o in stream.onsets if t[0] <= o.time <= t[-1]]
