@@ -2,6 +2,8 @@ import math
 
 import numpy as np
 import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
 from synthetic import FLOOR, bounce, ramp
 
 from drumc.assemble import (
@@ -200,3 +202,41 @@ def test_bad_stretch_is_reported_at_its_note():
 def test_an_empty_score_is_an_error_not_an_empty_stream():
     with pytest.raises(SourceError, match="no notes or rests"):
         compile_([])
+
+
+@settings(max_examples=30, deadline=None)
+@given(
+    gaps=st.lists(st.floats(0.0, 0.6), min_size=1, max_size=8),
+    kinds=st.lists(st.sampled_from(["hit", "lift", "flat", "rest"]), min_size=8, max_size=8),
+)
+def test_random_layouts_are_continuous_and_keep_every_phrase(gaps, kinds):
+    specs = {"hit": HIT, "lift": LIFT, "flat": FLAT}
+    notes, rests, t = [], [], 0.3
+    for gap, kind in zip(gaps, kinds, strict=False):
+        if kind == "rest":
+            rests.append(PlacedRest(t, 0.5, 0.2))
+            t += 0.5 + gap
+        else:
+            notes.append(note(len(notes), t, spec=specs[kind]))
+            t += len(RESULTS[specs[kind]].angles) / 1000 + gap
+    try:
+        a = compile_(notes, rests, rest_angle=0.3)
+    except SourceError as error:
+        assert "not enough time to prepare" in error.message
+        return
+    s = a.stream
+    # Every phrase is played sample for sample from its rounded start.
+    for n in notes:
+        start = round(n.start * 1000)
+        played = RESULTS[n.spec].angles
+        np.testing.assert_array_equal(s.angles[start : start + len(played)], played)
+    # Segments tile the stream; onsets are sorted; preparations respect the limits.
+    assert [seg.start for seg in a.segments[1:]] == [seg.stop for seg in a.segments[:-1]]
+    assert a.segments[-1].stop == len(s.angles)
+    times = [o.time for o in s.onsets]
+    assert times == sorted(times)
+    for seg in a.segments:
+        if seg.kind == "prep":
+            piece = s.angles[max(seg.start - 1, 0) : seg.stop]
+            assert np.abs(np.diff(piece)).max() * 1000 <= DEFAULT.max_speed
+            assert np.abs(np.diff(piece, 2)).max(initial=0) * 1e6 <= DEFAULT.max_accel
