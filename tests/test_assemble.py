@@ -221,8 +221,10 @@ def test_random_layouts_are_continuous_and_keep_every_phrase(gaps, kinds):
             t += len(RESULTS[specs[kind]].angles) / 1000 + gap
     try:
         a = compile_(notes, rests, rest_angle=0.3)
-    except SourceError as error:
-        assert "not enough time to prepare" in error.message
+    except (SourceError, ErrorList) as error:
+        assert all(
+            "not enough time to prepare" in e.message for e in getattr(error, "errors", [error])
+        )
         return
     s = a.stream
     # Every phrase is played sample for sample from its rounded start.
