@@ -24,6 +24,11 @@ def drumc(*args):
     )
 
 
+def drumc_in_process(*args):
+    """main() in this process: the same parser and run(), without the interpreter start-up."""
+    return main(["stroke", *args])
+
+
 def _read(folder: Path):
     angles = np.loadtxt(folder / "stroke.txt")
     with open(folder / "impacts.csv", newline="") as handle:
@@ -46,7 +51,7 @@ def test_library_stroke_by_name(tmp_path):
 
 
 def test_stroke_from_options(tmp_path):
-    done = drumc(
+    code = drumc_in_process(
         "--theta0",
         "0.3",
         "--omega0",
@@ -66,7 +71,7 @@ def test_stroke_from_options(tmp_path):
         "-o",
         str(tmp_path),
     )
-    assert done.returncode == 0, done.stderr
+    assert code == 0
     angles, rows = _read(tmp_path)
     spec = BounceStroke(
         theta0=0.3,
@@ -82,7 +87,7 @@ def test_stroke_from_options(tmp_path):
 
 
 def test_oscillator_from_options(tmp_path):
-    done = drumc(
+    code = drumc_in_process(
         "--model",
         "oscillator",
         "--y0",
@@ -98,7 +103,7 @@ def test_oscillator_from_options(tmp_path):
         "-o",
         str(tmp_path),
     )
-    assert done.returncode == 0, done.stderr
+    assert code == 0
     angles, _ = _read(tmp_path)
     spec = OscillatorStroke(
         y0=-4.0, constraint=0.1, restitution=0.4, hits=((1.0, -2.0),), length_samples=2000
@@ -127,7 +132,7 @@ def _check_error(code, stderr, needle, out):
     assert len([line for line in stderr.splitlines() if "error:" in line]) == 1
 
 
-@pytest.mark.parametrize(("args", "needle"), [BAD_OPTIONS[0], BAD_OPTIONS[1], BAD_OPTIONS[-1]])
+@pytest.mark.parametrize(("args", "needle"), [BAD_OPTIONS[0], BAD_OPTIONS[-1]])
 def test_bad_options_exit_2_with_a_one_line_error(tmp_path, args, needle):
     done = drumc(*args, "-o", str(tmp_path / "out"))
     _check_error(done.returncode, done.stderr, needle, tmp_path / "out")
@@ -142,7 +147,9 @@ def test_bad_options_in_process(tmp_path, capsys, args, needle):
     _check_error(code, capsys.readouterr().err, needle, tmp_path / "out")
 
 
-def test_help_documents_the_profile_syntax():
-    done = drumc("--help")
-    assert done.returncode == 0
-    assert "curve:0,0;1.5,0;1.6,180;2,20" in done.stdout and "pulse:" in done.stdout
+def test_help_documents_the_profile_syntax(capsys):
+    with pytest.raises(SystemExit) as exit_:
+        drumc_in_process("--help")
+    assert exit_.value.code == 0
+    out = capsys.readouterr().out
+    assert "curve:0,0;1.5,0;1.6,180;2,20" in out and "pulse:" in out
