@@ -6,7 +6,9 @@ public so tests and tools can stop at any stage.
 
 from __future__ import annotations
 
+import gc
 import os
+from contextlib import contextmanager
 from pathlib import Path
 
 from .errors import DrumcError
@@ -53,6 +55,20 @@ def program_from_text(
     text: str, file: str = "<score>", orchestra: Orchestra | None = None
 ) -> Program:
     """parse → resolve → place for score source text (``file`` names it in errors)."""
-    tree = parse_score(text, file)
-    base = None if file.startswith("<") else Path(file).resolve().parent
-    return place(resolve_score(tree, orchestra, base))
+    with _gc_paused():
+        tree = parse_score(text, file)
+        base = None if file.startswith("<") else Path(file).resolve().parent
+        return place(resolve_score(tree, orchestra, base))
+
+
+@contextmanager
+def _gc_paused():
+    """Pause the cyclic garbage collector: the stages build millions of small,
+    acyclic objects, and repeated full collections made large scores superlinear."""
+    was_enabled = gc.isenabled()
+    gc.disable()
+    try:
+        yield
+    finally:
+        if was_enabled:
+            gc.enable()
