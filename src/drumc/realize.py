@@ -53,19 +53,30 @@ def realize(program: Program, simulate: Simulator | None = None) -> tuple[Phrase
     simulate = simulate or default_simulator()
     simulated: dict[StrokeSpec, StrokeResult] = {}
     transformed: dict[tuple, StrokeResult] = {}
+    # Hashing a spec walks its profiles; notes of one stroke share the spec
+    # object, so look it up by identity first (the spec is kept alive here).
+    by_id: dict[tuple, tuple[StrokeSpec, StrokeResult]] = {}
     phrases, errors = [], []
     for note in program.notes:
-        key = (note.spec, note.stretch, note.range, note.reverse)
+        fast = (id(note.spec), note.stretch, note.range, note.reverse)
         try:
-            if key not in transformed:
-                if note.spec not in simulated:
-                    simulated[note.spec] = simulate(note.spec)
-                transformed[key] = transform(note, simulated[note.spec])
-            phrases.append(Phrase(note, transformed[key]))
+            if fast not in by_id:
+                by_id[fast] = (note.spec, _variant(note, simulate, simulated, transformed))
+            phrases.append(Phrase(note, by_id[fast][1]))
         except DrumcError as error:
             errors.append(_at_note(error, note))
     raise_collected(errors)
     return tuple(phrases)
+
+
+def _variant(note: PlacedNote, simulate: Simulator, simulated: dict, transformed: dict):
+    """The transformed stroke of ``note``: each spec simulated once, each variant made once."""
+    key = (note.spec, note.stretch, note.range, note.reverse)
+    if key not in transformed:
+        if note.spec not in simulated:
+            simulated[note.spec] = simulate(note.spec)
+        transformed[key] = transform(note, simulated[note.spec])
+    return transformed[key]
 
 
 def transform(note: PlacedNote, result: StrokeResult) -> StrokeResult:
