@@ -177,7 +177,8 @@ def _track(events: list[tuple[int, int, mido.Message]], name: str) -> mido.MidiT
     track = mido.MidiTrack([mido.MetaMessage("track_name", name=name, time=0)])
     now = 0
     for tick, _, msg in sorted(events, key=lambda e: (e[0], e[1])):
-        track.append(msg.copy(time=int(tick - now)))
+        msg.time = int(tick - now)  # each event owns its message; copy() would re-validate it
+        track.append(msg)
         now = tick
     track.append(mido.MetaMessage("end_of_track", time=0))
     return track
