@@ -239,3 +239,25 @@ def test_templates_are_not_playable_and_names_point_at_the_stroke():
     errors = score_errors("i 1s _drop\ni 2s gravty_f\n")
     assert "'_drop' is a template" in errors[0].message
     assert (errors[1].span.line, errors[1].span.column, errors[1].span.end_column) == (2, 6, 14)
+
+
+def test_diamond_include_reads_a_file_once(tmp_path):
+    (tmp_path / "base.orc").write_text("stroke b theta0=0.1\n")
+    (tmp_path / "l.orc").write_text('include "base"\nstroke l from=b\n')
+    (tmp_path / "r.orc").write_text('include "base"\nstroke r from=b\n')
+    (tmp_path / "top.orc").write_text('include "l"\ninclude "r"\n')
+    assert set(load_orchestra(tmp_path / "top.orc").strokes) == {"b", "l", "r"}
+
+
+def test_several_controllers_need_a_choice(tmp_path):
+    (tmp_path / "two.orc").write_text('include "rdp"\ncontroller slow from=rdp max_speed=10rad/s\n')
+    (tmp_path / "a.drum").write_text('orchestra "two"\ni 1s single\n')
+    (tmp_path / "b.drum").write_text('orchestra "two"\ncontroller slow\ni 1s single\n')
+    (tmp_path / "c.drum").write_text('orchestra "two"\ncontroller slo\ni 1s single\n')
+    with pytest.raises(DrumcError, match="several controllers"):
+        resolve_score(parse_score((tmp_path / "a.drum").read_text(), str(tmp_path / "a.drum")))
+    b = resolve_score(parse_score((tmp_path / "b.drum").read_text(), str(tmp_path / "b.drum")))
+    assert b.controller.max_speed == 10 and b.controller.name == "slow"
+    with pytest.raises(DrumcError) as info:
+        resolve_score(parse_score((tmp_path / "c.drum").read_text(), str(tmp_path / "c.drum")))
+    assert info.value.hint == "did you mean 'slow'?"

@@ -12,18 +12,18 @@ from dataclasses import dataclass, field, replace
 from pathlib import Path
 
 from ..errors import DrumcError, ParameterError, SourceError, raise_collected
+from ..stream import Controller
 from ..timing import MeterChange, TempoMap, TempoPoint, check_meter
 from . import ast
 from . import fields as f
+from . import options as opt
 from . import strokes as s
+from .options import NOTE_KEYS, OPTIONS
 from .resolve import Orchestra, find_orchestra, load_orchestra
-from .units import convert, integer, time_or_beats
+from .units import integer, time_or_beats
 
 MAX_NOTES = 1_000_000  # after expanding motifs and repeats
 MAX_REPEAT = 100_000
-MAX_STRETCH = 1000.0
-NOTE_KEYS = ("stretch", "dur", "range", "reverse")
-_YES = {"yes": True, "true": True, "on": True, "no": False, "false": False, "off": False}
 
 
 @dataclass(frozen=True, slots=True)
@@ -163,7 +163,8 @@ class _ScoreResolver:
     def _controller(self):
         uses = self._of(ast.UseController)
         st = uses[0] if uses else None
-        return self._guard(self.orchestra.controller, st.name if st else None, st)
+        # On an error keep going with the default controller, to report the other errors.
+        return self._guard(self.orchestra.controller, st.name if st else None, st) or Controller()
 
     def _tempo_map(self) -> TempoMap:
         origin = 0.0
@@ -218,13 +219,13 @@ class _ScoreResolver:
 
     def _tempo(self, st: ast.Tempo) -> TempoPoint:
         beat = 0.0 if st.position is None else self._beat_of(st.position, "a tempo change")
-        bpm = _bpm(st.bpm)
+        bpm = opt.bpm(st.bpm)
         if st.ramp_to is None:
             return TempoPoint(beat, bpm)
         until = self._beat_of(st.until, "a tempo ramp's end")
         if until <= beat:
             raise f.fail("a tempo ramp must end after it starts", st.until)
-        return TempoPoint(beat, bpm, _bpm(st.ramp_to), until)
+        return TempoPoint(beat, bpm, opt.bpm(st.ramp_to), until)
 
     # ------------------------------------------------------------ body
     def _motifs(self) -> None:
@@ -274,7 +275,7 @@ class _ScoreResolver:
         return When(position.kind, unit, value, top)
 
     def note(self, st: ast.Note, top: bool, prev):
-        args = _carry(st, prev)
+        args = opt.carry(st, prev)
         stroke = st.stroke if st.stroke is not None else prev[0]
         when = self.when(st.position, top)
         spec = self._spec(stroke, st)
@@ -303,7 +304,7 @@ class _ScoreResolver:
         values = {}
         for key, arg in options.items():
             try:
-                values[key] = _OPTION[key](arg, self.controller.rate)
+                values[key] = OPTIONS[key](arg, self.controller.rate)
             except DrumcError as error:
                 errors.append(f.at(arg, error))
         if "stretch" in values and "dur" in values:
@@ -311,7 +312,7 @@ class _ScoreResolver:
         return replace(note, **values)
 
     def rest(self, st: ast.Rest, when: When) -> RRest:
-        duration = _duration(st.duration, self.controller.rate, "rest duration")
+        duration = opt.duration(st.duration, self.controller.rate, "rest duration")
         angle = None
         for arg in st.args:
             if arg.key != "angle":
@@ -327,7 +328,7 @@ class _ScoreResolver:
             if arg.key not in ("stretch", "reverse"):
                 hint = f.did_you_mean(arg.key, ("stretch", "reverse"))
                 raise f.fail(f"play takes stretch= and reverse, not {arg.key!r}", arg, hint)
-            values[arg.key] = _OPTION[arg.key](arg, self.controller.rate)
+            values[arg.key] = OPTIONS[arg.key](arg, self.controller.rate)
         return RPlay(when, st.motif, span=st.span, **values)
 
     def repeat(self, st: ast.Repeat, when: When, prev) -> RRepeat:
@@ -338,7 +339,7 @@ class _ScoreResolver:
         for arg in st.args:
             if arg.key != "every":
                 raise f.fail(f"repeat takes every=, not {arg.key!r}", arg)
-            every = _duration(arg.value, self.controller.rate, "repeat every")
+            every = opt.duration(arg.value, self.controller.rate, "repeat every")
         body = self.block(st.body, top=False, prev=prev)
         return RRepeat(when, count, every, body, st.span)
 
@@ -357,74 +358,3 @@ class _ScoreResolver:
             if total > MAX_NOTES:
                 raise f.fail(f"the score expands to more than {MAX_NOTES} notes", ev)
         return total
-
-
-def _bpm(q: ast.Quantity) -> float:
-    if q.unit not in ("", "bpm"):
-        raise f.fail(f"a tempo is in quarter notes per minute (bpm), got {q.text!r}", q)
-    return q.value
-
-
-def _duration(q, rate: float, what: str) -> tuple[str, float]:
-    if not isinstance(q, ast.Quantity):
-        raise f.fail(f"{what} must be a time (s, ms, smp) or beats (b)", q)
-    unit, value = time_or_beats(q, rate)
-    if not value > 0:
-        raise f.fail(f"{what} must be > 0", q)
-    return unit, value
-
-
-def _stretch(arg: ast.Arg, rate: float) -> float:
-    value = arg.value
-    if not isinstance(value, ast.Quantity) or value.unit:
-        raise f.fail("stretch is a plain factor, e.g. stretch=1.5", arg)
-    if not 1 / MAX_STRETCH <= value.value <= MAX_STRETCH:
-        raise f.fail(f"stretch must be in [{1 / MAX_STRETCH:g}, {MAX_STRETCH:g}]", arg)
-    return value.value
-
-
-def _dur(arg: ast.Arg, rate: float) -> tuple[str, float]:
-    return _duration(arg.value, rate, "dur")
-
-
-def _range(arg: ast.Arg, rate: float) -> tuple[float, float]:
-    value = arg.value
-    if not isinstance(value, ast.Range):
-        raise f.fail("range is LO..HI, e.g. range=-0.26..0.35rad", arg)
-    unit = value.lo.unit or value.hi.unit
-    lo = convert(
-        ast.Quantity(value.lo.value, value.lo.unit or unit, value.lo.text, value.lo.span), "angle"
-    )
-    hi = convert(
-        ast.Quantity(value.hi.value, value.hi.unit or unit, value.hi.text, value.hi.span), "angle"
-    )
-    if not lo < hi:
-        raise f.fail(f"range needs lo < hi, got {lo:g}..{hi:g} rad", arg)
-    return lo, hi
-
-
-def _reverse(arg: ast.Arg, rate: float) -> bool:
-    if arg.value is None:
-        return True
-    if isinstance(arg.value, ast.Name) and arg.value.name in _YES:
-        return _YES[arg.value.name]
-    raise f.fail("reverse is a flag: reverse, reverse=yes or reverse=no", arg)
-
-
-_OPTION = {"stretch": _stretch, "dur": _dur, "range": _range, "reverse": _reverse}
-
-
-def _carry(st: ast.Note, prev) -> dict:
-    """The note's arguments after carry: ``.`` as stroke takes every field of the
-    previous note; ``key=.`` takes that one field."""
-    if (st.stroke is None or any(isinstance(a.value, ast.Carry) for a in st.args)) and not prev:
-        raise f.fail("nothing to carry: there is no previous note in this block", st)
-    args = dict(prev[1]) if st.stroke is None else {}
-    for arg in st.args:
-        if isinstance(arg.value, ast.Carry):
-            if arg.key not in prev[1]:
-                raise f.fail(f"nothing to carry: the previous note has no {arg.key}=", arg)
-            args[arg.key] = prev[1][arg.key]
-        else:
-            args[arg.key] = arg
-    return args

@@ -1,0 +1,86 @@
+"""Note options (stretch, dur, range, reverse), durations and carry.
+
+Small named converters from a note's arguments to placement values; each
+error names the option and its valid range.
+"""
+
+from __future__ import annotations
+
+from . import ast
+from . import fields as f
+from .units import convert, time_or_beats
+
+MAX_STRETCH = 1000.0
+NOTE_KEYS = ("stretch", "dur", "range", "reverse")
+_YES = {"yes": True, "true": True, "on": True, "no": False, "false": False, "off": False}
+
+
+def bpm(q: ast.Quantity) -> float:
+    if q.unit not in ("", "bpm"):
+        raise f.fail(f"a tempo is in quarter notes per minute (bpm), got {q.text!r}", q)
+    return q.value
+
+
+def duration(q, rate: float, what: str) -> tuple[str, float]:
+    if not isinstance(q, ast.Quantity):
+        raise f.fail(f"{what} must be a time (s, ms, smp) or beats (b)", q)
+    unit, value = time_or_beats(q, rate)
+    if not value > 0:
+        raise f.fail(f"{what} must be > 0", q)
+    return unit, value
+
+
+def _stretch(arg: ast.Arg, rate: float) -> float:
+    value = arg.value
+    if not isinstance(value, ast.Quantity) or value.unit:
+        raise f.fail("stretch is a plain factor, e.g. stretch=1.5", arg)
+    if not 1 / MAX_STRETCH <= value.value <= MAX_STRETCH:
+        raise f.fail(f"stretch must be in [{1 / MAX_STRETCH:g}, {MAX_STRETCH:g}]", arg)
+    return value.value
+
+
+def _dur(arg: ast.Arg, rate: float) -> tuple[str, float]:
+    return duration(arg.value, rate, "dur")
+
+
+def _range(arg: ast.Arg, rate: float) -> tuple[float, float]:
+    value = arg.value
+    if not isinstance(value, ast.Range):
+        raise f.fail("range is LO..HI, e.g. range=-0.26..0.35rad", arg)
+    unit = value.lo.unit or value.hi.unit
+    lo = convert(
+        ast.Quantity(value.lo.value, value.lo.unit or unit, value.lo.text, value.lo.span), "angle"
+    )
+    hi = convert(
+        ast.Quantity(value.hi.value, value.hi.unit or unit, value.hi.text, value.hi.span), "angle"
+    )
+    if not lo < hi:
+        raise f.fail(f"range needs lo < hi, got {lo:g}..{hi:g} rad", arg)
+    return lo, hi
+
+
+def _reverse(arg: ast.Arg, rate: float) -> bool:
+    if arg.value is None:
+        return True
+    if isinstance(arg.value, ast.Name) and arg.value.name in _YES:
+        return _YES[arg.value.name]
+    raise f.fail("reverse is a flag: reverse, reverse=yes or reverse=no", arg)
+
+
+OPTIONS = {"stretch": _stretch, "dur": _dur, "range": _range, "reverse": _reverse}
+
+
+def carry(st: ast.Note, prev) -> dict:
+    """The note's arguments after carry: ``.`` as stroke takes every field of the
+    previous note; ``key=.`` takes that one field."""
+    if (st.stroke is None or any(isinstance(a.value, ast.Carry) for a in st.args)) and not prev:
+        raise f.fail("nothing to carry: there is no previous note in this block", st)
+    args = dict(prev[1]) if st.stroke is None else {}
+    for arg in st.args:
+        if isinstance(arg.value, ast.Carry):
+            if arg.key not in prev[1]:
+                raise f.fail(f"nothing to carry: the previous note has no {arg.key}=", arg)
+            args[arg.key] = prev[1][arg.key]
+        else:
+            args[arg.key] = arg
+    return args
