@@ -1,4 +1,5 @@
 import math
+from dataclasses import replace
 
 import numpy as np
 import pytest
@@ -115,9 +116,31 @@ def test_reverse_mirrors_impacts_and_uses_rebound_speed():
     assert np.all(np.diff(out.impact_times) > 0)
 
 
-def test_reverse_twice_restores_times_and_scales_speeds_by_c_squared():
+def test_reverse_twice_is_the_identity():
     r = bounce(c=0.5)
     twice = transforms.reverse(transforms.reverse(r))
     np.testing.assert_array_equal(twice.angles, r.angles)
     np.testing.assert_allclose(twice.impact_times, r.impact_times)
-    np.testing.assert_allclose(twice.impact_speeds, 0.25 * r.impact_speeds)
+    np.testing.assert_allclose(twice.impact_speeds, r.impact_speeds)
+
+
+def test_reverse_uses_recorded_rebounds_and_drops_the_lift_off_from_rest():
+    r = bounce(n=1001, c=0.6)
+    k = len(r.impact_speeds)
+    rebounds = 0.6 * r.impact_speeds
+    rebounds[-1] = 0.0  # the last impact ended in resting contact
+    r = replace(r, info={"rebound_speeds": rebounds})
+    out = transforms.reverse(r)
+    assert len(out.impact_times) == k - 1
+    np.testing.assert_allclose(out.impact_times, (1.0 - r.impact_times[:-1])[::-1])
+    np.testing.assert_allclose(out.impact_speeds, rebounds[:-1][::-1])
+    np.testing.assert_allclose(out.info["rebound_speeds"], r.impact_speeds[:-1][::-1])
+
+
+def test_stretch_and_range_scale_recorded_rebounds_like_impact_speeds():
+    r = bounce()
+    r = replace(r, info={"rebound_speeds": 0.6 * r.impact_speeds})
+    s = transforms.stretch(r, 2.0)
+    np.testing.assert_allclose(s.info["rebound_speeds"], 0.3 * r.impact_speeds)
+    c = transforms.change_range(r, FLOOR, FLOOR + 2 * (0.3 - FLOOR))
+    np.testing.assert_allclose(c.info["rebound_speeds"], 1.2 * r.impact_speeds)

@@ -69,7 +69,10 @@ def stretch(result: StrokeResult, factor: float) -> StrokeResult:
         grip=grip,
         impact_times=result.impact_times * factor,
         impact_speeds=result.impact_speeds / factor,
-        info={**result.info, "stretch": result.info.get("stretch", 1.0) * factor},
+        info={
+            **_scaled_rebounds(result, 1 / factor),
+            "stretch": result.info.get("stretch", 1.0) * factor,
+        },
     )
 
 
@@ -187,7 +190,7 @@ def change_range(result: StrokeResult, lo: float, hi: float) -> StrokeResult:
         result,
         angles=lo + (result.angles - base) * scale,
         impact_speeds=result.impact_speeds * scale,
-        info={**result.info, "range": (lo, hi)},
+        info={**_scaled_rebounds(result, scale), "range": (lo, hi)},
     )
 
 
@@ -201,14 +204,35 @@ def restitution(result: StrokeResult) -> float:
     return 1.0
 
 
+def rebound_speeds(result: StrokeResult) -> np.ndarray:
+    """(k,) rad/s the stick leaves the head with after each impact.
+
+    The engine records them in ``info["rebound_speeds"]`` (0 where the stick
+    came to rest on the head); otherwise they follow from Eq. 17 as c · ω_before.
+    """
+    recorded = result.info.get("rebound_speeds")
+    if recorded is not None and len(recorded) == len(result.impact_speeds):
+        return np.asarray(recorded, dtype=float)
+    return result.impact_speeds * restitution(result)
+
+
+def _scaled_rebounds(result: StrokeResult, scale: float) -> dict:
+    """``info`` with its recorded rebound speeds multiplied by ``scale``."""
+    if "rebound_speeds" not in result.info:
+        return dict(result.info)
+    return {**result.info, "rebound_speeds": rebound_speeds(result) * scale}
+
+
 def reverse(result: StrokeResult) -> StrokeResult:
     """Retrograde: play the stroke backwards in time.
 
     Sample i becomes sample n−1−i, so an impact at t moves to ``T − t`` with
     ``T = (n − 1) / rate``, the time of the last sample.  In the reversed
     motion the stick *arrives* at the head with the speed it *left* with in
-    the original, the rebound speed ``c · ω_before`` (Eq. 17), so each
-    reversed impact speed is the original speed times the restitution c.
+    the original: each reversed impact speed is the original rebound speed
+    (``rebound_speeds``, c · ω_before by Eq. 17), and the original impact
+    speeds become the rebounds.  An impact that ended in resting contact
+    (rebound 0) becomes a silent lift-off and is dropped from the impacts.
     A decaying bounce thus becomes a crescendo of ever louder, wider hits.
 
     Parameters
@@ -216,11 +240,15 @@ def reverse(result: StrokeResult) -> StrokeResult:
     result : StrokeResult with angles (n,) and k impacts.
     """
     end = (len(result.angles) - 1) / result.rate
+    arrive = rebound_speeds(result)[::-1]
+    sounding = arrive > 0
+    info = {**result.info, "reversed": not result.info.get("reversed", False)}
+    info["rebound_speeds"] = result.impact_speeds[::-1][sounding].copy()
     return replace(
         result,
         angles=result.angles[::-1].copy(),
         grip=result.grip[::-1].copy(),
-        impact_times=(end - result.impact_times)[::-1].copy(),
-        impact_speeds=(result.impact_speeds * restitution(result))[::-1].copy(),
-        info={**result.info, "reversed": not result.info.get("reversed", False)},
+        impact_times=(end - result.impact_times)[::-1][sounding].copy(),
+        impact_speeds=arrive[sounding].copy(),
+        info=info,
     )
