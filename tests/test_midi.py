@@ -75,8 +75,14 @@ RAMPED = TempoMap(
 
 @pytest.mark.parametrize(
     "tempo_map",
-    [None, RAMPED, TempoMap(origin=2.5), TempoMap([TempoPoint(0.0, 90.0)], origin=31.7)],
-    ids=["default", "ramps", "origin", "long-origin"],
+    [
+        None,
+        RAMPED,
+        TempoMap(origin=2.5),
+        TempoMap([TempoPoint(0.0, 90.0)], origin=31.7),
+        TempoMap([TempoPoint(0.0, 90.0)], origin=-1.3),
+    ],
+    ids=["default", "ramps", "origin", "long-origin", "negative-origin"],
 )
 def test_read_back_gives_onsets_to_one_tick(tempo_map):
     rng = np.random.default_rng(3)
