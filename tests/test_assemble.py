@@ -100,6 +100,8 @@ def test_too_short_gap_is_an_error_at_the_later_note():
     assert info.value.span.line == 4
     assert "not enough time to prepare 'hit'" in info.value.message
     assert "50 ms are free" in info.value.message
+    # 0.56 rad at 2 rad/s: 1.875 · 0.56 / 2 = 0.525 s after the first note ends at 1 s.
+    assert info.value.hint.startswith("start it at 1.525 s or later")
 
 
 def test_overlap_is_an_error_at_the_later_note():

@@ -256,7 +256,8 @@ class _Builder:
             self.free_from = item.stop
         self.angle = item.last
 
-    def _prep_length(self, item: _Item, available: int) -> int | None:
+    def _prep_length(self, item: _Item, window_start: int, window_end: int) -> int | None:
+        available = window_end - window_start
         need = math.ceil(min_prep_seconds(item.first - self.angle, self.controller) * self.rate)
         if need > available:
             ms, c = 1000 / self.rate, self.controller
@@ -268,14 +269,22 @@ class _Builder:
                     f"max_accel {c.max_accel:g} rad/s²), but only "
                     f"{max(available, 0) * ms:g} ms are free",
                     item.span,
-                    hint="start it later, shorten the note before it, or compose a rest",
+                    hint=self._gap_hint(item, (window_start + need) / self.rate),
                 )
             )
             return None
         return max(need, min(available, int(round(PREP_PREFERRED_S * self.rate))))
 
+    @staticmethod
+    def _gap_hint(item: _Item, earliest: float) -> str:
+        if item.rest is not None:
+            return f"make the rest last until {earliest:.3f} s or later"
+        return (
+            f"start it at {earliest:.3f} s or later, shorten the note before it, or compose a rest"
+        )
+
     def _prep_into_note(self, item: _Item) -> None:
-        length = self._prep_length(item, item.start - max(self.free_from, self.pos))
+        length = self._prep_length(item, max(self.free_from, self.pos), item.start)
         if length is None:
             self.angle = item.first  # report once, not again at every later note
             return
@@ -284,7 +293,7 @@ class _Builder:
 
     def _prep_into_rest(self, item: _Item) -> int:
         start = max(self.pos, item.start)
-        length = self._prep_length(item, item.stop - start)
+        length = self._prep_length(item, start, item.stop)
         if length is None:
             self.angle = item.first
             return 0
