@@ -96,7 +96,9 @@ def no_matplotlib(monkeypatch):
 def test_missing_matplotlib_is_one_clear_error(tmp_path, no_matplotlib, capsys):
     with pytest.raises(DrumcError, match="needs matplotlib") as info:
         plot.plot_stroke(_result(), tmp_path / "s.png")
-    assert "pip install 'drumc[plot]'" in info.value.format()
+    assert info.value.format() == (
+        "error: plotting needs matplotlib, which is not installed: pip install 'drumc[plot]'"
+    )
     assert cli.main(["plot", "single", "-o", str(tmp_path / "s.png")]) == 2
     err = capsys.readouterr().err
     assert "error: plotting needs matplotlib" in err and "Traceback" not in err

@@ -26,7 +26,7 @@ MAX_POINTS = 4000  # longer curves are drawn as a per-bin min/max envelope
 MAX_MARKER_LINES = 300  # note starts are drawn only when this few are in view
 MAX_LABELS = 40  # note names are written only when this few markers are in view
 LABEL_GAP = 0.012  # fraction of the window between two written note names
-INSTALL_HINT = "pip install 'drumc[plot]'"
+INSTALL = "pip install 'drumc[plot]'"
 
 
 def _matplotlib():
@@ -36,9 +36,7 @@ def _matplotlib():
         from matplotlib.backends import backend_agg
         from matplotlib.figure import Figure
     except ImportError:
-        raise DrumcError(
-            "plotting needs matplotlib, which is not installed", hint=INSTALL_HINT
-        ) from None
+        raise DrumcError(f"plotting needs matplotlib, which is not installed: {INSTALL}") from None
     return matplotlib, Figure, backend_agg.FigureCanvasAgg
 
 
