@@ -6,7 +6,7 @@ from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
 from drumc.errors import DrumcError
-from drumc.frontend import program_from_text
+from drumc.frontend import parse_orchestra, program_from_text, resolve_orchestra
 
 try:
     from drumc.compiler import compile_program
@@ -16,6 +16,8 @@ except ImportError:  # the compiler stages are optional for this test
 SCORES = Path(__file__).resolve().parent.parent / "scores"
 EXAMPLES = sorted(SCORES.rglob("*.drum"))
 TEXTS = [(p, p.read_text(encoding="utf-8")) for p in EXAMPLES]
+ORCHESTRAS = sorted(SCORES.rglob("*.orc")) + [SCORES.parent / "orchestra" / "rdp.orc"]
+ORC_TEXTS = [(p, p.read_text(encoding="utf-8")) for p in ORCHESTRAS]
 TOKENS = [
     " ",
     "\n",
@@ -80,8 +82,8 @@ TOKENS = [
 
 
 @st.composite
-def mutated(draw):
-    path, text = draw(st.sampled_from(TEXTS))
+def mutated(draw, texts=TEXTS):
+    path, text = draw(st.sampled_from(texts))
     for _ in range(draw(st.integers(1, 4))):
         pos = draw(st.integers(0, len(text)))
         kind = draw(st.sampled_from(["delete", "insert", "replace"]))
@@ -110,3 +112,13 @@ def test_mutated_scores_raise_only_drumc_errors(case):
             compile_program(program)
         except DrumcError as error:
             assert error.format()
+
+
+@settings(max_examples=100, deadline=None, suppress_health_check=[HealthCheck.too_slow])
+@given(mutated(ORC_TEXTS))
+def test_mutated_orchestras_raise_only_drumc_errors(case):
+    path, text = case
+    try:
+        resolve_orchestra(parse_orchestra(text, str(path)))
+    except DrumcError as error:
+        assert error.format()

@@ -200,3 +200,9 @@ def test_alive_uses_every_library_stroke_and_transform():
     assert p.rests
     end = max(n.start + n.duration for n in p.notes)
     assert 120 <= end <= 240
+
+
+def test_absurd_durations_and_origin():
+    assert "at most" in error_of("i 1s single dur=1e309s").message
+    assert "stretch of" in error_of("i 1s prep dur=1ms").message
+    assert "origin must be in" in error_of("origin -5s\ni 1:1 single").message

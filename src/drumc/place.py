@@ -19,6 +19,7 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 from .errors import SourceError
+from .lang.options import MAX_STRETCH
 from .lang.score import ResolvedScore, RNote, RPlay, RRepeat, RRest, When
 from .program import PlacedNote, PlacedRest, Program
 
@@ -113,6 +114,12 @@ class _Placer:
             natural = ev.spec.length_samples / ev.spec.rate
             if ev.dur is not None:
                 stretch = self.length(start, ev.dur) / natural
+                if not 1 / MAX_STRETCH <= stretch <= MAX_STRETCH:
+                    raise SourceError(
+                        f"dur= asks for a stretch of {stretch:g}, outside "
+                        f"[{1 / MAX_STRETCH:g}, {MAX_STRETCH:g}]",
+                        ev.span,
+                    )
             return [_Item(start, natural * stretch, ev, stretch, ev.reverse)]
         if isinstance(ev, RRest):
             return [_Item(start, self.length(start, ev.duration), ev)]

@@ -6,11 +6,13 @@ error names the option and its valid range.
 
 from __future__ import annotations
 
+from ..timing import MAX_BPM
 from . import ast
 from . import fields as f
 from .units import convert, time_or_beats
 
 MAX_STRETCH = 1000.0
+MAX_DURATION_S = 4 * 3600.0  # no single duration may exceed the score limit
 NOTE_KEYS = ("stretch", "dur", "range", "reverse")
 _YES = {"yes": True, "true": True, "on": True, "no": False, "false": False, "off": False}
 
@@ -25,8 +27,9 @@ def duration(q, rate: float, what: str) -> tuple[str, float]:
     if not isinstance(q, ast.Quantity):
         raise f.fail(f"{what} must be a time (s, ms, smp) or beats (b)", q)
     unit, value = time_or_beats(q, rate)
-    if not value > 0:
-        raise f.fail(f"{what} must be > 0", q)
+    limit = MAX_DURATION_S if unit == "s" else MAX_DURATION_S * MAX_BPM / 60
+    if not 0 < value <= limit:
+        raise f.fail(f"{what} must be > 0 and at most {limit:g} {unit}", q)
     return unit, value
 
 

@@ -170,6 +170,9 @@ class _ScoreResolver:
         origin = 0.0
         for st in self._of(ast.Origin)[:1]:
             origin = self._guard(f.quantity, st.time, "time", "origin", self.ctx) or 0.0
+            if not 0 <= origin <= 3600:
+                self.errors.append(f.fail("origin must be in [0, 3600] s", st.time))
+                origin = 0.0
         meters = self._checked(self._of(ast.Meter), self._meter, lambda ms: TempoMap((), ms))
         self.grid = TempoMap((), meters)
         points = self._checked(self._of(ast.Tempo), self._tempo, lambda ps: TempoMap(ps, meters))
