@@ -238,3 +238,9 @@ def test_compiled_score_reads_back_on_its_beats():
         assert abs(tick - note.beats * midi.PPQ) <= 1 + 0.5 / ms
         checked += 1
     assert checked >= 10
+
+
+def test_tempo_too_slow_for_midi_is_a_parameter_error():
+    stream = _stream([1.0], tempo_map=TempoMap([TempoPoint(0.0, 2.0)]))
+    with pytest.raises(ParameterError, match="cannot hold a tempo of 2 bpm"):
+        _read(stream)

@@ -130,6 +130,34 @@ def _pickup_beats(first_bar: float, lead_seconds: float) -> float:
     return bars * first_bar
 
 
+def _tempo_us(bpm: float) -> int:
+    us = round(60e6 / bpm)
+    if us > MAX_TEMPO_US:
+        raise ParameterError(
+            f"a MIDI file cannot hold a tempo of {bpm:g} bpm: the slowest is "
+            f"{60e6 / MAX_TEMPO_US:.2f} bpm (16.7 s per quarter note)"
+        )
+    return us
+
+
+def _file_steps(tempo_map, options: MidiOptions, first_bar: float):
+    """(shift, [(file beat, µs)]): file beat = score beat + shift, tempo steps from file beat 0."""
+    steps = [(b, _tempo_us(bpm)) for b, bpm in tempo_map.tempo_events(options.ramp_step)]
+    lead = float(tempo_map.seconds(0.0))  # clock time of beat 0
+    if lead > 0:
+        shift = _pickup_beats(first_bar, lead)
+        return shift, [(0.0, round(lead * 1e6 / shift))] + [(b + shift, us) for b, us in steps]
+    shift = -float(tempo_map.beats(0.0))
+    steps = [(b + shift, us) for b, us in steps]
+    return shift, _from_zero(steps)
+
+
+def _from_zero(events: list[tuple]) -> list[tuple]:
+    """Events at positions > 0, led by the last one at or before 0 moved to 0."""
+    before = [(0, *rest) for at, *rest in events if at <= 0][-1:]
+    return before + [e for e in events if e[0] > 0]
+
+
 def tempo_grid(tempo_map, options: MidiOptions):
     """(TickMap, [(tick, µs)], [(tick, num, den)]) of the file for a score tempo map."""
     ppq = options.ppq
@@ -137,28 +165,14 @@ def tempo_grid(tempo_map, options: MidiOptions):
         tempo = round(60e6 / DEFAULT_BPM)
         return TickMap(np.array([0]), np.array([tempo]), ppq), [(0, tempo)], [(0, *DEFAULT_METER)]
     meters = tempo_map.meter_events()
-    first_bar = meters[0][1] * 4.0 / meters[0][2]
-    lead = float(tempo_map.seconds(0.0))  # clock time of beat 0
-    steps = [(b, round(60e6 / bpm)) for b, bpm in tempo_map.tempo_events(options.ramp_step)]
-    if lead > 0:
-        shift = _pickup_beats(first_bar, lead)
-        steps = [(0.0, round(lead * 1e6 / shift))] + [(b + shift, us) for b, us in steps]
-    else:
-        shift = -float(tempo_map.beats(0.0))
-        steps = [(b + shift, us) for b, us in steps]
-        steps = [(0.0, us) for b, us in steps if b <= 0][-1:] + [
-            (b, us) for b, us in steps if b > 0
-        ]
+    shift, steps = _file_steps(tempo_map, options, meters[0][1] * 4.0 / meters[0][2])
     tempo_events = _dedupe([(round(b * ppq), us) for b, us in steps])
     meter_events = [(round((b + shift) * ppq), n, d) for b, n, d in meters]
     if shift > 0:  # the pickup bars are in the first meter
         meter_events.insert(0, (0, *meters[0][1:]))
-    meter_events = [(0, n, d) for t, n, d in meter_events if t <= 0][-1:] + [
-        e for e in meter_events if e[0] > 0
-    ]
     ticks = np.array([t for t, _ in tempo_events], dtype=np.int64)
     tempos = np.array([us for _, us in tempo_events], dtype=float)
-    return TickMap(ticks, tempos, ppq), tempo_events, meter_events
+    return TickMap(ticks, tempos, ppq), tempo_events, _from_zero(meter_events)
 
 
 def _dedupe(events: list[tuple[int, int]]) -> list[tuple[int, int]]:
