@@ -10,6 +10,7 @@ succeeded, so a failed build leaves earlier outputs byte-identical.
 
 from __future__ import annotations
 
+import argparse
 import contextlib
 import csv
 import difflib
@@ -81,14 +82,20 @@ def available_outputs() -> tuple[dict[str, Output], dict[str, str]]:
 
 def register(subparsers) -> None:
     outputs, _ = available_outputs()
-    listing = "; ".join(f"{o.name} (NAME{o.suffix}): {o.help}" for o in outputs.values())
+    width = max(len(o.name) for o in outputs.values())
+    listing = "\n".join(f"  {o.name:<{width}}  NAME{o.suffix}: {o.help}" for o in outputs.values())
     parser = subparsers.add_parser(
         "build",
         help="compile a score and write the stream, onsets, controller files, MIDI, audio",
-        description="Compile FILE (parse, resolve, place, realize, assemble, verify) and "
-        "write every output to DIR/NAME.<ext>, NAME being FILE's name without .drum. "
-        "Nothing is written or replaced unless the whole build succeeds. "
-        f"Outputs: {listing}.",
+        formatter_class=argparse.RawDescriptionHelpFormatter,
+        description="Compile FILE (parse, resolve, place, realize, assemble, verify) and\n"
+        "write every output to DIR/NAME<suffix>, NAME being FILE's name without .drum.\n"
+        "Nothing is written or replaced unless the whole build succeeds.",
+        epilog=f"outputs:\n{listing}\n\n"
+        "renderer options for --set: midi_note, midi_channel, midi_ppq, midi_soft,\n"
+        "  midi_loud, midi_cc (a controller number for the angle track), midi_cc_rate,\n"
+        "  midi_ramp_step; plus the audio flags above by their key (audio_rate, ...).\n\n"
+        "exit status: 0 built, 2 source, parameter or safety errors (printed to stderr).",
     )
     add_source_argument(parser)
     parser.add_argument(
