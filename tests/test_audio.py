@@ -191,6 +191,7 @@ def test_user_sample_wav_is_resampled(tmp_path):
         (dict(times=[0.1, 0.2], speeds=[1.0]), "2 onset times but 1"),
         (dict(times=[0.1], speeds=[1.0], sample_rate=100), "8000..384000"),
         (dict(times=[0.1], speeds=[1.0], duration=0), "duration"),
+        (dict(times=[0.1], speeds=[1.0], seed=-1), "seed must be an integer >= 0"),
     ],
 )
 def test_bad_input_is_a_parameter_error(kwargs, match):

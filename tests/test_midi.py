@@ -207,6 +207,8 @@ def test_bytes_are_deterministic_and_saved_atomically(tmp_path):
         ({"midi_note": 128}, "note must be an integer in 0..127"),
         ({"midi_cc": 120}, "controller must be an integer in 0..119"),
         ({"midi_soft": 0}, "0 < soft < loud"),
+        ({"midi_loud": "loud"}, "loud speed must be a number"),
+        ({"midi_cc_rate": "fast"}, "cc rate must be a number"),
     ],
 )
 def test_bad_options(options, match):

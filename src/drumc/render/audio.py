@@ -121,8 +121,10 @@ def _render_block(voice: Voice, plan: _Plan, b0: int, b1: int) -> np.ndarray:
     return out
 
 
-def _check(times, speeds, duration, sample_rate: int) -> tuple[np.ndarray, np.ndarray, int]:
+def _check(times, speeds, duration, sample_rate, seed) -> tuple[np.ndarray, np.ndarray, int]:
     """Validated (k,) times and speeds and the total number of samples."""
+    if isinstance(seed, bool) or not isinstance(seed, (int, np.integer)) or seed < 0:
+        raise ParameterError(f"audio seed must be an integer >= 0, got {seed!r}")
     times = np.asarray(times, dtype=float).reshape(-1)
     speeds = np.asarray(speeds, dtype=float).reshape(-1)
     if times.shape != speeds.shape:
@@ -142,7 +144,7 @@ def _check(times, speeds, duration, sample_rate: int) -> tuple[np.ndarray, np.nd
 
 
 def _prepare(times, speeds, duration, sample_rate, seed, snares, sample):
-    times, speeds, total = _check(times, speeds, duration, sample_rate)
+    times, speeds, total = _check(times, speeds, duration, sample_rate, seed)
     voice = snare.voice(int(sample_rate), bool(snares), sample, seed)
     audible = speeds > 0
     return voice, _plan(times[audible], speeds[audible], voice, int(sample_rate), seed), total

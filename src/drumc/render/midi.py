@@ -37,6 +37,16 @@ DEFAULT_METER = (4, 4)
 MAX_TEMPO_US = 0xFFFFFF  # largest µs per quarter a set_tempo event can hold
 
 
+def _number(name: str, value) -> None:
+    if isinstance(value, bool) or not isinstance(value, (int, float)):
+        raise ParameterError(f"{name} must be a number, got {value!r}")
+
+
+def _in_range(name: str, value, lo: int, hi: int) -> None:
+    if not (isinstance(value, int) and not isinstance(value, bool) and lo <= value <= hi):
+        raise ParameterError(f"{name} must be an integer in {lo}..{hi}, got {value!r}")
+
+
 @dataclass(frozen=True)
 class VelocityCurve:
     """Impact speed (rad/s) → MIDI velocity, logarithmic between two speeds.
@@ -51,6 +61,8 @@ class VelocityCurve:
     loud: float = 30.0
 
     def __post_init__(self) -> None:
+        _number("MIDI velocity soft speed", self.soft)
+        _number("MIDI velocity loud speed", self.loud)
         if not (0 < self.soft < self.loud and math.isfinite(self.loud)):
             raise ParameterError(
                 f"velocity curve needs 0 < soft < loud rad/s, got soft={self.soft!r}, "
@@ -82,6 +94,8 @@ class MidiOptions:
         _in_range("MIDI ticks per quarter", self.ppq, 24, 32767)
         if self.angle_cc is not None:
             _in_range("MIDI angle controller", self.angle_cc, 0, 119)
+        _number("MIDI cc rate", self.cc_rate)
+        _number("MIDI ramp step", self.ramp_step)
         if not (math.isfinite(self.cc_rate) and 0 < self.cc_rate <= 1000):
             raise ParameterError(f"MIDI cc rate must be in (0, 1000] Hz, got {self.cc_rate!r}")
         if not (math.isfinite(self.ramp_step) and self.ramp_step > 0):
@@ -101,11 +115,6 @@ class MidiOptions:
             cc_rate=options.get("midi_cc_rate", 100.0),
             ramp_step=options.get("midi_ramp_step", 0.125),
         )
-
-
-def _in_range(name: str, value, lo: int, hi: int) -> None:
-    if not (isinstance(value, int) and not isinstance(value, bool) and lo <= value <= hi):
-        raise ParameterError(f"{name} must be an integer in {lo}..{hi}, got {value!r}")
 
 
 class TickMap:
