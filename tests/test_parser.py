@@ -193,3 +193,31 @@ def test_quantity_forms():
     assert values["c"].unit == "m/s^2"
     assert values["d"].value == -15 and values["d"].unit == "deg"
     assert values["e"] == q(5, "%")
+
+
+def _fenced_blocks(markdown: str):
+    """(language, text) of every fenced code block."""
+    blocks, lang, lines = [], None, []
+    for line in markdown.splitlines():
+        if line.startswith("```"):
+            if lang is None:
+                lang, lines = line[3:].strip(), []
+            else:
+                blocks.append((lang, "\n".join(lines)))
+                lang = None
+        elif lang is not None:
+            lines.append(line)
+    return blocks
+
+
+def test_every_example_in_the_reference_parses():
+    from drumc.resources import data_dir
+
+    text = (data_dir("lang") / "REFERENCE.md").read_text(encoding="utf-8")
+    blocks = [body for lang, body in _fenced_blocks(text) if lang == ""]
+    assert len(blocks) > 20
+    for block in blocks:
+        try:
+            parse_score(block, "reference")
+        except SourceError:
+            parse_orchestra(block, "reference")
