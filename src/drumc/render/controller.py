@@ -22,7 +22,6 @@ import os
 from contextlib import nullcontext
 
 import numpy as np
-import scipy.io
 
 from .. import __version__
 from ..errors import DrumcError
@@ -198,6 +197,8 @@ def mat_variables(stream: MotorStream) -> dict:
 
 def write_mat(stream: MotorStream, path) -> None:
     """``NAME.mat`` (MATLAB v5), written atomically with a fixed header text."""
+    import scipy.io  # here, not at the top: it costs 0.1 s of start-up for every command
+
     with atomic_path(path) as tmp:
         scipy.io.savemat(tmp, mat_variables(stream), oned_as="column", do_compression=False)
         # savemat stamps the creation time into the 116-byte header text; a fixed
