@@ -27,7 +27,6 @@ _TERMINAL_NAMES = {
     "AFTER_START": "^+offset",
     "_NL": "end of line",
     "$END": "end of file",
-    "MINUS": "'-'",
     "PLUS": "'+'",
     "EQUAL": "'='",
     "LPAR": "'('",
@@ -40,7 +39,7 @@ _TERMINAL_NAMES = {
     "DOT": "'.'",
 }
 
-_QUANTITY = re.compile(r"(\d+(?:\.\d+)?)(?:/(\d+))?([eE][+-]?\d+)?(.*)", re.S)
+_QUANTITY = re.compile(r"(-?\d+(?:\.\d+)?)(?:/(\d+))?([eE][+-]?\d+)?(.*)", re.S)
 _BARBEAT = re.compile(r"(\d+):(\d+(?:\.\d+)?)(?:([+-])(\d+)/(\d+))?")
 
 
@@ -153,22 +152,30 @@ class _ToAst:
     def convert(self, tree: Tree):
         return self._walk(tree)[0]
 
-    def _walk(self, node):
-        if node is None:
-            return None, None, None
-        if isinstance(node, Token):
-            if node.type == "_NL":
-                return None, None, None
-            return node, (node.line, node.column), (node.end_line, node.end_column)
+    def _walk(self, tree: Tree):
+        """(converted tree, first token's (line, col), last token's (line, col))."""
         children, start, end = [], None, None
-        for child in node.children:
-            value, first, last = self._walk(child)
-            if first is not None:
-                start = start or first
-                end = last
-            if not isinstance(child, Token) or child.type in _VALUE_TOKENS:
+        for child in tree.children:
+            if child is None:  # an absent [optional]
+                children.append(None)
+                continue
+            if isinstance(child, Token):
+                if child.type == "_NL":
+                    continue
+                first, last = (child.line, child.column), (child.end_line, child.end_column)
+                if child.type == "QUANTITY":
+                    children.append(parse_quantity_text(str(child), self._token_span(child)))
+                elif child.type in _VALUE_TOKENS:
+                    children.append(child)
+            else:
+                value, first, last = self._walk(child)
                 children.append(value)
-        value = getattr(self, node.data)(_Meta(start, end), *children)
+                if first is None:
+                    continue
+            if start is None:
+                start = first
+            end = last
+        value = getattr(self, tree.data)(_Meta(start, end), *children)
         return value, start, end
 
     def _span(self, meta) -> Span | None:
@@ -311,13 +318,6 @@ class _ToAst:
 
     def carry(self, meta):
         return ast.Carry(self._span(meta))
-
-    def quantity(self, meta, token):
-        return parse_quantity_text(str(token), self._token_span(token))
-
-    def negative(self, meta, token):
-        q = parse_quantity_text(str(token), self._token_span(token))
-        return ast.Quantity(-q.value, q.unit, "-" + q.text, self._span(meta))
 
 
 class _Children:
