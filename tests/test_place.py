@@ -206,3 +206,10 @@ def test_absurd_durations_and_origin():
     assert "at most" in error_of("i 1s single dur=1e309s").message
     assert "stretch of" in error_of("i 1s prep dur=1ms").message
     assert "origin must be in" in error_of("origin -5s\ni 1:1 single").message
+
+
+def test_play_dur_fits_the_phrase():
+    p = prog("motif m {\n i 0 single\n i 1s prep dur=1s\n}\nplay m 10s dur=4s")
+    # the phrase lasts 2 s as written, so dur=4s is stretch 2
+    assert starts(p) == [10.0, 12.0]
+    assert [n.stretch for n in p.notes] == pytest.approx([2.0, 0.4])

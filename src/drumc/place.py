@@ -9,7 +9,8 @@ A motif is laid out at its start as if it were the score, then transformed as
 a whole: ``stretch=k`` scales every onset offset and duration by k around the
 motif's start (augmentation, diminution); ``reverse`` mirrors the phrase in
 time (retrograde) — each event moves to ``L − (offset + duration)`` for the
-phrase length L, and each note is itself reversed.  A repeat lays out its
+phrase length L, and each note is itself reversed; ``dur=D`` is the stretch
+that makes the phrase last D.  A repeat lays out its
 body ``count`` times, each pass starting where the last one ended (or every
 ``every=`` after the previous pass's start).
 """
@@ -133,6 +134,11 @@ class _Placer:
     def play(self, ev: RPlay, start: float) -> list[_Item]:
         items = self._sub(self.score.motifs[ev.motif], start)
         k = ev.stretch
+        if ev.dur is not None:
+            length = max((it.start + it.duration for it in items), default=start) - start
+            k = self.length(start, ev.dur) / length if length > 0 else 1.0
+            if not 1 / MAX_STRETCH <= k <= MAX_STRETCH:
+                raise SourceError(f"dur= asks for a stretch of {k:g}", ev.span)
         for it in items:
             it.start = start + (it.start - start) * k
             it.duration *= k

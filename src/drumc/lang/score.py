@@ -24,6 +24,7 @@ from .units import integer, time_or_beats
 
 MAX_NOTES = 1_000_000  # after expanding motifs and repeats
 MAX_REPEAT = 100_000
+_PLAY_KEYS = ("stretch", "dur", "reverse")
 
 
 @dataclass(frozen=True, slots=True)
@@ -64,6 +65,7 @@ class RPlay:
     motif: str
     stretch: float = 1.0
     reverse: bool = False
+    dur: tuple[str, float] | None = None
     span: object = field(default=None, compare=False)
 
 
@@ -328,10 +330,12 @@ class _ScoreResolver:
             raise f.fail(f"unknown motif {st.motif!r}", st, f.did_you_mean(st.motif, self.motifs))
         values = {}
         for arg in st.args:
-            if arg.key not in ("stretch", "reverse"):
-                hint = f.did_you_mean(arg.key, ("stretch", "reverse"))
-                raise f.fail(f"play takes stretch= and reverse, not {arg.key!r}", arg, hint)
+            if arg.key not in _PLAY_KEYS:
+                hint = f.did_you_mean(arg.key, _PLAY_KEYS)
+                raise f.fail(f"play takes stretch=, dur= and reverse, not {arg.key!r}", arg, hint)
             values[arg.key] = OPTIONS[arg.key](arg, self.controller.rate)
+        if "stretch" in values and "dur" in values:
+            raise f.fail("give stretch= or dur=, not both", st)
         return RPlay(when, st.motif, span=st.span, **values)
 
     def repeat(self, st: ast.Repeat, when: When, prev) -> RRepeat:
