@@ -1,5 +1,6 @@
 """`drumc check` / `drumc build` run as a user would: a subprocess of the real CLI."""
 
+import contextlib
 import csv
 import os
 import stat
@@ -98,6 +99,7 @@ def test_build_writes_angles_and_onsets(score, tmp_path):
         i = int(t * 1000)
         assert min(angles[i], angles[i + 1]) - head < 0.01
     assert "wrote" in result.stdout and "safety: ok" in result.stdout
+    assert result.stderr == ""  # no progress lines when stderr is not a terminal
     assert sorted(p.name for p in out.iterdir()) == ["piece.angles.txt", "piece.onsets.csv"]
 
 
@@ -200,3 +202,40 @@ def test_unwritable_output_folder_is_a_clear_error(score, tmp_path):
     assert result.returncode == 2 and "Traceback" not in result.stderr
     assert f"cannot write to {blocker}" in result.stderr
     assert blocker.read_text() == "not a folder"
+
+
+@pytest.mark.skipif(not hasattr(os, "openpty"), reason="needs a pseudo-terminal")
+def test_progress_goes_to_stderr_only_on_a_terminal(score, tmp_path):
+    leader, follower = os.openpty()
+    try:
+        result = subprocess.run(
+            [
+                sys.executable,
+                "-m",
+                "drumc.cli",
+                "build",
+                str(score(GOOD)),
+                "-o",
+                str(tmp_path / "o"),
+                "--only",
+                "angles,onsets",
+            ],
+            stdout=subprocess.PIPE,
+            stderr=follower,
+            text=True,
+            timeout=300,
+        )
+        os.close(follower)
+        follower = None
+        chunks = []
+        with contextlib.suppress(OSError):  # EIO once the terminal is drained
+            while chunk := os.read(leader, 4096):
+                chunks.append(chunk)
+    finally:
+        os.close(leader)
+        if follower is not None:
+            os.close(follower)
+    assert result.returncode == 0
+    progress = b"".join(chunks).decode()
+    assert "rendering angles" in progress and "rendering onsets" in progress
+    assert "rendering" not in result.stdout
