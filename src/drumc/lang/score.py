@@ -157,9 +157,11 @@ class _ScoreResolver:
         try:
             return load_orchestra(find_orchestra(name, self.base_dir))
         except FileNotFoundError:
-            self.errors.append(f.fail(f"cannot find orchestra {name!r}", uses[0]))
+            where = uses[0] if uses else None
+            self.errors.append(f.fail(f"cannot find orchestra {name!r}", where))
         except DrumcError as error:
             self.errors.append(error)
+        # Without its orchestra nothing else in the score can be checked.
         raise_collected(self.errors)
 
     def _controller(self):
@@ -287,11 +289,8 @@ class _ScoreResolver:
         options = {k: a for k, a in args.items() if k in NOTE_KEYS}
         physics = tuple(a for k, a in args.items() if k not in NOTE_KEYS)
         errors: list = []
-        spec = s.override(spec, physics, self.ctx, errors) if physics else spec
+        spec = s.override(spec, physics, self.ctx, errors, NOTE_KEYS) if physics else spec
         note = self._note_options(RNote(when, stroke, spec, span=st.span), options, errors)
-        for error in errors:
-            if error.hint is None and "has no field" in error.message:
-                error.hint = f.did_you_mean(error.message.split("'")[1], NOTE_KEYS)
         self.errors.extend(errors)
         return note, (stroke, args)
 

@@ -56,18 +56,21 @@ def model_of(spec) -> str:
     return next(name for name, cls in MODELS.items() if isinstance(spec, cls))
 
 
-def convert_fields(model: str, args: dict, ctx: f.Context, errors: list) -> dict:
+def convert_fields(
+    model: str, args: dict, ctx: f.Context, errors: list, also_known: tuple = ()
+) -> dict:
     """Convert ``args`` (key → ast.Arg) of ``model`` to dataclass attributes.
 
     ``rate`` goes first so that lengths in ms or s become the right sample count.
     Errors are appended to ``errors``; the fields that converted are returned.
+    ``also_known``: other keys valid where the fields are written, for suggestions.
     """
     table = FIELDS[model]
     values = {}
     for key in sorted(args, key=lambda k: k != "rate"):
         arg = args[key]
         if key not in table:
-            hint = f.did_you_mean(key, table)
+            hint = f.did_you_mean(key, (*table, *also_known))
             errors.append(f.fail(f"a {model} stroke has no field {key!r}", arg, hint))
             continue
         if arg.value is None:
@@ -95,11 +98,11 @@ def build(model: str, values: dict, node) -> object:
     return spec
 
 
-def override(spec, args: tuple[ast.Arg, ...], ctx: f.Context, errors: list):
+def override(spec, args: tuple[ast.Arg, ...], ctx: f.Context, errors: list, also_known=()):
     """A variant of ``spec`` with per-note physics overrides (dataclasses.replace)."""
     model = model_of(spec)
     ctx.rate = spec.rate
-    values = convert_fields(model, {a.key: a for a in args}, ctx, errors)
+    values = convert_fields(model, {a.key: a for a in args}, ctx, errors, also_known)
     if not values:
         return spec
     try:
