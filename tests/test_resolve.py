@@ -261,3 +261,34 @@ def test_several_controllers_need_a_choice(tmp_path):
     with pytest.raises(DrumcError) as info:
         resolve_score(parse_score((tmp_path / "c.drum").read_text(), str(tmp_path / "c.drum")))
     assert info.value.hint == "did you mean 'slow'?"
+
+
+@pytest.mark.parametrize(
+    "line, fragment",
+    [
+        ("stroke a grip=pulse(period=1s duty=5%)", "pulse(...) needs amplitude"),
+        ("stroke a grip=pulse(period=1s duty=5% amp=1 phse=0)", "pulse(...) takes"),
+        ("stroke a restore=restore(at=1s after=2)", "at= or after=, not both"),
+        ("stroke a restore=restore(duration=0s)", "restore duration must be > 0"),
+        ("stroke a restore=3", "must be restore("),
+        ("stroke a grip=curve(0s)", "a curve point is"),
+        ("stroke a grip=curve(0s 1, exp 1s 0)", "exp segment"),
+        ("stroke a grip=wobble(1)", "must be a number, curve(...), pulse(...)"),
+        ("stroke a model=oscillator hits=[1s]", "a hit is TIME AMPLITUDE"),
+        ("stroke a model=oscillator constraint_side=upwards", "must be one of upper, lower"),
+        ("stroke a stick=nosuch", "unknown stick 'nosuch'"),
+        ("stroke a rate=0.5Hz", "whole number of Hz"),
+        ("stroke a length=2.5smp", "whole number"),
+        ("stroke a theta0", "theta0 needs a value"),
+        ("controller c direction=2", "direction must be 1 or -1"),
+        ("controller c min_angle=1rad max_angle=0rad", "min_angle must be below max_angle"),
+        ("controller c speed=3", "a controller has no field 'speed'"),
+        ("family f pp..zz theta0=0", "unknown dynamic level 'zz'"),
+        ("family f f..pp theta0=0", "soft to loud"),
+        ("stick s length=1m", "needs pivot, com, thumb, mass"),
+    ],
+)
+def test_value_errors(line, fragment):
+    errors = errors_of(line + "\n")
+    assert fragment in errors[0].message
+    assert errors[0].span.line == 1
