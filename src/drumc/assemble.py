@@ -114,6 +114,11 @@ def prep_curve(a: float, b: float, length: int) -> np.ndarray:
 
 def assemble(phrases: tuple[Phrase, ...], program: Program) -> Assembly:
     """Lay out ``phrases`` and ``program.rests`` on the sample grid (see module doc)."""
+    with _gc_paused():
+        return _assemble(phrases, program)
+
+
+def _assemble(phrases: tuple[Phrase, ...], program: Program) -> Assembly:
     rate = program.controller.rate
     items = _items(phrases, program.rests, rate)
     if not items:
@@ -220,10 +225,6 @@ class _Builder:
         self.owner: tuple[str, Span | None] = ("start", None)
 
     def run(self, items: list[_Item], floor: float) -> Assembly:
-        with _gc_paused():
-            return self._run(items, floor)
-
-    def _run(self, items: list[_Item], floor: float) -> Assembly:
         limit = int(MAX_DURATION_S * self.rate)
         for item in items:
             if item.stop > limit:
