@@ -213,3 +213,9 @@ def test_play_dur_fits_the_phrase():
     # the phrase lasts 2 s as written, so dur=4s is stretch 2
     assert starts(p) == [10.0, 12.0]
     assert [n.stretch for n in p.notes] == pytest.approx([2.0, 0.4])
+
+
+def test_range_may_start_at_the_head():
+    p = prog("i 1s gravity_f range=head..20deg")
+    lo, hi = p.notes[0].range
+    assert lo == pytest.approx(-math.asin(0.07 / 0.27)) and hi == pytest.approx(math.radians(20))

@@ -40,8 +40,8 @@ class String:
 
 @dataclass(frozen=True, slots=True)
 class Range:
-    lo: Quantity
-    hi: Quantity
+    lo: Quantity | Name
+    hi: Quantity | Name
     span: Span | None = _span()
 
 

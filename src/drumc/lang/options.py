@@ -49,17 +49,19 @@ def _dur(arg: ast.Arg, rate: float) -> tuple[str, float]:
 def _range(arg: ast.Arg, rate: float) -> tuple[float, float]:
     value = arg.value
     if not isinstance(value, ast.Range):
-        raise f.fail("range is LO..HI, e.g. range=-0.26..0.35rad", arg)
-    unit = value.lo.unit or value.hi.unit
-    lo = convert(
-        ast.Quantity(value.lo.value, value.lo.unit or unit, value.lo.text, value.lo.span), "angle"
-    )
-    hi = convert(
-        ast.Quantity(value.hi.value, value.hi.unit or unit, value.hi.text, value.hi.span), "angle"
-    )
+        raise f.fail("range is LO..HI, e.g. range=-0.26..0.35rad or range=head..20deg", arg)
+    lo, hi = (_bound(b, value) for b in (value.lo, value.hi))
     if not lo < hi:
         raise f.fail(f"range needs lo < hi, got {lo:g}..{hi:g} rad", arg)
     return lo, hi
+
+
+def _bound(bound, pair: ast.Range) -> float:
+    """One end of an angle range; a unit on only one end applies to both."""
+    if isinstance(bound, ast.Name):
+        return f.quantity(bound, "angle", "range", f.Context())
+    unit = bound.unit or getattr(pair.lo, "unit", "") or getattr(pair.hi, "unit", "")
+    return convert(ast.Quantity(bound.value, unit, bound.text, bound.span), "angle")
 
 
 def _reverse(arg: ast.Arg, rate: float) -> bool:

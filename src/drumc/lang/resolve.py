@@ -344,7 +344,12 @@ def _spread(arg: ast.Arg, n: int) -> list:
     """One value per level: a range lo..hi spaced evenly, or a list with n items."""
     value = arg.value
     if isinstance(value, ast.Range):
-        unit = value.hi.unit or value.lo.unit
+        lo, hi = value.lo, value.hi
+        if not (isinstance(lo, ast.Quantity) and isinstance(hi, ast.Quantity)):
+            raise f.fail(f"{arg.key}=LO..HI needs two numbers", arg)
+        if lo.unit and hi.unit and lo.unit != hi.unit:
+            raise f.fail(f"{arg.key}=LO..HI needs one unit for both ends", arg)
+        unit = hi.unit or lo.unit
         steps = np.linspace(value.lo.value, value.hi.value, n)
         return [ast.Quantity(float(v), unit, f"{v:g}{unit}", value.span) for v in steps]
     if len(value.items) != n or any(len(item.items) != 1 for item in value.items):
