@@ -23,8 +23,6 @@ import warnings
 from dataclasses import dataclass
 from pathlib import Path
 
-import numpy as np
-
 from .. import render
 from ..compiler import Compilation, compile_file_full
 from ..errors import ParameterError
@@ -32,11 +30,16 @@ from ..stream import MotorStream
 from ..timeline import format_timeline
 from .check import add_source_argument, summary_line
 
+ANGLE_BLOCK = 65536  # samples formatted per write: bounded memory, few calls
+
 
 def write_angles(stream: MotorStream, path: str, options: dict) -> None:
     """The stream in rad, one sample per line, ``%.9f`` (byte-deterministic)."""
     with open(path, "w", encoding="ascii", newline="\n") as handle:
-        np.savetxt(handle, stream.angles, fmt="%.9f")
+        for start in range(0, len(stream.angles), ANGLE_BLOCK):
+            block = stream.angles[start : start + ANGLE_BLOCK].tolist()
+            # One %-format per block is several times faster than np.savetxt.
+            handle.write(("%.9f\n" * len(block)) % tuple(block))
 
 
 def write_onsets(stream: MotorStream, path: str, options: dict) -> None:
