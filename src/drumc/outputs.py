@@ -56,3 +56,38 @@ def atomic_path(path: str | os.PathLike) -> Iterator[Path]:
         with contextlib.suppress(OSError):
             os.unlink(tmp)
         raise
+
+
+@contextlib.contextmanager
+def staged_files(folder: str | os.PathLike) -> Iterator:
+    """All-or-nothing output of several files into ``folder``.
+
+    Yields ``stage(target) -> temporary path``; the caller writes each file to
+    its temporary path.  Only when the block succeeds are all of them renamed
+    over their targets; on failure every temporary file (and a folder this
+    call created) is removed, so earlier outputs stay as they were.
+    """
+    folder = Path(folder)
+    created = not folder.exists()
+    folder.mkdir(parents=True, exist_ok=True)
+    staged: list[tuple[str, Path]] = []
+
+    def stage(target: str | os.PathLike) -> Path:
+        target = Path(target)
+        fd, tmp = tempfile.mkstemp(prefix=f".{target.name}.", suffix=target.suffix, dir=folder)
+        os.close(fd)
+        staged.append((tmp, target))
+        return Path(tmp)
+
+    try:
+        yield stage
+    except BaseException:
+        for tmp, _ in staged:
+            with contextlib.suppress(OSError):
+                os.unlink(tmp)
+        if created:
+            with contextlib.suppress(OSError):
+                folder.rmdir()
+        raise
+    for tmp, target in staged:
+        _publish(tmp, target)

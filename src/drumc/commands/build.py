@@ -16,9 +16,7 @@ import csv
 import difflib
 import importlib
 import importlib.util
-import os
 import sys
-import tempfile
 import warnings
 from dataclasses import dataclass
 from pathlib import Path
@@ -26,6 +24,7 @@ from pathlib import Path
 from .. import render
 from ..compiler import Compilation, compile_file_full
 from ..errors import ParameterError
+from ..outputs import staged_files
 from ..stream import MotorStream
 from ..timeline import format_timeline
 from .check import add_source_argument, summary_line
@@ -219,38 +218,15 @@ def write_all(
     stream: MotorStream, outputs: list[Output], folder: Path, name: str, options: dict
 ) -> list[Path]:
     """Render every output to a temporary file in ``folder``, then rename all into place."""
-    created = not folder.exists()
-    folder.mkdir(parents=True, exist_ok=True)
-    staged: list[tuple[Path, Path]] = []
-    try:
+    targets = []
+    with staged_files(folder) as stage:
         for out in outputs:
             if options.get("progress"):
                 print(f"drumc: rendering {out.name} ...", file=sys.stderr)
-            fd, tmp = tempfile.mkstemp(
-                prefix=f".{name}{out.suffix}.", suffix=out.suffix, dir=folder
-            )
-            os.close(fd)
-            staged.append((Path(tmp), folder / f"{name}{out.suffix}"))
-            out.write(stream, tmp, options)
-    except BaseException:
-        for tmp, _ in staged:
-            with contextlib.suppress(OSError):
-                tmp.unlink()
-        if created:
-            with contextlib.suppress(OSError):
-                folder.rmdir()
-        raise
-    mode = 0o666 & ~_umask()  # mkstemp makes 0600 files; outputs get ordinary permissions
-    for tmp, target in staged:
-        os.chmod(tmp, mode)
-        os.replace(tmp, target)
-    return [target for _, target in staged]
-
-
-def _umask() -> int:
-    current = os.umask(0)
-    os.umask(current)
-    return current
+            target = folder / f"{name}{out.suffix}"
+            out.write(stream, str(stage(target)), options)
+            targets.append(target)
+    return targets
 
 
 def run(args) -> int:
