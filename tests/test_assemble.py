@@ -244,3 +244,25 @@ def test_random_layouts_are_continuous_and_keep_every_phrase(gaps, kinds):
             piece = s.angles[max(seg.start - 1, 0) : seg.stop]
             assert np.abs(np.diff(piece)).max() * 1000 <= DEFAULT.max_speed
             assert np.abs(np.diff(piece, 2)).max(initial=0) * 1e6 <= DEFAULT.max_accel
+
+
+def test_stream_grip_follows_the_notes_and_is_zero_elsewhere():
+    gripped = bounce(n=1000)
+    marked = np.linspace(1.0, 2.0, 1000)  # a recognisable grip, distinct per sample
+    RESULTS[HIT] = type(gripped)(
+        gripped.angles,
+        gripped.impact_times,
+        gripped.impact_speeds,
+        marked,
+        gripped.spec,
+        gripped.floor,
+        gripped.rate,
+    )
+    try:
+        stream = compile_([note(0, 1.0), note(1, 3.0)]).stream
+    finally:
+        RESULTS[HIT] = bounce(n=1000)
+    assert stream.grip.shape == stream.angles.shape
+    np.testing.assert_array_equal(stream.grip[1000:2000], marked)
+    np.testing.assert_array_equal(stream.grip[3000:4000], marked)
+    assert not stream.grip[:1000].any() and not stream.grip[2000:3000].any()

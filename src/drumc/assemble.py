@@ -213,6 +213,7 @@ class _Builder:
         self.controller = program.controller
         self.rate = self.controller.rate
         self.pieces: list[np.ndarray] = []
+        self.grip_pieces: list[np.ndarray | None] = []  # None: no thumb force there
         self.segments: list[Segment] = []
         self.onsets: list[Onset] = []
         self.markers: list[Marker] = []
@@ -340,7 +341,9 @@ class _Builder:
             if t >= length / self.rate:
                 break
             self.onsets.append(Onset(t0 + t, v, note.index, note.stroke, note.span))
-        self._append(result.angles[:length], "note", note.stroke, note.span, note.index)
+        self._append(
+            result.angles[:length], "note", note.stroke, note.span, note.index, result.grip[:length]
+        )
         self.owner = (note.stroke, note.span)
 
     def _impacts(self, result) -> list[tuple[float, float]]:
@@ -355,15 +358,20 @@ class _Builder:
     def _note_index(item: _Item) -> int | None:
         return item.phrase.note.index if item.phrase is not None else None
 
-    def _append(self, samples, kind, label, span, note=None) -> None:
+    def _append(self, samples, kind, label, span, note=None, grip=None) -> None:
         stop = self.pos + len(samples)
         self.pieces.append(samples)
+        self.grip_pieces.append(grip)
         self.segments.append(Segment(self.pos, stop, kind, label, span, note))
         self.pos = stop
 
     def _finish(self, end: int, floor: float) -> Assembly:
         self._hold_until(end, self.angle)
         angles = np.concatenate(self.pieces) if self.pieces else np.empty(0)
+        grip = np.zeros(len(angles))
+        for segment, piece in zip(self.segments, self.grip_pieces, strict=True):
+            if piece is not None:
+                grip[segment.start : segment.stop] = piece
         stream = MotorStream(
             name=self.program.name,
             angles=angles,
@@ -372,5 +380,6 @@ class _Builder:
             controller=self.controller,
             tempo_map=self.program.tempo_map,
             source=self.program.source,
+            grip=grip,
         )
         return Assembly(stream, tuple(self.segments), floor)

@@ -56,7 +56,11 @@ class Marker:
 
 @dataclass(frozen=True, eq=False)
 class MotorStream:
-    """angles: (n,) rad at ``controller.rate`` Hz; sample i is at t = i / rate."""
+    """angles: (n,) rad at ``controller.rate`` Hz; sample i is at t = i / rate.
+
+    grip: (n,) m/s², the thumb acceleration the strokes were simulated with
+    (zero during holds and preparations), for plots; None if unknown.
+    """
 
     name: str
     angles: np.ndarray
@@ -65,6 +69,7 @@ class MotorStream:
     controller: Controller
     tempo_map: object | None = None  # drumc.timing.TempoMap
     source: str | None = None
+    grip: np.ndarray | None = None
 
     @property
     def rate(self) -> int:

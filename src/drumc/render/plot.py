@@ -210,7 +210,6 @@ def compilation_grip(compilation) -> np.ndarray:
 
 @register("plot", ".png", "plot of the angle with impacts and note starts (PNG)", extra="plot")
 def write(stream: MotorStream, path, options: dict) -> None:
-    # A MotorStream carries no drumhead angle, and a grip only if the assembler
-    # adds one: impacts are marked on the curve, and without a grip the lower
-    # panel shows their speeds.
-    plot_stream(stream, path, grip=getattr(stream, "grip", None))
+    # A MotorStream carries no drumhead angle: impacts are marked on the curve.
+    # Without a grip (a hand-built stream) the lower panel shows impact speeds.
+    plot_stream(stream, path, grip=stream.grip)
