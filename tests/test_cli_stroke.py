@@ -153,3 +153,22 @@ def test_help_documents_the_profile_syntax(capsys):
     assert exit_.value.code == 0
     out = capsys.readouterr().out
     assert "curve:0,0;1.5,0;1.6,180;2,20" in out and "pulse:" in out
+
+
+def test_stroke_renders_audio_and_plot(tmp_path):
+    import soundfile
+
+    from drumc.render.audio import render_onsets
+
+    assert drumc_in_process("single", "-o", str(tmp_path), "--plot-format", "svg") == 0
+    result = library.simulate(library.RDP_STROKES["single"])
+    audio, rate = soundfile.read(tmp_path / "stroke.wav", dtype="float32")
+    assert rate == 44100 and abs(len(audio) - (result.duration + 1.0) * rate) <= 1
+    expected = render_onsets(result.impact_times, result.impact_speeds, result.duration + 1.0)
+    np.testing.assert_allclose(audio, expected, atol=2.0 / 32768)  # PCM_16 quantisation
+    assert (tmp_path / "stroke.svg").read_text().lstrip().startswith("<?xml")
+
+
+def test_stroke_without_renderings_writes_only_text(tmp_path):
+    assert drumc_in_process("single", "-o", str(tmp_path), "--no-audio", "--no-plot") == 0
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["impacts.csv", "stroke.txt"]

@@ -17,7 +17,6 @@ import difflib
 import importlib
 import importlib.util
 import sys
-import warnings
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -236,20 +235,12 @@ def run(args) -> int:
     compilation = compile_file_full(args.file)
     if args.timeline:
         print(format_timeline(compilation.program))
-    # Renderers report soft problems (e.g. the audio clip guard) as warnings;
-    # show them as drumc messages, not as Python's file:line warning format.
-    with warnings.catch_warnings(record=True) as caught:
-        warnings.simplefilter("always")
-        try:
-            written = write_all(
-                compilation.stream, chosen, Path(args.output), score_name(args.file), options
-            )
-        except OSError as error:
-            raise ParameterError(
-                f"cannot write to {args.output}: {error.strerror or error}"
-            ) from None
-    for warning in caught:
-        print(f"drumc: warning: {warning.message}", file=sys.stderr)
+    try:
+        written = write_all(
+            compilation.stream, chosen, Path(args.output), score_name(args.file), options
+        )
+    except OSError as error:
+        raise ParameterError(f"cannot write to {args.output}: {error.strerror or error}") from None
     print_summary(compilation, written)
     return 0
 

@@ -9,16 +9,20 @@ from __future__ import annotations
 
 import argparse
 import dataclasses
+import importlib.util
+import sys
 from pathlib import Path
 
 import numpy as np
 
 from .. import library
 from ..errors import ParameterError
-from ..outputs import atomic_write
+from ..outputs import staged_files
 from ..physics.profile_text import PROFILE_HELP, parse_profile
 from ..physics.spec import BounceStroke, OscillatorStroke, Restore, SigmoidStroke
 from ..physics.stick import DRUM_PRESETS, STICK_PRESETS
+from ..render.audio import write_wav
+from ..render.plot import plot_stroke
 
 MODELS = {"bounce": BounceStroke, "oscillator": OscillatorStroke, "sigmoid": SigmoidStroke}
 
@@ -64,11 +68,12 @@ RESTORE_OPTIONS = {
 def register(subparsers) -> None:
     p = subparsers.add_parser(
         "stroke",
-        help="simulate one stroke -> DIR/stroke.txt, DIR/impacts.csv",
+        help="simulate one stroke -> DIR/stroke.txt, impacts.csv, stroke.wav, stroke.png",
         description="Simulate a library stroke by NAME, or one built from the options "
         "(defaults: the Table 1 Mini-ball stick on a snare, restitution 0.86). Writes "
-        "DIR/stroke.txt (one angle in rad per line, 1 kHz) and DIR/impacts.csv "
-        "(time_s,speed_rad_s).",
+        "DIR/stroke.txt (one angle in rad per line, 1 kHz), DIR/impacts.csv "
+        "(time_s,speed_rad_s), DIR/stroke.wav (the synthesized snare) and DIR/stroke.png "
+        "(angle, impacts and grip; needs the 'plot' extra).",
         epilog=PROFILE_HELP,
         formatter_class=argparse.RawDescriptionHelpFormatter,
     )
@@ -82,6 +87,12 @@ def register(subparsers) -> None:
     _bounce_options(p.add_argument_group("bounce model (thesis Eq. 15-17)"))
     _restore_options(p.add_argument_group("end of stroke (bounce model)"))
     _oscillator_options(p.add_argument_group("oscillator model (thesis Chapter 3)"))
+    g = p.add_argument_group("renderings")
+    g.add_argument("--no-audio", action="store_true", help="do not write DIR/stroke.wav")
+    g.add_argument("--no-plot", action="store_true", help="do not write the plot")
+    g.add_argument(
+        "--plot-format", choices=("png", "svg"), default="png", help="plot file type (png)"
+    )
     g = p.add_argument_group("sigmoid (preparation) model")
     g.add_argument("--start", type=float, metavar="RAD", help="start angle")
     g.add_argument("--end", type=float, metavar="RAD", help="end angle")
@@ -272,14 +283,45 @@ def run(args: argparse.Namespace) -> int:
     spec = build_spec(args)
     result = library.simulate(spec)
     out: Path = args.output
-    with atomic_write(out / "stroke.txt") as handle:
-        np.savetxt(handle, result.angles, fmt="%.10f")
-    with atomic_write(out / "impacts.csv") as handle:
+    plot = not args.no_plot and _can_plot()
+    written = []
+    with staged_files(out) as stage:
+        written.append(_write_text(result, stage, out))
+        written.append(_write_impacts(result, stage, out))
+        if not args.no_audio:
+            target = out / "stroke.wav"
+            write_wav(
+                stage(target), result.impact_times, result.impact_speeds, result.duration + 1.0
+            )
+            written.append(target)
+        if plot:
+            target = out / f"stroke.{args.plot_format}"
+            plot_stroke(result, stage(target), title=args.name or "stroke")
+            written.append(target)
+    print(
+        f"{len(result.angles)} samples at {result.rate} Hz, {len(result.impact_times)} impacts "
+        f"-> {', '.join(str(p) for p in written)}"
+    )
+    return 0
+
+
+def _write_text(result, stage, out: Path) -> Path:
+    target = out / "stroke.txt"
+    np.savetxt(stage(target), result.angles, fmt="%.10f")
+    return target
+
+
+def _write_impacts(result, stage, out: Path) -> Path:
+    target = out / "impacts.csv"
+    with open(stage(target), "w", encoding="utf-8") as handle:
         handle.write("time_s,speed_rad_s\n")
         for t, v in zip(result.impact_times, result.impact_speeds, strict=True):
             handle.write(f"{t:.9f},{v:.6f}\n")
-    print(
-        f"{len(result.angles)} samples at {result.rate} Hz, {len(result.impact_times)} impacts "
-        f"-> {out / 'stroke.txt'}, {out / 'impacts.csv'}"
-    )
-    return 0
+    return target
+
+
+def _can_plot() -> bool:
+    if importlib.util.find_spec("matplotlib") is None:
+        print("drumc: no plot (matplotlib missing: pip install 'drumc[plot]')", file=sys.stderr)
+        return False
+    return True
