@@ -81,24 +81,31 @@ def front_half(n: int, folder: Path):
     return timed(load_program, path)
 
 
+REPEATS = 3  # small scores: the median of three runs, to damp a shared machine's noise
+
+
+def _run(n: int, folder: Path):
+    program, t_front = front_half(n, folder)
+    return t_front, back_half(program)
+
+
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--sizes", default="1000,10000,100000")
     sizes = [int(s) for s in parser.parse_args().sizes.split(",")]
     os.environ.setdefault("DRUMC_CACHE_DIR", tempfile.mkdtemp(prefix="drumc-bench-cache-"))
     back_half(hand_program(len(PATTERN)))  # warm the stroke cache
+    with tempfile.TemporaryDirectory() as tmp:
+        front_half(len(PATTERN), Path(tmp))  # build the parser once, as a long session would
     print(
         f"{'notes':>7} {'parse+place':>12} {'realize':>8} {'assemble':>9} {'verify':>7} "
         f"{'total':>7} {'us/note':>8}"
     )
     with tempfile.TemporaryDirectory() as tmp:
         for n in sizes:
-            try:
-                program, t_front = front_half(n, Path(tmp))
-            except ImportError:
-                program, t_front = hand_program(n), float("nan")
-            stages = back_half(program)
-            total = sum(stages.values()) + (0.0 if t_front != t_front else t_front)
+            runs = [_run(n, Path(tmp)) for _ in range(REPEATS if n <= 10_000 else 1)]
+            t_front, stages = sorted(runs, key=lambda r: r[0] + sum(r[1].values()))[len(runs) // 2]
+            total = sum(stages.values()) + t_front
             print(
                 f"{n:>7} {t_front:>12.3f} {stages['realize']:>8.3f} {stages['assemble']:>9.3f} "
                 f"{stages['verify']:>7.3f} {total:>7.3f} {1e6 * total / n:>8.1f}"

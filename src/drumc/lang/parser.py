@@ -43,6 +43,14 @@ _QUANTITY = re.compile(r"(-?\d+(?:\.\d+)?)(?:/(\d+))?([eE][+-]?\d+)?(.*)", re.S)
 _BARBEAT = re.compile(r"(\d+):(\d+(?:\.\d+)?)(?:([+-])(\d+)/(\d+))?")
 
 
+try:  # lark's own compiled accelerator: the same parser, about 1.5x faster
+    import lark_cython
+
+    _ACCELERATOR = {"_plugins": lark_cython.plugins}
+except ImportError:
+    _ACCELERATOR = {}
+
+
 @lru_cache(maxsize=1)
 def _lark() -> Lark:
     grammar = (data_dir("lang") / "drumc.lark").read_text(encoding="utf-8")
@@ -54,6 +62,7 @@ def _lark() -> Lark:
         # would double the parse time.  Keywords are kept so spans start at them.
         keep_all_tokens=True,
         maybe_placeholders=True,
+        **_ACCELERATOR,
     )
 
 
@@ -92,9 +101,9 @@ def _syntax_error(error: UnexpectedInput, file: str, text: str) -> SourceError:
             return SourceError(f"unexpected end of file{wanted}", span)
         if token.type == "_NL":
             return SourceError(f"unexpected end of line{wanted}", span)
-        width = len(str(token)) or 1
+        width = len(token.value) or 1
         span = Span(file, line, column, line, column + width, text=text)
-        return SourceError(f"unexpected {str(token)!r}{wanted}", span)
+        return SourceError(f"unexpected {token.value!r}{wanted}", span)
     return SourceError(f"syntax error{wanted}", span)
 
 
@@ -131,11 +140,11 @@ class _Meta:
 
     __slots__ = ("line", "column", "end_line", "end_column", "empty")
 
-    def __init__(self, start, end):
-        self.empty = start is None
-        if start is not None:
-            self.line, self.column = start
-            self.end_line, self.end_column = end
+    def __init__(self, first, last):
+        self.empty = first is None
+        if first is not None:
+            self.line, self.column = first.line, first.column
+            self.end_line, self.end_column = last.end_line, last.end_column
 
 
 class _ToAst:
@@ -153,30 +162,32 @@ class _ToAst:
         return self._walk(tree)[0]
 
     def _walk(self, tree: Tree):
-        """(converted tree, first token's (line, col), last token's (line, col))."""
-        children, start, end = [], None, None
+        """(converted tree, first token, last token) — the tokens bound its span."""
+        children, first, last = [], None, None
+        append = children.append
         for child in tree.children:
             if child is None:  # an absent [optional]
-                children.append(None)
+                append(None)
                 continue
-            if isinstance(child, Token):
-                if child.type == "_NL":
+            if type(child) is Tree:
+                value, head, tail = self._walk(child)
+                append(value)
+                if head is None:
                     continue
-                first, last = (child.line, child.column), (child.end_line, child.end_column)
-                if child.type == "QUANTITY":
-                    children.append(parse_quantity_text(str(child), self._token_span(child)))
-                elif child.type in _VALUE_TOKENS:
-                    children.append(child)
-            else:
-                value, first, last = self._walk(child)
-                children.append(value)
-                if first is None:
+            else:  # a token (lark's, or lark_cython's)
+                kind = child.type
+                if kind == "_NL":
                     continue
-            if start is None:
-                start = first
-            end = last
-        value = getattr(self, tree.data)(_Meta(start, end), *children)
-        return value, start, end
+                head = tail = child
+                if kind == "QUANTITY":
+                    append(parse_quantity_text(child.value, self._token_span(child)))
+                elif kind in _VALUE_TOKENS:
+                    append(child)
+            if first is None:
+                first = head
+            last = tail
+        value = getattr(self, tree.data)(_Meta(first, last), *children)
+        return value, first, last
 
     def _span(self, meta) -> Span | None:
         if getattr(meta, "empty", True):
@@ -200,7 +211,7 @@ class _ToAst:
     # -- orchestra
     def _decl(kind):
         def build(self, meta, name, *args):
-            return ast.Decl(kind, str(name), tuple(args), self._span(meta))
+            return ast.Decl(kind, name.value, tuple(args), self._span(meta))
 
         return build
 
@@ -210,17 +221,17 @@ class _ToAst:
     stroke = _decl("stroke")
 
     def family(self, meta, name, first, last, *args):
-        return ast.Family(str(name), str(first), str(last), tuple(args), self._span(meta))
+        return ast.Family(name.value, first.value, last.value, tuple(args), self._span(meta))
 
     def include(self, meta, path):
-        return ast.Include(str(path)[1:-1], self._span(meta))
+        return ast.Include(path.value[1:-1], self._span(meta))
 
     # -- score
     def use_orchestra(self, meta, name):
-        return ast.UseOrchestra(str(name)[1:-1], self._span(meta))
+        return ast.UseOrchestra(name.value[1:-1], self._span(meta))
 
     def use_controller(self, meta, name):
-        return ast.UseController(str(name), self._span(meta))
+        return ast.UseController(name.value, self._span(meta))
 
     def tempo(self, meta, position, bpm, ramp=None):
         to, until = ramp if ramp else (None, None)
@@ -239,14 +250,14 @@ class _ToAst:
         return ast.Home(angle, self._span(meta))
 
     def motif(self, meta, name, body):
-        return ast.Motif(str(name), body, self._span(meta))
+        return ast.Motif(name.value, body, self._span(meta))
 
     def note(self, meta, position, stroke, *args):
         name, span = stroke
         return ast.Note(position, name, tuple(args), self._span(meta), span)
 
     def stroke_name(self, meta, name):
-        return str(name), self._token_span(name)
+        return name.value, self._token_span(name)
 
     def stroke_carry(self, meta):
         return None, self._span(meta)
@@ -255,7 +266,7 @@ class _ToAst:
         return ast.Rest(position, duration, tuple(args), self._span(meta))
 
     def play(self, meta, name, position, *args):
-        return ast.Play(str(name), position, tuple(args), self._span(meta))
+        return ast.Play(name.value, position, tuple(args), self._span(meta))
 
     def repeat(self, meta, count, position, *rest):
         *args, body = rest
@@ -264,11 +275,11 @@ class _ToAst:
     # -- positions
     def pos_barbeat(self, meta, token):
         span = self._token_span(token)
-        bar, beat, sign, num, den = _BARBEAT.fullmatch(str(token)).groups()
+        bar, beat, sign, num, den = _BARBEAT.fullmatch(token.value).groups()
         value = float(beat)
         if num is not None:
             if int(den) == 0:
-                raise SourceError(f"division by zero in {str(token)!r}", span)
+                raise SourceError(f"division by zero in {token.value!r}", span)
             value += (1 if sign == "+" else -1) * int(num) / int(den)
         return ast.Position("barbeat", None, int(bar), value, span)
 
@@ -276,21 +287,21 @@ class _ToAst:
         return ast.Position("abs", quantity, span=self._span(meta))
 
     def pos_after_end(self, meta, token=None):
-        if token is None or str(token) == "+":
+        if token is None or token.value == "+":
             return ast.Position("after_end", None, span=self._span(meta))
-        offset = parse_quantity_text(str(token)[1:], self._token_span(token))
+        offset = parse_quantity_text(token.value[1:], self._token_span(token))
         return ast.Position("after_end", offset, span=self._token_span(token))
 
     def pos_after_start(self, meta, token):
-        offset = parse_quantity_text(str(token)[2:], self._token_span(token))
+        offset = parse_quantity_text(token.value[2:], self._token_span(token))
         return ast.Position("after_start", offset, span=self._token_span(token))
 
     # -- values
     def kwarg(self, meta, key, value):
-        return ast.Arg(str(key), value, self._span(meta))
+        return ast.Arg(key.value, value, self._span(meta))
 
     def flag(self, meta, key):
-        return ast.Arg(str(key), None, self._span(meta))
+        return ast.Arg(key.value, None, self._span(meta))
 
     def callarg(self, meta, seq):
         return ast.Arg(None, seq, self._span(meta))
@@ -302,7 +313,7 @@ class _ToAst:
         return ast.Range(lo, hi, self._span(meta))
 
     def call(self, meta, name, *args):
-        return ast.Call(str(name), tuple(a for a in args if a is not None), self._span(meta))
+        return ast.Call(name.value, tuple(a for a in args if a is not None), self._span(meta))
 
     def list(self, meta, *items):
         return ast.ListValue(tuple(i for i in items if i is not None), self._span(meta))
@@ -311,10 +322,10 @@ class _ToAst:
         return ast.Seq(tuple(items), self._span(meta))
 
     def name(self, meta, token):
-        return ast.Name(str(token), self._token_span(token))
+        return ast.Name(token.value, self._token_span(token))
 
     def string(self, meta, token):
-        return ast.String(str(token)[1:-1], self._token_span(token))
+        return ast.String(token.value[1:-1], self._token_span(token))
 
     def carry(self, meta):
         return ast.Carry(self._span(meta))
