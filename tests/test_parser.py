@@ -1,5 +1,7 @@
 """Parser: text → AST, compared with trees built by hand; syntax errors as SourceError."""
 
+from pathlib import Path
+
 import pytest
 
 from drumc.errors import SourceError
@@ -221,3 +223,18 @@ def test_every_example_in_the_reference_parses():
             parse_score(block, "reference")
         except SourceError:
             parse_orchestra(block, "reference")
+
+
+def test_pure_python_lark_and_the_accelerator_build_the_same_tree(monkeypatch):
+    from drumc.lang import parser as parser_module
+
+    text = (Path(__file__).parent.parent / "scores" / "alive.drum").read_text(encoding="utf-8")
+    first = parser_module.parse_score(text, "alive.drum")
+    monkeypatch.setattr(parser_module, "_ACCELERATOR", {})
+    parser_module._lark.cache_clear()
+    try:
+        pure = parser_module.parse_score(text, "alive.drum")
+    finally:
+        parser_module._lark.cache_clear()
+    assert pure == first
+    assert [s.span for s in pure.statements] == [s.span for s in first.statements]
