@@ -15,11 +15,16 @@ HEADER = (
 )
 
 
+def _metric(beats: float | None) -> bool:
+    # Events before bar 1 (an ``origin`` passage) are in free time: no bar to show.
+    return beats is not None and beats >= 0
+
+
 def bar_beat(program: Program, beats: float | None) -> str:
-    """``bar:beat`` of a metric position, or ``-`` for a note placed in seconds."""
+    """``bar:beat`` of a metric position, or ``free`` before bar 1."""
     convert = getattr(program.tempo_map, "beats_to_bar_beat", None)
-    if beats is None or convert is None:
-        return "-"
+    if not _metric(beats) or convert is None:
+        return "free"
     bar, beat = convert(beats)
     return f"{bar}:{beat:g}"
 
@@ -37,7 +42,7 @@ def _transforms(note: PlacedNote) -> str:
 
 def _row(program: Program, event: PlacedNote | PlacedRest) -> str:
     line = str(event.span.line) if event.span is not None else "-"
-    beats = f"{event.beats:9.3f}" if event.beats is not None else f"{'-':>9}"
+    beats = f"{event.beats:9.3f}" if _metric(event.beats) else f"{'-':>9}"
     if isinstance(event, PlacedNote):
         index, label, extra = str(event.index), event.stroke, _transforms(event)
     else:
