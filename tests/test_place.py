@@ -181,7 +181,7 @@ def test_load_program_with_relative_orchestra(tmp_path):
 
 
 def test_missing_score_file_is_a_drumc_error(tmp_path):
-    with pytest.raises(DrumcError, match="no such score"):
+    with pytest.raises(DrumcError, match="score file not found"):
         load_program(tmp_path / "nope.drum")
 
 

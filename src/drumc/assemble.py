@@ -33,9 +33,7 @@ Preparations
 
 from __future__ import annotations
 
-import contextlib
 import functools
-import gc
 import math
 from dataclasses import dataclass
 
@@ -44,6 +42,7 @@ import numpy as np
 from .errors import DrumcError, SourceError, Span, raise_collected
 from .program import PlacedRest, Program
 from .realize import Phrase
+from .sources import gc_paused
 from .stream import Controller, Marker, MotorStream, Onset
 
 PREP_PREFERRED_S = 0.25  # an unhurried preparation, when the gap allows it
@@ -114,7 +113,7 @@ def prep_curve(a: float, b: float, length: int) -> np.ndarray:
 
 def assemble(phrases: tuple[Phrase, ...], program: Program) -> Assembly:
     """Lay out ``phrases`` and ``program.rests`` on the sample grid (see module doc)."""
-    with _gc_paused():
+    with gc_paused():
         return _assemble(phrases, program)
 
 
@@ -187,22 +186,6 @@ def _resolve_overlaps(items: list[_Item], rate: int) -> None:
             prev.stop = item.start
             prev.last = float(prev.phrase.result.angles[prev.stop - prev.start - 1])
     raise_collected(errors)
-
-
-@contextlib.contextmanager
-def _gc_paused():
-    """Pause the cyclic garbage collector while building many small objects.
-
-    Assembly creates a few objects per note and no reference cycles; the
-    collector's scans of them about doubled the time of a 100k-note score.
-    """
-    was_enabled = gc.isenabled()
-    gc.disable()
-    try:
-        yield
-    finally:
-        if was_enabled:
-            gc.enable()
 
 
 class _Builder:

@@ -6,17 +6,15 @@ public so tests and tools can stop at any stage.
 
 from __future__ import annotations
 
-import gc
 import os
-from contextlib import contextmanager
 from pathlib import Path
 
-from .errors import DrumcError
 from .lang.parser import parse_orchestra, parse_score
 from .lang.resolve import Orchestra, load_orchestra, resolve_orchestra
 from .lang.score import ResolvedScore, resolve_score
 from .place import place
 from .program import Program
+from .sources import gc_paused, read_text
 
 __all__ = [
     "Orchestra",
@@ -32,15 +30,6 @@ __all__ = [
 ]
 
 
-def _read(path: Path) -> str:
-    try:
-        return path.read_text(encoding="utf-8")
-    except FileNotFoundError:
-        raise DrumcError(f"no such score file: {str(path)!r}") from None
-    except (OSError, UnicodeDecodeError) as error:
-        raise DrumcError(f"cannot read {str(path)!r}: {error}") from None
-
-
 def load_program(path: str | os.PathLike, orchestra: Orchestra | None = None) -> Program:
     """Read the score at ``path`` and run parse → resolve → place.
 
@@ -48,27 +37,14 @@ def load_program(path: str | os.PathLike, orchestra: Orchestra | None = None) ->
     to the score, then among the shipped orchestras; ``orchestra`` overrides it.
     """
     path = Path(path)
-    return program_from_text(_read(path), str(path), orchestra)
+    return program_from_text(read_text(path, "score"), str(path), orchestra)
 
 
 def program_from_text(
     text: str, file: str = "<score>", orchestra: Orchestra | None = None
 ) -> Program:
     """parse → resolve → place for score source text (``file`` names it in errors)."""
-    with _gc_paused():
+    with gc_paused():
         tree = parse_score(text, file)
         base = None if file.startswith("<") else Path(file).resolve().parent
         return place(resolve_score(tree, orchestra, base))
-
-
-@contextmanager
-def _gc_paused():
-    """Pause the cyclic garbage collector: the stages build millions of small,
-    acyclic objects, and repeated full collections made large scores superlinear."""
-    was_enabled = gc.isenabled()
-    gc.disable()
-    try:
-        yield
-    finally:
-        if was_enabled:
-            gc.enable()

@@ -15,6 +15,7 @@ import numpy as np
 from ..errors import DrumcError, ParameterError, raise_collected
 from ..physics.stick import DRUM_PRESETS, STICK_PRESETS, Drum, Stick
 from ..resources import data_dir
+from ..sources import read_text
 from ..stream import Controller
 from . import ast
 from . import fields as f
@@ -70,11 +71,7 @@ def find_orchestra(name: str, relative_to: Path | None) -> Path:
 
 def load_orchestra(path: str | Path) -> Orchestra:
     """Read, parse and resolve the orchestra file at ``path``."""
-    path = Path(path)
-    try:
-        text = path.read_text(encoding="utf-8")
-    except (OSError, UnicodeDecodeError) as error:
-        raise DrumcError(f"cannot read orchestra {str(path)!r}: {error}") from None
+    text = read_text(path, "orchestra")
     return resolve_orchestra(parse_orchestra(text, str(path)))
 
 

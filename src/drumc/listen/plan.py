@@ -15,6 +15,7 @@ from dataclasses import dataclass
 from pathlib import Path
 
 from ..errors import DrumcError, Span, raise_collected
+from ..sources import read_text
 
 if sys.version_info >= (3, 11):
     import tomllib
@@ -97,7 +98,7 @@ class Plan:
 def load_plan(path: str | Path) -> Plan:
     """Parse and validate a plan file (``.toml`` or ``.json``)."""
     path = Path(path)
-    text = _read(path)
+    text = read_text(path, "plan")
     data = _parse(path, text)
     errors: list[DrumcError] = []
     check = _Checker(path, text, errors)
@@ -118,15 +119,6 @@ def load_plan(path: str | Path) -> Plan:
     )
     raise_collected(errors)
     return plan
-
-
-def _read(path: Path) -> str:
-    try:
-        return path.read_text(encoding="utf-8")
-    except FileNotFoundError:
-        raise DrumcError(f"{path}: plan file not found") from None
-    except (OSError, UnicodeDecodeError) as exc:
-        raise DrumcError(f"{path}: cannot read the plan: {exc}") from None
 
 
 def _parse(path: Path, text: str) -> dict:
