@@ -40,7 +40,7 @@ def test_library_stroke_by_name(tmp_path):
     done = drumc("gravity_f", "-o", str(tmp_path))
     assert done.returncode == 0, done.stderr
     angles, rows = _read(tmp_path)
-    expected = library.simulate(library.RDP_STROKES["gravity_f"])
+    expected = library.simulate(library.rdp_strokes()["gravity_f"])
     np.testing.assert_allclose(angles, expected.angles, atol=1e-10)
     assert rows[0] == ["time_s", "speed_rad_s"]
     times = np.array([float(r[0]) for r in rows[1:]])
@@ -161,7 +161,7 @@ def test_stroke_renders_audio_and_plot(tmp_path):
     from drumc.render.audio import render_onsets
 
     assert drumc_in_process("single", "-o", str(tmp_path), "--plot-format", "svg") == 0
-    result = library.simulate(library.RDP_STROKES["single"])
+    result = library.simulate(library.rdp_strokes()["single"])
     audio, rate = soundfile.read(tmp_path / "stroke.wav", dtype="float32")
     assert rate == 44100 and abs(len(audio) - (result.duration + 1.0) * rate) <= 1
     expected = render_onsets(result.impact_times, result.impact_speeds, result.duration + 1.0)

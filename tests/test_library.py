@@ -8,11 +8,38 @@ import pytest
 from drumc import library
 from drumc.errors import ParameterError
 from drumc.physics.engine import simulate as simulate_uncached
-from drumc.physics.profiles import Constant
-from drumc.physics.spec import BounceStroke, SigmoidStroke
-from drumc.physics.stick import MINIBALL, STANDARD_GRAVITY
+from drumc.physics.profiles import Constant, Curve, Pulse
+from drumc.physics.spec import BounceStroke, Restore, SigmoidStroke
+from drumc.physics.stick import MINIBALL, SNARE, STANDARD_GRAVITY
 
 LEVELS = ("pp", "p", "mp", "mf", "f")
+
+# The library as the thesis and docs/physics.md describe it, written out by
+# hand: orchestra/rdp.orc must resolve to exactly these specs.
+LEVEL_THETA0 = {"pp": -0.20, "p": -0.10, "mp": 0.05, "mf": 0.25, "f": 0.50}
+LOW_TO_HIGH = Curve(((0.0, 10.0), (0.4, 10.0), (0.5, 150.0), (0.9, 150.0), (1.0, 20.0)))
+HIGH_TO_LOW = Curve(((0.0, 150.0), (0.5, 150.0), (0.55, 0.0)))
+FAMILIES = {"gravity": Constant(0.0), "l2h": LOW_TO_HIGH, "h2l": HIGH_TO_LOW}
+EXPECTED = {
+    "single": BounceStroke(
+        theta0=0.0, length_samples=454, restore=Restore(target=0.0, duration=0.3, after_impacts=1)
+    ),
+    "prep": SigmoidStroke(start=SNARE.theta_max(MINIBALL), end=0.0, length_samples=5000),
+    **{
+        f"{family}_{level}": BounceStroke(theta0=LEVEL_THETA0[level], grip=grip)
+        for family, grip in FAMILIES.items()
+        for level in LEVELS
+    },
+    "constant": BounceStroke(theta0=0.0, grip=Constant(100.0)),
+    "pulse": BounceStroke(theta0=0.0, grip=Pulse(period=0.4, duty=0.05, amplitude=189.0)),
+}
+
+
+def test_the_shipped_orchestra_is_the_documented_library():
+    strokes = library.rdp_strokes()
+    assert list(strokes) == list(EXPECTED)
+    for name, spec in EXPECTED.items():
+        assert strokes[name] == spec, name
 
 
 def test_library_names_and_lengths():
@@ -21,17 +48,21 @@ def test_library_names_and_lengths():
         + [f"{fam}_{lv}" for fam in ("gravity", "l2h", "h2l") for lv in LEVELS]
         + ["constant", "pulse"]
     )
-    assert list(library.RDP_STROKES) == names
-    lengths = {name: spec.length_samples for name, spec in library.RDP_STROKES.items()}
+    assert list(library.rdp_strokes()) == names
+    lengths = {name: spec.length_samples for name, spec in library.rdp_strokes().items()}
     assert lengths.pop("single") == 454
     assert set(lengths.values()) == {5000}
-    assert isinstance(library.RDP_STROKES["prep"], SigmoidStroke)
+    assert isinstance(library.rdp_strokes()["prep"], SigmoidStroke)
 
 
 @pytest.fixture(scope="module")
 def results():
     return dict(
-        zip(library.RDP_STROKES, library.simulate_many(library.RDP_STROKES.values()), strict=True)
+        zip(
+            library.rdp_strokes(),
+            library.simulate_many(library.rdp_strokes().values()),
+            strict=True,
+        )
     )
 
 
@@ -61,7 +92,7 @@ def test_dynamic_levels_order_the_first_impact_speed(results):
     floor = results["gravity_pp"].floor
     for lv in LEVELS:
         # A drop from rest under gravity alone: v² = 2 α g (sin θ0 − sin θ_max).
-        drop = 2 * alpha * STANDARD_GRAVITY * (math.sin(library.LEVEL_THETA0[lv]) - math.sin(floor))
+        drop = 2 * alpha * STANDARD_GRAVITY * (math.sin(LEVEL_THETA0[lv]) - math.sin(floor))
         assert results[f"gravity_{lv}"].impact_speeds[0] == pytest.approx(math.sqrt(drop), rel=1e-8)
 
 
@@ -100,7 +131,7 @@ def test_pulses_sustain_the_bounce(results):
 
 
 def test_simulate_many_keeps_order_and_simulates_each_spec_once():
-    a, b = library.RDP_STROKES["single"], library.RDP_STROKES["prep"]
+    a, b = library.rdp_strokes()["single"], library.rdp_strokes()["prep"]
     out = library.simulate_many([a, b, a])
     assert [r.spec for r in out] == [a, b, a]
     assert out[0] is out[2]
@@ -110,4 +141,4 @@ def test_unknown_stroke_name_suggests_close_ones():
     with pytest.raises(ParameterError) as info:
         library.stroke("gravty_f")
     assert "gravity_f" in info.value.format()
-    assert library.stroke("pulse") is library.RDP_STROKES["pulse"]
+    assert library.stroke("pulse") is library.rdp_strokes()["pulse"]

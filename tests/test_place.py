@@ -6,7 +6,7 @@ import pytest
 
 from drumc.errors import DrumcError, ErrorList
 from drumc.frontend import load_program, program_from_text
-from drumc.library import RDP_STROKES
+from drumc.library import rdp_strokes
 from drumc.program import Program
 from drumc.resources import data_dir
 
@@ -33,7 +33,7 @@ def test_free_time_positions():
     p = prog("i 1s single\ni 1500ms single\ni 2500smp single\ni 4 single")
     assert starts(p) == [1.0, 1.5, 2.5, 4.0]
     assert [n.index for n in p.notes] == [0, 1, 2, 3]
-    assert p.notes[0].spec == RDP_STROKES["single"] and p.notes[0].span.line == 1
+    assert p.notes[0].spec == rdp_strokes()["single"] and p.notes[0].span.line == 1
 
 
 def test_relative_starts():
@@ -194,7 +194,7 @@ def test_every_example_score_places():
 
 def test_alive_uses_every_library_stroke_and_transform():
     p = load_program(data_dir("orchestra").parent / "scores" / "alive.drum")
-    assert {n.stroke for n in p.notes} == set(RDP_STROKES)
+    assert {n.stroke for n in p.notes} == set(rdp_strokes())
     assert any(n.reverse for n in p.notes) and any(n.range for n in p.notes)
     assert any(n.stretch > 1 for n in p.notes) and any(n.stretch < 1 for n in p.notes)
     assert p.rests

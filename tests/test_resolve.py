@@ -10,11 +10,10 @@ from drumc.lang import strokes
 from drumc.lang.parser import parse_orchestra, parse_score
 from drumc.lang.resolve import load_orchestra, resolve_orchestra
 from drumc.lang.score import resolve_score
-from drumc.library import RDP_STROKES
+from drumc.library import rdp_strokes
 from drumc.physics.profiles import Constant, Curve, Pulse, Sum
 from drumc.physics.spec import BounceStroke, OscillatorStroke, Restore, SigmoidStroke
 from drumc.physics.stick import MINIBALL, SNARE, Stick
-from drumc.resources import data_dir
 
 
 def orc(text, file="t.orc"):
@@ -26,13 +25,6 @@ def errors_of(text):
         orc(text)
     error = info.value
     return error.errors if isinstance(error, ErrorList) else [error]
-
-
-def test_rdp_orchestra_is_exactly_the_library():
-    o = load_orchestra(data_dir("orchestra") / "rdp.orc")
-    assert set(o.strokes) == set(RDP_STROKES)
-    for name, spec in RDP_STROKES.items():
-        assert o.strokes[name] == spec, name
 
 
 def test_every_engine_field_can_be_set():
@@ -122,7 +114,7 @@ def test_include_relative_and_cycle(tmp_path):
 
 def test_include_of_shipped_orchestra():
     o = orc('include "rdp"\nstroke loud from=gravity_f theta0=0.6rad\n')
-    assert o.strokes["loud"] == dataclasses.replace(RDP_STROKES["gravity_f"], theta0=0.6)
+    assert o.strokes["loud"] == dataclasses.replace(rdp_strokes()["gravity_f"], theta0=0.6)
 
 
 def test_all_semantic_errors_are_collected_with_positions():
@@ -179,7 +171,7 @@ def test_score_unknown_names_suggest():
 def test_score_overrides_make_a_variant():
     r = score("i 1s gravity_f theta0=0.3rad grip=50m/s²")
     spec = r.events[0].spec
-    assert spec == dataclasses.replace(RDP_STROKES["gravity_f"], theta0=0.3, grip=Constant(50.0))
+    assert spec == dataclasses.replace(rdp_strokes()["gravity_f"], theta0=0.3, grip=Constant(50.0))
 
 
 def test_score_override_out_of_range_is_reported_at_the_note():

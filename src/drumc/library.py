@@ -1,62 +1,42 @@
 """The default stroke library of the RDP (thesis 5.2.1) and cached simulation.
 
-``RDP_STROKES`` maps each stroke name to its spec: the single hit, the
-preparation sigmoid, and the only-gravity, low-to-high and high-to-low
-families at five dynamic levels each, plus the constant-grip (Fig. 25) and
-pulse (Fig. 28) strokes.  A dynamic level is the stick's starting angle,
-dropped from rest; see docs/physics.md for the resulting impact speeds.
+The library itself is written in the orchestra language, in the shipped
+``orchestra/rdp.orc``: the single hit, the preparation sigmoid, the
+only-gravity, low-to-high and high-to-low families at five dynamic levels
+each, plus the constant-grip (Fig. 25) and pulse (Fig. 28) strokes.  A
+dynamic level is the stick's starting angle, dropped from rest; see
+docs/physics.md for the resulting impact speeds.
 """
 
 from __future__ import annotations
 
 import difflib
-from collections.abc import Iterable
+import functools
+from collections.abc import Iterable, Mapping
+from types import MappingProxyType
 
 from .cache import load, store
 from .errors import ParameterError
+from .lang.resolve import load_orchestra
 from .physics import engine
-from .physics.profiles import Constant, Curve, Pulse
-from .physics.spec import BounceStroke, Restore, SigmoidStroke, StrokeResult, StrokeSpec
-from .physics.stick import MINIBALL, SNARE
-
-DYNAMICS = ("pp", "p", "mp", "mf", "f")
-# Starting angle θ0 (rad, ω0 = 0) per dynamic level: higher start, faster first impact.
-LEVEL_THETA0 = {"pp": -0.20, "p": -0.10, "mp": 0.05, "mf": 0.25, "f": 0.50}
-
-# Fig. 26: a low grip, a sudden rise to a firm squeeze, then back to a light one (m/s²).
-LOW_TO_HIGH = Curve(((0.0, 10.0), (0.4, 10.0), (0.5, 150.0), (0.9, 150.0), (1.0, 20.0)))
-# Fig. 27: a firm squeeze released to nothing.
-HIGH_TO_LOW = Curve(((0.0, 150.0), (0.5, 150.0), (0.55, 0.0)))
-
-_SINGLE = BounceStroke(
-    theta0=0.0, length_samples=454, restore=Restore(target=0.0, duration=0.3, after_impacts=1)
-)
+from .physics.spec import StrokeResult, StrokeSpec
+from .resources import data_dir
 
 
-def _families() -> dict[str, StrokeSpec]:
-    strokes: dict[str, StrokeSpec] = {}
-    for family, grip in (("gravity", Constant(0.0)), ("l2h", LOW_TO_HIGH), ("h2l", HIGH_TO_LOW)):
-        for level in DYNAMICS:
-            strokes[f"{family}_{level}"] = BounceStroke(theta0=LEVEL_THETA0[level], grip=grip)
-    return strokes
-
-
-RDP_STROKES: dict[str, StrokeSpec] = {
-    "single": _SINGLE,
-    "prep": SigmoidStroke(start=SNARE.theta_max(MINIBALL), end=0.0, length_samples=5000),
-    **_families(),
-    "constant": BounceStroke(theta0=0.0, grip=Constant(100.0)),
-    "pulse": BounceStroke(theta0=0.0, grip=Pulse(period=0.4, duty=0.05, amplitude=189.0)),
-}
+@functools.lru_cache(maxsize=1)
+def rdp_strokes() -> Mapping[str, StrokeSpec]:
+    """The strokes of the default orchestra ``rdp``, by name, in file order (read once)."""
+    return MappingProxyType(load_orchestra(data_dir("orchestra") / "rdp.orc").strokes)
 
 
 def stroke(name: str) -> StrokeSpec:
     """The library stroke called ``name``; an unknown name suggests the closest ones."""
+    strokes = rdp_strokes()
     try:
-        return RDP_STROKES[name]
+        return strokes[name]
     except KeyError:
-        close = difflib.get_close_matches(name, RDP_STROKES, n=3)
-        hint = f"did you mean {', '.join(close)}?" if close else f"known: {', '.join(RDP_STROKES)}"
+        close = difflib.get_close_matches(name, strokes, n=3)
+        hint = f"did you mean {', '.join(close)}?" if close else f"known: {', '.join(strokes)}"
         raise ParameterError(f"unknown stroke {name!r}", hint=hint) from None
 
 

@@ -27,7 +27,7 @@ def register(subparsers) -> None:
     parser.add_argument(
         "target",
         metavar="TARGET",
-        help=f"a score file, or a library stroke: {', '.join(library.RDP_STROKES)}",
+        help=f"a score file, or a library stroke: {', '.join(library.rdp_strokes())}",
     )
     parser.add_argument(
         "-o",

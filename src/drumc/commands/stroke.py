@@ -78,7 +78,10 @@ def register(subparsers) -> None:
         formatter_class=argparse.RawDescriptionHelpFormatter,
     )
     p.add_argument(
-        "name", nargs="?", metavar="NAME", help=f"library stroke: {', '.join(library.RDP_STROKES)}"
+        "name",
+        nargs="?",
+        metavar="NAME",
+        help=f"library stroke: {', '.join(library.rdp_strokes())}",
     )
     p.add_argument("-o", "--output", metavar="DIR", required=True, type=Path, help="output folder")
     p.add_argument("--model", choices=MODELS, help="stroke model (default: bounce, or NAME's)")

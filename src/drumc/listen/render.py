@@ -72,10 +72,10 @@ def _stroke_impacts(name: str):
             hint="use an onsets CSV (drumc stroke ... writes one) meanwhile",
         ) from None
 
-    spec = library.RDP_STROKES.get(name)
+    spec = library.rdp_strokes().get(name)
     if spec is None:
         raise DrumcError(
-            f"no library stroke {name!r}; known: {', '.join(sorted(library.RDP_STROKES))}"
+            f"no library stroke {name!r}; known: {', '.join(sorted(library.rdp_strokes()))}"
         )
     result = library.simulate(spec)
     return np.asarray(result.impact_times, float), np.asarray(result.impact_speeds, float)
