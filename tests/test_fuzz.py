@@ -5,13 +5,9 @@ from pathlib import Path
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
+from drumc.compiler import compile_program
 from drumc.errors import DrumcError
 from drumc.frontend import parse_orchestra, program_from_text, resolve_orchestra
-
-try:
-    from drumc.compiler import compile_program
-except ImportError:  # the compiler stages are optional for this test
-    compile_program = None
 
 SCORES = Path(__file__).resolve().parent.parent / "scores"
 EXAMPLES = sorted(SCORES.rglob("*.drum"))
@@ -107,7 +103,7 @@ def test_mutated_scores_raise_only_drumc_errors(case):
     except DrumcError as error:
         assert error.format()
         return
-    if compile_program is not None and len(program.notes) <= 40:
+    if len(program.notes) <= 40:
         try:
             compile_program(program)
         except DrumcError as error:

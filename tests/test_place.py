@@ -1,6 +1,7 @@
 """Placement: positions, relative starts, tempo, motifs, repeats, rests, limits."""
 
 import math
+from pathlib import Path
 
 import pytest
 
@@ -8,7 +9,6 @@ from drumc.errors import DrumcError, ErrorList
 from drumc.frontend import load_program, program_from_text
 from drumc.library import rdp_strokes
 from drumc.program import Program
-from drumc.resources import data_dir
 
 SINGLE = 0.454  # s, the library's single hit
 LONG = 5.0  # s, every other library stroke
@@ -185,15 +185,19 @@ def test_missing_score_file_is_a_drumc_error(tmp_path):
         load_program(tmp_path / "nope.drum")
 
 
+SCORES = Path(__file__).resolve().parent.parent / "scores"
+
+
 def test_every_example_score_places():
-    folder = data_dir("orchestra").parent / "scores"
-    for path in sorted(folder.rglob("*.drum")):
+    paths = sorted(SCORES.rglob("*.drum"))
+    assert len(paths) >= 10  # the examples, alive and the listening-test score
+    for path in paths:
         p = load_program(path)
         assert p.notes, path
 
 
 def test_alive_uses_every_library_stroke_and_transform():
-    p = load_program(data_dir("orchestra").parent / "scores" / "alive.drum")
+    p = load_program(SCORES / "alive.drum")
     assert {n.stroke for n in p.notes} == set(rdp_strokes())
     assert any(n.reverse for n in p.notes) and any(n.range for n in p.notes)
     assert any(n.stretch > 1 for n in p.notes) and any(n.stretch < 1 for n in p.notes)
