@@ -39,6 +39,7 @@ TAIL_DB = 60.0  # templates end where the slowest component has fallen by this m
 TAPER_FRACTION = 0.1  # raised-cosine fade over the template's last 10 %
 PHASES = 32  # sub-sample onset resolution: 1/32 sample
 WIRE_VARIANTS = 16  # distinct seeded wire-noise bursts, one picked at random per impact
+GEMM_COLUMNS = 512  # template columns per matrix product (see tone_templates)
 
 
 @dataclass(frozen=True)
@@ -96,11 +97,17 @@ def tone_templates(rate: int, snares: bool) -> np.ndarray:
     phase, base = _exponentials(-1 / taus + 2j * np.pi * freqs, length, rate)
     taper = _taper(length).astype(np.float32)
     tones = np.empty((len(gains), PHASES, length), dtype=np.float32)
+    re, im = phase.real.astype(np.float32), phase.imag.astype(np.float32)
     for tone, g in zip(tones, gains, strict=True):
         weighted = base * g[:, None]
+        w_re, w_im = weighted.real.astype(np.float32), weighted.imag.astype(np.float32)
         # Im(phase·base) = Re(phase)·Im(base) + Im(phase)·Re(base): exact shifted sines.
-        np.matmul(phase.real.astype(np.float32), weighted.imag.astype(np.float32), out=tone)
-        tone += phase.imag.astype(np.float32) @ weighted.real.astype(np.float32)
+        # In column chunks small enough that BLAS stays on one thread: its thread
+        # start-up cost 3-10x the product itself (same values either way).
+        for c in range(0, length, GEMM_COLUMNS):
+            cols = slice(c, c + GEMM_COLUMNS)
+            np.matmul(re, w_im[:, cols], out=tone[:, cols])
+            tone[:, cols] += im @ w_re[:, cols]
         tone *= taper
         tone /= np.abs(tone[0]).max()
     return tones
