@@ -123,14 +123,40 @@ def test_tempo_and_meter_events():
     assert end == pytest.approx(RAMPED.seconds(24.0), abs=60 / 96 / midi.PPQ)
 
 
+def _signatures(file):
+    return [
+        (t, m.numerator, m.denominator) for t, m in _track_ticks(file.tracks[0], "time_signature")
+    ]
+
+
 def test_pickup_keeps_bar_one_on_a_bar_line():
     tempo_map = TempoMap([TempoPoint(0.0, 60.0)], origin=2.5)
     file = _read(_stream([0.5, 2.5, 3.5], tempo_map=tempo_map))
-    signatures = [t for t, _ in _track_ticks(file.tracks[0], "time_signature")]
-    assert signatures == [0, 4 * midi.PPQ]  # one 4/4 pickup bar, then the score's bar 1
+    # 2.5 s at 60 bpm is 2.5 quarters: one 2/4 pickup bar, then the score's 4/4 bar 1.
+    assert _signatures(file) == [(0, 2, 4), (2 * midi.PPQ, 4, 4)]
     tempos = [m.tempo for _, m in _track_ticks(file.tracks[0], "set_tempo")]
-    assert tempos == [625000, 1000000]  # 4 beats in 2.5 s, then 60 bpm
+    assert tempos == [1250000, 1000000]  # 2 beats in 2.5 s, then 60 bpm
     np.testing.assert_allclose(_note_on_times(file), [0.5, 2.5, 3.5], atol=1e-3)
+
+
+def test_long_free_prelude_keeps_the_score_tempo_and_fine_ticks():
+    # Alive's shape: 30 s of free time, then bar 1 at 84 bpm in 3/4.
+    tempo_map = TempoMap([TempoPoint(0.0, 84.0)], [MeterChange(1, 3, 4)], origin=30.0)
+    times = [0.0123, 7.3217, 29.9994, 30.0, 30.0 + 60 / 84]
+    file = _read(_stream(times, tempo_map=tempo_map))
+    assert _signatures(file) == [(0, 42, 4), (42 * midi.PPQ, 3, 4)]  # 30 s = 42 quarters at 84
+    first = [m.tempo for _, m in _track_ticks(file.tracks[0], "set_tempo")][0]
+    assert first == round(30e6 / 42)  # exactly 84 bpm here
+    # One tick is 0.74 ms, not the 7.8 ms of a single 4/4 bar stretched over 30 s.
+    np.testing.assert_allclose(_note_on_times(file), times, atol=0.5 * 60 / 84 / midi.PPQ + 1e-9)
+
+
+def test_very_long_prelude_splits_into_equal_pickup_bars():
+    tempo_map = TempoMap([TempoPoint(0.0, 60.0)], origin=200.0)
+    file = _read(_stream([199.0, 200.0], tempo_map=tempo_map))
+    # 200 quarters at 60 bpm: 4 bars of 50/4 (no bar longer than PICKUP_MAX_BEATS).
+    assert _signatures(file) == [(0, 50, 4), (200 * midi.PPQ, 4, 4)]
+    np.testing.assert_allclose(_note_on_times(file), [199.0, 200.0], atol=1e-3)
 
 
 def test_no_tempo_map_means_120_bpm_in_4_4():

@@ -10,8 +10,12 @@ one tick.  Events are kept in absolute ticks and turned into deltas only when
 a track is built.
 
 Free time before beat 0 (a score ``origin`` later than 0 s) becomes a pickup
-of whole bars whose tempo makes it last exactly that long, so bar 1 of the
-score is a bar line in a DAW.  Without a tempo map: 120 bpm in 4/4.
+bar of n/4 at about the score's first tempo, the tempo tuned so it lasts
+exactly that long: bar 1 of the score is then bar 2 of the file, on a bar
+line, and ticks in the free time are as fine as in the score (a single 4/4
+bar would stretch a 30 s prelude to 7.8 ms per tick).  Preludes longer than
+PICKUP_MAX_BEATS quarters become several equal pickup bars.  Without a tempo
+map: 120 bpm in 4/4.
 """
 
 from __future__ import annotations
@@ -35,6 +39,7 @@ NOTE_SECONDS = 0.05  # note length; cut short where the next impact comes sooner
 DEFAULT_BPM = 120.0  # used only when the stream has no tempo map
 DEFAULT_METER = (4, 4)
 MAX_TEMPO_US = 0xFFFFFF  # largest µs per quarter a set_tempo event can hold
+PICKUP_MAX_BEATS = 64  # longest pickup bar (quarters) before it is split into several
 
 
 def _number(name: str, value) -> None:
@@ -133,10 +138,15 @@ class TickMap:
         return np.rint(exact).astype(np.int64)
 
 
-def _pickup_beats(first_bar: float, lead_seconds: float) -> float:
-    """Whole bars before beat 0 long enough that their tempo fits a set_tempo event."""
-    bars = max(1, math.ceil(lead_seconds * 1e6 / (MAX_TEMPO_US * first_bar)))
-    return bars * first_bar
+def _pickup(lead_seconds: float, first_us: int) -> tuple[int, int]:
+    """(bars, quarters per bar) of the pickup: about ``first_us`` per quarter, whole bars.
+
+    At least enough quarters that their tempo fits a set_tempo event.
+    """
+    slowest = math.ceil(lead_seconds * 1e6 / MAX_TEMPO_US)
+    beats = max(1, slowest, round(lead_seconds * 1e6 / first_us))
+    bars = math.ceil(beats / PICKUP_MAX_BEATS)
+    return bars, math.ceil(beats / bars)
 
 
 def _tempo_us(bpm: float) -> int:
@@ -149,16 +159,21 @@ def _tempo_us(bpm: float) -> int:
     return us
 
 
-def _file_steps(tempo_map, options: MidiOptions, first_bar: float):
-    """(shift, [(file beat, µs)]): file beat = score beat + shift, tempo steps from file beat 0."""
+def _file_steps(tempo_map, options: MidiOptions):
+    """(shift, [(file beat, µs)], pickup bar in quarters or 0).
+
+    File beat = score beat + shift; the tempo steps start at file beat 0.
+    """
     steps = [(b, _tempo_us(bpm)) for b, bpm in tempo_map.tempo_events(options.ramp_step)]
     lead = float(tempo_map.seconds(0.0))  # clock time of beat 0
     if lead > 0:
-        shift = _pickup_beats(first_bar, lead)
-        return shift, [(0.0, round(lead * 1e6 / shift))] + [(b + shift, us) for b, us in steps]
+        bars, per_bar = _pickup(lead, _from_zero(steps)[0][1])
+        shift = float(bars * per_bar)
+        pickup = [(0.0, round(lead * 1e6 / shift))]
+        return shift, pickup + [(b + shift, us) for b, us in steps], per_bar
     shift = -float(tempo_map.beats(0.0))
     steps = [(b + shift, us) for b, us in steps]
-    return shift, _from_zero(steps)
+    return shift, _from_zero(steps), 0
 
 
 def _from_zero(events: list[tuple]) -> list[tuple]:
@@ -174,11 +189,11 @@ def tempo_grid(tempo_map, options: MidiOptions):
         tempo = round(60e6 / DEFAULT_BPM)
         return TickMap(np.array([0]), np.array([tempo]), ppq), [(0, tempo)], [(0, *DEFAULT_METER)]
     meters = tempo_map.meter_events()
-    shift, steps = _file_steps(tempo_map, options, meters[0][1] * 4.0 / meters[0][2])
+    shift, steps, pickup = _file_steps(tempo_map, options)
     tempo_events = _dedupe([(round(b * ppq), us) for b, us in steps])
     meter_events = [(round((b + shift) * ppq), n, d) for b, n, d in meters]
-    if shift > 0:  # the pickup bars are in the first meter
-        meter_events.insert(0, (0, *meters[0][1:]))
+    if pickup:
+        meter_events.insert(0, (0, pickup, 4))
     ticks = np.array([t for t, _ in tempo_events], dtype=np.int64)
     tempos = np.array([us for _, us in tempo_events], dtype=float)
     return TickMap(ticks, tempos, ppq), tempo_events, _from_zero(meter_events)
