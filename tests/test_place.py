@@ -223,3 +223,20 @@ def test_range_may_start_at_the_head():
     p = prog("i 1s gravity_f range=head..20deg")
     lo, hi = p.notes[0].range
     assert lo == pytest.approx(-math.asin(0.07 / 0.27)) and hi == pytest.approx(math.radians(20))
+
+
+def test_every_placement_error_is_reported_once_in_line_order():
+    text = (
+        "i 1s single\n"
+        "repeat 3 5s {\n  i 0 prep dur=1ms\n}\n"  # one error, not three, and no follow-on
+        "i 1e308s single\n"
+        "i 20000s single\n"
+    )
+    with pytest.raises(ErrorList) as info:
+        prog(text)
+    errors = info.value.errors
+    assert [(e.span.line, e.span.column) for e in errors] == [(3, 3), (5, 1), (6, 1)]
+    assert "stretch of" in errors[0].message
+    # a huge start is written compactly, not as 309 digits
+    assert "1e+308 s, beyond the 4 h limit" in errors[1].message
+    assert "20000 s, beyond the 4 h limit" in errors[2].message

@@ -19,7 +19,7 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 
-from .errors import SourceError
+from .errors import DrumcError, SourceError, raise_collected
 from .lang.options import MAX_STRETCH
 from .lang.score import ResolvedScore, RNote, RPlay, RRepeat, RRest, When
 from .program import PlacedNote, PlacedRest, Program
@@ -47,9 +47,14 @@ class _Cursor:
 
 
 def place(score: ResolvedScore) -> Program:
-    """Lay out a resolved score: notes sorted by start (ties keep score order)."""
+    """Lay out a resolved score: notes sorted by start (ties keep score order).
+
+    Every placement error of the score is reported together: an event that
+    cannot be placed is left out and the layout goes on without it.
+    """
     placer = _Placer(score)
     items = placer.block(score.events, _Cursor(0.0, 0.0))
+    raise_collected(sorted(placer.errors, key=_position))
     notes, rests = [], []
     for item in sorted(items, key=lambda it: it.start):
         if isinstance(item.event, RNote):
@@ -67,10 +72,24 @@ def place(score: ResolvedScore) -> Program:
     )
 
 
+def _position(error: DrumcError) -> tuple:
+    span = error.span
+    return ("", 0, 0) if span is None else (span.file, span.line, span.column)
+
+
 class _Placer:
     def __init__(self, score: ResolvedScore):
         self.score = score
         self.tm = score.tempo_map
+        self.errors: list[DrumcError] = []
+        self._reported: set[tuple | None] = set()
+
+    def fail(self, message: str, span) -> None:
+        """Record an error once per source position (motifs and repeats revisit lines)."""
+        key = None if span is None else (span.file, span.line, span.column)
+        if key is None or key not in self._reported:
+            self._reported.add(key)
+            self.errors.append(SourceError(message, span))
 
     # ------------------------------------------------------------ times
     def _after(self, base: float, unit: str, value: float) -> float:
@@ -98,11 +117,12 @@ class _Placer:
         for ev in events:
             start = self.start(ev.when, cur)
             if start > MAX_SECONDS:
-                raise SourceError(
-                    f"this event starts at {start:.0f} s, beyond the {MAX_SECONDS / 3600:g} h "
+                self.fail(
+                    f"this event starts at {start:.6g} s, beyond the {MAX_SECONDS / 3600:g} h "
                     "limit of a score",
                     ev.span,
                 )
+                continue
             new = self.event(ev, start)
             items.extend(new)
             cur.prev_start = start
@@ -116,11 +136,12 @@ class _Placer:
             if ev.dur is not None:
                 stretch = self.length(start, ev.dur) / natural
                 if not 1 / MAX_STRETCH <= stretch <= MAX_STRETCH:
-                    raise SourceError(
+                    self.fail(
                         f"dur= asks for a stretch of {stretch:g}, outside "
                         f"[{1 / MAX_STRETCH:g}, {MAX_STRETCH:g}]",
                         ev.span,
                     )
+                    return []
             return [_Item(start, natural * stretch, ev, stretch, ev.reverse)]
         if isinstance(ev, RRest):
             return [_Item(start, self.length(start, ev.duration), ev)]
@@ -138,7 +159,12 @@ class _Placer:
             length = max((it.start + it.duration for it in items), default=start) - start
             k = self.length(start, ev.dur) / length if length > 0 else 1.0
             if not 1 / MAX_STRETCH <= k <= MAX_STRETCH:
-                raise SourceError(f"dur= asks for a stretch of {k:g}", ev.span)
+                self.fail(
+                    f"dur= asks for a stretch of {k:g}, outside "
+                    f"[{1 / MAX_STRETCH:g}, {MAX_STRETCH:g}]",
+                    ev.span,
+                )
+                return []
         for it in items:
             it.start = start + (it.start - start) * k
             it.duration *= k
@@ -154,17 +180,22 @@ class _Placer:
         items: list[_Item] = []
         origin = start
         for _ in range(ev.count):
+            reported = len(self.errors)
             new = self._sub(ev.body, origin)
+            if len(self.errors) > reported:
+                break  # the body's own error says it; later passes would repeat it
             items.extend(new)
             end = max([origin] + [it.start + it.duration for it in new])
             nxt = self._after(origin, *ev.every) if ev.every else end
             if nxt <= origin:
-                raise SourceError("a repeat body must take time (or give every=)", ev.span)
+                self.fail("a repeat body must take time (or give every=)", ev.span)
+                break
             if nxt > MAX_SECONDS:
-                raise SourceError(
+                self.fail(
                     f"this repeat runs past the {MAX_SECONDS / 3600:g} h limit of a score",
                     ev.span,
                 )
+                break
             origin = nxt
         return items
 
