@@ -266,3 +266,31 @@ def test_stream_grip_follows_the_notes_and_is_zero_elsewhere():
     np.testing.assert_array_equal(stream.grip[1000:2000], marked)
     np.testing.assert_array_equal(stream.grip[3000:4000], marked)
     assert not stream.grip[:1000].any() and not stream.grip[2000:3000].any()
+
+
+def test_overlaps_and_too_short_gaps_are_reported_in_one_run():
+    slow = Controller(max_speed=2.0, max_accel=50.0)
+    notes = [
+        note(0, 0.0, line=3),
+        note(1, 0.2, line=4),  # inside the first note
+        note(2, 0.9, line=5),  # inside the second one as written
+        note(3, 3.0, line=6),
+        note(4, 4.05, line=7),  # 50 ms after line 6 ends: too short a gap at these limits
+        note(5, 9.0, line=8),  # inside nothing once lines 4 and 5 are left out
+    ]
+    with pytest.raises(ErrorList) as info:
+        compile_(notes, controller=slow)
+    found = [(e.span.line, e.message.split(":")[0]) for e in info.value.errors]
+    assert found == [
+        (4, "'hit' at 0.2000 s overlaps 'hit', which lasts until 1.0000 s"),
+        (5, "'hit' at 0.9000 s overlaps 'hit', which lasts until 1.2000 s"),
+        (7, "not enough time to prepare 'hit'"),
+    ]
+
+
+def test_a_note_inside_a_long_note_after_a_left_out_one_is_still_an_overlap():
+    long = PlacedNote(0, 0.0, "flat", FLAT, stretch=3.0, span=Span("t.drum", 3, 1))
+    with pytest.raises(ErrorList) as info:
+        compile_([long, note(1, 0.5, line=4), note(2, 1.6, line=5)])
+    assert [e.span.line for e in info.value.errors] == [4, 5]
+    assert "lasts until 3.0000 s" in info.value.errors[1].message

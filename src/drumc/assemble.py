@@ -126,9 +126,9 @@ def _assemble(phrases: tuple[Phrase, ...], program: Program) -> Assembly:
             Span(program.source, 1, 1),
             hint="add a note, e.g. `i 0s single`",
         )
-    _resolve_overlaps(items, rate)
+    items, errors = _resolve_overlaps(items, rate)
     floors = [p.result.floor for p in phrases if math.isfinite(p.result.floor)]
-    return _Builder(program).run(items, max(floors) if floors else -math.inf)
+    return _Builder(program, errors).run(items, max(floors) if floors else -math.inf)
 
 
 def _items(phrases, rests, rate: int) -> list[_Item]:
@@ -168,30 +168,52 @@ def _items(phrases, rests, rate: int) -> list[_Item]:
     return items
 
 
-def _resolve_overlaps(items: list[_Item], rate: int) -> None:
+def _resolve_overlaps(items: list[_Item], rate: int) -> tuple[list[_Item], list[DrumcError]]:
+    """Trim one-sample rounding overlaps; leave out (and report) real ones.
+
+    An item is checked against the one just before it and against the last
+    item kept; leaving out an overlapping item lets the rest of the score be
+    assembled, so its too-short gaps are reported in the same run.
+    """
     errors: list[DrumcError] = []
+    kept = items[:1]
     for prev, item in zip(items, items[1:], strict=False):
-        if item.start >= prev.stop:
-            continue
-        if item.exact_start < prev.exact_end - 0.5 / rate or prev.phrase is None:
-            errors.append(
-                SourceError(
-                    f"'{item.label}' at {item.exact_start:.4f} s overlaps '{prev.label}', which "
-                    f"lasts until {prev.exact_end:.4f} s: one stick plays one stroke at a time",
-                    item.span,
-                    hint=f"start it at {prev.exact_end:.4f} s or later ('+')",
-                )
-            )
+        for other in (prev, kept[-1]):
+            if item.start < other.stop and not _trim_rounding(other, item, rate):
+                errors.append(_overlap_error(item, other))
+                break
         else:
-            prev.stop = item.start
-            prev.last = float(prev.phrase.result.angles[prev.stop - prev.start - 1])
-    raise_collected(errors)
+            kept.append(item)
+    return kept, errors
+
+
+def _trim_rounding(prev: _Item, item: _Item, rate: int) -> bool:
+    """Absorb an overlap made by rounding alone by shortening ``prev``'s phrase."""
+    if item.exact_start < prev.exact_end - 0.5 / rate or prev.phrase is None:
+        return False
+    prev.stop = item.start
+    prev.last = float(prev.phrase.result.angles[prev.stop - prev.start - 1])
+    return True
+
+
+def _overlap_error(item: _Item, prev: _Item) -> SourceError:
+    return SourceError(
+        f"'{item.label}' at {item.exact_start:.4f} s overlaps '{prev.label}', which "
+        f"lasts until {prev.exact_end:.4f} s: one stick plays one stroke at a time",
+        item.span,
+        hint=f"start it at {prev.exact_end:.4f} s or later ('+')",
+    )
+
+
+def _position(error: DrumcError) -> tuple:
+    span = error.span
+    return ("", 0, 0) if span is None else (span.file, span.line, span.column)
 
 
 class _Builder:
     """Walks the sorted items once, appending sample pieces and segments."""
 
-    def __init__(self, program: Program):
+    def __init__(self, program: Program, errors: list[DrumcError]):
         self.program = program
         self.controller = program.controller
         self.rate = self.controller.rate
@@ -200,7 +222,7 @@ class _Builder:
         self.segments: list[Segment] = []
         self.onsets: list[Onset] = []
         self.markers: list[Marker] = []
-        self.errors: list[DrumcError] = []
+        self.errors = errors
         # Keyed by id(); the result is stored alongside so the id stays valid.
         self.impact_lists: dict[int, tuple[object, list[tuple[float, float]]]] = {}
         self.pos = 0
@@ -221,7 +243,7 @@ class _Builder:
                 )
                 break
             self._place(item)
-        raise_collected(self.errors)
+        raise_collected(sorted(self.errors, key=_position))
         return self._finish(max((it.stop for it in items), default=0), floor)
 
     def _place(self, item: _Item) -> None:
