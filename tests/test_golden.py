@@ -125,3 +125,54 @@ def test_every_example_has_golden_files():
     assert SCORES, "no example scores found"
     missing = [s.stem for s in SCORES if not (GOLDEN / s.stem).is_dir()]
     assert not missing, f"no golden folder for {missing}: run `pytest --update-golden`"
+
+
+def _walk(statements):
+    """Every statement, motif and repeat bodies included, depth first."""
+    from drumc.lang import ast
+
+    for s in statements:
+        yield s
+        if isinstance(s, (ast.Motif, ast.Repeat)):
+            yield from _walk(s.body)
+
+
+def test_alive_has_every_feature_the_issue_names():
+    """Free time and bars/beats, tempo and meter changes, motifs, composed rests, carry."""
+    from drumc.frontend import load_program
+    from drumc.lang import ast
+    from drumc.lang.parser import parse_score
+
+    path = ROOT / "scores" / "alive.drum"
+    tree = parse_score(path.read_text(encoding="utf-8"), "alive.drum")
+    kinds = list(_walk(tree.statements))
+    plays = [s for s in kinds if isinstance(s, ast.Play)]
+    assert any(isinstance(s, ast.Motif) for s in kinds) and len(plays) >= 3
+    play_args = {a.key for p in plays for a in p.args}
+    assert {"stretch", "reverse"} <= play_args  # the motif transformed as a whole
+    assert any(isinstance(s, ast.Repeat) for s in kinds)
+    assert any(isinstance(s, ast.Note) and s.stroke is None for s in kinds)  # carry
+    ramps = [s for s in kinds if isinstance(s, ast.Tempo) and s.ramp_to is not None]
+    assert len(ramps) >= 2
+
+    top = [s for s in tree.statements if isinstance(s, (ast.Note, ast.Rest, ast.Play))]
+    metric = [i for i, s in enumerate(top) if s.position.kind == "barbeat"]
+    assert metric  # bars and beats
+    in_seconds = [
+        i
+        for i, s in enumerate(top)
+        if s.position.offset is not None and s.position.offset.unit == "s"
+    ]
+    assert min(in_seconds) < metric[0] and max(in_seconds) > metric[-1]  # free before and after
+
+    program = load_program(path)
+    tm = program.tempo_map
+    origin = float(tm.seconds(0.0))
+    assert origin > 0 and any(n.start < origin for n in program.notes)  # the prelude
+    bpms = [bpm for _, bpm in tm.tempo_events()]
+    assert max(bpms) > bpms[0] and bpms[-1] < bpms[0]  # accelerando and ritardando
+    assert len({(n, d) for _, n, d in tm.meter_events()}) >= 2
+    rests = [s for s in top if isinstance(s, ast.Rest)]
+    assert {r.position.kind == "barbeat" for r in rests} == {True, False}  # in both kinds of time
+    assert len(program.rests) >= len(rests)
+    assert any(r.angle != program.rest_angle for r in program.rests)  # the stick lifts
