@@ -162,6 +162,7 @@ def test_span_equality_is_ignored():
         ("tempo 5:1 72 -> 96\n", 1, 19, "'until'"),
         ("orchestra rdp\n", 1, 11, 'a "string"'),
         ("i 1:1 single\n\nbogus 3\n", 3, 1, "unexpected 'bogus'"),
+        ("i 1s single\ni 2s single /* never\nclosed\n", 2, 13, "comment is never closed"),
     ],
 )
 def test_syntax_errors_are_source_errors_with_position(text, line, column, fragment):

@@ -284,3 +284,9 @@ def test_value_errors(line, fragment):
     errors = errors_of(line + "\n")
     assert fragment in errors[0].message
     assert errors[0].span.line == 1
+
+
+def test_score_errors_come_in_line_order():
+    # meters are checked before tempos, but the report follows the file
+    errors = score_errors("tempo 0\nmeter 3/5\ni 1s singel\ntempo 2000\n")
+    assert [(e.span.line, e.span.column) for e in errors] == [(1, 1), (2, 7), (3, 6), (4, 1)]

@@ -93,6 +93,9 @@ def _syntax_error(error: UnexpectedInput, file: str, text: str) -> SourceError:
     expected = sorted({_TERMINAL_NAMES.get(t, repr(t.lower())) for t in _expected(error)})
     wanted = f"; expected {_join(expected)}" if expected else ""
     if isinstance(error, UnexpectedCharacters):
+        if text.startswith("/*", error.pos_in_stream):
+            span = Span(file, line, column, line, column + 2, text=text)
+            return SourceError("this /* comment is never closed: */ is missing", span)
         char = text[error.pos_in_stream] if error.pos_in_stream < len(text) else "end of file"
         return SourceError(f"unexpected character {char!r}{wanted}", span)
     if isinstance(error, UnexpectedToken):

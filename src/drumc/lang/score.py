@@ -97,7 +97,7 @@ def resolve_score(
     """Resolve a parsed score; ``orchestra`` overrides the score's ``orchestra`` line."""
     r = _ScoreResolver(tree, base_dir)
     r.run(orchestra)
-    raise_collected(r.errors)
+    raise_collected(sorted(r.errors, key=lambda e: _position(e, tree.file)))
     return ResolvedScore(
         Path(tree.file).stem if not tree.file.startswith("<") else "score",
         tree.file,
@@ -109,6 +109,14 @@ def resolve_score(
         r.motifs,
         r.count,
     )
+
+
+def _position(error: DrumcError, file: str) -> tuple:
+    """Errors in line order: the score's own lines first, then other files'."""
+    span = error.span
+    if span is None:
+        return (0, "", 0, 0)
+    return (span.file != file, span.file, span.line, span.column)
 
 
 class _ScoreResolver:
