@@ -116,7 +116,14 @@ BAD_OPTIONS = [
     (["--restitution", "-0.86"], "magnitude"),
     (["--restitution", "1.5"], "restitution must be in (0, 1]"),
     (["--theta0", "-1"], "theta0 must be >="),
-    (["--grip", "pulse:period=0.4"], "bad profile"),
+    (["--grip", "pulse:period=0.4"], "--grip: bad profile"),
+    (["--gravity", "curve:0,9.8;0.5"], "a curve point is t,value"),
+    (["--grip", "curve:0,nan"], "finite"),
+    (["--pivot", "0.39"], "0 < pivot < length = 0.39 m"),
+    (["--drum-height", "0.27"], "0 < height < pivot = 0.27 m"),
+    (["--theta0", "nan"], "theta0 must be a finite number"),
+    (["--restitution", "nan"], "restitution must be a finite number"),
+    (["--length", "10000000000"], "length_samples must be an integer in [2, 3600000]"),
     (["--pivot", "0.5"], "pivot must lie on the stick"),
     (["prep", "--theta0", "0.1"], "does not apply to the sigmoid model"),
     (["--no-restore", "--restore-at", "1"], "--no-restore cannot be combined"),
@@ -130,9 +137,13 @@ def _check_error(code, stderr, needle, out):
     assert "Traceback" not in stderr
     assert not out.exists()
     assert len([line for line in stderr.splitlines() if "error:" in line]) == 1
+    if "invalid int value" not in needle:  # argparse's own errors come with its usage
+        assert [line for line in stderr.splitlines() if not line.startswith("  hint:")] == [
+            stderr.splitlines()[0]
+        ]
 
 
-@pytest.mark.parametrize(("args", "needle"), [BAD_OPTIONS[0], BAD_OPTIONS[-1]])
+@pytest.mark.parametrize(("args", "needle"), [BAD_OPTIONS[0], BAD_OPTIONS[4], BAD_OPTIONS[-1]])
 def test_bad_options_exit_2_with_a_one_line_error(tmp_path, args, needle):
     done = drumc(*args, "-o", str(tmp_path / "out"))
     _check_error(done.returncode, done.stderr, needle, tmp_path / "out")

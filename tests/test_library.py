@@ -81,7 +81,11 @@ def test_every_library_stroke_is_safe_and_restored(results):
 def test_single_hits_once(results):
     single = results["single"]
     assert single.impact_times.size == 1
-    assert single.info["restore_start"] == single.impact_times[0]
+    # Restored from its one rebound, once that has slowed enough to rise to level
+    # without passing it.
+    assert single.info["restore_requested"] == single.impact_times[0]
+    tail = single.angles[int(single.info["restore_start"] * 1000) :]
+    assert np.all(np.diff(tail) >= 0) and tail.max() == 0.0
 
 
 def test_dynamic_levels_order_the_first_impact_speed(results):

@@ -1,12 +1,16 @@
 """The end of a stroke: restoring sigmoid, its triggers and its continuity."""
 
+import dataclasses
+
 import numpy as np
 import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
 
 from drumc.errors import ParameterError
 from drumc.physics.engine import simulate
-from drumc.physics.profiles import Constant
-from drumc.physics.restore import dips_below, quintic, smoothstep
+from drumc.physics.profiles import Constant, Pulse
+from drumc.physics.restore import dips_below, overshoot_margin, quintic, rises_above, smoothstep
 from drumc.physics.spec import BounceStroke, Restore, SigmoidStroke
 
 
@@ -35,12 +39,81 @@ def test_restore_mid_flight_is_continuous_in_angle_and_speed():
     assert np.all(result.angles[t >= 0.4905] == 0.1)
 
 
-def test_restore_after_impacts_starts_at_the_rebound():
-    result = simulate(BounceStroke(restore=Restore(duration=0.3, after_impacts=3)))
+def _assert_no_overshoot(result):
+    """From the switch on: monotone to the target, within [floor, max(θs, target)]."""
+    k = int(np.searchsorted(np.arange(len(result.angles)) / 1000, result.info["restore_start"]))
+    tail = result.angles[k:]
+    target = result.spec.restore.target
+    step = np.diff(tail) * np.sign(target - tail[0])
+    assert np.all(step >= -1e-12)
+    assert tail.max() <= max(tail[0], target) + 1e-12 and tail.min() >= result.floor
+
+
+def test_restore_after_impacts_waits_in_the_rebound_until_it_can_rise_without_overshoot():
+    spec = BounceStroke(restore=Restore(duration=0.3, after_impacts=3))
+    result = simulate(spec)
     assert len(result.impact_times) == 3
-    assert result.info["restore_start"] == result.impact_times[-1]
+    t_hit, t_s = result.impact_times[-1], result.info["restore_start"]
+    assert result.info["restore_requested"] == t_hit
+    # The rebound leaves at c·speed, far too fast for a 0.3 s path to level to stop
+    # short of it; the physics runs on until the flight has slowed enough.
+    free = simulate(dataclasses.replace(spec, restore=None))
+    k = int(t_s * 1000)
+    np.testing.assert_allclose(result.angles[: k + 1], free.angles[: k + 1], atol=1e-9)
+    assert t_hit < t_s < free.impact_times[3]
+    # It switches at the first moment the quintic no longer overshoots: margin zero.
+    omega = np.gradient(free.angles, 1 / 1000)[k]
+    assert overshoot_margin(result.angles[k], omega, 0.0, 0.3) == pytest.approx(0.0, abs=0.01)
+    assert result.info["restore_duration"] == 0.3
+    _assert_smooth_at(result, t_s)
+    _assert_no_overshoot(result)
     assert result.angles[-1] == 0.0
-    assert np.all(result.angles >= result.floor)
+
+
+def test_pulse_forced_to_restore_mid_rebound_stays_below_its_target():
+    # The Fig. 28 stroke never rests; the forced switch lands in a fast rise.  The
+    # quintic from there would have coasted ~0.15 rad past level.
+    spec = BounceStroke(grip=Pulse(0.4, 0.05, 189.0))
+    result = simulate(spec)
+    assert result.info["restore"] == "end of stroke"
+    t_req, t_s = result.info["restore_requested"], result.info["restore_start"]
+    assert t_req == 4.499 and t_req < t_s < 4.999 - 0.25
+    assert result.info["restore_duration"] == pytest.approx(4.999 - 0.01 - t_s)
+    assert np.all(result.angles[-10:] == 0.0)
+    theta, omega = result.angles[4499], (result.angles[4500] - result.angles[4498]) / 2e-3
+    assert rises_above(quintic(theta, omega, 0.0, 0.5), 0.1)  # what the old rule did
+    _assert_smooth_at(result, t_s)
+    _assert_no_overshoot(result)
+
+
+def test_a_flight_that_never_slows_keeps_the_requested_switch():
+    # Gravity reversed: the stick keeps rising, so no wait can help; the one case
+    # where the documented rule lets the restore overshoot.
+    spec = BounceStroke(
+        omega0=1.0,
+        gravity=Constant(-5.0),
+        length_samples=500,
+        restore=Restore(duration=0.2, at=0.1),
+    )
+    result = simulate(spec)
+    assert result.info["restore"] == "at" and result.info["restore_start"] == 0.1
+    assert "restore_requested" not in result.info
+    assert result.angles.max() > result.angles[100] + 0.01 and result.angles[-1] == 0.0
+    _assert_smooth_at(result, 0.1)
+
+
+@settings(max_examples=300, deadline=None)
+@given(
+    theta=st.floats(-0.26, 0.6),
+    omega=st.floats(-10, 10),
+    target=st.floats(-0.26, 0.6),
+    duration=st.floats(0.01, 1.0),
+)
+def test_overshoot_margin_agrees_with_the_roots_of_the_path(theta, omega, target, duration):
+    path = quintic(theta, omega, target, duration)
+    margin = overshoot_margin(theta, omega, target, duration)
+    if abs(margin) > 1e-6:
+        assert (margin < 0) == rises_above(path, max(theta, target))
 
 
 def test_restore_when_the_stick_comes_to_rest():
@@ -54,14 +127,16 @@ def test_restore_when_the_stick_comes_to_rest():
     assert result.angles[-1] == 0.0
 
 
-def test_falling_fast_at_the_requested_time_moves_the_switch_to_the_rebound():
+def test_falling_fast_at_the_requested_time_moves_the_switch_past_the_rebound():
     free = simulate(BounceStroke(restore=None, length_samples=1000))
     t_hit = free.impact_times[0]
     spec = BounceStroke(restore=Restore(duration=0.3, at=t_hit - 0.004), length_samples=1000)
     result = simulate(spec)
     assert result.info["restore"] == "next rebound"
-    assert result.info["restore_start"] == pytest.approx(t_hit, abs=1e-12)
+    assert result.info["restore_requested"] == pytest.approx(t_hit, abs=1e-12)
+    assert t_hit < result.info["restore_start"] < free.impact_times[1]
     assert np.all(result.angles >= result.floor)
+    _assert_no_overshoot(result)
 
 
 def test_a_stroke_too_short_to_come_to_rest_is_restored_by_its_end():
@@ -71,6 +146,7 @@ def test_a_stroke_too_short_to_come_to_rest_is_restored_by_its_end():
     assert result.angles[-1] == 0.0
     assert np.all(result.angles >= result.floor)
     assert np.max(np.abs(np.diff(result.angles))) < 0.02
+    _assert_no_overshoot(result)
 
 
 def test_quintic_matches_the_state_at_the_switch_and_the_target():

@@ -50,6 +50,7 @@ FIELD_OPTIONS = {
     "length": "length_samples",
     "rate": "rate",
 }
+PROFILE_OPTIONS = ("grip", "gravity", "stiffness", "damping")  # text parsed by parse_profile
 STICK_OPTIONS = {
     "stick_length": "length",
     "pivot": "pivot",
@@ -107,13 +108,11 @@ def _bounce_options(g) -> None:
     g.add_argument("--omega0", type=float, metavar="RAD_PER_S", help="initial angular velocity")
     g.add_argument(
         "--grip",
-        type=parse_profile,
         metavar="PROFILE",
         help="thumb acceleration a_ext(t) in m/s² (default 0)",
     )
     g.add_argument(
         "--gravity",
-        type=parse_profile,
         metavar="PROFILE",
         help="gravity g(t) in m/s² (default 9.8)",
     )
@@ -159,13 +158,11 @@ def _restore_options(g) -> None:
 def _oscillator_options(g) -> None:
     g.add_argument(
         "--stiffness",
-        type=parse_profile,
         metavar="PROFILE",
         help="k over normalised time u in [0, 1] (default 400)",
     )
     g.add_argument(
         "--damping",
-        type=parse_profile,
         metavar="PROFILE",
         help="d over normalised time u (default 2)",
     )
@@ -211,6 +208,8 @@ def build_spec(args: argparse.Namespace):
             raise ParameterError(
                 f"--{dest.replace('_', '-')} does not apply to the {_model_name(model)} model"
             )
+        if dest in PROFILE_OPTIONS:
+            value = _profile(dest, value)
         changes[field] = tuple(value) if dest == "hit" else value
     if model is BounceStroke:
         changes.update(_bounce_parts(args, base))
@@ -220,6 +219,14 @@ def build_spec(args: argparse.Namespace):
     else:
         _reject_bounce_parts(args, model)
     return dataclasses.replace(base, **changes)
+
+
+def _profile(dest: str, text: str):
+    """Parse a profile option here, not as an argparse type, so a bad one is one error line."""
+    try:
+        return parse_profile(text)
+    except ParameterError as error:
+        raise ParameterError(f"--{dest}: {error.message}") from None
 
 
 def _model_name(model) -> str:

@@ -13,7 +13,21 @@ Restore policy, in order:
    next rebound (if that is still early enough), else back to the last
    rebound.  Without any rebound to use, the switch waits for the first impact
    and the restore is shortened to fit; if the stick never lands, there is no
-   restore (``info["restore"] == "none"``).  The stream is continuous in every case.
+   restore (``info["restore"] == "none"``).
+4. A restore path never overshoots upward: it stays at or below max(θs, target).
+   Gravity is off at the switch and the path starts without acceleration, so a
+   stick still rising fast would coast far past the target (the Fig. 28 pulse
+   stroke, forced to restore just after a rebound, went ~0.15 rad above it).
+   Such a switch waits, following the physics, until the flight has slowed
+   enough for the path to rise monotonically to the target (at the top of the
+   flight at the latest); ``info["restore_requested"]`` then holds the original
+   switch time.  A wait past ``t_end − WAIT_END_HOLD − duration`` shortens the
+   restore so it still ends that hold before the last sample, but never below
+   half its duration: if the flight has not slowed by then, the switch stays
+   where it was and the path overshoots (the only case left that does).
+
+Together: the restore path stays within [θ_max, max(θs, target)], and the
+stream is continuous in angle and speed in every case.
 """
 
 from __future__ import annotations
@@ -24,10 +38,15 @@ import numpy as np
 
 from ..errors import ParameterError
 from .hybrid import Contact, HybridIntegrator
-from .restore import dips_below, fill_restore, quintic
+from .restore import dips_below, fill_restore, overshoot_margin, quintic
 from .scalar import clamped, compile_profile, constant_on, segment_edges
 from .spec import BounceStroke, StrokeResult
 from .validate import check_common, check_profiles
+
+# s: a restore that waited (rule 4) ends at least this long before the last
+# sample, so the stroke still ends on a short hold at the target (a stretched
+# copy's last sample then still lands on the target exactly).
+WAIT_END_HOLD = 0.01
 
 
 def make_rhs_factory(spec: BounceStroke):
@@ -142,24 +161,54 @@ def _run_with_restore(
     )
     forced = reason == "time" and t_late < t_req
     trigger = "end of stroke" if forced else {"time": "at"}.get(reason, reason)
-    t_s, theta, omega = integ.state()
-    if not dips_below(quintic(theta, omega, r.target, r.duration), floor):
-        return _switch(integ, times, t_s, theta, omega, r.duration, r.target, trigger)
+    duration = r.duration
+    _, theta, omega = integ.state()
+    if dips_below(quintic(theta, omega, r.target, r.duration), floor):
+        picked = _after_a_dip(integ, spec, floor, t_late, forced)
+        if picked is None:
+            return {"restore": "none"}
+        trigger, duration = picked
+    return _settle(integ, times, duration, r.target, trigger)
+
+
+def _after_a_dip(
+    integ: HybridIntegrator, spec: BounceStroke, floor: float, t_late: float, forced: bool
+) -> tuple[str, float] | None:
+    """Rule 3: a rebound to switch at instead, and the restore duration; None if none."""
+    t_end = float(integ.times[-1])
     next_hit = len(integ.impact_times) + 1
     if not forced and integ.run(t_late, stop_after_impacts=next_hit) == "impacts":
-        t_s, theta, omega = integ.state()
-        return _switch(integ, times, t_s, theta, omega, r.duration, r.target, "next rebound")
+        return "next rebound", spec.restore.duration
     if integ.impact_times:
-        t_s = integ.impact_times[-1]
-        return _switch(
-            integ, times, t_s, floor, integ.rebound_speeds[-1], r.duration, r.target, "last rebound"
-        )
+        integ.restart(integ.impact_times[-1], (floor, integ.rebound_speeds[-1]))
+        return "last rebound", spec.restore.duration
     if integ.run(t_end, stop_after_impacts=1) == "impacts":
-        t_s, theta, omega = integ.state()
-        duration = t_end - t_s
+        duration = t_end - integ.t
         if duration * spec.rate >= 1:
-            return _switch(integ, times, t_s, theta, omega, duration, r.target, "first impact")
-    return {"restore": "none"}
+            return "first impact", duration
+    return None
+
+
+def _settle(
+    integ: HybridIntegrator, times: np.ndarray, duration: float, target: float, trigger: str
+) -> dict:
+    """Rule 4: switch now, or, if the stick is rising so fast that the path would
+    overshoot, once the flight has slowed enough (the top of the flight at the latest)."""
+    t_s, theta, omega = integ.state()
+    if overshoot_margin(theta, omega, target, duration) >= 0:
+        return _switch(integ, times, t_s, theta, omega, duration, target, trigger)
+    t_done = float(times[-1]) - WAIT_END_HOLD
+
+    def clear(t, position, velocity):
+        return overshoot_margin(position, velocity, target, np.minimum(duration, t_done - t))
+
+    if integ.run(t_done - duration / 2, stop_when=clear) == "condition":
+        t_w, theta_w, omega_w = integ.state()
+        info = _switch(
+            integ, times, t_w, theta_w, omega_w, min(duration, t_done - t_w), target, trigger
+        )
+        return info | {"restore_requested": t_s}
+    return _switch(integ, times, t_s, theta, omega, duration, target, trigger)
 
 
 def _switch(

@@ -28,6 +28,7 @@ from ..errors import ParameterError
 
 Rhs = Callable[[float, np.ndarray], np.ndarray]
 RhsFactory = Callable[[float, float], Rhs]  # (segment start, segment end) -> f(t, y)
+Condition = Callable  # (t, position, velocity) -> value; floats or arrays alike
 
 RTOL = 1e-10  # relative tolerance of the stepper: impact times land well under 1 µs
 ATOL = 1e-12
@@ -92,20 +93,45 @@ class HybridIntegrator:
         return c.side * (position - c.bound)
 
     def run(
-        self, t_stop: float, stop_after_impacts: int | None = None, stop_at_rest: bool = False
+        self,
+        t_stop: float,
+        stop_after_impacts: int | None = None,
+        stop_at_rest: bool = False,
+        stop_when: Condition | None = None,
     ) -> str:
-        """Advance to ``t_stop``; return why it stopped: "time", "impacts" or "rest"."""
+        """Advance to ``t_stop``; return why it stopped: "time", "impacts", "rest" or "condition".
+
+        ``stop_when(t, position, velocity)`` (scalars or equal-shape arrays) stops the
+        run at its first root where it turns >= 0, located on the dense output.
+        """
         while self.t < t_stop:
+            if stop_when is not None and self._holds(stop_when):
+                return "condition"
             if self.resting:
                 if stop_at_rest:
                     return "rest"
                 self._rest(t_stop)
                 continue
             seg_end = min(self._next_edge(), t_stop)
-            if self._fly(seg_end) and stop_after_impacts is not None:
+            why = self._fly(seg_end, stop_when)
+            if why == "condition":
+                return why
+            if why == "impact" and stop_after_impacts is not None:
                 if len(self.impact_times) >= stop_after_impacts:
                     return "impacts"
         return "rest" if self.resting and stop_at_rest else "time"
+
+    def restart(self, t: float, y: tuple[float, float]) -> None:
+        """Go back to state ``y`` at an earlier time ``t``; later samples and impacts are redone."""
+        keep = bisect_right(self.impact_times, t)
+        del self.impact_times[keep:], self.impact_speeds[keep:], self.rebound_speeds[keep:]
+        self.t = float(t)
+        self.y = np.array(y, dtype=float)
+        self.next_sample = int(np.searchsorted(self.times, t, side="right"))
+        self.resting = self.y[1] == 0 and self.gap(self.y[0]) <= 0
+
+    def _holds(self, condition: Condition) -> bool:
+        return condition(self.t, float(self.y[0]), float(self.y[1])) >= 0
 
     def state(self) -> tuple[float, float, float]:
         """(t, position, velocity) now."""
@@ -124,12 +150,15 @@ class HybridIntegrator:
 
     def _store(self, stop: int, vals) -> None:
         """Write samples ``next_sample:stop``, clipped to the allowed side of the contact."""
+        self.samples[self.next_sample : stop] = self._clip(vals)
+        self.next_sample = stop
+
+    def _clip(self, vals):
+        """Positions moved onto the allowed side of the contact."""
         c = self.contact
         # The exact solution never crosses the contact; clip the interpolant's
         # ~1e-12 rad wobble right next to an impact.
-        vals = np.maximum(vals, c.bound) if c.side > 0 else np.minimum(vals, c.bound)
-        self.samples[self.next_sample : stop] = vals
-        self.next_sample = stop
+        return np.maximum(vals, c.bound) if c.side > 0 else np.minimum(vals, c.bound)
 
     def _max_step(self, rhs: Rhs) -> float:
         """The expected flight time when leaving the contact, else unbounded.
@@ -146,11 +175,11 @@ class HybridIntegrator:
             return np.inf
         return max(2.0 * speed / accel, 1e-6)
 
-    def _fly(self, seg_end: float) -> bool:
-        """Free flight to ``seg_end`` or the first impact; True on an impact."""
+    def _fly(self, seg_end: float, stop_when: Condition | None = None) -> str | None:
+        """Fly to ``seg_end``, the first impact ("impact") or ``stop_when`` ("condition")."""
         if seg_end - self.t <= 1e-13:
             self.t = seg_end
-            return False
+            return None
         rhs = self.make_rhs(self.t, seg_end)
         solver = DOP853(
             rhs, self.t, self.y, seg_end, rtol=RTOL, atol=ATOL, max_step=self._max_step(rhs)
@@ -166,15 +195,22 @@ class HybridIntegrator:
             stop = int(np.searchsorted(self.times, solver.t, side="right"))
             probes = solver.t_old + (solver.t - solver.t_old) * _FRACTIONS
             points = np.concatenate([self.times[self.next_sample : stop], probes])
-            positions = dense(points)[0]
-            hit = self._find_impact(dense, solver.t_old, points, positions)
+            values = dense(points)
+            hit = self._find_impact(dense, solver.t_old, points, values[0])
+            if stop_when is not None:
+                t_c = _first_root(stop_when, dense, solver.t_old, points, values, hit)
+                if t_c is not None:
+                    self._fill(t_c, dense)
+                    self.t, self.y = t_c, dense(t_c)
+                    self.y[0] = self._clip(self.y[0])
+                    return "condition"
             if hit is not None:
                 self._fill(hit, dense)
                 self._impact(hit, dense(hit))
-                return True
-            self._store(stop, positions[: len(points) - len(probes)])
+                return "impact"
+            self._store(stop, values[0][: len(points) - len(probes)])
         self.t, self.y = solver.t, solver.y.copy()
-        return False
+        return None
 
     def _find_impact(
         self, dense, t_old: float, points: np.ndarray, positions: np.ndarray
@@ -255,6 +291,33 @@ class HybridIntegrator:
                 return lo
             return brentq(q, ts[k - 1], ts[k], xtol=ROOT_XTOL)
         return None
+
+
+def _first_root(
+    condition: Condition,
+    dense,
+    t_old: float,
+    points: np.ndarray,
+    values: np.ndarray,
+    before: float | None,
+) -> float | None:
+    """First time in this step (and not after ``before``) where ``condition`` turns >= 0.
+
+    ``condition`` was < 0 at ``t_old``; ``values`` (2, m) is the state at ``points``.
+    """
+    order = np.argsort(points)
+    ts, states = points[order], values[:, order]
+    ok = np.flatnonzero(condition(ts, states[0], states[1]) >= 0)
+    if not ok.size or (before is not None and ts[ok[0]] > before):
+        return None
+    j = int(ok[0])
+    a = ts[j - 1] if j > 0 else t_old
+
+    def f(s: float) -> float:
+        y = dense(s)
+        return float(condition(s, float(y[0]), float(y[1])))
+
+    return brentq(f, a, ts[j], xtol=ROOT_XTOL) if f(a) < 0 else a
 
 
 def _position_of(dense) -> Callable[[float], float]:

@@ -12,8 +12,6 @@ starts at it.  Pulse keys: period, duty (a fraction, or a percentage ending in
 
 from __future__ import annotations
 
-import argparse
-
 from ..errors import ParameterError
 from .profiles import Constant, Curve, Profile, Pulse, Sum
 
@@ -38,12 +36,12 @@ _PULSE_KEYS = {
 
 
 def parse_profile(text: str) -> Profile:
-    """Parse the text form; argparse shows a bad one as a usage error (exit 2)."""
+    """Parse the text form; a malformed or out-of-range one is a one-line ParameterError."""
     try:
         terms = [_term(part.strip()) for part in text.split("+")]
     except (ValueError, ParameterError) as error:
         message = error.message if isinstance(error, ParameterError) else str(error)
-        raise argparse.ArgumentTypeError(f"bad profile {text!r}: {message}") from None
+        raise ParameterError(f"bad profile {text!r}: {message}") from None
     return terms[0] if len(terms) == 1 else Sum(tuple(terms))
 
 

@@ -11,6 +11,14 @@ so position and velocity are continuous at the switch and at the end.  Since
 h1 ≥ 0 and 0 ≤ h2 ≤ 1, a switch with ωs ≥ 0 never goes below
 min(θs, target); a switch while falling may, which ``dips_below`` detects
 exactly (roots of the derivative).
+
+Gravity is off and the path starts with zero acceleration, so a stick that is
+still rising at the switch coasts on and may overshoot: with v = ωs·T and
+d = target − θs, θ'(u) = (1 − u)²·(v + 2vu + (30d − 15v)u²), so for ωs > 0 the
+path stays at or below max(θs, target) exactly when v ≤ 2.5·d (it then rises
+monotonically to the target), and a switch while falling never rises above
+max(θs, target).  ``overshoot_margin`` is that test as a number that is >= 0
+when the path does not overshoot.
 """
 
 from __future__ import annotations
@@ -37,6 +45,20 @@ def dips_below(path: Polynomial, floor: float) -> bool:
     candidates = [0.0, 1.0]
     candidates += [r.real for r in path.deriv().roots() if abs(r.imag) < 1e-12 and 0 < r.real < 1]
     return min(path(np.array(candidates))) < floor - 1e-12
+
+
+def rises_above(path: Polynomial, ceiling: float) -> bool:
+    """Whether ``path`` goes above ``ceiling`` anywhere on u ∈ [0, 1] (beyond rounding)."""
+    return dips_below(-path, -ceiling)
+
+
+def overshoot_margin(theta, omega, target: float, duration):
+    """>= 0 iff the quintic from (theta, omega) over ``duration`` stays <= max(theta, target).
+
+    max(−ω, 2.5·(target − θ) − T·ω) (see the module docstring); works on floats
+    and on equal-shape arrays.
+    """
+    return np.maximum(-omega, 2.5 * (target - theta) - duration * omega)
 
 
 def fill_restore(

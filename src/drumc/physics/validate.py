@@ -5,15 +5,22 @@ from __future__ import annotations
 from ..errors import ParameterError
 from .profiles import Profile
 
+# One hour at 1 kHz (the score language's limit too): longer is a typo, and would
+# not fit in memory long before it became a real stroke.
+MAX_LENGTH_SAMPLES = 3_600_000
+MAX_RATE = 100_000  # Hz: the RDP runs at 1 kHz
+
 
 def check_common(spec) -> None:
     """``length_samples`` and ``rate`` of any stroke spec."""
     n = spec.length_samples
-    if isinstance(n, bool) or not isinstance(n, int) or n < 2:
-        raise ParameterError(f"length_samples must be an integer >= 2, got {n!r}")
+    if isinstance(n, bool) or not isinstance(n, int) or not 2 <= n <= MAX_LENGTH_SAMPLES:
+        raise ParameterError(
+            f"length_samples must be an integer in [2, {MAX_LENGTH_SAMPLES}], got {n!r}"
+        )
     rate = spec.rate
-    if isinstance(rate, bool) or not isinstance(rate, int) or rate <= 0:
-        raise ParameterError(f"rate must be a positive integer (Hz), got {rate!r}")
+    if isinstance(rate, bool) or not isinstance(rate, int) or not 0 < rate <= MAX_RATE:
+        raise ParameterError(f"rate must be an integer in [1, {MAX_RATE}] Hz, got {rate!r}")
 
 
 def check_profiles(spec, *names: str) -> None:
