@@ -290,3 +290,25 @@ def test_score_errors_come_in_line_order():
     # meters are checked before tempos, but the report follows the file
     errors = score_errors("tempo 0\nmeter 3/5\ni 1s singel\ntempo 2000\n")
     assert [(e.span.line, e.span.column) for e in errors] == [(1, 1), (2, 7), (3, 6), (4, 1)]
+
+
+def test_family_line_errors_are_reported_once_not_per_level():
+    errors = errors_of("family roll pp..f from=singel theta0=-0.15rad..0.35rad\n")
+    assert [(e.span.line, e.span.column) for e in errors] == [(1, 24)]
+    assert "unknown stroke 'singel'" in errors[0].message
+
+
+def test_unknown_parent_does_not_hide_the_declarations_own_errors():
+    errors = errors_of("stick heavy from=minibal mass=50kgs\n")
+    assert [(e.span.line, e.span.column) for e in errors] == [(1, 18), (1, 31)]
+    assert "unknown stick 'minibal'" in errors[0].message
+    assert "expected a mass" in errors[1].message
+
+
+@pytest.mark.parametrize(
+    "field", ["max_speed=-1rad/s", "max_accel=0rad/s²", "counts_per_rev=0", "counts_per_rad=-5"]
+)
+def test_controller_limits_and_scaling_must_be_positive(field):
+    (error,) = errors_of(f"controller c {field}\n")
+    assert "must be a positive number" in error.message
+    assert error.span.column == len("controller c ") + 1

@@ -7,6 +7,7 @@ collected and raised together with :func:`~drumc.errors.raise_collected`.
 from __future__ import annotations
 
 import dataclasses
+import math
 from dataclasses import dataclass, field
 from pathlib import Path
 
@@ -170,7 +171,11 @@ class _Resolver:
     def _geometry(self, st, table, cls, keys, kind):
         self._declare(kind, st.name, st)
         args = _argmap(st.args, self.errors)
-        base = self._base(args, table, kind)
+        try:
+            base = self._base(args, table, kind)
+        except DrumcError as error:  # report it with the fields' own errors
+            self.errors.append(error)
+            base = _FAILED
         values = {}
         for key, arg in args.items():
             if key not in keys:
@@ -186,6 +191,8 @@ class _Resolver:
                 values[key] = f.quantity(arg.value, keys[key], key, self.ctx)
             except DrumcError as error:
                 self.errors.append(f.at(arg, error))
+        if base is _FAILED:
+            raise _Failed
         try:
             if base is not None:
                 return dataclasses.replace(base, **values)
@@ -260,6 +267,14 @@ class _Resolver:
             self.strokes[name] = s.build(model, values, node)
 
     def family(self, st: ast.Family) -> None:
+        first = len(self.errors)
+        try:
+            self._family_levels(st)
+        finally:
+            # Every level repeats the family line's errors: report each once.
+            self.errors[first:] = _unique(self.errors[first:])
+
+    def _family_levels(self, st: ast.Family) -> None:
         levels = _levels(st)
         args = _argmap(st.args, self.errors)
         per_level = {
@@ -283,8 +298,25 @@ class _Resolver:
                 return
 
 
+def _unique(errors: list[DrumcError]) -> list[DrumcError]:
+    seen, out = set(), []
+    for error in errors:
+        span = error.span
+        key = (error.message, None if span is None else (span.file, span.line, span.column))
+        if key not in seen:
+            seen.add(key)
+            out.append(error)
+    return out
+
+
 class _Failed(Exception):
     """A declaration builds on one that failed: nothing new to report."""
+
+
+_FAILED = object()  # the base of a declaration whose from= could not be found
+
+
+_POSITIVE = ("max_speed", "max_accel", "counts_per_rad")
 
 
 def _controller_field(key: str, arg: ast.Arg, ctx: f.Context) -> dict:
@@ -298,11 +330,17 @@ def _controller_field(key: str, arg: ast.Arg, ctx: f.Context) -> dict:
     }
     value = arg.value
     if key in kinds:
-        return {key: f.quantity(value, kinds[key], key, ctx)}
+        number = f.quantity(value, kinds[key], key, ctx)
+        if key in _POSITIVE and not (math.isfinite(number) and number > 0):
+            raise f.fail(f"{key} must be a positive number, got {number:g}", arg)
+        return {key: number}
     if key == "rate":
         return {"rate": f.rate(value, key, ctx)}
     if key == "counts_per_rev":
-        return {"counts_per_rad": f.quantity(value, "number", key, ctx) / (2 * np.pi)}
+        number = f.quantity(value, "number", key, ctx)
+        if not (math.isfinite(number) and number > 0):
+            raise f.fail(f"{key} must be a positive number, got {number:g}", arg)
+        return {"counts_per_rad": number / (2 * np.pi)}
     if key == "direction":
         q = f.quantity(value, "number", key, ctx) if isinstance(value, ast.Quantity) else None
         if q not in (1.0, -1.0):
