@@ -6,7 +6,8 @@ For the showcase score (if present) and for a generated score of ``--minutes``
 minutes it prints the compile time and, per output, the render time and the
 peak resident memory of a fresh process that compiles the score and writes
 only that output (ru_maxrss of the child).  Alive is also built end to end by
-the real ``drumc build`` with an empty stroke cache ("cold").  Targets on the
+the real ``drumc build`` with an empty stroke cache ("cold"), and so is the
+generated score (its peak memory with every output at once).  Targets on the
 project machine: Alive end to end <= 3 s cold; audio >= 500x realtime; every
 60-minute render under 400 MB peak.  Figures are printed, never asserted.
 """
@@ -84,17 +85,25 @@ def run_child(score: Path, output: str | None, cache: str) -> dict:
     return json.loads(done.stdout.strip().splitlines()[-1])
 
 
-def cold_build(score: Path) -> float:
-    """Seconds for ``drumc build SCORE`` (all outputs) in a fresh process with an empty cache."""
-    with tempfile.TemporaryDirectory() as cache, tempfile.TemporaryDirectory() as out:
+def cold_build(score: Path) -> tuple[float, float]:
+    """(seconds, peak MB) of ``drumc build SCORE`` (every output), fresh process, empty cache."""
+    with (
+        tempfile.TemporaryDirectory() as cache,
+        tempfile.TemporaryDirectory() as out,
+        tempfile.TemporaryFile("w+") as errors,
+    ):
         env = dict(os.environ, DRUMC_CACHE_DIR=cache)
         args = [sys.executable, "-m", "drumc.cli", "build", str(score), "-o", out]
         start = time.perf_counter()
-        done = subprocess.run(args, env=env, capture_output=True, text=True, check=False)
+        child = subprocess.Popen(args, env=env, stdout=subprocess.DEVNULL, stderr=errors)
+        # wait4 gives this child's own ru_maxrss (RUSAGE_CHILDREN would be the max of all).
+        _, status, usage = os.wait4(child.pid, 0)
         elapsed = time.perf_counter() - start
-    if done.returncode:
-        raise SystemExit(f"drumc build failed:\n{done.stderr}")
-    return elapsed
+        child.returncode = os.waitstatus_to_exitcode(status)
+        if child.returncode:
+            errors.seek(0)
+            raise SystemExit(f"drumc build failed:\n{errors.read()}")
+    return elapsed, usage.ru_maxrss / 1024  # Linux: KiB
 
 
 def _outputs() -> list[str]:
@@ -131,7 +140,8 @@ def main() -> None:
         return
     with tempfile.TemporaryDirectory() as cache:
         if args.score.exists():
-            print(f"{args.score.name} end to end, cold cache: {cold_build(args.score):.2f} s")
+            seconds, peak = cold_build(args.score)
+            print(f"{args.score.name} end to end, cold cache: {seconds:.2f} s, peak {peak:.0f} MB")
             report(args.score.name, args.score, cache)
         else:
             print(f"{args.score} not found: skipping the showcase score")
@@ -139,6 +149,8 @@ def main() -> None:
             long_score = Path(folder) / f"generated_{args.minutes:g}min.drum"
             long_score.write_text(generated_score(args.minutes), encoding="utf-8")
             report(f"generated {args.minutes:g}-minute score", long_score, cache)
+            seconds, peak = cold_build(long_score)
+            print(f"  every output in one drumc build, cold: {seconds:.2f} s, peak {peak:.0f} MB")
 
 
 if __name__ == "__main__":
