@@ -153,12 +153,17 @@ def test_block_rendering_equals_one_shot():
 
 def test_clip_guard_reports_and_clips_pcm():
     buffer = io.BytesIO()
-    with pytest.warns(ClipWarning, match="exceeds full scale"):
+    with pytest.warns(ClipWarning, match="exceeds full scale .*; clipped at"):
         report = write_wav(buffer, [0.01, 0.012], [80.0, 80.0], 0.3)
     assert report.clipped > 0 and report.peak > 1
     buffer.seek(0)
     x, _ = sf.read(buffer)
     assert np.abs(x).max() <= 1.0
+    floats = io.BytesIO()
+    with pytest.warns(ClipWarning, match="kept unclipped in the FLOAT file"):
+        write_wav(floats, [0.01, 0.012], [80.0, 80.0], 0.3, subtype="FLOAT")
+    floats.seek(0)
+    assert np.abs(sf.read(floats)[0]).max() == pytest.approx(report.peak, rel=1e-6)
     with warnings.catch_warnings():
         warnings.simplefilter("error")
         render_onsets([0.01], [2.0], 0.3)

@@ -150,11 +150,11 @@ def _prepare(times, speeds, duration, sample_rate, seed, snares, sample):
     return voice, _plan(times[audible], speeds[audible], voice, int(sample_rate), seed), total
 
 
-def _warn_clipping(clipped: int, peak: float) -> None:
+def _warn_clipping(clipped: int, peak: float, fate: str) -> None:
+    """``fate``: what happened to the samples over full scale, for the message."""
     if clipped:
         warnings.warn(
-            f"onset audio exceeds full scale in {clipped} samples (peak {peak:.2f}); "
-            "PCM output is clipped at +/-1",
+            f"onset audio exceeds full scale in {clipped} samples (peak {peak:.2f}); {fate}",
             ClipWarning,
             stacklevel=3,
         )
@@ -191,7 +191,7 @@ def render_onsets(
     voice, plan, total = _prepare(times, speeds, duration, sample_rate, seed, snares, sample)
     out = _render_block(voice, plan, 0, total)
     peak = float(np.abs(out).max()) if total else 0.0
-    _warn_clipping(int(np.count_nonzero(np.abs(out) > 1)), peak)
+    _warn_clipping(int(np.count_nonzero(np.abs(out) > 1)), peak, "the samples are not clipped")
     return out
 
 
@@ -230,7 +230,8 @@ def write_wav(
         report = _write_blocks(
             target, voice, plan, total, sample_rate, subtype, block_samples, progress
         )
-    _warn_clipping(report.clipped, report.peak)
+    fate = "kept unclipped in the FLOAT file" if subtype == "FLOAT" else "clipped at +/-1"
+    _warn_clipping(report.clipped, report.peak, fate)
     return report
 
 
