@@ -41,7 +41,7 @@ def test_library_stroke_by_name(tmp_path):
     assert done.returncode == 0, done.stderr
     angles, rows = _read(tmp_path)
     expected = library.simulate(library.rdp_strokes()["gravity_f"])
-    np.testing.assert_allclose(angles, expected.angles, atol=1e-10)
+    np.testing.assert_allclose(angles, expected.angles, atol=1e-15)
     assert rows[0] == ["time_s", "speed_rad_s"]
     times = np.array([float(r[0]) for r in rows[1:]])
     speeds = np.array([float(r[1]) for r in rows[1:]])
@@ -84,6 +84,14 @@ def test_stroke_from_options(tmp_path):
     )
     np.testing.assert_allclose(angles, simulate(spec).angles, atol=1e-10)
     assert len(rows) == 1 + 4
+
+
+def test_a_stick_resting_on_the_head_reads_back_exactly_at_theta_max(tmp_path):
+    # 10 decimals used to round the head angle -0.262255158875... down, below the head.
+    assert drumc_in_process("--no-restore", "--length", "3000", "-o", str(tmp_path)) == 0
+    angles, _ = _read(tmp_path)
+    floor = simulate(BounceStroke(length_samples=3000, restore=None)).floor
+    assert angles.min() == floor and np.count_nonzero(angles == floor) > 100
 
 
 def test_oscillator_from_options(tmp_path):

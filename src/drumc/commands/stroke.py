@@ -317,7 +317,9 @@ def run(args: argparse.Namespace) -> int:
 
 def _write_text(result, stage, out: Path) -> Path:
     target = out / "stroke.txt"
-    np.savetxt(stage(target), result.angles, fmt="%.10f")
+    # Round-trip precision: a sample resting on the head reads back as exactly
+    # theta_max, never a rounding below it.
+    np.savetxt(stage(target), result.angles, fmt="%.17g")
     return target
 
 

@@ -14,7 +14,7 @@ from .restore import simulate_sigmoid
 from .spec import BounceStroke, OscillatorStroke, SigmoidStroke, StrokeResult, StrokeSpec
 from .validate import check_common
 
-ENGINE_VERSION = "3"
+ENGINE_VERSION = "4"
 
 _MODELS = {
     BounceStroke: simulate_bounce,
