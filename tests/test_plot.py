@@ -105,6 +105,23 @@ def test_missing_matplotlib_is_one_clear_error(tmp_path, no_matplotlib, capsys):
     assert not list(tmp_path.iterdir())
 
 
+def test_a_broken_matplotlib_is_not_called_missing(tmp_path, monkeypatch):
+    real_import = __import__
+
+    def failing(name, *args, **kwargs):
+        if name.startswith("matplotlib"):
+            raise ImportError("cannot import name 'agl' from 'fontTools'", name="fontTools")
+        return real_import(name, *args, **kwargs)
+
+    monkeypatch.setattr("builtins.__import__", failing)
+    with pytest.raises(DrumcError) as info:
+        plot.plot_stroke(_result(), tmp_path / "s.png")
+    assert info.value.format() == (
+        "error: matplotlib is installed but cannot be imported: "
+        "cannot import name 'agl' from 'fontTools'"
+    )
+
+
 def test_command_plots_a_library_stroke(tmp_path, capsys):
     out = tmp_path / "single.svg"
     assert cli.main(["plot", "single", "-o", str(out)]) == 0

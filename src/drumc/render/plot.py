@@ -35,8 +35,14 @@ def _matplotlib():
         import matplotlib
         from matplotlib.backends import backend_agg
         from matplotlib.figure import Figure
-    except ImportError:
-        raise DrumcError(f"plotting needs matplotlib, which is not installed: {INSTALL}") from None
+    except ImportError as error:
+        if (error.name or "").partition(".")[0] == "matplotlib":
+            raise DrumcError(
+                f"plotting needs matplotlib, which is not installed: {INSTALL}"
+            ) from None
+        # Installed but broken (a dependency missing, or shadowed by a local file):
+        # "not installed" would send the user to reinstall what they already have.
+        raise DrumcError(f"matplotlib is installed but cannot be imported: {error}") from None
     return matplotlib, Figure, backend_agg.FigureCanvasAgg
 
 
