@@ -146,3 +146,25 @@ def test_registered_as_an_extra(tmp_path):
     assert (renderer.suffix, renderer.extra) == (".png", "plot")
     renderer.write(_stream(), tmp_path / "piece.png", {})
     assert (tmp_path / "piece.png").read_bytes()[:8] == PNG_MAGIC
+
+
+def test_the_installed_drumc_script_plots_a_stroke_and_a_note_range(tmp_path):
+    """The console script pip installed (not python -m), as a user types it."""
+    import subprocess
+
+    script = Path(sys.executable).with_name("drumc")
+    assert script.exists(), "the drumc console script is installed next to python"
+
+    def run(*args):
+        return subprocess.run([script, *args], capture_output=True, text=True, timeout=120)
+
+    svg, png = tmp_path / "single.svg", tmp_path / "range.png"
+    done = run("plot", "single", "-o", svg)
+    assert (done.returncode, done.stderr, done.stdout) == (0, "", f"wrote {svg}\n")
+    assert ET.parse(svg).getroot().tag == "{http://www.w3.org/2000/svg}svg"
+    done = run("plot", EXAMPLES / "bars.drum", "--notes", "2-5", "-o", png)
+    assert done.returncode == 0 and png.read_bytes()[:8] == PNG_MAGIC
+    done = run("plot", "singel", "-o", tmp_path / "x.png")
+    assert done.returncode == 2 and done.stdout == "" and "did you mean" in done.stderr
+    assert "Traceback" not in done.stderr and not (tmp_path / "x.png").exists()
+    assert run("--version").stdout.startswith("drumc ")
