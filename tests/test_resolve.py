@@ -278,6 +278,13 @@ def test_several_controllers_need_a_choice(tmp_path):
         ("family f pp..zz theta0=0", "unknown dynamic level 'zz'"),
         ("family f f..pp theta0=0", "soft to loud"),
         ("stick s length=1m", "needs pivot, com, thumb, mass"),
+        # absurd profiles would make the engine crawl for minutes: refused at the value
+        ("stroke a gravity=-1e9m/s²", "gravity values must be in [-10000, 10000], got -1e+09"),
+        ("stroke a grip=9.8 + 20000", "grip values must be in [-10000, 10000], got 20000"),
+        ("stroke a grip=curve(0s 10, 1s 2e4)", "grip values must be in"),
+        ("stroke a grip=pulse(period=1s duty=5% amp=-2e4)", "grip values must be in"),
+        ("stroke a model=oscillator stiffness=-1", "stiffness values must be in [0, 1e+06]"),
+        ("stroke a model=oscillator damping=2e4", "damping values must be in [0, 10000]"),
     ],
 )
 def test_value_errors(line, fragment):

@@ -124,26 +124,35 @@ def named(table_attr: str, thing: str):
     return conv
 
 
-def profile(kind: str):
-    """Converter for a time profile of ``kind`` (a number, curve(...), pulse(...) or a sum)."""
+def profile(kind: str, lo: float = -math.inf, hi: float = math.inf):
+    """Converter for a time profile of ``kind`` (a number, curve(...), pulse(...) or a sum).
+
+    Every value, curve point and pulse amplitude must lie in [lo, hi]: beyond
+    that the engine's integrator crawls (or blows up) instead of failing.
+    """
+
+    def bounded(number: float, what: str, node) -> float:
+        if not lo <= number <= hi:
+            raise fail(f"{what} values must be in [{lo:g}, {hi:g}], got {number:g}", node)
+        return number
 
     def conv(value, what, ctx) -> Profile:
         if isinstance(value, ast.Sum):
             return Sum(tuple(conv(term, what, ctx) for term in value.terms))
         if isinstance(value, ast.Quantity):
-            return Constant(convert(value, kind, ctx.rate))
+            return Constant(bounded(convert(value, kind, ctx.rate), what, value))
         if isinstance(value, ast.Name) and value.name in ("none", "zero"):
             return ZERO
         if isinstance(value, ast.Call) and value.name == "curve":
-            return _curve(value, kind, ctx)
+            return _curve(value, kind, ctx, lambda v, node: bounded(v, what, node))
         if isinstance(value, ast.Call) and value.name == "pulse":
-            return _pulse(value, kind, ctx)
+            return _pulse(value, kind, ctx, lambda v, node: bounded(v, what, node))
         raise fail(f"{what} must be a number, curve(...), pulse(...) or a sum of them", value)
 
     return conv
 
 
-def _curve(call: ast.Call, kind: str, ctx: Context) -> Curve:
+def _curve(call: ast.Call, kind: str, ctx: Context, bounded) -> Curve:
     points, shapes = [], []
     for arg in call.args:
         items = list(arg.value.items) if isinstance(arg.value, ast.Seq) else []
@@ -152,7 +161,8 @@ def _curve(call: ast.Call, kind: str, ctx: Context) -> Curve:
             shape = items.pop(0).name
         if arg.key is not None or len(items) != 2 or isinstance(items[1], ast.Name):
             raise fail("a curve point is [linear|step|exp] TIME VALUE, e.g. `exp 1.6s 180`", arg)
-        points.append((quantity(items[0], "time", "curve time", ctx), convert(items[1], kind)))
+        value = bounded(convert(items[1], kind), items[1])
+        points.append((quantity(items[0], "time", "curve time", ctx), value))
         shapes.append(shape)
     try:
         return Curve(tuple(points), tuple(shapes[1:]))
@@ -171,7 +181,7 @@ _PULSE_KEYS = {
 }
 
 
-def _pulse(call: ast.Call, kind: str, ctx: Context) -> Pulse:
+def _pulse(call: ast.Call, kind: str, ctx: Context, bounded) -> Pulse:
     values = {}
     for arg in call.args:
         if arg.key not in _PULSE_KEYS:
@@ -180,6 +190,8 @@ def _pulse(call: ast.Call, kind: str, ctx: Context) -> Pulse:
         unit_kind = _PULSE_KEYS[arg.key] or kind
         key = "amplitude" if arg.key == "amp" else arg.key
         values[key] = quantity(arg.value, unit_kind, f"pulse {arg.key}", ctx)
+        if key == "amplitude":
+            bounded(values[key], arg.value)
     missing = [k for k in ("period", "duty", "amplitude") if k not in values]
     if missing:
         raise fail(f"pulse(...) needs {', '.join(missing)}", call)

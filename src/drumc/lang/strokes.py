@@ -14,6 +14,12 @@ from . import fields as f
 
 MODELS = {"bounce": BounceStroke, "oscillator": OscillatorStroke, "sigmoid": SigmoidStroke}
 
+# Profile bounds: far beyond any musical stroke (the library's firmest grip is
+# 189 m/s²), near where the engine's integrator starts to crawl or blow up.
+MAX_ACCEL = 1e4  # m/s², grip and gravity, either sign
+MAX_STIFFNESS = 1e6  # oscillator k and d: the engine also needs them >= 0
+MAX_DAMPING = 1e4
+
 # key in the language → (dataclass attribute, converter)
 _COMMON = {"length": ("length_samples", f.samples), "rate": ("rate", f.rate)}
 FIELDS = {
@@ -22,15 +28,15 @@ FIELDS = {
         "drum": ("drum", f.named("drums", "drum")),
         "theta0": ("theta0", f._scalar("angle")),
         "omega0": ("omega0", f._scalar("speed")),
-        "grip": ("grip", f.profile("accel")),
-        "gravity": ("gravity", f.profile("accel")),
+        "grip": ("grip", f.profile("accel", -MAX_ACCEL, MAX_ACCEL)),
+        "gravity": ("gravity", f.profile("accel", -MAX_ACCEL, MAX_ACCEL)),
         "restore": ("restore", f.restore),
         "rest_threshold": ("rest_threshold", f._scalar("speed")),
         **_COMMON,
     },
     "oscillator": {
-        "stiffness": ("stiffness", f.profile("number")),
-        "damping": ("damping", f.profile("number")),
+        "stiffness": ("stiffness", f.profile("number", 0.0, MAX_STIFFNESS)),
+        "damping": ("damping", f.profile("number", 0.0, MAX_DAMPING)),
         "traversal": ("traversal", f._scalar("time")),
         "mass": ("mass", f._scalar("number")),
         "equilibrium": ("equilibrium", f._scalar("angle")),
