@@ -103,6 +103,12 @@ def test_a_lower_constraint_is_the_drumhead_convention():
         ({"y0": 0.5, "constraint": 0.1}, "y0 must be <= the constraint"),
         ({"constraint_side": "left"}, "constraint_side must be"),
         ({"hits": ((-1.0, 1.0),)}, "hit time must be >= 0"),
+        ({"stiffness": Constant(-1.0)}, r"stiffness must be >= 0 .* got -1 at u = 0"),
+        # Negative only for a moment, between two grid points, right after a step.
+        (
+            {"damping": Curve(((0.0, 2.0), (0.5004, -3.0), (0.5006, 2.0)), ("step", "step"))},
+            r"damping must be >= 0 .* got -3 at u = 0.5",
+        ),
     ],
 )
 def test_oscillator_parameters_are_checked(changes, message):

@@ -141,12 +141,17 @@ def _bounce_options(g) -> None:
 def _restore_options(g) -> None:
     g.add_argument("--restore-target", type=float, metavar="RAD", help="angle to restore to")
     g.add_argument("--restore-duration", type=float, metavar="S", help="restore time (0.5)")
-    g.add_argument("--restore-at", type=float, metavar="S", help="start restoring at this time")
+    g.add_argument(
+        "--restore-at",
+        type=float,
+        metavar="S",
+        help="start restoring at this time (a fast-rising stick first slows: docs/physics.md)",
+    )
     g.add_argument(
         "--restore-after-impacts",
         type=int,
         metavar="N",
-        help="start restoring right after impact N",
+        help="start restoring after impact N, once the rebound is slow enough not to overshoot",
     )
     g.add_argument(
         "--no-restore",

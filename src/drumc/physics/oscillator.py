@@ -36,6 +36,8 @@ def validate(spec: OscillatorStroke) -> None:
             raise ParameterError(f"{name} must be > 0, got {getattr(spec, name):g}")
     for name in ("equilibrium", "y0", "v0"):
         _finite(name, getattr(spec, name))
+    for name in ("stiffness", "damping"):
+        _non_negative(name, getattr(spec, name))
     if not 0 < _finite("restitution", spec.restitution) <= 1:
         raise ParameterError(
             f"restitution must be in (0, 1], got {spec.restitution:g}"
@@ -54,6 +56,24 @@ def validate(spec: OscillatorStroke) -> None:
         if side * (spec.y0 - bound) < 0:
             relation = "<=" if side < 0 else ">="
             raise ParameterError(f"y0 must be {relation} the constraint {bound:g}, got {spec.y0:g}")
+
+
+def _non_negative(name: str, profile) -> None:
+    """A PD gain below zero over u ∈ [0, 1] makes the oscillator unstable (it runs away).
+
+    Checked on both sides of every breakpoint, where a single curve or pulse has
+    its minimum (its shapes are monotone in between), plus a 0.001 grid for sums.
+    """
+    edges = profile.breakpoints(0.0, 1.0)
+    u = np.concatenate([np.linspace(0.0, 1.0, 1001), edges, np.nextafter(edges, -np.inf)])
+    values = profile(u)
+    k = int(np.argmin(values))
+    if values[k] < 0:
+        raise ParameterError(
+            f"{name} must be >= 0 over the whole trajectory (u in [0, 1]), "
+            f"got {values[k]:g} at u = {u[k]:.3g}",
+            hint="a negative PD gain makes the oscillator run away",
+        )
 
 
 def _side(spec: OscillatorStroke) -> float:

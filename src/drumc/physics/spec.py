@@ -25,8 +25,10 @@ class Restore:
     ``at`` nor ``after_impacts`` given), at ``at`` seconds, or right after
     impact number ``after_impacts`` (or at rest, if that comes first); ``at``
     and ``after_impacts`` are exclusive.  The restore always ends by the
-    stroke's last sample and never dips below the head: the exact policy is
-    in ``drumc.physics.bounce`` and docs/physics.md.
+    stroke's last sample, never dips below the head and never overshoots
+    above max(start, target) (a fast-rising stick flies on until it can be
+    restored that way): the exact policy is in ``drumc.physics.bounce`` and
+    docs/physics.md.
     """
 
     target: float = 0.0
