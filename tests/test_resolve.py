@@ -319,3 +319,15 @@ def test_controller_limits_and_scaling_must_be_positive(field):
     (error,) = errors_of(f"controller c {field}\n")
     assert "must be a positive number" in error.message
     assert error.span.column == len("controller c ") + 1
+
+
+def test_a_note_option_or_override_given_twice_is_an_error():
+    errors = score_errors("i 1s single theta0=0.1rad theta0=0.2rad\ni 2s single reverse reverse\n")
+    assert [(e.span.line, e.span.column) for e in errors] == [(1, 27), (2, 21)]
+    assert "'theta0' is given twice" in errors[0].message
+    assert "'reverse' is given twice" in errors[1].message
+
+
+def test_one_controller_statement_per_score():
+    (error,) = score_errors("controller rdp\ncontroller rdp\ni 1s single\n")
+    assert "only one controller statement" in error.message and error.span.line == 2

@@ -81,7 +81,11 @@ def carry(st: ast.Note, prev) -> dict:
     if (st.stroke is None or any(isinstance(a.value, ast.Carry) for a in st.args)) and not prev:
         raise f.fail("nothing to carry: there is no previous note in this block", st)
     args = dict(prev[1]) if st.stroke is None else {}
+    given: set[str] = set()
     for arg in st.args:
+        if arg.key in given:
+            raise f.fail(f"{arg.key!r} is given twice", arg)
+        given.add(arg.key)
         if isinstance(arg.value, ast.Carry):
             if arg.key not in prev[1]:
                 raise f.fail(f"nothing to carry: the previous note has no {arg.key}=", arg)

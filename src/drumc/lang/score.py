@@ -148,6 +148,8 @@ class _ScoreResolver:
         self.tempo_map = self._tempo_map()
         for st in self._of(ast.Origin)[1:] + self._of(ast.Home)[1:]:
             self.errors.append(f.fail("only one origin and one home statement per score", st))
+        for st in self._of(ast.UseController)[1:]:
+            self.errors.append(f.fail("only one controller statement per score", st))
         for st in self._of(ast.Home)[:1]:
             self.home = self._guard(f.quantity, st.angle, "angle", "home angle", self.ctx) or 0.0
         self._motifs()
