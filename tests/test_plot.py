@@ -63,6 +63,9 @@ def test_stream_plot_window_and_grip(tmp_path):
     assert path.read_bytes()[:8] == PNG_MAGIC
     with pytest.raises(ParameterError, match="holds no samples"):
         plot.plot_stream(stream, tmp_path / "x.png", start=10.0, end=11.0)
+    # An open end is the stream's end, not "None".
+    with pytest.raises(ParameterError, match=r"plot window 10\.\.3 s holds no samples of the 3 s"):
+        plot.plot_stream(stream, tmp_path / "x.png", start=10.0)
 
 
 def test_envelope_keeps_extremes_and_order():

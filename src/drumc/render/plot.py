@@ -147,7 +147,9 @@ def _window(stream: MotorStream, start: float | None, end: float | None) -> slic
     )
     if hi - lo < 2:
         raise ParameterError(
-            f"plot window {start}..{end} s holds no samples of the {stream.duration:g} s stream"
+            f"plot window {0 if start is None else start:g}.."
+            f"{stream.duration if end is None else end:g} s holds no samples of the "
+            f"{stream.duration:g} s stream"
         )
     return slice(lo, hi)
 
