@@ -86,3 +86,8 @@ def test_random_strokes_stay_above_the_head_and_are_well_formed(spec):
     assert len(result.impact_speeds) == len(times)
     if spec.restore is not None and result.info["restore"] != "none":
         assert angles[-1] == spec.restore.target
+        k = int(np.searchsorted(np.arange(len(angles)) / spec.rate, result.info["restore_start"]))
+        if 0 < k < len(angles) and not result.info.get("restore_overshoots"):
+            # θs lies between samples k − 1 and k: no higher than max(θs, target).
+            top = max(angles[k - 1], angles[k], spec.restore.target)
+            assert angles[k:].max() <= top + 1e-9

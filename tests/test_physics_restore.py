@@ -98,6 +98,7 @@ def test_a_flight_that_never_slows_keeps_the_requested_switch():
     result = simulate(spec)
     assert result.info["restore"] == "at" and result.info["restore_start"] == 0.1
     assert "restore_requested" not in result.info
+    assert result.info["restore_overshoots"]
     assert result.angles.max() > result.angles[100] + 0.01 and result.angles[-1] == 0.0
     _assert_smooth_at(result, 0.1)
 

@@ -24,7 +24,8 @@ Restore policy, in order:
    switch time.  A wait past ``t_end − WAIT_END_HOLD − duration`` shortens the
    restore so it still ends that hold before the last sample, but never below
    half its duration: if the flight has not slowed by then, the switch stays
-   where it was and the path overshoots (the only case left that does).
+   where it was and the path overshoots (the only case left that does;
+   ``info["restore_overshoots"]`` is then True).
 
 Together: the restore path stays within [θ_max, max(θs, target)], and the
 stream is continuous in angle and speed in every case.
@@ -208,7 +209,8 @@ def _settle(
             integ, times, t_w, theta_w, omega_w, min(duration, t_done - t_w), target, trigger
         )
         return info | {"restore_requested": t_s}
-    return _switch(integ, times, t_s, theta, omega, duration, target, trigger)
+    info = _switch(integ, times, t_s, theta, omega, duration, target, trigger)
+    return info | {"restore_overshoots": True}
 
 
 def _switch(
