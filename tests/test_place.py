@@ -240,3 +240,27 @@ def test_every_placement_error_is_reported_once_in_line_order():
     # a huge start is written compactly, not as 309 digits
     assert "1e+308 s, beyond the 4 h limit" in errors[1].message
     assert "20000 s, beyond the 4 h limit" in errors[2].message
+
+
+def test_resolve_and_placement_errors_come_in_one_report():
+    text = "i 1s single\ni 1e308s single\ni 3s singel\ni 4s prep dur=1ms\n"
+    with pytest.raises(ErrorList) as info:
+        prog(text)
+    errors = info.value.errors
+    assert [e.span.line for e in errors] == [2, 3, 4]
+    assert "4 h limit" in errors[0].message
+    assert "unknown stroke 'singel'" in errors[1].message
+    assert "stretch of" in errors[2].message
+
+
+def test_a_broken_tempo_map_is_not_placed_for_more_errors():
+    # tempo 2000 is refused; placing at the default 60 bpm would wrongly put 20000:1 past 4 h
+    with pytest.raises(ErrorList) as info:
+        prog("tempo 2000\ni 1s singel\ni 20000:1 single\n")
+    assert [e.span.line for e in info.value.errors] == [1, 2]
+
+
+def test_a_motif_cycle_is_reported_with_other_errors_and_never_placed():
+    with pytest.raises(ErrorList) as info:
+        prog("motif a {\n play a 0\n}\nplay a 1s\ni 1s singel\n")
+    assert [e.span.line for e in info.value.errors] == [2, 5]

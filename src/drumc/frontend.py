@@ -9,9 +9,10 @@ from __future__ import annotations
 import os
 from pathlib import Path
 
+from .errors import DrumcError, raise_collected
 from .lang.parser import parse_orchestra, parse_score
 from .lang.resolve import Orchestra, load_orchestra, resolve_orchestra
-from .lang.score import ResolvedScore, resolve_score
+from .lang.score import ResolvedScore, in_line_order, resolve_score, resolve_score_collecting
 from .place import place
 from .program import Program
 from .sources import gc_paused, read_text
@@ -43,8 +44,20 @@ def load_program(path: str | os.PathLike, orchestra: Orchestra | None = None) ->
 def program_from_text(
     text: str, file: str = "<score>", orchestra: Orchestra | None = None
 ) -> Program:
-    """parse → resolve → place for score source text (``file`` names it in errors)."""
+    """parse → resolve → place for score source text (``file`` names it in errors).
+
+    When resolving finds errors, what did resolve is still placed, so that the
+    placement errors (time limits, impossible ``dur=``) come in the same report.
+    """
     with gc_paused():
         tree = parse_score(text, file)
         base = None if file.startswith("<") else Path(file).resolve().parent
-        return place(resolve_score(tree, orchestra, base))
+        score, errors = resolve_score_collecting(tree, orchestra, base)
+        program = None
+        if score is not None:
+            try:
+                program = place(score)
+            except DrumcError as error:
+                errors = in_line_order(errors + getattr(error, "errors", [error]), file)
+        raise_collected(errors)
+        return program

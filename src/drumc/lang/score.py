@@ -95,20 +95,33 @@ def resolve_score(
     tree: ast.ScoreFile, orchestra: Orchestra | None = None, base_dir: Path | None = None
 ) -> ResolvedScore:
     """Resolve a parsed score; ``orchestra`` overrides the score's ``orchestra`` line."""
+    score, errors = resolve_score_collecting(tree, orchestra, base_dir)
+    raise_collected(errors)
+    return score
+
+
+def resolve_score_collecting(
+    tree: ast.ScoreFile, orchestra: Orchestra | None = None, base_dir: Path | None = None
+) -> tuple[ResolvedScore | None, list[DrumcError]]:
+    """Resolve a parsed score without raising: (score, errors in line order).
+
+    With errors, the score holds the statements that resolved, or is None when
+    it cannot be placed safely (no orchestra, a tempo, meter or origin error
+    that would move every later event, a motif cycle, too many notes); the
+    placement errors of what remains can then be reported in the same run.
+    """
     r = _ScoreResolver(tree, base_dir)
-    r.run(orchestra)
-    raise_collected(sorted(r.errors, key=lambda e: _position(e, tree.file)))
-    return ResolvedScore(
-        Path(tree.file).stem if not tree.file.startswith("<") else "score",
-        tree.file,
-        r.orchestra,
-        r.controller,
-        r.tempo_map,
-        r.home,
-        r.events,
-        r.motifs,
-        r.count,
-    )
+    try:
+        r.run(orchestra)
+    except DrumcError as error:  # the orchestra could not be loaded
+        return None, in_line_order(getattr(error, "errors", [error]), tree.file)
+    errors = in_line_order(r.errors, tree.file)
+    return (r.score() if r.placeable else None), errors
+
+
+def in_line_order(errors: list[DrumcError], file: str) -> list[DrumcError]:
+    """Errors sorted by position: ``file``'s own lines first, then other files'."""
+    return sorted(errors, key=lambda e: _position(e, file))
 
 
 def _position(error: DrumcError, file: str) -> tuple:
@@ -130,6 +143,21 @@ class _ScoreResolver:
         self.motifs: dict = {}
         self.events: tuple = ()
         self.count = 0
+        self.placeable = False
+
+    def score(self) -> ResolvedScore:
+        file = self.tree.file
+        return ResolvedScore(
+            Path(file).stem if not file.startswith("<") else "score",
+            file,
+            self.orchestra,
+            self.controller,
+            self.tempo_map,
+            self.home,
+            self.events,
+            self.motifs,
+            self.count,
+        )
 
     def _of(self, cls):
         return [st for st in self.tree.statements if isinstance(st, cls)]
@@ -145,7 +173,9 @@ class _ScoreResolver:
         self.orchestra = orchestra or self._load_orchestra()
         self.ctx = self.orchestra.context()
         self.controller = self._controller()
+        before = len(self.errors)
         self.tempo_map = self._tempo_map()
+        timing_ok = len(self.errors) == before
         for st in self._of(ast.Origin)[1:] + self._of(ast.Home)[1:]:
             self.errors.append(f.fail("only one origin and one home statement per score", st))
         for st in self._of(ast.UseController)[1:]:
@@ -155,8 +185,10 @@ class _ScoreResolver:
         self._motifs()
         body = [st for st in self.tree.statements if isinstance(st, ast.BodyStatement)]
         self.events = self.block(body, top=True, prev=None)
-        if not self.errors:
-            self.count = self._guard(self._count, self.events, ()) or 0
+        # Counted even after errors: placing what resolved must not blow up either.
+        count = self._guard(self._count, self.events, ())
+        self.count = count or 0
+        self.placeable = timing_ok and count is not None
 
     # ------------------------------------------------------------ header
     def _load_orchestra(self) -> Orchestra:
