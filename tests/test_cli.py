@@ -12,6 +12,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
+from drumc import cli
 from drumc.commands.build import CORE, score_name, write_all
 from drumc.errors import ParameterError
 from drumc.stream import Controller, MotorStream, Onset
@@ -239,3 +240,42 @@ def test_progress_goes_to_stderr_only_on_a_terminal(score, tmp_path):
     progress = b"".join(chunks).decode()
     assert "rendering angles" in progress and "rendering onsets" in progress
     assert "rendering" not in result.stdout
+
+
+# Every class of bad input: (score text, "line:col" of the first error, a message fragment).
+BAD_INPUTS = [
+    ("i 1:1 single stretch=\n", "1:22", "unexpected end of line"),
+    ("i 1s gravty_p\n", "1:6", "did you mean 'gravity_p'"),
+    ("i 2s single stretch=1.2m\n", "1:13", "stretch is a plain factor"),
+    ("i 1s .\n", "1:1", "nothing to carry"),
+    ("meter 3/4\ni 1:4 single\n", "2:3", "beat must be in [1, 4)"),
+    ('orchestra "a.orc"\ni 1s single\n', "1:1", "include cycle: a.orc -> b.orc -> a.orc"),
+    (
+        "rest 1s 0.5s angle=1.2rad\ni + single\ni +0.002s single range=head..0.6rad\n",
+        "3:1",
+        "not enough time to prepare",
+    ),
+    ("i 1s gravity_f\ni 1.1s single\n", "2:1", "overlaps 'gravity_f'"),
+    ("repeat 1000000 0s every=1s {\n  i 0 single\n}\n", "1:8", "repeat count must be in"),
+    ("tempo 60\ni 9000:1 single\n", "2:1", "beyond the 4 h limit"),
+    ("i 1s gravity_f gravity=-1e9m/s²\n", "1:24", "gravity values must be in"),
+]
+
+
+def test_every_bad_input_class_is_reported_and_leaves_outputs_alone(score, tmp_path, capsys):
+    # In-process through cli.main (a subprocess per case would cost a second each).
+    (tmp_path / "a.orc").write_text('include "b.orc"\n', encoding="utf-8")
+    (tmp_path / "b.orc").write_text('include "a.orc"\n', encoding="utf-8")
+    out = tmp_path / "out"
+    assert cli.main(["build", str(score(GOOD)), "-o", str(out), "--no-audio", "--no-plot"]) == 0
+    capsys.readouterr()
+    before = {p.name: p.read_bytes() for p in out.iterdir()}
+    assert {"piece.angles.txt", "piece.onsets.csv", "piece.mid"} <= set(before)
+    for text, where, fragment in BAD_INPUTS:
+        assert cli.main(["build", str(score(text)), "-o", str(out)]) == 2, text
+        result = capsys.readouterr()
+        head = result.err.splitlines()[0]
+        assert f".drum:{where}: error:" in head or f".orc:{where}: error:" in head, head
+        assert fragment in result.err and "^" in result.err, result.err
+        assert result.out == ""
+        assert {p.name: p.read_bytes() for p in out.iterdir()} == before, text
