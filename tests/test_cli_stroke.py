@@ -127,6 +127,7 @@ BAD_OPTIONS = [
     (["--grip", "pulse:period=0.4"], "--grip: bad profile"),
     (["--gravity", "curve:0,9.8;0.5"], "a curve point is t,value"),
     (["--grip", "curve:0,nan"], "finite"),
+    (["--grip", "inf"], "a constant must be a finite number, got 'inf'"),
     (["--pivot", "0.39"], "0 < pivot < length = 0.39 m"),
     (["--drum-height", "0.27"], "0 < height < pivot = 0.27 m"),
     (["--theta0", "nan"], "theta0 must be a finite number"),

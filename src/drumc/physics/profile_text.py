@@ -12,6 +12,8 @@ starts at it.  Pulse keys: period, duty (a fraction, or a percentage ending in
 
 from __future__ import annotations
 
+import math
+
 from ..errors import ParameterError
 from .profiles import Constant, Curve, Profile, Pulse, Sum
 
@@ -51,9 +53,12 @@ def _term(text: str) -> Profile:
     if text.startswith("pulse:"):
         return _pulse(text[len("pulse:") :])
     try:
-        return Constant(float(text))
+        value = float(text)
     except ValueError:
         raise ValueError("expected a number, curve:... or pulse:...") from None
+    if not math.isfinite(value):
+        raise ValueError(f"a constant must be a finite number, got {text!r}")
+    return Constant(value)
 
 
 def _curve(body: str) -> Curve:
