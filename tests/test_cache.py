@@ -105,3 +105,27 @@ def test_concurrent_runs_leave_a_valid_entry(cache_dir):
     assert [p.suffix for p in cache_dir.iterdir()] == [".npz"]  # no temp files left
     loaded = cache.load(SPEC)
     assert loaded is not None and float(loaded.angles.sum()) == sums[0]
+
+
+def test_an_edited_engine_does_not_trust_old_entries(monkeypatch):
+    spec = BounceStroke(theta0=0.1, length_samples=300)
+    before = cache.spec_key(spec)
+    monkeypatch.setattr(cache, "engine_fingerprint", lambda: "an edited engine")
+    assert cache.spec_key(spec) != before
+
+
+def test_the_fingerprint_follows_the_engine_source(tmp_path, monkeypatch):
+    import shutil
+
+    copy = tmp_path / "physics"
+    shutil.copytree(cache._PHYSICS, copy)
+    monkeypatch.setattr(cache, "_PHYSICS", copy)
+    cache.engine_fingerprint.cache_clear()
+    try:
+        original = cache.engine_fingerprint()
+        with open(copy / "bounce.py", "a", encoding="utf-8") as handle:
+            handle.write("\n# an edit\n")
+        cache.engine_fingerprint.cache_clear()
+        assert cache.engine_fingerprint() != original
+    finally:
+        cache.engine_fingerprint.cache_clear()

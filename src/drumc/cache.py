@@ -1,7 +1,9 @@
 """On-disk cache of simulated strokes.
 
-Key: sha256 of the engine version and ``repr(spec)`` (specs are frozen
-dataclasses whose repr spells every parameter, floats exactly).  Location:
+Key: sha256 of the engine version, a fingerprint of the engine's source
+files and ``repr(spec)`` (specs are frozen dataclasses whose repr spells
+every parameter, floats exactly).  The fingerprint means an edited engine
+never trusts entries of another build, even if nobody bumped the version.  Location:
 ``$DRUMC_CACHE_DIR``, else the platform's user cache folder for "drumc".
 Entries are ``.npz`` files written to a temporary file and renamed into place,
 so a concurrent reader sees either nothing or a whole file.  An entry is
@@ -11,6 +13,7 @@ and matches its stored checksum; anything else is rebuilt.
 
 from __future__ import annotations
 
+import functools
 import hashlib
 import json
 import os
@@ -21,10 +24,12 @@ import numpy as np
 import platformdirs
 
 from .outputs import atomic_write
+from .physics import engine
 from .physics.engine import ENGINE_VERSION
 from .physics.spec import StrokeResult, StrokeSpec
 
 _ARRAYS = ("angles", "impact_times", "impact_speeds", "grip")
+_PHYSICS = Path(engine.__file__).resolve().parent
 
 
 def cache_dir() -> Path:
@@ -32,9 +37,18 @@ def cache_dir() -> Path:
     return Path(os.environ.get("DRUMC_CACHE_DIR") or platformdirs.user_cache_dir("drumc"))
 
 
+@functools.lru_cache(maxsize=1)
+def engine_fingerprint() -> str:
+    """Hex sha256 of the physics package's source files (read once per process)."""
+    digest = hashlib.sha256()
+    for path in sorted(_PHYSICS.glob("*.py")):
+        digest.update(path.name.encode("utf-8") + b"\0" + path.read_bytes())
+    return digest.hexdigest()
+
+
 def spec_key(spec: StrokeSpec) -> str:
-    """Hex sha256 naming ``spec`` simulated by this engine version."""
-    text = f"drumc-engine {ENGINE_VERSION}\n{spec!r}"
+    """Hex sha256 naming ``spec`` simulated by this engine build."""
+    text = f"drumc-engine {ENGINE_VERSION} {engine_fingerprint()}\n{spec!r}"
     return hashlib.sha256(text.encode("utf-8")).hexdigest()
 
 
