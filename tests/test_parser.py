@@ -161,7 +161,7 @@ def test_span_equality_is_ignored():
         ("motif a {\n i 0 x\n", 2, 7, "unexpected end of file"),
         ("tempo 5:1 72 -> 96\n", 1, 19, "'until'"),
         ("orchestra rdp\n", 1, 11, 'a "string"'),
-        ("i 1:1 single\n\nbogus 3\n", 3, 1, "unexpected 'bogus'"),
+        ("i 1:1 single\n\nbogus 3\n", 3, 1, "unknown statement 'bogus'"),
         ("i 1s single\ni 2s single /* never\nclosed\n", 2, 13, "comment is never closed"),
     ],
 )
@@ -239,3 +239,30 @@ def test_pure_python_lark_and_the_accelerator_build_the_same_tree(monkeypatch):
         parser_module._lark.cache_clear()
     assert pure == first
     assert [s.span for s in pure.statements] == [s.span for s in first.statements]
+
+
+@pytest.mark.parametrize(
+    "text, parse, word, hint",
+    [
+        ("tmpo 120\n", parse_score, "tmpo", "did you mean 'tempo'?"),
+        ("i 1s single\n  motiff a {\n}\n", parse_score, "motiff", "did you mean 'motif'?"),
+        # lark alone said "unexpected 'nclude'": `i` is the note keyword
+        ('include "x.orc"\n', parse_score, "include", "belongs in an orchestra (.orc) file"),
+        ("strke a\n", parse_orchestra, "strke", "did you mean 'stroke' or 'stick'?"),
+        ("tempo 60\n", parse_orchestra, "tempo", "belongs in a score (.drum) file"),
+    ],
+)
+def test_a_line_with_an_unknown_statement_word_names_it(text, parse, word, hint):
+    with pytest.raises(SourceError) as info:
+        parse(text, "bad")
+    error = info.value
+    assert error.message.startswith(f"unknown statement {word!r}")
+    assert text.splitlines()[error.span.line - 1][error.span.column - 1 :].startswith(word)
+    assert error.span.end_column - error.span.column == len(word)
+    assert hint in error.hint
+
+
+def test_a_continuation_line_is_not_taken_for_a_statement():
+    with pytest.raises(SourceError) as info:
+        parse_orchestra("stroke a theta0=0 \\\n   length=(\n", "bad.orc")
+    assert "unknown statement" not in info.value.message

@@ -7,6 +7,7 @@ span and the list of what would have been accepted there.
 
 from __future__ import annotations
 
+import difflib
 import re
 from functools import lru_cache
 
@@ -82,7 +83,9 @@ def _parse(text: str, file: str, start: str) -> list:
     try:
         tree = _lark().parse(text + "\n", start=start)
     except UnexpectedInput as error:
-        raise _syntax_error(error, file, text) from None
+        raise _unknown_statement(error, file, text, start) or _syntax_error(
+            error, file, text
+        ) from None
     return _ToAst(file, text).convert(tree).children
 
 
@@ -108,6 +111,50 @@ def _syntax_error(error: UnexpectedInput, file: str, text: str) -> SourceError:
         span = Span(file, line, column, line, column + width, text=text)
         return SourceError(f"unexpected {token.value!r}{wanted}", span)
     return SourceError(f"syntax error{wanted}", span)
+
+
+@lru_cache(maxsize=2)
+def _statement_keywords(start: str) -> frozenset[str]:
+    """The words that can begin a statement of a ``start`` file, read from the grammar."""
+    lark = _lark()
+    try:
+        lark.parse("@\n", start=start)
+    except UnexpectedInput as error:
+        patterns = (lark.get_terminal(name).pattern for name in _expected(error))
+        return frozenset(p.value for p in patterns if p.type == "str" and p.value.isalpha())
+    return frozenset()
+
+
+def _unknown_statement(error, file: str, text: str, start: str) -> SourceError | None:
+    """A line that does not begin with a statement word: name the word and suggest one.
+
+    Lark alone would report a later token: ``include`` in a score lexes as the
+    note keyword ``i`` followed by ``nclude``.
+    """
+    lines = text.splitlines()
+    line = getattr(error, "line", 0) or 0
+    if not 1 <= line <= len(lines):
+        return None
+    if line > 1 and lines[line - 2].rstrip().endswith("\\"):
+        return None  # a continuation line starts mid-statement
+    match = re.match(r"([ \t]*)([A-Za-z_]\w*)", lines[line - 1])
+    keywords = _statement_keywords(start)
+    if match is None or match[2] in keywords:
+        return None
+    word, column = match[2], len(match[1]) + 1
+    span = Span(file, line, column, line, column + len(word), text=text)
+    close = difflib.get_close_matches(word, sorted(keywords), n=3, cutoff=0.6)
+    hint = f"did you mean {' or '.join(repr(c) for c in close)}?" if close else None
+    other = "orchestra" if start == "score" else "score"
+    if word in _statement_keywords(other):
+        where = "an orchestra (.orc)" if other == "orchestra" else "a score (.drum)"
+        hint = f"{word!r} belongs in {where} file"
+    kind = "a score" if start == "score" else "an orchestra"
+    return SourceError(
+        f"unknown statement {word!r}; {kind} line starts with {_join(sorted(keywords))}",
+        span,
+        hint=hint,
+    )
 
 
 def _expected(error: UnexpectedInput) -> set[str]:
