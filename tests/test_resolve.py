@@ -331,3 +331,10 @@ def test_a_note_option_or_override_given_twice_is_an_error():
 def test_one_controller_statement_per_score():
     (error,) = score_errors("controller rdp\ncontroller rdp\ni 1s single\n")
     assert "only one controller statement" in error.message and error.span.line == 2
+
+
+def test_using_a_stick_whose_declaration_failed_is_not_an_unknown_name():
+    errors = errors_of("stick heavy from=minibal\nstroke thud stick=heavy drum=snar\n")
+    assert [e.span.line for e in errors] == [1, 2, 2]
+    assert "stick 'heavy' cannot be used: its declaration has errors" in errors[1].message
+    assert "unknown drum 'snar'" in errors[2].message

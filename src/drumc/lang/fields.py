@@ -53,6 +53,8 @@ class Context:
     rate: float = 1000.0
     # The angle the name `head` stands for: the drumhead θ_max of the default stick and drum.
     head: float = SNARE.theta_max(MINIBALL)
+    # (thing, name) of declarations that failed: using one is not an unknown name.
+    broken: set = field(default_factory=set)
 
 
 def quantity(value, kind: str, what: str, ctx: Context) -> float:
@@ -117,6 +119,8 @@ def named(table_attr: str, thing: str):
         if not isinstance(value, ast.Name):
             raise fail(f"{what} must name a {thing}", value)
         table = getattr(ctx, table_attr)
+        if (thing, value.name) in ctx.broken:
+            raise fail(f"{thing} {value.name!r} cannot be used: its declaration has errors", value)
         if value.name not in table:
             raise fail(f"unknown {thing} {value.name!r}", value, did_you_mean(value.name, table))
         return table[value.name]

@@ -169,6 +169,13 @@ class _Resolver:
         self.ctx.drums[st.name] = self._geometry(st, self.ctx.drums, Drum, keys, "drum")
 
     def _geometry(self, st, table, cls, keys, kind):
+        try:
+            return self._geometry_of(st, table, cls, keys, kind)
+        except (DrumcError, _Failed):
+            self.ctx.broken.add((kind, st.name))  # its users get no "unknown" error
+            raise
+
+    def _geometry_of(self, st, table, cls, keys, kind):
         self._declare(kind, st.name, st)
         args = _argmap(st.args, self.errors)
         try:
