@@ -39,7 +39,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from .errors import DrumcError, SourceError, Span, raise_collected
+from .errors import DrumcError, SourceError, Span, in_source_order, raise_collected
 from .program import PlacedRest, Program
 from .realize import Phrase
 from .sources import gc_paused
@@ -205,11 +205,6 @@ def _overlap_error(item: _Item, prev: _Item) -> SourceError:
     )
 
 
-def _position(error: DrumcError) -> tuple:
-    span = error.span
-    return ("", 0, 0) if span is None else (span.file, span.line, span.column)
-
-
 class _Builder:
     """Walks the sorted items once, appending sample pieces and segments."""
 
@@ -243,7 +238,7 @@ class _Builder:
                 )
                 break
             self._place(item)
-        raise_collected(sorted(self.errors, key=_position))
+        raise_collected(in_source_order(self.errors))
         return self._finish(max((it.stop for it in items), default=0), floor)
 
     def _place(self, item: _Item) -> None:

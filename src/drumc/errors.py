@@ -95,6 +95,19 @@ class ErrorList(DrumcError):
         return f"{body}\n{n} error{'s' if n != 1 else ''}"
 
 
+def in_source_order(errors: list[DrumcError], file: str | None = None) -> list[DrumcError]:
+    """Errors by position: those without a span first, then ``file``'s own lines,
+    then other files' (includes) by file, line and column."""
+
+    def position(error: DrumcError) -> tuple:
+        span = error.span
+        if span is None:
+            return (0, False, "", 0, 0)
+        return (1, file is not None and span.file != file, span.file, span.line, span.column)
+
+    return sorted(errors, key=position)
+
+
 def raise_collected(errors: list[DrumcError]) -> None:
     """Raise nothing, the single error, or an ErrorList of all of them."""
     if len(errors) == 1:

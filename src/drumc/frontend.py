@@ -9,10 +9,10 @@ from __future__ import annotations
 import os
 from pathlib import Path
 
-from .errors import DrumcError, raise_collected
+from .errors import DrumcError, in_source_order, raise_collected
 from .lang.parser import parse_orchestra, parse_score
 from .lang.resolve import Orchestra, load_orchestra, resolve_orchestra
-from .lang.score import ResolvedScore, in_line_order, resolve_score, resolve_score_collecting
+from .lang.score import ResolvedScore, resolve_score, resolve_score_collecting
 from .place import place
 from .program import Program
 from .sources import gc_paused, read_text
@@ -58,6 +58,6 @@ def program_from_text(
             try:
                 program = place(score)
             except DrumcError as error:
-                errors = in_line_order(errors + getattr(error, "errors", [error]), file)
+                errors = in_source_order(errors + getattr(error, "errors", [error]), file)
         raise_collected(errors)
         return program

@@ -19,7 +19,7 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 
-from .errors import DrumcError, SourceError, raise_collected
+from .errors import DrumcError, SourceError, in_source_order, raise_collected
 from .lang.options import MAX_STRETCH
 from .lang.score import ResolvedScore, RNote, RPlay, RRepeat, RRest, When
 from .program import PlacedNote, PlacedRest, Program
@@ -54,7 +54,7 @@ def place(score: ResolvedScore) -> Program:
     """
     placer = _Placer(score)
     items = placer.block(score.events, _Cursor(0.0, 0.0))
-    raise_collected(sorted(placer.errors, key=_position))
+    raise_collected(in_source_order(placer.errors))
     notes, rests = [], []
     for item in sorted(items, key=lambda it: it.start):
         if isinstance(item.event, RNote):
@@ -70,11 +70,6 @@ def place(score: ResolvedScore) -> Program:
         score.tempo_map,
         score.home,
     )
-
-
-def _position(error: DrumcError) -> tuple:
-    span = error.span
-    return ("", 0, 0) if span is None else (span.file, span.line, span.column)
 
 
 class _Placer:

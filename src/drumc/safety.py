@@ -30,7 +30,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from .assemble import Assembly, Segment
-from .errors import SafetyError, raise_collected
+from .errors import SafetyError, in_source_order, raise_collected
 
 ANGLE_TOLERANCE = 1e-9  # rad: float round-off at the head is not a violation
 LIMIT_TOLERANCE = 1e-9  # relative slack on speed and acceleration bounds
@@ -202,9 +202,7 @@ class _Reporter:
 
     def collected(self) -> tuple[SafetyError, ...]:
         """The errors, capped at MAX_REPORTED so a broken long score stays readable."""
-        errors = sorted(
-            self.errors, key=lambda e: (e.span.line, e.span.column) if e.span else (0, 0)
-        )
+        errors = in_source_order(self.errors)
         if len(errors) <= MAX_REPORTED:
             return tuple(errors)
         more = SafetyError(f"... and {len(errors) - MAX_REPORTED} more safety violations not shown")

@@ -11,7 +11,7 @@ import re
 from dataclasses import dataclass, field, replace
 from pathlib import Path
 
-from ..errors import DrumcError, ParameterError, SourceError, raise_collected
+from ..errors import DrumcError, ParameterError, SourceError, in_source_order, raise_collected
 from ..stream import Controller
 from ..timing import MeterChange, TempoMap, TempoPoint, check_meter
 from . import ast
@@ -114,22 +114,9 @@ def resolve_score_collecting(
     try:
         r.run(orchestra)
     except DrumcError as error:  # the orchestra could not be loaded
-        return None, in_line_order(getattr(error, "errors", [error]), tree.file)
-    errors = in_line_order(r.errors, tree.file)
+        return None, in_source_order(getattr(error, "errors", [error]), tree.file)
+    errors = in_source_order(r.errors, tree.file)
     return (r.score() if r.placeable else None), errors
-
-
-def in_line_order(errors: list[DrumcError], file: str) -> list[DrumcError]:
-    """Errors sorted by position: ``file``'s own lines first, then other files'."""
-    return sorted(errors, key=lambda e: _position(e, file))
-
-
-def _position(error: DrumcError, file: str) -> tuple:
-    """Errors in line order: the score's own lines first, then other files'."""
-    span = error.span
-    if span is None:
-        return (0, "", 0, 0)
-    return (span.file != file, span.file, span.line, span.column)
 
 
 class _ScoreResolver:
