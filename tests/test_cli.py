@@ -279,3 +279,17 @@ def test_every_bad_input_class_is_reported_and_leaves_outputs_alone(score, tmp_p
         assert fragment in result.err and "^" in result.err, result.err
         assert result.out == ""
         assert {p.name: p.read_bytes() for p in out.iterdir()} == before, text
+
+
+def test_a_misspelt_renderer_option_is_an_error_with_a_suggestion(score, tmp_path):
+    out = tmp_path / "o"
+    result = drumc("build", score(GOOD), "-o", out, "--set", "midi_nte=40")
+    assert result.returncode == 2 and not out.exists()
+    assert "no renderer reads 'midi_nte'" in result.stderr and "midi_note" in result.stderr
+    ok = drumc("build", score(GOOD), "-o", out, "--only", "midi", "--set", "midi_note=40")
+    assert ok.returncode == 0, ok.stderr
+    import mido
+
+    (midi,) = out.glob("*.mid")
+    notes = {m.note for m in mido.MidiFile(midi).play() if m.type == "note_on"}
+    assert notes == {40}

@@ -191,11 +191,17 @@ def renderer_options(args) -> dict:
     }
     if args.sample:
         options["sample"] = args.sample
+    known = {key for renderer in render.load_all().values() for key in renderer.options}
     for item in args.options:
         key, sep, value = item.partition("=")
+        key = key.strip()
         if not sep or not key:
             raise ParameterError(f"--set expects KEY=VALUE, got {item!r}")
-        options[key.strip()] = _parse_value(value.strip())
+        if key not in known:
+            close = difflib.get_close_matches(key, known, n=1)
+            hint = f"did you mean {close[0]}?" if close else f"known: {', '.join(sorted(known))}"
+            raise ParameterError(f"--set: no renderer reads {key!r}", hint=hint)
+        options[key] = _parse_value(value.strip())
     return options
 
 

@@ -23,14 +23,17 @@ class Renderer:
     help: str
     write: Callable[[MotorStream, str, dict], None]
     extra: str | None = None  # pip extra it needs ("plot"), if any
+    options: tuple[str, ...] = ()  # the option keys it reads (checked by `drumc build --set`)
 
 
 RENDERERS: dict[str, Renderer] = {}
 
 
-def register(name: str, suffix: str, help: str, extra: str | None = None):
+def register(
+    name: str, suffix: str, help: str, extra: str | None = None, options: tuple[str, ...] = ()
+):
     def decorator(write):
-        RENDERERS[name] = Renderer(name, suffix, help, write, extra)
+        RENDERERS[name] = Renderer(name, suffix, help, write, extra, options)
         return write
 
     return decorator

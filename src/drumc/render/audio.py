@@ -260,7 +260,12 @@ def _terminal_progress(fraction: float) -> None:
     )
 
 
-@register("audio", ".wav", "synthesized snare audio of the impacts (WAV)")
+@register(
+    "audio",
+    ".wav",
+    "synthesized snare audio of the impacts (WAV)",
+    options=("audio_rate", "audio_format", "seed", "snares", "sample", "progress"),
+)
 def write(stream, path, options: dict) -> None:
     """Options: audio_rate (44100), audio_format ("PCM_16"), seed (0), snares (True), sample."""
     rate = options.get("audio_rate", 44100)

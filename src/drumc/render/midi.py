@@ -297,6 +297,14 @@ def save(stream: MotorStream, filename=None, file=None, options: MidiOptions | N
         midi.save(file=handle)
 
 
-@register("midi", ".mid", "MIDI preview: a drum note per impact on the score's tempo and meters")
+@register(
+    "midi",
+    ".mid",
+    "MIDI preview: a drum note per impact on the score's tempo and meters",
+    options=tuple(
+        f"midi_{key}"
+        for key in ("note", "channel", "ppq", "soft", "loud", "cc", "cc_rate", "ramp_step")
+    ),
+)
 def write(stream: MotorStream, path, options: dict) -> None:
     save(stream, path, options=MidiOptions.from_options(options))
