@@ -291,5 +291,5 @@ def test_a_misspelt_renderer_option_is_an_error_with_a_suggestion(score, tmp_pat
     import mido
 
     (midi,) = out.glob("*.mid")
-    notes = {m.note for m in mido.MidiFile(midi).play() if m.type == "note_on"}
+    notes = {m.note for t in mido.MidiFile(midi).tracks for m in t if m.type == "note_on"}
     assert notes == {40}
