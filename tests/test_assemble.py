@@ -294,3 +294,16 @@ def test_a_note_inside_a_long_note_after_a_left_out_one_is_still_an_overlap():
         compile_([long, note(1, 0.5, line=4), note(2, 1.6, line=5)])
     assert [e.span.line for e in info.value.errors] == [4, 5]
     assert "lasts until 3.0000 s" in info.value.errors[1].message
+
+
+def test_round_off_between_phrases_needs_no_preparation():
+    # A stretched phrase can end a few 1e-8 rad off its nominal angle; a note
+    # starting right after it must not demand a preparation in a zero gap.
+    near = SigmoidStroke(start=0.3 + 5e-8, end=0.3, length_samples=1000)
+    RESULTS[near] = ramp(0.3 + 5e-8, 0.3, n=1000)
+    try:
+        notes = [note(0, 1.0, FLAT), PlacedNote(1, 2.0, "near", near)]
+        stream = compile_(notes).stream
+    finally:
+        del RESULTS[near]
+    assert [m.kind for m in stream.markers] == ["note", "note"]

@@ -48,7 +48,7 @@ from .stream import Controller, Marker, MotorStream, Onset
 PREP_PREFERRED_S = 0.25  # an unhurried preparation, when the gap allows it
 MIN_JERK_PEAK_SPEED = 1.875  # max s'(u) of the minimum-jerk curve
 MIN_JERK_PEAK_ACCEL = 10 / math.sqrt(3)  # max |s''(u)|
-SAME_ANGLE = 1e-9  # rad: closer angles need no preparation
+SAME_ANGLE = 1e-6  # rad: closer angles need no preparation (an encoder count is ~1.5e-3)
 MAX_DURATION_S = 4 * 3600.0  # a longer stream is surely a mistake (and ~0.1 GB)
 
 
