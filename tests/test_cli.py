@@ -146,8 +146,9 @@ def test_timeline_lists_notes_in_beats_and_seconds(score, tmp_path):
     assert result.returncode == 0, result.stderr
     lines = result.stdout.splitlines()
     assert lines[0].split()[:3] == ["#", "line", "event"]
-    # index, line, stroke, bar:beat, beats, start s, duration s (tempo 60 by default)
-    assert lines[1].split() == ["0", "3", "single", "1:1.5", "0.500", "0.5000", "0.4540"]
+    # index, line, stroke, bar:beat, beats, start s, duration s (tempo 60 by default),
+    # then the first impact: the single's drop from level takes 114 ms
+    assert lines[1].split() == ["0", "3", "single", "1:1.5", "0.500", "0.5000", "0.4540", "0.6144"]
     assert lines[2].split()[5:7] == ["1.2540", "5.0000"]
     assert lines[3].endswith("stretch=0.5 reverse")
     assert lines[4].startswith("piece: 9.500 s, 3 notes")

@@ -11,7 +11,7 @@ from .program import PlacedNote, PlacedRest, Program
 
 HEADER = (
     f"{'#':>5}  {'line':>5}  {'event':<16} {'bar:beat':>10} {'beats':>9} "
-    f"{'start s':>10} {'dur s':>8}  transforms"
+    f"{'start s':>10} {'dur s':>8} {'1st hit s':>10}  transforms"
 )
 
 
@@ -40,23 +40,34 @@ def _transforms(note: PlacedNote) -> str:
     return " ".join(parts)
 
 
-def _row(program: Program, event: PlacedNote | PlacedRest) -> str:
+def _row(program: Program, event: PlacedNote | PlacedRest, first_hits: dict[int, float]) -> str:
     line = str(event.span.line) if event.span is not None else "-"
     beats = f"{event.beats:9.3f}" if _metric(event.beats) else f"{'-':>9}"
+    hit = None
     if isinstance(event, PlacedNote):
         index, label, extra = str(event.index), event.stroke, _transforms(event)
+        hit = first_hits.get(event.index)
     else:
         index, label, extra = "r", f"rest {event.angle:g} rad", ""
+    hit_text = f"{hit:10.4f}" if hit is not None else f"{'-':>10}"
     return (
         f"{index:>5}  {line:>5}  {label:<16} {bar_beat(program, event.beats):>10} {beats} "
-        f"{event.start:10.4f} {event.duration:8.4f}  {extra}"
+        f"{event.start:10.4f} {event.duration:8.4f} {hit_text}  {extra}"
     ).rstrip()
 
 
-def format_timeline(program: Program) -> str:
-    """One line per note and rest, in time order, under a header."""
+def format_timeline(program: Program, onsets=()) -> str:
+    """One line per note and rest, in time order, under a header.
+
+    A note's position is where its stroke begins; given the compiled
+    ``onsets``, the listing also shows when each note first strikes the head
+    (the drop takes from a few tens of ms to a few hundred).
+    """
+    first_hits: dict[int, float] = {}
+    for onset in onsets:
+        first_hits.setdefault(onset.note, onset.time)
     events = sorted(
         [*program.notes, *program.rests],
         key=lambda e: (e.start, isinstance(e, PlacedRest)),
     )
-    return "\n".join([HEADER, *(_row(program, e) for e in events)])
+    return "\n".join([HEADER, *(_row(program, e, first_hits) for e in events)])

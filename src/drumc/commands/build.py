@@ -240,7 +240,7 @@ def run(args) -> int:
     options = renderer_options(args)
     compilation = compile_file_full(args.file)
     if args.timeline:
-        print(format_timeline(compilation.program))
+        print(format_timeline(compilation.program, compilation.stream.onsets))
     try:
         written = write_all(
             compilation.stream, chosen, Path(args.output), score_name(args.file), options

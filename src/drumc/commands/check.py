@@ -40,6 +40,6 @@ def register(subparsers) -> None:
 def run(args) -> int:
     compilation = compile_file_full(args.file)
     if args.timeline:
-        print(format_timeline(compilation.program))
+        print(format_timeline(compilation.program, compilation.stream.onsets))
     print(f"OK {summary_line(compilation)}; safety {compilation.verdict.summary()}")
     return 0
