@@ -294,3 +294,15 @@ def test_a_misspelt_renderer_option_is_an_error_with_a_suggestion(score, tmp_pat
     (midi,) = out.glob("*.mid")
     notes = {m.note for t in mido.MidiFile(midi).tracks for m in t if m.type == "note_on"}
     assert notes == {40}
+
+
+def test_without_matplotlib_build_says_it_skips_the_plot(score, tmp_path, monkeypatch, capsys):
+    from drumc.cli import main
+    from drumc.commands import build
+
+    monkeypatch.setattr(build, "_extra_available", lambda extra: extra != "plot")
+    out = tmp_path / "o"
+    assert main(["build", str(score(GOOD)), "-o", str(out), "--no-audio"]) == 0
+    err = capsys.readouterr().err
+    assert "no plot output (needs the 'plot' extra: pip install 'drumc[plot]')" in err
+    assert not list(out.glob("*.png")) and list(out.glob("*.mid"))

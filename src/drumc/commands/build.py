@@ -172,7 +172,14 @@ def selected(args, outputs: dict[str, Output], broken: dict[str, str]) -> list[O
                 )
     chosen = [outputs[n] for n in names if n not in args.skip]
     if not args.only:
-        chosen = [o for o in chosen if o.extra is None or _extra_available(o.extra)]
+        missing = [o for o in chosen if o.extra is not None and not _extra_available(o.extra)]
+        for o in missing:
+            print(
+                f"drumc: no {o.name} output (needs the '{o.extra}' extra: "
+                f"pip install 'drumc[{o.extra}]')",
+                file=sys.stderr,
+            )
+        chosen = [o for o in chosen if o not in missing]
     return chosen
 
 
