@@ -9,6 +9,14 @@ Time grid
     the previous one ends, the earlier phrase loses that sample; a real overlap
     (more than half a sample) is an error at the later note.
 
+Anchors
+    A note anchored at its impact (``anchor impact``) has ``start`` = where
+    its first impact should land: its stroke begins at ``start − t1``, t1 the
+    realized phrase's first impact time (after stretch, range and reverse;
+    a phrase without impacts begins at ``start``).  The same rounding then
+    applies to that begin, so the first onset lands within half a sample of
+    ``start``.  A stroke that would begin before t = 0 is an error at its note.
+
 Between notes
     The stick waits at the previous phrase's last angle.  When the next note
     starts at another angle, a preparation is inserted at the end of the gap,
@@ -50,6 +58,7 @@ MIN_JERK_PEAK_SPEED = 1.875  # max s'(u) of the minimum-jerk curve
 MIN_JERK_PEAK_ACCEL = 10 / math.sqrt(3)  # max |s''(u)|
 SAME_ANGLE = 1e-6  # rad: closer angles need no preparation (an encoder count is ~1.5e-3)
 MAX_DURATION_S = 4 * 3600.0  # a longer stream is surely a mistake (and ~0.1 GB)
+EARLY_TOLERANCE_S = 1e-9  # an anchored begin this close to 0 is float round-off, not early
 
 
 @dataclass(frozen=True, slots=True)
@@ -119,22 +128,37 @@ def assemble(phrases: tuple[Phrase, ...], program: Program) -> Assembly:
 
 def _assemble(phrases: tuple[Phrase, ...], program: Program) -> Assembly:
     rate = program.controller.rate
-    items = _items(phrases, program.rests, rate)
-    if not items:
+    early: list[DrumcError] = []
+    items = _items(phrases, program.rests, rate, early)
+    if not items and not early:
         raise SourceError(
             "the score has no notes or rests: there is nothing to play",
             Span(program.source, 1, 1),
             hint="add a note, e.g. `i 0s single`",
         )
     items, errors = _resolve_overlaps(items, rate)
+    errors = early + errors
     floors = [p.result.floor for p in phrases if math.isfinite(p.result.floor)]
     return _Builder(program, errors).run(items, max(floors) if floors else -math.inf)
 
 
-def _items(phrases, rests, rate: int) -> list[_Item]:
+def stroke_begin(phrase: Phrase) -> float:
+    """Where ``phrase``'s stroke begins, s: its note's start, less t1 when impact-anchored."""
+    note, times = phrase.note, phrase.result.impact_times
+    if note.anchor == "impact" and len(times):
+        return note.start - float(times[0])
+    return note.start
+
+
+def _items(phrases, rests, rate: int, errors: list[DrumcError]) -> list[_Item]:
+    """Notes and rests on the sample grid; a stroke beginning before t = 0 goes to ``errors``."""
     items = []
     for ph in phrases:
-        start = int(round(ph.note.start * rate))
+        begin = stroke_begin(ph)
+        if begin < -EARLY_TOLERANCE_S:
+            errors.append(_early_error(ph, begin))
+            continue
+        start = max(0, int(round(begin * rate)))
         angles = ph.result.angles
         items.append(
             _Item(
@@ -142,8 +166,8 @@ def _items(phrases, rests, rate: int) -> list[_Item]:
                 start + len(angles),
                 float(angles[0]),
                 float(angles[-1]),
-                ph.note.start,
-                ph.note.start + len(angles) / rate,
+                begin,
+                begin + len(angles) / rate,
                 ph.note.stroke,
                 ph.note.span,
                 phrase=ph,
@@ -166,6 +190,16 @@ def _items(phrases, rests, rate: int) -> list[_Item]:
         )
     items.sort(key=lambda it: (it.start, it.rest is not None))
     return items
+
+
+def _early_error(phrase: Phrase, begin: float) -> SourceError:
+    note = phrase.note
+    return SourceError(
+        f"'{note.stroke}' is anchored at its impact at {note.start:.4f} s, but its drop "
+        f"would start {-begin:.4f} s before the score",
+        note.span,
+        hint=f"place it at {note.start - begin:.4f} s or later, or give it anchor=start",
+    )
 
 
 def _resolve_overlaps(items: list[_Item], rate: int) -> tuple[list[_Item], list[DrumcError]]:
@@ -196,12 +230,21 @@ def _trim_rounding(prev: _Item, item: _Item, rate: int) -> bool:
     return True
 
 
+def _lead(item: _Item) -> float:
+    """How long before its position an item's samples begin (t1 for an impact-anchored note)."""
+    return item.phrase.note.start - item.exact_start if item.phrase is not None else 0.0
+
+
 def _overlap_error(item: _Item, prev: _Item) -> SourceError:
+    lead = _lead(item)
+    where = f"at {item.exact_start:.4f} s"
+    if lead:
+        where = f"(its stroke begins {where}, {lead:.4f} s before its impact)"
     return SourceError(
-        f"'{item.label}' at {item.exact_start:.4f} s overlaps '{prev.label}', which "
+        f"'{item.label}' {where} overlaps '{prev.label}', which "
         f"lasts until {prev.exact_end:.4f} s: one stick plays one stroke at a time",
         item.span,
-        hint=f"start it at {prev.exact_end:.4f} s or later ('+')",
+        hint=f"start it at {prev.exact_end + lead:.4f} s or later" + ("" if lead else " ('+')"),
     )
 
 
@@ -282,7 +325,8 @@ class _Builder:
         if item.rest is not None:
             return f"make the rest last until {earliest:.3f} s or later"
         return (
-            f"start it at {earliest:.3f} s or later, shorten the note before it, or compose a rest"
+            f"start it at {earliest + _lead(item):.3f} s or later, shorten the note before it, "
+            "or compose a rest"
         )
 
     def _prep_into_note(self, item: _Item) -> None:

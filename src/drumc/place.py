@@ -207,6 +207,7 @@ class _Placer:
             reverse=item.reverse,
             beats=float(self.tm.beats(item.start)),
             span=ev.span,
+            anchor=ev.anchor,
         )
 
     def rest(self, item: _Item) -> PlacedRest:

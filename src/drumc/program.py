@@ -19,7 +19,9 @@ class PlacedNote:
 
     stretch: time factor (a requested duration is already turned into one);
     range: (lo, hi) rad for changeRange, or None to keep the stroke's own;
-    beats: position in quarter-note beats when the note was placed metrically.
+    beats: position in quarter-note beats when the note was placed metrically;
+    anchor: what ``start`` is — "start", where the stroke begins, or "impact",
+    where its first impact lands (the stroke then begins that much earlier).
     """
 
     index: int
@@ -31,6 +33,7 @@ class PlacedNote:
     reverse: bool = False
     beats: float | None = None
     span: Span | None = field(default=None, compare=False)
+    anchor: str = "start"
 
     @property
     def duration(self) -> float:

@@ -37,6 +37,8 @@ def _transforms(note: PlacedNote) -> str:
         parts.append(f"range={note.range[0]:g}..{note.range[1]:g}")
     if note.reverse:
         parts.append("reverse")
+    if note.anchor != "start":
+        parts.append(f"anchor={note.anchor}")
     return " ".join(parts)
 
 
@@ -59,7 +61,8 @@ def _row(program: Program, event: PlacedNote | PlacedRest, first_hits: dict[int,
 def format_timeline(program: Program, onsets=()) -> str:
     """One line per note and rest, in time order, under a header.
 
-    A note's position is where its stroke begins; given the compiled
+    A note's position is where its stroke begins (or, for ``anchor=impact``,
+    where it first strikes); given the compiled
     ``onsets``, the listing also shows when each note first strikes the head
     (the drop takes from a few tens of ms to a few hundred).
     """

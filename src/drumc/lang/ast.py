@@ -238,8 +238,17 @@ class Home:
     span: Span | None = _span()
 
 
+@dataclass(frozen=True, slots=True)
+class Anchor:
+    """``anchor impact|start``: what the positions of the notes after it mean."""
+
+    mode: str
+    span: Span | None = _span()
+    mode_span: Span | None = _span()
+
+
 ScoreStatement = (
-    UseOrchestra | UseController | Tempo | Meter | Origin | Home | Motif | BodyStatement
+    UseOrchestra | UseController | Tempo | Meter | Origin | Home | Anchor | Motif | BodyStatement
 )
 
 

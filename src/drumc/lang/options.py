@@ -1,4 +1,4 @@
-"""Note options (stretch, dur, range, reverse), durations and carry.
+"""Note options (stretch, dur, range, reverse, anchor), durations and carry.
 
 Small named converters from a note's arguments to placement values; each
 error names the option and its valid range.
@@ -13,7 +13,8 @@ from .units import convert, time_or_beats
 
 MAX_STRETCH = 1000.0
 MAX_DURATION_S = 4 * 3600.0  # no single duration may exceed the score limit
-NOTE_KEYS = ("stretch", "dur", "range", "reverse")
+NOTE_KEYS = ("stretch", "dur", "range", "reverse", "anchor")
+ANCHORS = ("start", "impact")  # a note's position is where its stroke begins / first hits
 _YES = {"yes": True, "true": True, "on": True, "no": False, "false": False, "off": False}
 
 
@@ -72,7 +73,28 @@ def _reverse(arg: ast.Arg, rate: float) -> bool:
     raise f.fail("reverse is a flag: reverse, reverse=yes or reverse=no", arg)
 
 
-OPTIONS = {"stretch": _stretch, "dur": _dur, "range": _range, "reverse": _reverse}
+def anchor_mode(value, what: str) -> str:
+    """``start`` or ``impact``; anything else is an error with a did-you-mean."""
+    name = value.name if isinstance(value, ast.Name) else None
+    if name not in ANCHORS:
+        hint = f.did_you_mean(name, ANCHORS) if name else None
+        raise f.fail(f"{what} must be start or impact", value, hint)
+    return name
+
+
+def _anchor(arg: ast.Arg, rate: float) -> str:
+    if arg.value is None:
+        raise f.fail("anchor takes a value: anchor=impact or anchor=start", arg)
+    return anchor_mode(arg.value, "anchor")
+
+
+OPTIONS = {
+    "stretch": _stretch,
+    "dur": _dur,
+    "range": _range,
+    "reverse": _reverse,
+    "anchor": _anchor,
+}
 
 
 def carry(st: ast.Note, prev) -> dict:

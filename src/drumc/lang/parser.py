@@ -299,6 +299,9 @@ class _ToAst:
     def home(self, meta, angle):
         return ast.Home(angle, self._span(meta))
 
+    def anchor(self, meta, mode):
+        return ast.Anchor(mode.value, self._span(meta), self._token_span(mode))
+
     def motif(self, meta, name, body):
         return ast.Motif(name.value, body, self._span(meta))
 

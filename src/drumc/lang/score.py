@@ -48,6 +48,7 @@ class RNote:
     dur: tuple[str, float] | None = None
     range: tuple[float, float] | None = None
     reverse: bool = False
+    anchor: str = "start"
     span: object = field(default=None, compare=False)
 
 
@@ -131,6 +132,8 @@ class _ScoreResolver:
         self.events: tuple = ()
         self.count = 0
         self.placeable = False
+        self.anchor = "start"  # the anchor in force where the statement being resolved is written
+        self.anchor_at: dict[int, str] = {}  # id(top-level statement) → its anchor in force
 
     def score(self) -> ResolvedScore:
         file = self.tree.file
@@ -169,6 +172,7 @@ class _ScoreResolver:
             self.errors.append(f.fail("only one controller statement per score", st))
         for st in self._of(ast.Home)[:1]:
             self.home = self._guard(f.quantity, st.angle, "angle", "home angle", self.ctx) or 0.0
+        self._anchors()
         self._motifs()
         body = [st for st in self.tree.statements if isinstance(st, ast.BodyStatement)]
         self.events = self.block(body, top=True, prev=None)
@@ -264,6 +268,15 @@ class _ScoreResolver:
         return TempoPoint(beat, bpm, opt.bpm(st.ramp_to), until)
 
     # ------------------------------------------------------------ body
+    def _anchors(self) -> None:
+        """Like tempo state, ``anchor`` holds for the statements written after it."""
+        mode = "start"
+        for st in self.tree.statements:
+            if isinstance(st, ast.Anchor):
+                node = ast.Name(st.mode, st.mode_span or st.span)
+                mode = self._guard(opt.anchor_mode, node, "anchor") or mode
+            self.anchor_at[id(st)] = mode
+
     def _motifs(self) -> None:
         defs = self._of(ast.Motif)
         for st in defs:
@@ -271,11 +284,15 @@ class _ScoreResolver:
                 self.errors.append(f.fail(f"motif {st.name!r} is defined twice", st))
             self.motifs[st.name] = ()
         for st in defs:
+            # A motif's notes keep the anchor in force where the motif is written.
+            self.anchor = self.anchor_at.get(id(st), "start")
             self.motifs[st.name] = self.block(st.body, top=False, prev=None)
 
     def block(self, statements, top: bool, prev) -> tuple:
         out = []
         for st in statements:
+            if top:
+                self.anchor = self.anchor_at.get(id(st), self.anchor)
             event = self._guard(self.event, st, top, prev)
             if isinstance(st, ast.Note) and isinstance(event, tuple):
                 prev = event[1]
@@ -319,7 +336,8 @@ class _ScoreResolver:
         physics = tuple(a for k, a in args.items() if k not in NOTE_KEYS)
         errors: list = []
         spec = s.override(spec, physics, self.ctx, errors, NOTE_KEYS) if physics else spec
-        note = self._note_options(RNote(when, stroke, spec, span=st.span), options, errors)
+        note = RNote(when, stroke, spec, anchor=self.anchor, span=st.span)
+        note = self._note_options(note, options, errors)
         self.errors.extend(errors)
         return note, (stroke, args)
 
