@@ -12,6 +12,7 @@ import pyloudnorm
 import pytest
 import soundfile as sf
 
+from drumc import library
 from drumc.errors import DrumcError
 from drumc.listen.analyze import analyze
 from drumc.listen.export import export
@@ -189,7 +190,6 @@ def test_rendered_onsets_side_takes_the_partners_length(tmp_path):
 
 
 def test_library_stroke_side(tmp_path):
-    library = pytest.importorskip("drumc.library")
     make_recordings(tmp_path, 1)
     body = (
         '[[pair]]\nid = "x"\nstroke_type = "g"\nhuman = "h0.wav"\n'

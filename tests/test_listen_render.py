@@ -5,14 +5,13 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
+from drumc import library
 from drumc.errors import DrumcError
 from drumc.listen.plan import Source
 from drumc.listen.render import impacts, render_source
 
 
 def test_score_note_plays_the_library_stroke(tmp_path):
-    library = pytest.importorskip("drumc.library")
-    pytest.importorskip("drumc.frontend")
     score = tmp_path / "s.drum"
     score.write_text('orchestra "rdp"\ni 0s single\ni 1s gravity_mf\n')
     times, speeds = impacts(Source("score", score, note=1))
@@ -23,7 +22,6 @@ def test_score_note_plays_the_library_stroke(tmp_path):
 
 
 def test_missing_score_note(tmp_path):
-    pytest.importorskip("drumc.frontend")
     score = tmp_path / "s.drum"
     score.write_text('orchestra "rdp"\ni 0s single\n')
     with pytest.raises(DrumcError, match="has no note 4"):
@@ -46,7 +44,7 @@ def test_rendered_length_defaults_to_last_impact_plus_tail(tmp_path):
     assert render_source(Source("onsets", hits, duration=0.5), 8000, 2.0).shape == (4000,)
 
 
-def test_unknown_library_stroke_lists_the_names():
-    pytest.importorskip("drumc.library")
-    with pytest.raises(DrumcError, match="known: .*gravity_mf"):
+def test_unknown_library_stroke_suggests_the_closest_names():
+    with pytest.raises(DrumcError, match="unknown stroke 'gravity_fff'") as info:
         impacts(Source("stroke", name="gravity_fff"))
+    assert "did you mean gravity_f, gravity_mf" in info.value.format()

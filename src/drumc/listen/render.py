@@ -7,7 +7,10 @@ import warnings
 
 import numpy as np
 
+from .. import library
+from ..compiler import compile_file
 from ..errors import DrumcError
+from ..render.audio import render_onsets
 from .plan import Source
 from .tables import read_table
 
@@ -36,8 +39,6 @@ def render_source(source: Source, sample_rate: int, duration: float | None) -> n
     length = source.duration or duration
     if length is None:
         length = (float(times.max()) if len(times) else 0.0) + TAIL_SECONDS
-    from ..render.audio import render_onsets
-
     with warnings.catch_warnings():
         # Loudness matching rescales the stimulus afterwards; the peak is checked then.
         warnings.simplefilter("ignore")
@@ -64,20 +65,7 @@ def impacts(source: Source) -> tuple[np.ndarray, np.ndarray]:
 
 
 def _stroke_impacts(name: str):
-    try:
-        from .. import library
-    except ImportError as exc:
-        raise DrumcError(
-            f"library strokes need drumc.library, which failed to import ({exc})",
-            hint="use an onsets CSV (drumc stroke ... writes one) meanwhile",
-        ) from None
-
-    spec = library.rdp_strokes().get(name)
-    if spec is None:
-        raise DrumcError(
-            f"no library stroke {name!r}; known: {', '.join(sorted(library.rdp_strokes()))}"
-        )
-    result = library.simulate(spec)
+    result = library.simulate(library.stroke(name))
     return np.asarray(result.impact_times, float), np.asarray(result.impact_speeds, float)
 
 
@@ -96,8 +84,6 @@ def _csv_impacts(path):
 
 
 def _score_impacts(path, note: int):
-    from ..compiler import compile_file
-
     stream = compile_file(path)
     hits = [o for o in stream.onsets if o.note == note]
     starts = [m.time for m in stream.markers if m.kind == "note" and m.note == note]
