@@ -11,6 +11,7 @@ import os
 from dataclasses import dataclass
 
 from .assemble import Assembly, assemble
+from .frontend import load_program
 from .program import Program
 from .realize import Phrase, Simulator, realize
 from .safety import Verdict, verify
@@ -41,13 +42,6 @@ def compile_program_full(program: Program, simulate: Simulator | None = None) ->
 def compile_program(program: Program, simulate: Simulator | None = None) -> MotorStream:
     """The verified motor stream of a placed program."""
     return compile_program_full(program, simulate).stream
-
-
-def load_program(path: str | os.PathLike) -> Program:
-    """parse → resolve → place (the language stages, ``drumc.frontend``)."""
-    from .frontend import load_program as frontend_load
-
-    return frontend_load(path)
 
 
 def compile_file_full(path: str | os.PathLike) -> Compilation:

@@ -13,7 +13,7 @@ import math
 from collections.abc import Callable
 from dataclasses import dataclass
 
-from . import transforms
+from . import library, transforms
 from .errors import DrumcError, SourceError, raise_collected
 from .physics.spec import StrokeResult, StrokeSpec
 from .program import PlacedNote, Program
@@ -39,8 +39,6 @@ class Phrase:
 
 def default_simulator() -> Simulator:
     """The engine's cached simulator (``drumc.library.simulate``)."""
-    from . import library
-
     return library.simulate
 
 
