@@ -11,6 +11,7 @@ import os
 from pathlib import Path
 
 from .. import library
+from ..compiler import compile_file_full
 from ..errors import ParameterError
 from ..render import plot
 
@@ -75,8 +76,6 @@ def note_window(compilation, first: int, last: int) -> tuple[float, float]:
 
 
 def _plot_score(args, output: Path) -> Path:
-    from ..compiler import compile_file_full
-
     compilation = compile_file_full(args.target)
     start, end = args.start, args.end
     if args.notes:
@@ -86,7 +85,7 @@ def _plot_score(args, output: Path) -> Path:
     return plot.plot_stream(
         compilation.stream,
         output,
-        grip=plot.compilation_grip(compilation),
+        grip=compilation.stream.grip,
         start=start,
         end=end,
         floor=compilation.assembly.floor,

@@ -204,18 +204,6 @@ def plot_stream(
     return save_figure(fig, path)
 
 
-def compilation_grip(compilation) -> np.ndarray:
-    """The thumb acceleration along a compiled stream, (n,) m/s² (0 outside notes)."""
-    stream = compilation.stream
-    grip = np.zeros(len(stream.angles))
-    phrases = {p.note.index: p for p in compilation.phrases}
-    for seg in compilation.assembly.segments:
-        if seg.kind == "note" and seg.note in phrases:
-            source = phrases[seg.note].result.grip[: seg.stop - seg.start]
-            grip[seg.start : seg.start + len(source)] = source
-    return grip
-
-
 @register("plot", ".png", "plot of the angle with impacts and note starts (PNG)", extra="plot")
 def write(stream: MotorStream, path, options: dict) -> None:
     # A MotorStream carries no drumhead angle: impacts are marked on the curve.
