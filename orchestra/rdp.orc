@@ -9,7 +9,10 @@ stick miniball  length=0.39m pivot=0.27m com=0.075m thumb=1cm mass=37.3g
 drum  snare     height=7cm restitution=0.86
 
 ; The RDP's controller: 1 kHz position commands on a 12-bit encoder scale.
-controller rdp  rate=1000Hz counts_per_rev=4096 zero=2048 integer \
+; direction=1: a positive angle (the stick lifted) is a count above zero.  The
+; thesis does not give the axis sign; check it on the arm before it plays, and
+; give direction=-1 if the motor counts the other way.
+controller rdp  rate=1000Hz counts_per_rev=4096 zero=2048 direction=1 integer \
                 min_angle=head max_angle=1.2rad max_speed=60rad/s max_accel=5000rad/s²
 
 ; One hit: dropped from level, restored right after the first impact (454 samples).

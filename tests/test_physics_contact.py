@@ -4,6 +4,8 @@ import numpy as np
 import pytest
 from scipy.integrate import solve_ivp
 
+from drumc.errors import ParameterError
+
 from drumc.physics.engine import simulate
 from drumc.physics.profiles import Constant, Curve, Pulse
 from drumc.physics.spec import BounceStroke
@@ -71,21 +73,21 @@ def test_lift_off_time_located_on_a_grip_ramp():
     np.testing.assert_allclose(result.angles[-len(ts) :], ref, atol=1e-8)
 
 
-@pytest.mark.parametrize("c", [0.3, 0.86, 1.0])
-def test_start_on_the_head_moving_down_is_an_impact_at_once(c):
+@pytest.mark.parametrize("omega0", [-3.0, -1e-6])
+def test_start_on_the_head_moving_down_is_refused(omega0):
+    # A stick resting on the head cannot be moving into it: an "impact at t = 0"
+    # would report a hit no motion produced (and hide the motor's jump from rest).
     floor = -np.arcsin(0.07 / 0.27)
-    spec = BounceStroke(
-        theta0=floor,
-        omega0=-3.0,
-        drum=Drum(0.07, c),
-        restore=None,
-        grip=Constant(0.0),
-        length_samples=500,
-    )
-    result = simulate(spec)
-    assert result.impact_times[0] == 0.0
-    assert result.impact_speeds[0] == 3.0
-    assert result.info["rebound_speeds"][0] == pytest.approx(3.0 * c, rel=1e-15)
+    spec = BounceStroke(theta0=floor, omega0=omega0, restore=None, length_samples=500)
+    with pytest.raises(ParameterError, match="starts on the drumhead .* moving into it"):
+        simulate(spec)
+
+
+def test_start_on_the_head_at_rest_or_lifting_is_fine():
+    floor = -np.arcsin(0.07 / 0.27)
+    for omega0 in (0.0, 2.0):
+        result = simulate(BounceStroke(theta0=floor, omega0=omega0, length_samples=1500))
+        assert result.angles.min() >= floor
 
 
 def test_a_microsecond_kick_lifts_the_resting_stick_and_it_lands_again():

@@ -52,6 +52,7 @@ from .program import PlacedRest, Program
 from .realize import Phrase
 from .sources import gc_paused
 from .stream import Controller, Marker, MotorStream, Onset
+from .transforms import rebound_speeds, restitution
 
 PREP_PREFERRED_S = 0.25  # an unhurried preparation, when the gap allows it
 MIN_JERK_PEAK_SPEED = 1.875  # max s'(u) of the minimum-jerk curve
@@ -77,7 +78,8 @@ class Segment:
 class Assembly:
     """The stream plus what safety needs to blame the right score line.
 
-    floor: the drumhead angle (highest finite floor of the phrases), rad.
+    floor: the drumhead angle, rad: the orchestra's (``Program.head``), or a
+    phrase's if one strikes a higher head (a per-note override of the drum).
     """
 
     stream: MotorStream
@@ -138,8 +140,8 @@ def _assemble(phrases: tuple[Phrase, ...], program: Program) -> Assembly:
         )
     items, errors = _resolve_overlaps(items, rate)
     errors = early + errors
-    floors = [p.result.floor for p in phrases if math.isfinite(p.result.floor)]
-    return _Builder(program, errors).run(items, max(floors) if floors else -math.inf)
+    floor = max([program.head] + [p.result.floor for p in phrases])
+    return _Builder(program, errors).run(items, floor)
 
 
 def stroke_begin(phrase: Phrase) -> float:
@@ -154,6 +156,11 @@ def _items(phrases, rests, rate: int, errors: list[DrumcError]) -> list[_Item]:
     """Notes and rests on the sample grid; a stroke beginning before t = 0 goes to ``errors``."""
     items = []
     for ph in phrases:
+        if ph.result.rate != rate:
+            raise DrumcError(
+                f"'{ph.note.stroke}' was realized at {ph.result.rate} Hz for a "
+                f"{rate} Hz stream (realize samples every stroke at the controller rate)"
+            )
         begin = stroke_begin(ph)
         if begin < -EARLY_TOLERANCE_S:
             errors.append(_early_error(ph, begin))
@@ -262,7 +269,7 @@ class _Builder:
         self.markers: list[Marker] = []
         self.errors = errors
         # Keyed by id(); the result is stored alongside so the id stays valid.
-        self.impact_lists: dict[int, tuple[object, list[tuple[float, float]]]] = {}
+        self.impact_lists: dict[int, tuple[object, list[tuple[float, float, float]]]] = {}
         self.pos = 0
         self.angle = program.rest_angle
         self.free_from = 0  # earliest sample a preparation may start
@@ -381,21 +388,23 @@ class _Builder:
         length = item.stop - item.start
         t0 = item.start / self.rate
         self.markers.append(Marker(t0, note.stroke, "note", note.index, note.span))
-        for t, v in self._impacts(result):
+        c = restitution(result)
+        for t, v, up in self._impacts(result):
             if t >= length / self.rate:
                 break
-            self.onsets.append(Onset(t0 + t, v, note.index, note.stroke, note.span))
+            self.onsets.append(Onset(t0 + t, v, note.index, note.stroke, note.span, up, c))
         self._append(
             result.angles[:length], "note", note.stroke, note.span, note.index, result.grip[:length]
         )
         self.owner = (note.stroke, note.span)
 
-    def _impacts(self, result) -> list[tuple[float, float]]:
-        """(time, speed) pairs of a phrase as floats, converted once per distinct phrase."""
+    def _impacts(self, result) -> list[tuple[float, float, float]]:
+        """(time, speed, rebound) of a phrase's impacts as floats, once per distinct phrase."""
         key = id(result)
         if key not in self.impact_lists:
-            pairs = zip(result.impact_times.tolist(), result.impact_speeds.tolist(), strict=True)
-            self.impact_lists[key] = (result, list(pairs))
+            columns = (result.impact_times, result.impact_speeds, rebound_speeds(result))
+            triples = zip(*(c.tolist() for c in columns), strict=True)
+            self.impact_lists[key] = (result, list(triples))
         return self.impact_lists[key][1]
 
     @staticmethod
@@ -425,5 +434,6 @@ class _Builder:
             tempo_map=self.program.tempo_map,
             source=self.program.source,
             grip=grip,
+            head=floor,
         )
         return Assembly(stream, tuple(self.segments), floor)

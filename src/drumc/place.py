@@ -17,12 +17,14 @@ body ``count`` times, each pass starting where the last one ended (or every
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 
 from .errors import DrumcError, SourceError, in_source_order, raise_collected
 from .lang.options import MAX_STRETCH
 from .lang.score import ResolvedScore, RNote, RPlay, RRepeat, RRest, When
 from .program import PlacedNote, PlacedRest, Program
+from .transforms import drumhead
 
 MAX_SECONDS = 4 * 3600.0  # a score longer than four hours is a mistake, not a piece
 
@@ -69,7 +71,13 @@ def place(score: ResolvedScore) -> Program:
         score.controller,
         score.tempo_map,
         score.home,
+        orchestra_head(score),
     )
+
+
+def orchestra_head(score: ResolvedScore) -> float:
+    """The highest drumhead angle among the orchestra's strokes: the stream's floor."""
+    return max(map(drumhead, score.orchestra.strokes.values()), default=-math.inf)
 
 
 class _Placer:

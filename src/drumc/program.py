@@ -6,6 +6,7 @@ the compiler stages (realize → assemble → verify).
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass, field
 
 from .errors import Span
@@ -60,3 +61,6 @@ class Program:
     controller: Controller
     tempo_map: object  # drumc.timing.TempoMap
     rest_angle: float = 0.0  # where the stick waits before the first note and between notes
+    # The drumhead angle of the orchestra's drum (rad): the floor of the whole
+    # stream, whatever strokes the score plays (−inf: the orchestra has no head).
+    head: float = -math.inf

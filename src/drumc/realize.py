@@ -9,6 +9,7 @@ score of 100 000 notes over 17 strokes does 17 simulations.
 
 from __future__ import annotations
 
+import dataclasses
 import math
 from collections.abc import Callable
 from dataclasses import dataclass
@@ -49,6 +50,7 @@ def realize(program: Program, simulate: Simulator | None = None) -> tuple[Phrase
     collected and raised together, each at its note's span.
     """
     simulate = simulate or default_simulator()
+    rate = program.controller.rate
     simulated: dict[StrokeSpec, StrokeResult] = {}
     transformed: dict[tuple, StrokeResult] = {}
     # Hashing a spec walks its profiles; notes of one stroke share the spec
@@ -59,7 +61,8 @@ def realize(program: Program, simulate: Simulator | None = None) -> tuple[Phrase
         fast = (id(note.spec), note.stretch, note.range, note.reverse)
         try:
             if fast not in by_id:
-                by_id[fast] = (note.spec, _variant(note, simulate, simulated, transformed))
+                spec = at_rate(note.spec, rate)
+                by_id[fast] = (note.spec, _variant(note, spec, simulate, simulated, transformed))
             phrases.append(Phrase(note, by_id[fast][1]))
         except DrumcError as error:
             errors.append(_at_note(error, note))
@@ -67,13 +70,28 @@ def realize(program: Program, simulate: Simulator | None = None) -> tuple[Phrase
     return tuple(phrases)
 
 
-def _variant(note: PlacedNote, simulate: Simulator, simulated: dict, transformed: dict):
-    """The transformed stroke of ``note``: each spec simulated once, each variant made once."""
-    key = (note.spec, note.stretch, note.range, note.reverse)
+def at_rate(spec: StrokeSpec, rate: int) -> StrokeSpec:
+    """``spec`` sampled at ``rate`` Hz for the same duration (the engine is continuous).
+
+    A stroke's ``length`` is counted at its own rate; the stream plays at the
+    controller's, so the physics is sampled there rather than its samples
+    replayed at another speed.
+    """
+    if spec.rate == rate:
+        return spec
+    length = max(2, round(spec.length_samples * rate / spec.rate))
+    return dataclasses.replace(spec, rate=rate, length_samples=length)
+
+
+def _variant(
+    note: PlacedNote, spec: StrokeSpec, simulate: Simulator, simulated: dict, transformed: dict
+):
+    """The transformed stroke of ``note`` (its ``spec`` at the stream's rate), each made once."""
+    key = (spec, note.stretch, note.range, note.reverse)
     if key not in transformed:
-        if note.spec not in simulated:
-            simulated[note.spec] = simulate(note.spec)
-        transformed[key] = transform(note, simulated[note.spec])
+        if spec not in simulated:
+            simulated[spec] = simulate(spec)
+        transformed[key] = transform(note, simulated[spec])
     return transformed[key]
 
 

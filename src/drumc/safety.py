@@ -3,19 +3,33 @@
 Checks, on the assembled samples at the controller rate:
 
 floor
-    no sample below the drumhead angle (the highest floor of the score's
-    strokes); the stick cannot go through the head.
+    no sample below the drumhead angle (the orchestra's drum, ``Program.head``,
+    whatever strokes the score plays); the stick cannot go through the head.
 limits
     every sample within the controller's ``min_angle``..``max_angle``.
 speed
-    |Δθ| · rate ≤ ``max_speed`` between every pair of samples.
+    |Δθ| · rate ≤ ``max_speed`` between every pair of samples, and at every
+    impact the exact speed the stick arrives with and leaves with.
 jump
     the same bound where two pieces of the stream join (a note, a rest, a
     preparation): a step there means the pieces do not meet.
 accel
-    |second difference| · rate² ≤ ``max_accel``, except on the three samples
-    around each impact: there the drumhead, not the motor, reverses the
-    stick, and the kink of ω_after = −c·ω_before is an impulse by design.
+    |second difference| · rate² ≤ ``max_accel`` away from impacts.  A
+    second difference whose stencil holds an impact is replaced by the
+    impact check below: the kink there is the head's rebound, not the motor.
+impact
+    at an impact the head only returns ω_after = −c·ω_before; whatever the
+    stream asks beyond that, the motor must supply within one tick:
+    |v_after + c·v_before| · rate ≤ ``max_accel``.  v_before and v_after are
+    the stream's own one-sided velocities at the impact: the secant from the
+    impact point (t_i, head) to the latest sample at least ``SECANT_GAP``
+    ticks before it (or the previous impact, if that is later; 0 before the
+    stream starts), and likewise after it.  So a reversed stroke, which
+    leaves the head 1/c times faster than it arrives, is charged
+    (1/c − c)·ω·rate, and a stroke that starts moving at an impact from a
+    stick at rest is charged the whole jump.  The secants average over at
+    most 1.25 ticks, so the figure also holds at most about 0.6 times the
+    stream's own acceleration next to the head: the check errs on the safe side.
 
 Every violation is blamed on the score item that owns the offending samples
 (a preparation belongs to the note it prepares, a hold to the item before
@@ -31,8 +45,12 @@ import numpy as np
 
 from .assemble import Assembly, Segment
 from .errors import SafetyError, in_source_order, raise_collected
+from .stream import MotorStream
 
 ANGLE_TOLERANCE = 1e-9  # rad: float round-off at the head is not a violation
+# Ticks: the one-sided secants at an impact reach at least this far, so an impact
+# just after a sample does not divide a rounding error by a tiny time.
+SECANT_GAP = 0.25
 LIMIT_TOLERANCE = 1e-9  # relative slack on speed and acceleration bounds
 MAX_REPORTED = 100  # violations listed in full; the rest are counted
 
@@ -44,8 +62,9 @@ class Verdict:
     floor: float
     lowest: float
     highest: float
-    peak_speed: float
-    peak_accel: float
+    peak_speed: float  # rad/s, sampled and at impacts
+    peak_accel: float  # rad/s², away from impacts
+    peak_impact_accel: float  # rad/s², the motor's share at impacts
     max_speed: float
     max_accel: float
     errors: tuple[SafetyError, ...]
@@ -60,7 +79,8 @@ class Verdict:
         return (
             f"{head}: angles {self.lowest:.4f}..{self.highest:.4f} rad{floor}, "
             f"peak speed {self.peak_speed:.1f} of {self.max_speed:g} rad/s, "
-            f"peak accel {self.peak_accel:.0f} of {self.max_accel:g} rad/s² away from impacts"
+            f"peak accel {self.peak_accel:.0f} of {self.max_accel:g} rad/s² away from impacts, "
+            f"{self.peak_impact_accel:.0f} at impacts (beyond the head's rebound)"
         )
 
 
@@ -69,7 +89,7 @@ def check(assembly: Assembly) -> Verdict:
     stream, c = assembly.stream, assembly.stream.controller
     theta = stream.angles
     if len(theta) == 0:
-        return Verdict(assembly.floor, 0.0, 0.0, 0.0, 0.0, c.max_speed, c.max_accel, ())
+        return Verdict(assembly.floor, 0.0, 0.0, 0.0, 0.0, 0.0, c.max_speed, c.max_accel, ())
     starts = np.array([s.start for s in assembly.segments], dtype=int)
     speed, accel = _finite_differences(theta, c.rate)
     accel[_near_impacts(stream, len(accel))] = 0.0
@@ -89,12 +109,16 @@ def check(assembly: Assembly) -> Verdict:
     report.bound(too_fast & joins, speed, 1, "jump", c.max_speed)
     report.bound(too_fast & ~joins, speed, 1, "speed", c.max_speed)
     report.bound(accel > c.max_accel * (1 + LIMIT_TOLERANCE), accel, 1, "accel", c.max_accel)
+    impact_speed, impact_accel = _impact_figures(stream, assembly.floor)
+    report.impacts(impact_speed, "speed", c.max_speed)
+    report.impacts(impact_accel, "accel", c.max_accel)
     return Verdict(
         assembly.floor,
         float(theta.min()),
         float(theta.max()),
-        float(speed.max(initial=0.0)),
+        max(float(speed.max(initial=0.0)), float(impact_speed.max(initial=0.0))),
         float(accel.max(initial=0.0)),
+        float(impact_accel.max(initial=0.0)),
         c.max_speed,
         c.max_accel,
         report.collected(),
@@ -119,6 +143,52 @@ def _finite_differences(theta: np.ndarray, rate: int) -> tuple[np.ndarray, np.nd
     return velocity, accel
 
 
+def _impact_figures(stream: MotorStream, head: float) -> tuple[np.ndarray, np.ndarray]:
+    """Per onset (k,): the exact speed at the head (arriving or leaving, rad/s)
+    and the motor's share of the reversal (rad/s², see the module doc)."""
+    onsets = stream.onsets
+    if not onsets or not math.isfinite(head):
+        return np.zeros(len(onsets)), np.zeros(len(onsets))
+    t = np.array([o.time for o in onsets])
+    arrive = np.array([o.speed for o in onsets])
+    leave = np.array([o.rebound or 0.0 for o in onsets])
+    c = np.array([o.restitution for o in onsets])
+    v_before, v_after = impact_velocities(stream.angles, t, head, stream.rate)
+    share = np.abs(v_after + c * v_before) * stream.rate
+    return np.maximum(arrive, leave), share
+
+
+def impact_velocities(
+    theta: np.ndarray, times: np.ndarray, head: float, rate: int
+) -> tuple[np.ndarray, np.ndarray]:
+    """The stream's one-sided velocities (k,) rad/s just before and after each impact.
+
+    ``times`` (k,) s, increasing.  Each is the secant between the impact point
+    (t, head) and the nearest knot at least ``SECANT_GAP`` ticks away on its
+    side: a sample, or a neighbouring impact (at the head) if that is nearer.
+    Before the first sample and after the last the arm is at rest (0).
+    """
+    n, dt = len(theta), 1.0 / rate
+    prev_hit = np.concatenate([[-np.inf], times[:-1]])
+    next_hit = np.concatenate([times[1:], [np.inf]])
+    before = np.floor((times - SECANT_GAP * dt) * rate).astype(np.int64)
+    after = np.ceil((times + SECANT_GAP * dt) * rate).astype(np.int64)
+    v_before = _secant(theta, times, head, before, prev_hit, dt, valid=before >= 0)
+    v_after = _secant(theta, times, head, after, next_hit, dt, valid=after < n)
+    return v_before, v_after
+
+
+def _secant(theta, times, head, sample, hit, dt, valid) -> np.ndarray:
+    """(θ_knot − head)/(t_knot − t) per impact, the knot being ``sample`` or ``hit``."""
+    t_sample = sample * dt
+    use_hit = np.abs(hit - times) < np.abs(t_sample - times)
+    knot_t = np.where(use_hit, hit, t_sample)
+    knot_theta = np.where(use_hit, head, theta[np.clip(sample, 0, len(theta) - 1)])
+    with np.errstate(divide="ignore", invalid="ignore"):
+        v = (knot_theta - head) / (knot_t - times)
+    return np.where(valid | use_hit, np.nan_to_num(v, nan=0.0, posinf=0.0, neginf=0.0), 0.0)
+
+
 def _owner_of(starts: np.ndarray, samples: np.ndarray) -> np.ndarray:
     """Index of the segment owning each sample index in ``samples``."""
     return np.searchsorted(starts, samples, side="right") - 1
@@ -141,6 +211,7 @@ class _Reporter:
 
     def __init__(self, assembly: Assembly, starts: np.ndarray):
         self.segments = assembly.segments
+        self.onsets = assembly.stream.onsets
         self.rate = assembly.stream.rate
         self.starts = starts
         self.n = len(assembly.stream.angles)
@@ -199,6 +270,28 @@ class _Reporter:
             if key not in worst or sign * values[i] > sign * values[worst[key][1]]:
                 worst[key] = (seg, i)
         return list(worst.values())
+
+    def impacts(self, values: np.ndarray, what: str, bound: float) -> None:
+        """One error per note for its worst impact beyond ``bound``."""
+        worst: dict[int, int] = {}
+        for i in np.flatnonzero(values > bound * (1 + LIMIT_TOLERANCE)).tolist():
+            note = self.onsets[i].note
+            if note not in worst or values[i] > values[worst[note]]:
+                worst[note] = i
+        for i in worst.values():
+            o = self.onsets[i]
+            if what == "speed":
+                text = (
+                    f"strikes the head at {values[i]:.1f} rad/s at {o.time:.3f} s (arriving "
+                    f"or rebounding), faster than the controller's max_speed {bound:g} rad/s"
+                )
+            else:
+                text = (
+                    f"asks the motor for {values[i]:.0f} rad/s² at its impact at {o.time:.3f} s, "
+                    f"beyond what the head's rebound (c = {o.restitution:g}) gives and beyond "
+                    f"the controller's max_accel {bound:g} rad/s²"
+                )
+            self.errors.append(SafetyError(f"'{o.stroke}' {text}", o.span))
 
     def collected(self) -> tuple[SafetyError, ...]:
         """The errors, capped at MAX_REPORTED so a broken long score stays readable."""

@@ -16,8 +16,8 @@ class Controller:
 
     command = zero + direction · angle · counts_per_rad  (rounded if integer).
     Joint limits ``min_angle``/``max_angle`` in rad; ``max_speed`` rad/s;
-    ``max_accel`` rad/s² (checked away from impacts, where the head reverses
-    the stick, not the motor).
+    ``max_accel`` rad/s² (away from impacts; at an impact only the part of
+    the reversal the drumhead supplies, −c·ω, is exempt: see ``drumc.safety``).
     """
 
     rate: int = 1000
@@ -34,13 +34,20 @@ class Controller:
 
 @dataclass(frozen=True, slots=True)
 class Onset:
-    """One impact on the drumhead."""
+    """One impact on the drumhead.
+
+    ``rebound`` is the speed the stick leaves the head with in the stroke's
+    own physics (c·speed for a plain bounce, speed/c for a reversed one, 0 if
+    it came to rest), None when unknown; ``restitution`` is the head's c.
+    """
 
     time: float  # s from the start of the stream, sub-sample precision
     speed: float  # rad/s, positive
     note: int  # index of the note that produced it
     stroke: str
     span: Span | None = field(default=None, compare=False)
+    rebound: float | None = None  # rad/s, positive
+    restitution: float = 1.0
 
 
 @dataclass(frozen=True, slots=True)
@@ -60,6 +67,7 @@ class MotorStream:
 
     grip: (n,) m/s², the thumb acceleration the strokes were simulated with
     (zero during holds and preparations), for plots; None if unknown.
+    head: rad, the drumhead angle no sample may go below (−inf if none).
     """
 
     name: str
@@ -70,6 +78,7 @@ class MotorStream:
     tempo_map: object | None = None  # drumc.timing.TempoMap
     source: str | None = None
     grip: np.ndarray | None = None
+    head: float = -math.inf
 
     @property
     def rate(self) -> int:

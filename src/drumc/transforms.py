@@ -22,7 +22,7 @@ from dataclasses import replace
 import numpy as np
 
 from .errors import ParameterError
-from .physics.spec import BounceStroke, OscillatorStroke, StrokeResult
+from .physics.spec import BounceStroke, OscillatorStroke, StrokeResult, StrokeSpec
 
 # The language's documented range (lang/REFERENCE.md); beyond it a stroke becomes a
 # single sample or an hours-long crawl.
@@ -202,6 +202,15 @@ def restitution(result: StrokeResult) -> float:
     if isinstance(spec, OscillatorStroke):
         return spec.restitution
     return 1.0
+
+
+def drumhead(spec: StrokeSpec) -> float:
+    """The drumhead angle a stroke of ``spec`` strikes, rad (−inf if it has none)."""
+    if isinstance(spec, BounceStroke):
+        return spec.drum.theta_max(spec.stick)
+    if isinstance(spec, OscillatorStroke) and spec.constraint is not None:
+        return spec.constraint if spec.constraint_side == "lower" else -math.inf
+    return -math.inf
 
 
 def rebound_speeds(result: StrokeResult) -> np.ndarray:

@@ -48,6 +48,8 @@ from .validate import check_common, check_profiles
 # sample, so the stroke still ends on a short hold at the target (a stretched
 # copy's last sample then still lands on the target exactly).
 WAIT_END_HOLD = 0.01
+# rad: a start this close to the head is in contact with it (float round-off of `head`).
+CONTACT_TOLERANCE = 1e-9
 
 
 def make_rhs_factory(spec: BounceStroke):
@@ -85,6 +87,13 @@ def validate(spec: BounceStroke, floor: float) -> None:
         raise ParameterError(
             f"theta0 must be >= the drumhead angle theta_max = {floor:.4f} rad, "
             f"got {spec.theta0:g} rad"
+        )
+    if spec.theta0 - floor <= CONTACT_TOLERANCE and spec.omega0 < 0:
+        raise ParameterError(
+            f"the stroke starts on the drumhead (theta0 {spec.theta0:.4f} rad) moving into it "
+            f"at omega0 = {spec.omega0:g} rad/s: a stick in contact with the head cannot move "
+            "further down",
+            hint="give omega0 >= 0, or start the stroke above the head",
         )
     if spec.rest_threshold <= 0:
         raise ParameterError(f"rest_threshold must be > 0 rad/s, got {spec.rest_threshold:g}")
