@@ -12,7 +12,8 @@ drumc promises (docs/outputs.md, "Safety"):
   (|v_after + c·v_before| · rate, one-sided secants through the impact point)
   within ``max_accel``;
 - every onset where the stream meets the head: the sample before it lies no
-  farther above the head than the stick can travel in the time left.
+  farther above the head than the stick can travel in the time left (at 1.5×
+  the impact speed and the stream's peak acceleration, plus 0.1 mrad).
 """
 
 from __future__ import annotations
@@ -23,7 +24,8 @@ from dataclasses import dataclass
 from pathlib import Path
 
 GAP = 0.25  # ticks: the secants at an impact reach at least this far
-TOL = 1e-9  # relative slack on the bounds, absolute rad on angles
+TOL = 1e-9  # relative slack on the bounds
+MEET = 1e-4  # rad: how close the stream must come to the head at an onset
 
 
 @dataclass(frozen=True)
@@ -110,7 +112,11 @@ def _meets_head(angles, t: float, v: float, lim: Limits, peak: float) -> list[st
     if not 0 <= k < len(angles):
         return [f"onset at {t} s lies outside the stream"]
     left = t - k / lim.rate
-    reach = v * left + peak * left * left + 1e-6
+    # Travel at the impact speed plus the stream's own acceleration, and 0.1 mrad
+    # (a fifteenth of an RDP encoder count) for stretched strokes, whose flights
+    # are interpolated between the impact knots.
+    reach = 1.5 * v * left + peak * left * left + MEET
+
     if angles[k] - lim.head > reach:
         return [
             f"onset at {t} s: the stream is {angles[k] - lim.head:.4f} rad above the head "

@@ -14,6 +14,8 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+from hypothesis import HealthCheck, given, settings
+from hypothesis import strategies as st
 from recheck import Limits, problems, read
 
 from drumc.commands.build import available_outputs, write_all
@@ -205,3 +207,39 @@ def test_the_cli_refuses_an_unsafe_stream_with_exit_2_and_writes_nothing(tmp_pat
     assert run.returncode == 2 and "Traceback" not in run.stderr
     assert "asks the motor for" in run.stderr
     assert not (tmp_path / "out").exists()
+
+
+# ---------------------------------------------------------------- the promise, as a property
+
+STROKES = ["single", "gravity_pp", "gravity_f", "l2h_mf", "h2l_p", "constant", "pulse", "prep"]
+
+
+@st.composite
+def pieces(draw):
+    rate = draw(st.sampled_from([100, 200, 500, 1000, 2000, 4000, 10000]))
+    lines, start = [], 0.2
+    for _ in range(draw(st.integers(1, 3))):
+        stroke = draw(st.sampled_from(STROKES))
+        stretch = draw(st.floats(0.2, 2.0))
+        options = f" stretch={stretch:.3f}"
+        if draw(st.booleans()):
+            options += " reverse"
+        if stroke != "prep" and draw(st.booleans()):
+            options += f" range=head..{draw(st.floats(0.1, 1.1)):.3f}rad"
+        lines.append(f"i {start:.3f}s {stroke}{options}\n")
+        start += 5.0 * stretch + 0.5
+    return rate, "".join(lines)
+
+
+@settings(max_examples=25, deadline=None, suppress_health_check=[HealthCheck.function_scoped_fixture])
+@given(pieces())
+def test_whatever_the_verdict_accepts_the_recheck_accepts(tmp_path_factory, piece):
+    rate, body = piece
+    folder = tmp_path_factory.mktemp("piece")
+    orchestra(folder, rate=rate)
+    path = score(folder, body)
+    try:
+        compilation, (angles, onsets) = built(path, folder)
+    except DrumcError:
+        return  # refused: nothing written, nothing to re-check
+    assert problems(angles, onsets, limits_of(compilation)) == []

@@ -85,6 +85,34 @@ class MotorStream:
         return self.controller.rate
 
     @property
+    def envelope(self) -> tuple[float, float]:
+        """(lowest, highest) angle any written sample may take, rad."""
+        return max(self.head, self.controller.min_angle), self.controller.max_angle
+
+    def written_angles(self, decimals: int) -> np.ndarray:
+        """The angles rounded to ``decimals`` places, never outside ``envelope``.
+
+        The nearest decimal, except where it would cross a limit: there the
+        nearest one on the safe side (a stick resting on the head is written
+        at or above the head, however its angle rounds).
+        """
+        scale = 10.0**decimals
+        low, high = self.envelope
+        return round_inside(self.angles * scale, low * scale, high * scale) / scale
+
+
+def round_inside(values: np.ndarray, low: float, high: float) -> np.ndarray:
+    """``values`` (n,) rounded to the nearest integer, but never outside [low, high].
+
+    Only values that rounding pushed across a limit move: onto the limit
+    rounded inward (ceil for ``low``, floor for ``high``).
+    """
+    q = np.rint(np.asarray(values, dtype=float))
+    lo = math.ceil(low) if math.isfinite(low) else -math.inf
+    hi = math.floor(high) if math.isfinite(high) else math.inf
+    return np.clip(q, lo, hi) if lo <= hi else q
+
+    @property
     def duration(self) -> float:
         return len(self.angles) / self.rate
 

@@ -32,10 +32,14 @@ ANGLE_BLOCK = 65536  # samples formatted per write: bounded memory, few calls
 
 
 def write_angles(stream: MotorStream, path: str, options: dict) -> None:
-    """The stream in rad, one sample per line, ``%.9f`` (byte-deterministic)."""
+    """The stream in rad, one sample per line, ``%.9f`` (byte-deterministic).
+
+    Rounded toward the safe side at the limits (``MotorStream.written_angles``).
+    """
+    angles = stream.written_angles(9)
     with open(path, "w", encoding="ascii", newline="\n") as handle:
-        for start in range(0, len(stream.angles), ANGLE_BLOCK):
-            block = stream.angles[start : start + ANGLE_BLOCK].tolist()
+        for start in range(0, len(angles), ANGLE_BLOCK):
+            block = angles[start : start + ANGLE_BLOCK].tolist()
             # One %-format per block is several times faster than np.savetxt.
             handle.write(("%.9f\n" * len(block)) % tuple(block))
 
