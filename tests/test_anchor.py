@@ -8,7 +8,7 @@ import mido
 import numpy as np
 import pytest
 
-from drumc.compiler import compile_program, compile_program_full
+from drumc.compiler import compile_program_full
 from drumc.errors import DrumcError
 from drumc.frontend import program_from_text
 from drumc.render import midi
@@ -53,7 +53,7 @@ def _note_begins(assembly) -> dict[int, int]:
 
 def _errors(text: str) -> list[DrumcError]:
     with pytest.raises(DrumcError) as info:
-        compile_program(program_from_text(text, "t.drum"))
+        compile_program_full(program_from_text(text, "t.drum"))
     return getattr(info.value, "errors", [info.value])
 
 

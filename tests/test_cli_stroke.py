@@ -120,7 +120,7 @@ def test_oscillator_from_options(tmp_path):
 
 
 BAD_OPTIONS = [
-    (["gravty_f"], "did you mean gravity_f"),
+    (["gravty_f"], "did you mean 'gravity_f'"),
     (["--restitution", "-0.86"], "magnitude"),
     (["--restitution", "1.5"], "restitution must be in (0, 1]"),
     (["--theta0", "-1"], "theta0 must be >="),

@@ -5,7 +5,7 @@ from pathlib import Path
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
-from drumc.compiler import compile_program
+from drumc.compiler import compile_program_full
 from drumc.errors import DrumcError
 from drumc.frontend import parse_orchestra, program_from_text, resolve_orchestra
 
@@ -105,7 +105,7 @@ def test_mutated_scores_raise_only_drumc_errors(case):
         return
     if len(program.notes) <= 40:
         try:
-            compile_program(program)
+            compile_program_full(program)
         except DrumcError as error:
             assert error.format()
 

@@ -47,4 +47,4 @@ def test_rendered_length_defaults_to_last_impact_plus_tail(tmp_path):
 def test_unknown_library_stroke_suggests_the_closest_names():
     with pytest.raises(DrumcError, match="unknown stroke 'gravity_fff'") as info:
         impacts(Source("stroke", name="gravity_fff"))
-    assert "did you mean gravity_f, gravity_mf" in info.value.format()
+    assert "did you mean 'gravity_f' or 'gravity_mf'" in info.value.format()

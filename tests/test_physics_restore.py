@@ -10,8 +10,13 @@ from hypothesis import strategies as st
 from drumc.errors import ParameterError
 from drumc.physics.engine import simulate
 from drumc.physics.profiles import Constant, Pulse
-from drumc.physics.restore import dips_below, overshoot_margin, quintic, rises_above, smoothstep
+from drumc.physics.restore import dips_below, overshoot_margin, quintic, smoothstep
 from drumc.physics.spec import BounceStroke, Restore, SigmoidStroke
+
+
+def rises_above(path, ceiling: float) -> bool:
+    """Whether ``path`` goes above ``ceiling`` anywhere on u in [0, 1] (beyond rounding)."""
+    return dips_below(-path, -ceiling)
 
 
 def _one_sided(angles, k, side, n=8):

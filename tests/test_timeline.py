@@ -22,10 +22,10 @@ def test_free_time_before_bar_1_shows_no_bar_and_metric_notes_show_their_beat():
 
 
 def test_with_onsets_each_note_shows_its_first_hit():
-    from drumc.compiler import compile_program
+    from drumc.compiler import compile_program_full
 
     program = program_from_text(SCORE, "t.drum")
-    stream = compile_program(program)
+    stream = compile_program_full(program).stream
     rows = format_timeline(program, stream.onsets).splitlines()
     firsts = [min(o.time for o in stream.onsets if o.note == i) for i in (0, 1)]
     assert rows[0].split()[9:11] == ["1st", "hit"]

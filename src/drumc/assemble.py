@@ -48,16 +48,15 @@ from dataclasses import dataclass
 import numpy as np
 
 from .errors import DrumcError, SourceError, Span, in_source_order, raise_collected
+from .limits import MAX_DURATION_S
+from .physics.restore import MIN_JERK_PEAK_ACCEL, MIN_JERK_PEAK_SPEED, smoothstep
 from .program import PlacedRest, Program
 from .realize import Phrase
 from .sources import gc_paused
 from .stream import Controller, Marker, MotorStream, Onset
 
 PREP_PREFERRED_S = 0.25  # an unhurried preparation, when the gap allows it
-MIN_JERK_PEAK_SPEED = 1.875  # max s'(u) of the minimum-jerk curve
-MIN_JERK_PEAK_ACCEL = 10 / math.sqrt(3)  # max |s''(u)|
 SAME_ANGLE = 1e-6  # rad: closer angles need no preparation (an encoder count is ~1.5e-3)
-MAX_DURATION_S = 4 * 3600.0  # a longer stream is surely a mistake (and ~0.1 GB)
 EARLY_TOLERANCE_S = 1e-9  # an anchored begin this close to 0 is float round-off, not early
 
 
@@ -115,7 +114,7 @@ def prep_curve(a: float, b: float, length: int) -> np.ndarray:
     Cached, since scores repeat the same moves; the array is read-only.
     """
     u = np.arange(1, length + 1) / length
-    curve = a + (b - a) * (u**3 * (10 - 15 * u + 6 * u * u))
+    curve = a + (b - a) * smoothstep(u)
     curve.flags.writeable = False
     return curve
 

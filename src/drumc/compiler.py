@@ -39,11 +39,6 @@ def compile_program_full(program: Program, simulate: Simulator | None = None) ->
     return Compilation(program, phrases, assembly, verify(assembly))
 
 
-def compile_program(program: Program, simulate: Simulator | None = None) -> MotorStream:
-    """The verified motor stream of a placed program."""
-    return compile_program_full(program, simulate).stream
-
-
 def compile_file_full(path: str | os.PathLike) -> Compilation:
     return compile_program_full(load_program(path))
 

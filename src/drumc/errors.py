@@ -7,6 +7,8 @@ lark's ``UnexpectedInput.get_context`` builds its excerpt on demand.
 
 from __future__ import annotations
 
+import difflib
+from collections.abc import Iterable
 from dataclasses import dataclass, field
 from pathlib import Path
 
@@ -93,6 +95,18 @@ class ErrorList(DrumcError):
         body = "\n".join(e.format() for e in self.errors)
         n = len(self.errors)
         return f"{body}\n{n} error{'s' if n != 1 else ''}"
+
+
+def did_you_mean(name: str, known: Iterable[str], list_all: bool = False) -> str | None:
+    """A hint naming the known names closest to ``name``.
+
+    None when nothing is close, unless ``list_all``: then the hint lists every known name.
+    """
+    known = list(known)
+    close = difflib.get_close_matches(name, known, n=3, cutoff=0.6)
+    if close:
+        return f"did you mean {' or '.join(repr(c) for c in close)}?"
+    return f"known: {', '.join(known)}" if list_all and known else None
 
 
 def in_source_order(errors: list[DrumcError], file: str | None = None) -> list[DrumcError]:

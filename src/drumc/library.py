@@ -10,13 +10,12 @@ docs/physics.md for the resulting impact speeds.
 
 from __future__ import annotations
 
-import difflib
 import functools
 from collections.abc import Iterable, Mapping
 from types import MappingProxyType
 
 from .cache import load, store
-from .errors import ParameterError
+from .errors import ParameterError, did_you_mean
 from .lang.resolve import load_orchestra
 from .physics import engine
 from .physics.spec import StrokeResult, StrokeSpec
@@ -35,8 +34,7 @@ def stroke(name: str) -> StrokeSpec:
     try:
         return strokes[name]
     except KeyError:
-        close = difflib.get_close_matches(name, strokes, n=3)
-        hint = f"did you mean {', '.join(close)}?" if close else f"known: {', '.join(strokes)}"
+        hint = did_you_mean(name, strokes, list_all=True)
         raise ParameterError(f"unknown stroke {name!r}", hint=hint) from None
 
 

@@ -19,12 +19,10 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 
-from .errors import DrumcError, SourceError, in_source_order, raise_collected
-from .lang.options import MAX_STRETCH
+from .errors import DrumcError, ParameterError, SourceError, in_source_order, raise_collected
 from .lang.score import ResolvedScore, RNote, RPlay, RRepeat, RRest, When
+from .limits import MAX_DURATION_S, MAX_STRETCH, MIN_STRETCH, check_stretch
 from .program import PlacedNote, PlacedRest, Program
-
-MAX_SECONDS = 4 * 3600.0  # a score longer than four hours is a mistake, not a piece
 
 
 @dataclass(slots=True)
@@ -106,14 +104,24 @@ class _Placer:
         unit, value = duration
         return self._after(start, unit, value) - start if unit == "b" else value
 
+    def stretch_ok(self, stretch: float, span) -> bool:
+        """Whether the stretch a ``dur=`` asks for is allowed; if not, the error is recorded."""
+        try:
+            check_stretch(stretch, "stretch")
+        except ParameterError:
+            bounds = f"[{MIN_STRETCH:g}, {MAX_STRETCH:g}]"
+            self.fail(f"dur= asks for a stretch of {stretch:g}, outside {bounds}", span)
+            return False
+        return True
+
     # ------------------------------------------------------------ layout
     def block(self, events, cur: _Cursor) -> list[_Item]:
         items: list[_Item] = []
         for ev in events:
             start = self.start(ev.when, cur)
-            if start > MAX_SECONDS:
+            if start > MAX_DURATION_S:
                 self.fail(
-                    f"this event starts at {start:.6g} s, beyond the {MAX_SECONDS / 3600:g} h "
+                    f"this event starts at {start:.6g} s, beyond the {MAX_DURATION_S / 3600:g} h "
                     "limit of a score",
                     ev.span,
                 )
@@ -130,12 +138,7 @@ class _Placer:
             natural = ev.spec.length_samples / ev.spec.rate
             if ev.dur is not None:
                 stretch = self.length(start, ev.dur) / natural
-                if not 1 / MAX_STRETCH <= stretch <= MAX_STRETCH:
-                    self.fail(
-                        f"dur= asks for a stretch of {stretch:g}, outside "
-                        f"[{1 / MAX_STRETCH:g}, {MAX_STRETCH:g}]",
-                        ev.span,
-                    )
+                if not self.stretch_ok(stretch, ev.span):
                     return []
             return [_Item(start, natural * stretch, ev, stretch, ev.reverse)]
         if isinstance(ev, RRest):
@@ -153,12 +156,7 @@ class _Placer:
         if ev.dur is not None:
             length = max((it.start + it.duration for it in items), default=start) - start
             k = self.length(start, ev.dur) / length if length > 0 else 1.0
-            if not 1 / MAX_STRETCH <= k <= MAX_STRETCH:
-                self.fail(
-                    f"dur= asks for a stretch of {k:g}, outside "
-                    f"[{1 / MAX_STRETCH:g}, {MAX_STRETCH:g}]",
-                    ev.span,
-                )
+            if not self.stretch_ok(k, ev.span):
                 return []
         for it in items:
             it.start = start + (it.start - start) * k
@@ -185,9 +183,9 @@ class _Placer:
             if nxt <= origin:
                 self.fail("a repeat body must take time (or give every=)", ev.span)
                 break
-            if nxt > MAX_SECONDS:
+            if nxt > MAX_DURATION_S:
                 self.fail(
-                    f"this repeat runs past the {MAX_SECONDS / 3600:g} h limit of a score",
+                    f"this repeat runs past the {MAX_DURATION_S / 3600:g} h limit of a score",
                     ev.span,
                 )
                 break

@@ -22,11 +22,10 @@ from dataclasses import dataclass
 import numpy as np
 
 from .errors import ParameterError
+from .limits import MAX_BPM, MAX_NUMERATOR, MIN_BPM
 
 DEFAULT_BPM = 60.0  # Csound's tempo when a score sets none
-MIN_BPM, MAX_BPM = 1.0, 1000.0
 DENOMINATORS = (1, 2, 4, 8, 16, 32, 64)
-MAX_NUMERATOR = 64
 
 
 @dataclass(frozen=True, slots=True)

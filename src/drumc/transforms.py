@@ -22,12 +22,9 @@ from dataclasses import replace
 import numpy as np
 
 from .errors import ParameterError
+from .limits import check_stretch
 from .physics.spec import BounceStroke, OscillatorStroke, StrokeResult
 
-# The language's documented range (lang/REFERENCE.md); beyond it a stroke becomes a
-# single sample or an hours-long crawl.
-MIN_STRETCH = 0.001
-MAX_STRETCH = 1000.0
 # Impacts closer than this to a sample replace that sample as the knot.
 KNOT_MERGE_S = 1e-9
 
@@ -44,18 +41,13 @@ def stretch(result: StrokeResult, factor: float) -> StrokeResult:
     Parameters
     ----------
     result : StrokeResult with angles (n,) and k impacts.
-    factor : float in [MIN_STRETCH, MAX_STRETCH].
+    factor : float in [MIN_STRETCH, MAX_STRETCH] (drumc.limits).
 
     Returns
     -------
     StrokeResult with angles (round(n·factor),), the same k impacts.
     """
-    if not (isinstance(factor, (int, float)) and math.isfinite(factor)):
-        raise ParameterError(f"stretch factor must be a finite number, got {factor!r}")
-    if not MIN_STRETCH <= factor <= MAX_STRETCH:
-        raise ParameterError(
-            f"stretch factor must be in [{MIN_STRETCH:g}, {MAX_STRETCH:g}], got {factor:g}"
-        )
+    check_stretch(factor, "stretch factor")
     if factor == 1.0:
         return result
     n = len(result.angles)

@@ -8,24 +8,16 @@ overrides in scores.
 
 from __future__ import annotations
 
-import difflib
 import math
 from dataclasses import dataclass, field
 
-from ..errors import DrumcError, ParameterError, SourceError, Span
+from ..errors import DrumcError, ParameterError, SourceError, Span, did_you_mean
+from ..limits import MAX_LENGTH_SAMPLES, MAX_RATE
 from ..physics.profiles import ZERO, Constant, Curve, Profile, Pulse, Sum
 from ..physics.spec import Restore
 from ..physics.stick import MINIBALL, SNARE
 from . import ast
 from .units import convert, convert_samples, integer
-
-MAX_LENGTH_SAMPLES = 3_600_000  # one hour at 1 kHz: a stroke longer than that is a typo
-
-
-def did_you_mean(name: str, known) -> str | None:
-    """A hint naming the closest known names, or None."""
-    close = difflib.get_close_matches(name, list(known), n=3, cutoff=0.6)
-    return f"did you mean {' or '.join(repr(c) for c in close)}?" if close else None
 
 
 def span_of(value) -> Span | None:
@@ -83,8 +75,8 @@ def samples(value, what, ctx) -> int:
 
 def rate(value, what, ctx) -> int:
     hz = quantity(value, "frequency", what, ctx)
-    if hz != int(hz) or not 1 <= hz <= 100_000:
-        raise fail(f"{what} must be a whole number of Hz in [1, 100000], got {hz:g}", value)
+    if hz != int(hz) or not 1 <= hz <= MAX_RATE:
+        raise fail(f"{what} must be a whole number of Hz in [1, {MAX_RATE}], got {hz:g}", value)
     return int(hz)
 
 
@@ -239,9 +231,3 @@ def hits(value, what, ctx) -> tuple[tuple[float, float], ...]:
             raise fail("a hit is TIME AMPLITUDE, e.g. `0.2s 0.5rad`", item)
         out.append((convert(parts[0], "time", ctx.rate), convert(parts[1], "angle")))
     return tuple(out)
-
-
-def finite(value: float, what: str, node) -> float:
-    if not math.isfinite(value):
-        raise fail(f"{what} must be finite", node)
-    return value

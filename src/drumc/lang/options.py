@@ -6,13 +6,12 @@ error names the option and its valid range.
 
 from __future__ import annotations
 
-from ..timing import MAX_BPM
+from ..errors import ParameterError, did_you_mean
+from ..limits import MAX_BPM, MAX_DURATION_S, check_stretch
 from . import ast
 from . import fields as f
 from .units import convert, time_or_beats
 
-MAX_STRETCH = 1000.0
-MAX_DURATION_S = 4 * 3600.0  # no single duration may exceed the score limit
 NOTE_KEYS = ("stretch", "dur", "range", "reverse", "anchor")
 ANCHORS = ("start", "impact")  # a note's position is where its stroke begins / first hits
 _YES = {"yes": True, "true": True, "on": True, "no": False, "false": False, "off": False}
@@ -38,9 +37,10 @@ def _stretch(arg: ast.Arg, rate: float) -> float:
     value = arg.value
     if not isinstance(value, ast.Quantity) or value.unit:
         raise f.fail("stretch is a plain factor, e.g. stretch=1.5", arg)
-    if not 1 / MAX_STRETCH <= value.value <= MAX_STRETCH:
-        raise f.fail(f"stretch must be in [{1 / MAX_STRETCH:g}, {MAX_STRETCH:g}]", arg)
-    return value.value
+    try:
+        return check_stretch(value.value, "stretch")
+    except ParameterError as error:
+        raise f.at(arg, error) from None
 
 
 def _dur(arg: ast.Arg, rate: float) -> tuple[str, float]:
@@ -77,7 +77,7 @@ def anchor_mode(value, what: str) -> str:
     """``start`` or ``impact``; anything else is an error with a did-you-mean."""
     name = value.name if isinstance(value, ast.Name) else None
     if name not in ANCHORS:
-        hint = f.did_you_mean(name, ANCHORS) if name else None
+        hint = did_you_mean(name, ANCHORS) if name else None
         raise f.fail(f"{what} must be start or impact", value, hint)
     return name
 

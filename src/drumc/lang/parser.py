@@ -7,14 +7,13 @@ span and the list of what would have been accepted there.
 
 from __future__ import annotations
 
-import difflib
 import re
 from functools import lru_cache
 
 from lark import Lark, Token, Tree
 from lark.exceptions import UnexpectedCharacters, UnexpectedInput, UnexpectedToken
 
-from ..errors import SourceError, Span
+from ..errors import SourceError, Span, did_you_mean
 from ..resources import data_dir
 from . import ast
 
@@ -143,8 +142,7 @@ def _unknown_statement(error, file: str, text: str, start: str) -> SourceError |
         return None
     word, column = match[2], len(match[1]) + 1
     span = Span(file, line, column, line, column + len(word), text=text)
-    close = difflib.get_close_matches(word, sorted(keywords), n=3, cutoff=0.6)
-    hint = f"did you mean {' or '.join(repr(c) for c in close)}?" if close else None
+    hint = did_you_mean(word, sorted(keywords))
     other = "orchestra" if start == "score" else "score"
     if word in _statement_keywords(other):
         where = "an orchestra (.orc)" if other == "orchestra" else "a score (.drum)"

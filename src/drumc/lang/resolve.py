@@ -13,7 +13,7 @@ from pathlib import Path
 
 import numpy as np
 
-from ..errors import DrumcError, ParameterError, raise_collected
+from ..errors import DrumcError, ParameterError, did_you_mean, raise_collected
 from ..physics.stick import DRUM_PRESETS, STICK_PRESETS, Drum, Stick
 from ..resources import data_dir
 from ..sources import read_text
@@ -49,9 +49,7 @@ class Orchestra:
                 )
             return next(iter(self.controllers.values()), Controller())
         if name not in self.controllers:
-            raise f.fail(
-                f"unknown controller {name!r}", node, f.did_you_mean(name, self.controllers)
-            )
+            raise f.fail(f"unknown controller {name!r}", node, did_you_mean(name, self.controllers))
         return self.controllers[name]
 
     def context(self) -> f.Context:
@@ -190,7 +188,7 @@ class _Resolver:
                     f.fail(
                         f"a {kind} has no field {key!r}",
                         arg,
-                        f.did_you_mean(key, list(keys) + ["from"]),
+                        did_you_mean(key, list(keys) + ["from"]),
                     )
                 )
                 continue
@@ -222,7 +220,7 @@ class _Resolver:
         if (kind, name) in self.declared:
             raise _Failed  # the parent's own errors are already reported
         known = set(table) | {n for k, n in self.declared if k == kind}
-        raise f.fail(f"unknown {kind} {name!r}", parent.value, f.did_you_mean(name, known))
+        raise f.fail(f"unknown {kind} {name!r}", parent.value, did_you_mean(name, known))
 
     def controller(self, st: ast.Decl) -> None:
         self._declare("controller", st.name, st)
@@ -252,7 +250,7 @@ class _Resolver:
                 raise f.fail(
                     f"model must be one of {', '.join(s.MODELS)}",
                     model_arg,
-                    f.did_you_mean(str(wanted), s.MODELS),
+                    did_you_mean(str(wanted), s.MODELS),
                 )
             if parent is not None and wanted != model:
                 raise f.fail(
@@ -356,7 +354,7 @@ def _controller_field(key: str, arg: ast.Arg, ctx: f.Context) -> dict:
     if key in ("integer", "float") and value is None:
         return {"integer": key == "integer"}
     known = list(kinds) + ["rate", "counts_per_rev", "direction", "integer", "float", "from"]
-    raise f.fail(f"a controller has no field {key!r}", arg, f.did_you_mean(key, known))
+    raise f.fail(f"a controller has no field {key!r}", arg, did_you_mean(key, known))
 
 
 def _argmap(args, errors) -> dict:
@@ -374,7 +372,7 @@ def _levels(st: ast.Family) -> tuple[str, ...]:
             raise f.fail(
                 f"unknown dynamic level {name!r}; levels are {' '.join(LEVELS)}",
                 st,
-                f.did_you_mean(name, LEVELS),
+                did_you_mean(name, LEVELS),
             )
     i, j = LEVELS.index(st.first), LEVELS.index(st.last)
     if j < i:

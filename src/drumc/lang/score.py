@@ -11,7 +11,15 @@ import re
 from dataclasses import dataclass, field, replace
 from pathlib import Path
 
-from ..errors import DrumcError, ParameterError, SourceError, in_source_order, raise_collected
+from ..errors import (
+    DrumcError,
+    ParameterError,
+    SourceError,
+    did_you_mean,
+    in_source_order,
+    raise_collected,
+)
+from ..limits import MAX_NOTES, MAX_ORIGIN_S, MAX_REPEAT
 from ..stream import Controller
 from ..timing import MeterChange, TempoMap, TempoPoint, check_meter
 from . import ast
@@ -22,8 +30,6 @@ from .options import NOTE_KEYS, OPTIONS
 from .resolve import Orchestra, find_orchestra, load_orchestra
 from .units import integer, time_or_beats
 
-MAX_NOTES = 1_000_000  # after expanding motifs and repeats
-MAX_REPEAT = 100_000
 _PLAY_KEYS = ("stretch", "dur", "reverse")
 
 
@@ -207,8 +213,8 @@ class _ScoreResolver:
         origin = 0.0
         for st in self._of(ast.Origin)[:1]:
             origin = self._guard(f.quantity, st.time, "time", "origin", self.ctx) or 0.0
-            if not 0 <= origin <= 3600:
-                self.errors.append(f.fail("origin must be in [0, 3600] s", st.time))
+            if not 0 <= origin <= MAX_ORIGIN_S:
+                self.errors.append(f.fail(f"origin must be in [0, {MAX_ORIGIN_S:g}] s", st.time))
                 origin = 0.0
         meters = self._checked(self._of(ast.Meter), self._meter, lambda ms: TempoMap((), ms))
         self.grid = TempoMap((), meters)
@@ -347,7 +353,7 @@ class _ScoreResolver:
             where = st.stroke_span or st.span
             if stroke.startswith("_"):
                 raise SourceError(f"{stroke!r} is a template, not a playable stroke", where)
-            hint = f.did_you_mean(stroke, strokes)
+            hint = did_you_mean(stroke, strokes)
             raise SourceError(f"unknown stroke {stroke!r}", where, hint)
         return strokes[stroke]
 
@@ -373,11 +379,11 @@ class _ScoreResolver:
 
     def play(self, st: ast.Play, when: When) -> RPlay:
         if st.motif not in self.motifs:
-            raise f.fail(f"unknown motif {st.motif!r}", st, f.did_you_mean(st.motif, self.motifs))
+            raise f.fail(f"unknown motif {st.motif!r}", st, did_you_mean(st.motif, self.motifs))
         values = {}
         for arg in st.args:
             if arg.key not in _PLAY_KEYS:
-                hint = f.did_you_mean(arg.key, _PLAY_KEYS)
+                hint = did_you_mean(arg.key, _PLAY_KEYS)
                 raise f.fail(f"play takes stretch=, dur= and reverse, not {arg.key!r}", arg, hint)
             values[arg.key] = OPTIONS[arg.key](arg, self.controller.rate)
         if "stretch" in values and "dur" in values:

@@ -6,7 +6,7 @@ from __future__ import annotations
 
 import dataclasses
 
-from ..errors import DrumcError, ParameterError, SourceError
+from ..errors import DrumcError, ParameterError, SourceError, did_you_mean
 from ..physics.profiles import Constant, Curve, Profile, Pulse, Sum
 from ..physics.spec import BounceStroke, OscillatorStroke, SigmoidStroke
 from . import ast
@@ -76,7 +76,7 @@ def convert_fields(
     for key in sorted(args, key=lambda k: k != "rate"):
         arg = args[key]
         if key not in table:
-            hint = f.did_you_mean(key, (*table, *also_known))
+            hint = did_you_mean(key, (*table, *also_known))
             errors.append(f.fail(f"a {model} stroke has no field {key!r}", arg, hint))
             continue
         if arg.value is None:

@@ -42,7 +42,7 @@ from .hybrid import Contact, HybridIntegrator
 from .restore import dips_below, fill_restore, overshoot_margin, quintic
 from .scalar import clamped, compile_profile, constant_on, segment_edges
 from .spec import BounceStroke, StrokeResult
-from .validate import check_common, check_profiles
+from .validate import check_common, check_profiles, finite
 
 # s: a restore that waited (rule 4) ends at least this long before the last
 # sample, so the stroke still ends on a short hold at the target (a stretched
@@ -78,9 +78,7 @@ def validate(spec: BounceStroke, floor: float) -> None:
     check_common(spec)
     check_profiles(spec, "grip", "gravity")
     for name in ("theta0", "omega0", "rest_threshold"):
-        value = getattr(spec, name)
-        if not isinstance(value, (int, float)) or not math.isfinite(value):
-            raise ParameterError(f"{name} must be a finite number, got {value!r}")
+        finite(name, getattr(spec, name))
     if spec.theta0 < floor:
         raise ParameterError(
             f"theta0 must be >= the drumhead angle theta_max = {floor:.4f} rad, "

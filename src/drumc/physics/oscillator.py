@@ -19,40 +19,34 @@ from ..errors import ParameterError
 from .hybrid import Contact, HybridIntegrator
 from .scalar import clamped, compile_profile, segment_edges
 from .spec import OscillatorStroke, StrokeResult
-from .validate import check_common, check_profiles
-
-
-def _finite(name: str, value) -> float:
-    if not isinstance(value, (int, float)) or not math.isfinite(value):
-        raise ParameterError(f"{name} must be a finite number, got {value!r}")
-    return float(value)
+from .validate import check_common, check_profiles, finite
 
 
 def validate(spec: OscillatorStroke) -> None:
     check_common(spec)
     check_profiles(spec, "stiffness", "damping")
     for name in ("traversal", "mass", "hit_duration", "rest_threshold"):
-        if _finite(name, getattr(spec, name)) <= 0:
+        if finite(name, getattr(spec, name)) <= 0:
             raise ParameterError(f"{name} must be > 0, got {getattr(spec, name):g}")
     for name in ("equilibrium", "y0", "v0"):
-        _finite(name, getattr(spec, name))
+        finite(name, getattr(spec, name))
     for name in ("stiffness", "damping"):
         _non_negative(name, getattr(spec, name))
-    if not 0 < _finite("restitution", spec.restitution) <= 1:
+    if not 0 < finite("restitution", spec.restitution) <= 1:
         raise ParameterError(
             f"restitution must be in (0, 1], got {spec.restitution:g}"
             + (" (drumc takes the magnitude c)" if spec.restitution < 0 else "")
         )
     for t, amp in spec.hits:
-        if _finite("hit time", t) < 0:
+        if finite("hit time", t) < 0:
             raise ParameterError(f"hit time must be >= 0 s, got {t:g}")
-        _finite("hit amplitude", amp)
+        finite("hit amplitude", amp)
     if spec.constraint_side not in ("upper", "lower"):
         raise ParameterError(
             f"constraint_side must be 'upper' or 'lower', got {spec.constraint_side!r}"
         )
     if spec.constraint is not None:
-        bound, side = _finite("constraint", spec.constraint), _side(spec)
+        bound, side = finite("constraint", spec.constraint), _side(spec)
         if side * (spec.y0 - bound) < 0:
             relation = "<=" if side < 0 else ">="
             raise ParameterError(f"y0 must be {relation} the constraint {bound:g}, got {spec.y0:g}")

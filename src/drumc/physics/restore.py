@@ -23,10 +23,17 @@ when the path does not overshoot.
 
 from __future__ import annotations
 
+import math
+
 import numpy as np
 from numpy.polynomial import Polynomial
 
 from .spec import SigmoidStroke, StrokeResult
+
+# The smoothstep h2 is the minimum-jerk move: its peak slope and curvature bound the
+# speed and acceleration of a move of D rad in T s at D/T and D/T² times these.
+MIN_JERK_PEAK_SPEED = 1.875  # max h2'(u), at u = 1/2
+MIN_JERK_PEAK_ACCEL = 10 / math.sqrt(3)  # max |h2''(u)|, at u = 1/2 ± √3/6
 
 
 def quintic(theta_s: float, omega_s: float, target: float, duration: float) -> Polynomial:
@@ -45,11 +52,6 @@ def dips_below(path: Polynomial, floor: float) -> bool:
     candidates = [0.0, 1.0]
     candidates += [r.real for r in path.deriv().roots() if abs(r.imag) < 1e-12 and 0 < r.real < 1]
     return min(path(np.array(candidates))) < floor - 1e-12
-
-
-def rises_above(path: Polynomial, ceiling: float) -> bool:
-    """Whether ``path`` goes above ``ceiling`` anywhere on u ∈ [0, 1] (beyond rounding)."""
-    return dips_below(-path, -ceiling)
 
 
 def overshoot_margin(theta, omega, target: float, duration):

@@ -11,18 +11,13 @@ import math
 from dataclasses import dataclass
 
 from ..errors import ParameterError
+from .validate import finite
 
 STANDARD_GRAVITY = 9.8  # m/s², the thesis's value
 
 
-def _finite(name: str, value: float) -> float:
-    if not isinstance(value, (int, float)) or not math.isfinite(value):
-        raise ParameterError(f"{name} must be a finite number, got {value!r}")
-    return float(value)
-
-
 def _positive(name: str, value: float, unit: str) -> float:
-    value = _finite(name, value)
+    value = finite(name, value)
     if value <= 0:
         raise ParameterError(f"{name} must be > 0 {unit}, got {value:g} {unit}")
     return value
@@ -54,10 +49,10 @@ class Stick:
                 f"stick pivot must lie on the stick: 0 < pivot < length = {length:g} m, "
                 f"got {pivot:g} m"
             )
-        com = _finite("stick com (centre of mass from the pivot)", self.com)
+        com = finite("stick com (centre of mass from the pivot)", self.com)
         if com < 0:
             raise ParameterError(f"stick com must be >= 0 m, got {com:g} m")
-        thumb = _finite("stick thumb (thumb contact from the pivot)", self.thumb)
+        thumb = finite("stick thumb (thumb contact from the pivot)", self.thumb)
         if thumb < 0:
             raise ParameterError(f"stick thumb must be >= 0 m, got {thumb:g} m")
         _positive("stick mass", self.mass, "kg")
@@ -89,7 +84,7 @@ class Drum:
 
     def __post_init__(self) -> None:
         _positive("drum height (pivot above the head)", self.height, "m")
-        c = _finite("restitution", self.restitution)
+        c = finite("restitution", self.restitution)
         if c < 0:
             raise ParameterError(
                 f"restitution must be in (0, 1], got {c:g}: drumc takes the magnitude c "

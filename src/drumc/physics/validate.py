@@ -2,13 +2,18 @@
 
 from __future__ import annotations
 
+import math
+
 from ..errors import ParameterError
+from ..limits import MAX_LENGTH_SAMPLES, MAX_RATE
 from .profiles import Profile
 
-# One hour at 1 kHz (the score language's limit too): longer is a typo, and would
-# not fit in memory long before it became a real stroke.
-MAX_LENGTH_SAMPLES = 3_600_000
-MAX_RATE = 100_000  # Hz: the RDP runs at 1 kHz
+
+def finite(name: str, value) -> float:
+    """``value`` as a float; anything but a finite int or float is a ParameterError."""
+    if not isinstance(value, (int, float)) or not math.isfinite(value):
+        raise ParameterError(f"{name} must be a finite number, got {value!r}")
+    return float(value)
 
 
 def check_common(spec) -> None:
