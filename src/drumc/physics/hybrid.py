@@ -323,8 +323,15 @@ def _first_root(
 def _position_of(dense) -> Callable[[float], float]:
     """The dense output's position as a plain-float function, for fast root finding.
 
-    Evaluates DOP853's interpolant (nested in x and 1 − x, as scipy does) on
-    Python floats; falls back to the dense output object for other steppers.
+    Evaluates DOP853's interpolant (nested in x and 1 − x, as scipy's
+    ``Dop853DenseOutput`` does, reading its ``F``, ``h``, ``t_old`` and
+    ``y_old``) on Python floats; falls back to the dense output object for
+    other steppers.  Why not call the dense output itself: brentq evaluates it
+    a few thousand times per library build, and each call of scipy's object
+    costs ~13 µs of array wrapping against ~1.5 µs here, about 10 % of a cold
+    simulation of the 17-stroke library.  The results are the same to the
+    bit; tests/test_hybrid.py pins them to scipy's, so a scipy that changes
+    its interpolant fails there, not silently in the impact times.
     """
     try:
         coeffs = [float(f) for f in reversed(dense.F[:, 0])]
