@@ -8,8 +8,11 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from drumc import library
+from drumc import cli, library
 from drumc.cli import main
+from drumc.commands.stroke import build_spec
+from drumc.lang.parser import parse_orchestra
+from drumc.lang.resolve import resolve_orchestra
 from drumc.physics.engine import simulate
 from drumc.physics.profiles import Constant, Curve, Pulse, Sum
 from drumc.physics.spec import BounceStroke, OscillatorStroke, Restore
@@ -59,9 +62,9 @@ def test_stroke_from_options(tmp_path):
         "--restitution",
         "0.7",
         "--grip",
-        "curve:0,0;0.5,0;0.6,180;1,20",
+        "curve(0 0, 0.5 0, 0.6 180, 1 20)",
         "--gravity",
-        "9.8+pulse:period=0.4,duty=5%,amp=2",
+        "9.8 + pulse(period=0.4 duty=5% amp=2)",
         "--length",
         "1500",
         "--restore-after-impacts",
@@ -124,10 +127,13 @@ BAD_OPTIONS = [
     (["--restitution", "-0.86"], "magnitude"),
     (["--restitution", "1.5"], "restitution must be in (0, 1]"),
     (["--theta0", "-1"], "theta0 must be >="),
-    (["--grip", "pulse:period=0.4"], "--grip: bad profile"),
-    (["--gravity", "curve:0,9.8;0.5"], "a curve point is t,value"),
-    (["--grip", "curve:0,nan"], "finite"),
-    (["--grip", "inf"], "a constant must be a finite number, got 'inf'"),
+    (["--grip", "pulse(period=0.4)"], "--grip 'pulse(period=0.4)': pulse(...) needs duty"),
+    (["--gravity", "curve(0 9.8, 0.5)"], "a curve point is [linear|step|exp] TIME VALUE"),
+    (["--grip", "20000"], "grip values must be in [-10000, 10000], got 20000"),
+    (["--grip", "inf"], "grip must be a number, curve(...), pulse(...) or a sum of them"),
+    (["--grip", "curve(0 1"], "--grip 'curve(0 1': unexpected end of file"),
+    (["--stick", "minibal"], "unknown stick 'minibal'"),
+    (["--constraint-side", "upper"], "--constraint-side does not apply to the bounce model"),
     (["--pivot", "0.39"], "0 < pivot < length = 0.39 m"),
     (["--drum-height", "0.27"], "0 < height < pivot = 0.27 m"),
     (["--theta0", "nan"], "theta0 must be a finite number"),
@@ -172,7 +178,32 @@ def test_help_documents_the_profile_syntax(capsys):
         drumc_in_process("--help")
     assert exit_.value.code == 0
     out = capsys.readouterr().out
-    assert "curve:0,0;1.5,0;1.6,180;2,20" in out and "pulse:" in out
+    assert "curve(0 0, 1.5s 0, 1.6s 180, 2s 20)" in out and "pulse(period=" in out
+    assert "shapes the segment\n" in out and "that ends at it" in out
+
+
+@pytest.mark.parametrize(
+    "text",
+    [
+        "curve(0s 40, step 0.6s 120)",
+        "curve(0 150, 0.5s 150, exp 0.9s 20, linear 1s 0)",
+        "20 + pulse(period=0.4s duty=5% amp=189 phase=10ms)",
+        "none",
+    ],
+)
+def test_a_grip_option_means_what_the_same_text_means_in_an_orchestra(text):
+    args = cli.build_parser().parse_args(["stroke", "--grip", text, "-o", "out"])
+    orchestra = resolve_orchestra(parse_orchestra(f"stroke s grip={text}\n"))
+    assert build_spec(args).grip == orchestra.strokes["s"].grip
+
+
+def test_a_shape_word_shapes_the_segment_that_ends_at_its_point():
+    args = cli.build_parser().parse_args(
+        ["stroke", "--grip", "curve(0 40, step 0.6 120)", "-o", "x"]
+    )
+    grip = build_spec(args).grip
+    assert grip == Curve(((0.0, 40.0), (0.6, 120.0)), ("step",))
+    assert list(grip(np.array([0.3, 0.59, 0.6]))) == [40.0, 40.0, 120.0]
 
 
 def test_stroke_renders_audio_and_plot(tmp_path):

@@ -6,11 +6,11 @@ import math
 import pytest
 
 from drumc.errors import DrumcError, ErrorList, SourceError
-from drumc.lang import strokes
 from drumc.lang.parser import parse_orchestra, parse_score
 from drumc.lang.resolve import load_orchestra, resolve_orchestra
 from drumc.lang.score import resolve_score
 from drumc.library import rdp_strokes
+from drumc.models import MODELS
 from drumc.physics.profiles import Constant, Curve, Pulse, Sum
 from drumc.physics.spec import BounceStroke, OscillatorStroke, Restore, SigmoidStroke
 from drumc.physics.stick import MINIBALL, SNARE, Stick
@@ -28,9 +28,9 @@ def errors_of(text):
 
 
 def test_every_engine_field_can_be_set():
-    for model, cls in strokes.MODELS.items():
-        attrs = {attr for attr, _ in strokes.FIELDS[model].values()}
-        assert attrs == {f.name for f in dataclasses.fields(cls)}, model
+    for model in MODELS.values():
+        attrs = {attr for attr, _ in model.fields.values()}
+        assert attrs == {f.name for f in dataclasses.fields(model.spec)}, model.name
 
 
 def test_geometry_and_stroke_fields_in_units():

@@ -23,7 +23,8 @@ import numpy as np
 
 from .errors import ParameterError
 from .limits import check_stretch
-from .physics.spec import BounceStroke, OscillatorStroke, StrokeResult
+from .models import model_of
+from .physics.spec import StrokeResult
 
 # Impacts closer than this to a sample replace that sample as the knot.
 KNOT_MERGE_S = 1e-9
@@ -187,13 +188,11 @@ def change_range(result: StrokeResult, lo: float, hi: float) -> StrokeResult:
 
 
 def restitution(result: StrokeResult) -> float:
-    """The coefficient of restitution c of the stroke's drumhead (1 if it has none)."""
-    spec = result.spec
-    if isinstance(spec, BounceStroke):
-        return spec.drum.restitution
-    if isinstance(spec, OscillatorStroke):
-        return spec.restitution
-    return 1.0
+    """The coefficient of restitution c of the stroke's drumhead, from its model's row."""
+    model = model_of(result.spec)
+    if model.restitution is None:
+        raise ParameterError(f"a {model.name} stroke never strikes: it has no restitution")
+    return model.restitution(result.spec)
 
 
 def rebound_speeds(result: StrokeResult) -> np.ndarray:
@@ -205,6 +204,8 @@ def rebound_speeds(result: StrokeResult) -> np.ndarray:
     recorded = result.info.get("rebound_speeds")
     if recorded is not None and len(recorded) == len(result.impact_speeds):
         return np.asarray(recorded, dtype=float)
+    if not len(result.impact_speeds):
+        return result.impact_speeds.copy()
     return result.impact_speeds * restitution(result)
 
 

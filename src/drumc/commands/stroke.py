@@ -2,7 +2,9 @@
 
 A library stroke by name, or one built from options (the defaults are the
 Table 1 Mini-ball on a snare, c = 0.86); options given with a NAME override
-that stroke's parameters.
+that stroke's parameters.  The model options are the flags of the models'
+rows in ``drumc.models``; profiles, presets and keywords are written as in an
+orchestra and read by the same converters.
 """
 
 from __future__ import annotations
@@ -16,54 +18,24 @@ from pathlib import Path
 import numpy as np
 
 from .. import library
-from ..errors import ParameterError
+from ..errors import ParameterError, SourceError
+from ..lang.fields import Context
+from ..lang.parser import parse_value
+from ..models import COMMON_FLAGS, MODELS, Flag, Model, model_of
 from ..outputs import staged_files
-from ..physics.profile_text import PROFILE_HELP, parse_profile
-from ..physics.spec import BounceStroke, OscillatorStroke, Restore, SigmoidStroke
 from ..physics.stick import DRUM_PRESETS, STICK_PRESETS
 from ..render.audio import write_wav
 from ..render.plot import plot_stroke
 
-MODELS = {"bounce": BounceStroke, "oscillator": OscillatorStroke, "sigmoid": SigmoidStroke}
-
-# option dest -> spec field; a field the chosen model lacks is reported as not applying.
-# Stick, drum and restore options build nested values and are handled apart.
-FIELD_OPTIONS = {
-    "theta0": "theta0",
-    "omega0": "omega0",
-    "grip": "grip",
-    "gravity": "gravity",
-    "rest_threshold": "rest_threshold",
-    "stiffness": "stiffness",
-    "damping": "damping",
-    "traversal": "traversal",
-    "osc_mass": "mass",
-    "equilibrium": "equilibrium",
-    "y0": "y0",
-    "v0": "v0",
-    "hit": "hits",
-    "hit_duration": "hit_duration",
-    "constraint": "constraint",
-    "constraint_side": "constraint_side",
-    "start": "start",
-    "end": "end",
-    "length": "length_samples",
-    "rate": "rate",
-}
-PROFILE_OPTIONS = ("grip", "gravity", "stiffness", "damping")  # text parsed by parse_profile
-STICK_OPTIONS = {
-    "stick_length": "length",
-    "pivot": "pivot",
-    "com": "com",
-    "thumb": "thumb",
-    "mass": "mass",
-}
-RESTORE_OPTIONS = {
-    "restore_target": "target",
-    "restore_duration": "duration",
-    "restore_at": "at",
-    "restore_after_impacts": "after_impacts",
-}
+VALUES_HELP = """PROFILE, NAME and SIDE values are written as in an orchestra and mean the same
+(lang/REFERENCE.md, section 4.4); quote them for the shell. Profiles:
+  150                                       a constant, in the option's unit
+  'curve(0 0, 1.5s 0, 1.6s 180, 2s 20)'     breakpoints TIME VALUE, linear in between
+  'curve(0s 150, step 0.5s 0)'              a shape word before a point shapes the segment
+                                            that ends at it: linear, step or exp
+  'pulse(period=0.4s duty=5% amp=189)'      square pulses (keys period, duty, amp, phase,
+                                            start, stop)
+  '20 + pulse(period=0.4s duty=5% amp=189)' terms joined by + are summed"""
 
 
 def register(subparsers) -> None:
@@ -75,7 +47,7 @@ def register(subparsers) -> None:
         "DIR/stroke.txt (one angle in rad per line, 1 kHz), DIR/impacts.csv "
         "(time_s,speed_rad_s), DIR/stroke.wav (the synthesized snare) and DIR/stroke.png "
         "(angle, impacts and grip; needs the 'plot' extra).",
-        epilog=PROFILE_HELP,
+        epilog=VALUES_HELP,
         formatter_class=argparse.RawDescriptionHelpFormatter,
     )
     p.add_argument(
@@ -86,212 +58,121 @@ def register(subparsers) -> None:
     )
     p.add_argument("-o", "--output", metavar="DIR", required=True, type=Path, help="output folder")
     p.add_argument("--model", choices=MODELS, help="stroke model (default: bounce, or NAME's)")
-    p.add_argument("--length", type=int, metavar="SAMPLES", help="stroke length in samples")
-    p.add_argument("--rate", type=int, metavar="HZ", help="sample rate (default 1000)")
-    _bounce_options(p.add_argument_group("bounce model (thesis Eq. 15-17)"))
-    _restore_options(p.add_argument_group("end of stroke (bounce model)"))
-    _oscillator_options(p.add_argument_group("oscillator model (thesis Chapter 3)"))
+    added = _add_flags(p, COMMON_FLAGS, set())
+    for model in MODELS.values():
+        group = p.add_argument_group(model.title or f"{model.name} model")
+        added = _add_flags(group, model.flags, added)
     g = p.add_argument_group("renderings")
     g.add_argument("--no-audio", action="store_true", help="do not write DIR/stroke.wav")
     g.add_argument("--no-plot", action="store_true", help="do not write the plot")
     g.add_argument(
         "--plot-format", choices=("png", "svg"), default="png", help="plot file type (png)"
     )
-    g = p.add_argument_group("sigmoid (preparation) model")
-    g.add_argument("--start", type=float, metavar="RAD", help="start angle")
-    g.add_argument("--end", type=float, metavar="RAD", help="end angle")
     p.set_defaults(run=run)
 
 
-def _bounce_options(g) -> None:
-    g.add_argument("--theta0", type=float, metavar="RAD", help="initial angle (default 0)")
-    g.add_argument("--omega0", type=float, metavar="RAD_PER_S", help="initial angular velocity")
-    g.add_argument(
-        "--grip",
-        metavar="PROFILE",
-        help="thumb acceleration a_ext(t) in m/s² (default 0)",
-    )
-    g.add_argument(
-        "--gravity",
-        metavar="PROFILE",
-        help="gravity g(t) in m/s² (default 9.8)",
-    )
-    g.add_argument(
-        "--restitution",
-        type=float,
-        metavar="C",
-        help="coefficient of restitution c in (0, 1] (default 0.86)",
-    )
-    g.add_argument(
-        "--rest-threshold",
-        type=float,
-        metavar="RAD_PER_S",
-        help="rebounds slower than this end in resting contact (default 0.05)",
-    )
-    g.add_argument("--stick", choices=STICK_PRESETS, help="stick preset (default miniball)")
-    g.add_argument("--stick-length", type=float, metavar="M", help="stick length L")
-    g.add_argument("--pivot", type=float, metavar="M", help="pivot distance from the tip x")
-    g.add_argument("--com", type=float, metavar="M", help="centre of mass from the pivot k")
-    g.add_argument("--thumb", type=float, metavar="M", help="thumb contact from the pivot k'")
-    g.add_argument("--mass", type=float, metavar="KG", help="stick mass m")
-    g.add_argument("--drum", choices=DRUM_PRESETS, help="drum preset (default snare)")
-    g.add_argument("--drum-height", type=float, metavar="M", help="pivot height above the head h")
-
-
-def _restore_options(g) -> None:
-    g.add_argument("--restore-target", type=float, metavar="RAD", help="angle to restore to")
-    g.add_argument("--restore-duration", type=float, metavar="S", help="restore time (0.5)")
-    g.add_argument(
-        "--restore-at",
-        type=float,
-        metavar="S",
-        help="start restoring at this time (a fast-rising stick first slows: docs/physics.md)",
-    )
-    g.add_argument(
-        "--restore-after-impacts",
-        type=int,
-        metavar="N",
-        help="start restoring after impact N, once the rebound is slow enough not to overshoot",
-    )
-    g.add_argument(
-        "--no-restore",
-        action="store_true",
-        help="no restore: the stick stays wherever the physics leaves it",
-    )
-
-
-def _oscillator_options(g) -> None:
-    g.add_argument(
-        "--stiffness",
-        metavar="PROFILE",
-        help="k over normalised time u in [0, 1] (default 400)",
-    )
-    g.add_argument(
-        "--damping",
-        metavar="PROFILE",
-        help="d over normalised time u (default 2)",
-    )
-    g.add_argument("--traversal", type=float, metavar="S", help="time to traverse u = 0..1")
-    g.add_argument("--osc-mass", type=float, metavar="M", help="oscillator mass (default 1)")
-    g.add_argument("--equilibrium", type=float, metavar="Y", help="rest reference (default 0)")
-    g.add_argument("--y0", type=float, metavar="Y", help="initial displacement")
-    g.add_argument("--v0", type=float, metavar="V", help="initial velocity")
-    g.add_argument(
-        "--hit",
-        type=_hit,
-        action="append",
-        metavar="T:AMP",
-        help="hit message at T s moving the reference to AMP (repeatable)",
-    )
-    g.add_argument("--hit-duration", type=float, metavar="S", help="hit length (default 0.02)")
-    g.add_argument("--constraint", type=float, metavar="Y", help="displacement constraint")
-    g.add_argument(
-        "--constraint-side",
-        choices=("upper", "lower"),
-        help="upper: y <= constraint (default); lower: y >= constraint",
-    )
-
-
-def _hit(text: str) -> tuple[float, float]:
-    try:
-        t, amp = text.split(":")
-        return float(t), float(amp)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"a hit is T:AMP, e.g. 0.5:-3, got {text!r}") from None
+def _add_flags(group, flags: tuple[Flag, ...], added: set[str]) -> set[str]:
+    """Add the flags not added yet (models share some, e.g. --restitution) to ``group``."""
+    for flag in flags:
+        if flag.name in added:
+            continue
+        added = added | {flag.name}
+        if flag.clear:
+            group.add_argument(f"--{flag.name}", action="store_true", help=flag.help)
+            continue
+        group.add_argument(
+            f"--{flag.name}",
+            type=str if flag.language else flag.type,
+            action="append" if flag.repeat else "store",
+            metavar=flag.metavar,
+            help=flag.help,
+        )
+    return added
 
 
 def build_spec(args: argparse.Namespace):
     """The stroke spec the options describe."""
     base = _base(args)
-    model = type(base)
-    changes = {}
-    for dest, field in FIELD_OPTIONS.items():
-        value = getattr(args, dest)
-        if value is None:
-            continue
-        if not any(f.name == field for f in dataclasses.fields(model)):
-            raise ParameterError(
-                f"--{dest.replace('_', '-')} does not apply to the {_model_name(model)} model"
-            )
-        if dest in PROFILE_OPTIONS:
-            value = _profile(dest, value)
-        changes[field] = tuple(value) if dest == "hit" else value
-    if model is BounceStroke:
-        changes.update(_bounce_parts(args, base))
-    elif model is OscillatorStroke and args.restitution is not None:
-        changes["restitution"] = args.restitution
-        _reject_bounce_parts(args, model)
-    else:
-        _reject_bounce_parts(args, model)
+    model = model_of(base)
+    given = _given(args)
+    names = {flag.name for flag in model.flags}
+    for name in given:
+        if name not in names:
+            raise ParameterError(f"--{name} does not apply to the {model.name} model")
+    changes: dict = {}
+    parts: dict[str, dict] = {}
+    rate = args.rate or base.rate
+    for flag in model.flags:
+        if flag.name in given:
+            value = _value(flag, given[flag.name], model, rate)
+            _apply(flag, value, changes, parts)
+    for field, values in parts.items():
+        changes[field] = _with_parts(base, model, field, values, changes, given)
     return dataclasses.replace(base, **changes)
 
 
-def _profile(dest: str, text: str):
-    """Parse a profile option here, not as an argparse type, so a bad one is one error line."""
+def _given(args: argparse.Namespace) -> dict:
+    """{flag name: its raw value} for every model flag on the command line."""
+    flags = [*COMMON_FLAGS, *(flag for model in MODELS.values() for flag in model.flags)]
+    given = {}
+    for flag in flags:
+        value = getattr(args, flag.name.replace("-", "_"), None)
+        if value is not None and value is not False:
+            given[flag.name] = value
+    return given
+
+
+def _value(flag: Flag, raw, model: Model, rate: int):
+    if flag.clear:
+        return None
+    if flag.repeat:
+        return tuple(raw)
+    if flag.language:
+        return _from_text(flag, raw, model, rate)
+    return raw
+
+
+def _from_text(flag: Flag, text: str, model: Model, rate: int):
+    """``text`` read as the value of the field's key in a stroke line of the orchestra."""
+    key = next(k for k, (attr, _) in model.fields.items() if attr == flag.field)
+    ctx = Context(dict(STICK_PRESETS), dict(DRUM_PRESETS), rate=rate)
     try:
-        return parse_profile(text)
-    except ParameterError as error:
-        raise ParameterError(f"--{dest}: {error.message}") from None
+        return model.fields[key][1](parse_value(text, f"--{flag.name}"), key, ctx)
+    except SourceError as error:
+        raise ParameterError(f"--{flag.name} {text!r}: {error.message}", hint=error.hint) from None
 
 
-def _model_name(model) -> str:
-    return next(name for name, cls in MODELS.items() if cls is model)
+def _apply(flag: Flag, value, changes: dict, parts: dict[str, dict]) -> None:
+    if flag.part is None:
+        changes[flag.field] = value
+        return
+    own = parts.setdefault(flag.field, {})
+    own[flag.part] = value
+    for other in flag.clears:
+        own.setdefault(other, None)
+
+
+def _with_parts(base, model: Model, field: str, parts: dict, changes: dict, given: dict):
+    """The value of ``field`` with ``parts`` applied together (a stick is valid as a whole)."""
+    cleared = [f for f in model.flags if f.clear and f.field == field and f.name in given]
+    if cleared:
+        other = next(f for f in model.flags if f.field == field and f.part and f.name in given)
+        raise ParameterError(f"--{cleared[0].name} cannot be combined with --{other.name}")
+    current = changes.get(field, getattr(base, field))
+    if current is None:  # e.g. a stroke without a restore: start from the model's default
+        current = getattr(model.spec(), field)
+    return dataclasses.replace(current, **parts)
 
 
 def _base(args):
     if args.name is None:
-        return MODELS[args.model or "bounce"]()
+        return MODELS[args.model or "bounce"].spec()
     base = library.stroke(args.name)
-    if args.model and MODELS[args.model] is not type(base):
+    if args.model and MODELS[args.model].spec is not type(base):
         raise ParameterError(
-            f"stroke {args.name!r} uses the {_model_name(type(base))} model, not {args.model}"
+            f"stroke {args.name!r} uses the {model_of(base).name} model, not {args.model}"
         )
     return base
-
-
-def _given(args, options: dict[str, str]) -> dict:
-    """{field: value} for the options in ``options`` (dest -> field) that were given."""
-    return {f: getattr(args, d) for d, f in options.items() if getattr(args, d) is not None}
-
-
-def _bounce_parts(args, base: BounceStroke) -> dict:
-    stick = STICK_PRESETS[args.stick] if args.stick else base.stick
-    geometry = _given(args, STICK_OPTIONS)
-    drum = DRUM_PRESETS[args.drum] if args.drum else base.drum
-    drum_changes = {}
-    if args.drum_height is not None:
-        drum_changes["height"] = args.drum_height
-    if args.restitution is not None:
-        drum_changes["restitution"] = args.restitution
-    parts = {
-        "stick": dataclasses.replace(stick, **geometry),
-        "drum": dataclasses.replace(drum, **drum_changes),
-    }
-    restore = _given(args, RESTORE_OPTIONS)
-    if args.no_restore:
-        if restore:
-            raise ParameterError("--no-restore cannot be combined with --restore-* options")
-        parts["restore"] = None
-    elif restore:
-        if "at" in restore:
-            restore.setdefault("after_impacts", None)
-        if "after_impacts" in restore:
-            restore.setdefault("at", None)
-        parts["restore"] = dataclasses.replace(base.restore or Restore(), **restore)
-    return parts
-
-
-def _reject_bounce_parts(args, model) -> None:
-    names = [*STICK_OPTIONS, *RESTORE_OPTIONS, "stick", "drum", "drum_height"]
-    given = [n for n in names if getattr(args, n) is not None]
-    if args.no_restore:
-        given.append("no_restore")
-    if args.restitution is not None and model is not OscillatorStroke:
-        given.append("restitution")
-    if given:
-        raise ParameterError(
-            f"--{given[0].replace('_', '-')} does not apply to the {_model_name(model)} model"
-        )
 
 
 def run(args: argparse.Namespace) -> int:

@@ -57,7 +57,9 @@ def quantity(value, kind: str, what: str, ctx: Context) -> float:
     return convert(value, kind, ctx.rate)
 
 
-def _scalar(kind):
+def scalar(kind):
+    """Converter for a quantity of ``kind`` (angle, speed, time, number, …)."""
+
     def conv(value, what, ctx):
         return quantity(value, kind, what, ctx)
 

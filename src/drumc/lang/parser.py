@@ -56,7 +56,7 @@ def _lark() -> Lark:
     grammar = (data_dir("lang") / "drumc.lark").read_text(encoding="utf-8")
     return Lark(
         grammar,
-        start=["orchestra", "score"],
+        start=["orchestra", "score", "lone_value"],
         parser="lalr",
         # Spans are computed from the tokens in _ToAst: lark's propagate_positions
         # would double the parse time.  Keywords are kept so spans start at them.
@@ -76,6 +76,15 @@ def parse_score(text: str, file: str = "<score>") -> ast.ScoreFile:
     """Parse score source text into a :class:`~drumc.lang.ast.ScoreFile`."""
     statements = _parse(text, file, "score")
     return ast.ScoreFile(tuple(statements), file, text)
+
+
+def parse_value(text: str, file: str = "<value>") -> ast.Value:
+    """Parse one value (``curve(0s 10, 1s 100)``, ``miniball``) as written after ``key=``."""
+    try:
+        tree = _lark().parse(text, start="lone_value")
+    except UnexpectedInput as error:
+        raise _syntax_error(error, file, text) from None
+    return _ToAst(file, text).convert(tree)
 
 
 def _parse(text: str, file: str, start: str) -> list:
@@ -255,6 +264,9 @@ class _ToAst:
 
     def block(self, meta, *statements):
         return tuple(statements)
+
+    def lone_value(self, meta, value):
+        return value
 
     # -- orchestra
     def _decl(kind):

@@ -14,6 +14,7 @@ from pathlib import Path
 import numpy as np
 
 from ..errors import DrumcError, ParameterError, did_you_mean, raise_collected
+from ..models import MODELS, model_of
 from ..physics.stick import DRUM_PRESETS, STICK_PRESETS, Drum, Stick
 from ..resources import data_dir
 from ..sources import read_text
@@ -243,14 +244,14 @@ class _Resolver:
         self.spans[name] = node.span
         model_arg = args.pop("model", None)
         parent = self._base(args, self.strokes, "stroke")
-        model = s.model_of(parent) if parent is not None else "bounce"
+        model = model_of(parent).name if parent is not None else "bounce"
         if model_arg is not None:
             wanted = getattr(model_arg.value, "name", None)
-            if wanted not in s.MODELS:
+            if wanted not in MODELS:
                 raise f.fail(
-                    f"model must be one of {', '.join(s.MODELS)}",
+                    f"model must be one of {', '.join(MODELS)}",
                     model_arg,
-                    did_you_mean(str(wanted), s.MODELS),
+                    did_you_mean(str(wanted), MODELS),
                 )
             if parent is not None and wanted != model:
                 raise f.fail(
@@ -261,7 +262,7 @@ class _Resolver:
         base = s.values_of(parent) if parent is not None else {}
         errors: list = []
         values = {**base, **s.convert_fields(model, args, self.ctx, errors)}
-        defaults = s.MODELS[model]()
+        defaults = MODELS[model].spec()
         for attr, (k, arg) in (scales or {}).items():
             try:
                 values[attr] = s.scale_profile(values.get(attr, getattr(defaults, attr)), k, arg)

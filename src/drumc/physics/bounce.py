@@ -74,7 +74,9 @@ def make_rhs_factory(spec: BounceStroke):
     return make
 
 
-def validate(spec: BounceStroke, floor: float) -> None:
+def validate(spec: BounceStroke) -> None:
+    """Every parameter of ``spec``, each error naming it and its valid range."""
+    floor = spec.drum.theta_max(spec.stick)
     check_common(spec)
     check_profiles(spec, "grip", "gravity")
     for name in ("theta0", "omega0", "rest_threshold"):
@@ -117,9 +119,8 @@ def _validate_restore(spec: BounceStroke, floor: float) -> None:
 
 
 def simulate_bounce(spec: BounceStroke) -> StrokeResult:
-    """Simulate one bounce stroke; see the module docstring for the restore policy."""
+    """Simulate one valid bounce stroke; see the module docstring for the restore policy."""
     floor = spec.drum.theta_max(spec.stick)
-    validate(spec, floor)
     times = np.arange(spec.length_samples) / spec.rate
     contact = Contact(floor, 1.0, spec.drum.restitution, spec.rest_threshold)
     edges = segment_edges([spec.grip, spec.gravity], 0.0, float(times[-1]))

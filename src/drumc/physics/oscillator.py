@@ -110,8 +110,7 @@ def make_rhs_factory(spec: OscillatorStroke):
 
 
 def simulate_oscillator(spec: OscillatorStroke) -> StrokeResult:
-    """Simulate the Chapter 3 oscillator; impacts are collisions with the constraint."""
-    validate(spec)
+    """Simulate a valid Chapter 3 oscillator; impacts are collisions with the constraint."""
     times = np.arange(spec.length_samples) / spec.rate
     t_end = float(times[-1])
     side = _side(spec)

@@ -52,6 +52,10 @@ class BounceStroke:
     rest_threshold: float = 0.05  # rad/s: rebounds slower than this end in resting contact
     rate: int = DEFAULT_RATE
 
+    def __post_init__(self) -> None:
+        # A drum the stick cannot reach is an error where the pair is put together.
+        self.drum.theta_max(self.stick)
+
 
 @dataclass(frozen=True, slots=True)
 class OscillatorStroke:
