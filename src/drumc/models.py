@@ -88,6 +88,7 @@ class Model:
 
 
 MODELS: dict[str, Model] = {}
+DEFAULT_MODEL = "bounce"  # of a stroke line without model= (and of drumc stroke)
 
 
 def register(model: Model) -> Model:

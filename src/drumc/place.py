@@ -133,19 +133,23 @@ class _Placer:
         return items
 
     def event(self, ev, start: float) -> list[_Item]:
-        if isinstance(ev, RNote):
-            stretch = ev.stretch
-            natural = ev.spec.length_samples / ev.spec.rate
-            if ev.dur is not None:
-                stretch = self.length(start, ev.dur) / natural
-                if not self.stretch_ok(stretch, ev.span):
-                    return []
-            return [_Item(start, natural * stretch, ev, stretch, ev.reverse)]
-        if isinstance(ev, RRest):
-            return [_Item(start, self.length(start, ev.duration), ev)]
-        if isinstance(ev, RPlay):
-            return self.play(ev, start)
-        return self.repeat(ev, start)
+        """The items ``ev`` lays out from ``start``, through ``LAYOUTS``."""
+        layout = LAYOUTS.get(type(ev))
+        if layout is None:
+            raise SourceError(f"cannot place a {type(ev).__name__}", getattr(ev, "span", None))
+        return layout(self, ev, start)
+
+    def note_items(self, ev: RNote, start: float) -> list[_Item]:
+        stretch = ev.stretch
+        natural = ev.spec.length_samples / ev.spec.rate
+        if ev.dur is not None:
+            stretch = self.length(start, ev.dur) / natural
+            if not self.stretch_ok(stretch, ev.span):
+                return []
+        return [_Item(start, natural * stretch, ev, stretch, ev.reverse)]
+
+    def rest_items(self, ev: RRest, start: float) -> list[_Item]:
+        return [_Item(start, self.length(start, ev.duration), ev)]
 
     def _sub(self, body, start: float) -> list[_Item]:
         return self.block(body, _Cursor(start, float(self.tm.beats(start))))
@@ -213,3 +217,12 @@ class _Placer:
         angle = self.score.home if ev.angle is None else ev.angle
         beats = float(self.tm.beats(item.start))
         return PlacedRest(item.start, item.duration, angle, beats, ev.span)
+
+
+# Resolved event → how it is laid out: layout(placer, event, start) -> items.
+LAYOUTS = {
+    RNote: _Placer.note_items,
+    RRest: _Placer.rest_items,
+    RPlay: _Placer.play,
+    RRepeat: _Placer.repeat,
+}

@@ -21,7 +21,7 @@ from .. import library
 from ..errors import ParameterError, SourceError
 from ..lang.fields import Context
 from ..lang.parser import parse_value
-from ..models import COMMON_FLAGS, MODELS, Flag, Model, model_of
+from ..models import COMMON_FLAGS, DEFAULT_MODEL, MODELS, Flag, Model, model_of
 from ..outputs import staged_files
 from ..physics.stick import DRUM_PRESETS, STICK_PRESETS
 from ..render.audio import write_wav
@@ -166,7 +166,7 @@ def _with_parts(base, model: Model, field: str, parts: dict, changes: dict, give
 
 def _base(args):
     if args.name is None:
-        return MODELS[args.model or "bounce"].spec()
+        return MODELS[args.model or DEFAULT_MODEL].spec()
     base = library.stroke(args.name)
     if args.model and MODELS[args.model].spec is not type(base):
         raise ParameterError(

@@ -92,9 +92,12 @@ Value = Quantity | Name | String | Range | Seq | Call | ListValue | Sum | Carry
 
 
 # ---------------------------------------------------------------- orchestra
+DECLARATIONS = ("stick", "drum", "controller", "stroke")  # the kinds of Decl
+
+
 @dataclass(frozen=True, slots=True)
 class Decl:
-    """``stick``/``drum``/``controller``/``stroke`` NAME key=value …"""
+    """``stick``/``drum``/``controller``/``stroke`` NAME key=value … (``kind`` in DECLARATIONS)"""
 
     kind: str
     name: str

@@ -84,7 +84,7 @@ def parse_value(text: str, file: str = "<value>") -> ast.Value:
         tree = _lark().parse(text, start="lone_value")
     except UnexpectedInput as error:
         raise _syntax_error(error, file, text) from None
-    return _ToAst(file, text).convert(tree)
+    return _ToAst(file, text)._convert(tree)
 
 
 def _parse(text: str, file: str, start: str) -> list:
@@ -94,7 +94,7 @@ def _parse(text: str, file: str, start: str) -> list:
         raise _unknown_statement(error, file, text, start) or _syntax_error(
             error, file, text
         ) from None
-    return _ToAst(file, text).convert(tree).children
+    return _ToAst(file, text)._convert(tree).children
 
 
 def _syntax_error(error: UnexpectedInput, file: str, text: str) -> SourceError:
@@ -207,15 +207,17 @@ class _Meta:
 class _ToAst:
     """Tree → dataclasses; every node gets the span of its tokens.
 
-    A plain recursive walk: one method per rule, called as ``rule(meta, *children)``
-    with the value tokens and converted subtrees as children.
+    A plain recursive walk: one converter per rule (or alias), called as
+    ``rule(self, meta, *children)`` with the value tokens and converted
+    subtrees as children.  The converters are this class's public methods and
+    one per declaration kind, collected in ``CONVERTERS``.
     """
 
     def __init__(self, file: str, text: str):
         self.file = file
         self.text = text
 
-    def convert(self, tree: Tree):
+    def _convert(self, tree: Tree):
         return self._walk(tree)[0]
 
     def _walk(self, tree: Tree):
@@ -243,8 +245,11 @@ class _ToAst:
             if first is None:
                 first = head
             last = tail
-        value = getattr(self, tree.data)(_Meta(first, last), *children)
-        return value, first, last
+        meta = _Meta(first, last)
+        converter = CONVERTERS.get(tree.data)
+        if converter is None:
+            raise SourceError(f"the grammar rule {tree.data!r} has no converter", self._span(meta))
+        return converter(self, meta, *children), first, last
 
     def _span(self, meta) -> Span | None:
         if getattr(meta, "empty", True):
@@ -269,17 +274,6 @@ class _ToAst:
         return value
 
     # -- orchestra
-    def _decl(kind):
-        def build(self, meta, name, *args):
-            return ast.Decl(kind, name.value, tuple(args), self._span(meta))
-
-        return build
-
-    stick = _decl("stick")
-    drum = _decl("drum")
-    controller = _decl("controller")
-    stroke = _decl("stroke")
-
     def family(self, meta, name, first, last, *args):
         return ast.Family(name.value, first.value, last.value, tuple(args), self._span(meta))
 
@@ -392,6 +386,22 @@ class _ToAst:
 
     def carry(self, meta):
         return ast.Carry(self._span(meta))
+
+
+def _declaration(kind: str):
+    """The converter of ``KIND NAME key=value …`` (stick, drum, controller, stroke)."""
+
+    def convert(self, meta, name, *args):
+        return ast.Decl(kind, name.value, tuple(args), self._span(meta))
+
+    return convert
+
+
+# Grammar rule or alias → converter; tests/test_statements.py checks that every rule has one.
+CONVERTERS = {
+    **{name: fn for name, fn in vars(_ToAst).items() if not name.startswith("_")},
+    **{kind: _declaration(kind) for kind in ast.DECLARATIONS},
+}
 
 
 class _Children:

@@ -14,7 +14,7 @@ from pathlib import Path
 import numpy as np
 
 from ..errors import DrumcError, ParameterError, did_you_mean, raise_collected
-from ..models import MODELS, model_of
+from ..models import DEFAULT_MODEL, MODELS, model_of
 from ..physics.stick import DRUM_PRESETS, STICK_PRESETS, Drum, Stick
 from ..resources import data_dir
 from ..sources import read_text
@@ -105,25 +105,30 @@ class _Resolver:
         key = _file_key(tree.file)
         self.files.append(tree.file)
         for statement in tree.statements:
+            self.where = (stack + (key,), tree.file)  # the include chain and file of `statement`
             try:
-                self.statement(statement, stack + (key,), tree.file)
+                self.statement(statement)
             except DrumcError as error:
                 self.errors.append(error)
             except _Failed:
                 pass
 
-    def statement(self, st, stack, file) -> None:
-        if isinstance(st, ast.Include):
-            self.include(st, stack, file)
-        elif isinstance(st, ast.Family):
-            self.family(st)
-        elif st.kind == "stroke":
-            self.stroke(st.name, _argmap(st.args, self.errors), st)
-        else:
-            getattr(self, st.kind)(st)
+    def statement(self, st) -> None:
+        """Resolve one statement through ``HANDLERS`` (declarations: ``DECLARATIONS``)."""
+        handler = HANDLERS.get(type(st))
+        if handler is None:
+            raise f.fail(f"an orchestra cannot hold a {type(st).__name__}", st)
+        handler(self, st)
+
+    def declaration(self, st: ast.Decl) -> None:
+        handler = DECLARATIONS.get(st.kind)
+        if handler is None:
+            raise f.fail(f"an orchestra cannot declare a {st.kind!r}", st)
+        handler(self, st)
 
     # ------------------------------------------------------------ includes
-    def include(self, st: ast.Include, stack, file) -> None:
+    def include(self, st: ast.Include) -> None:
+        stack, file = self.where
         here = Path(file).parent if not file.startswith("<") else Path.cwd()
         try:
             path = find_orchestra(st.path, here)
@@ -239,12 +244,15 @@ class _Resolver:
         self.controllers[st.name] = controller
 
     # ------------------------------------------------------------ strokes
+    def stroke_line(self, st: ast.Decl) -> None:
+        self.stroke(st.name, _argmap(st.args, self.errors), st)
+
     def stroke(self, name: str, args: dict, node, scales: dict | None = None) -> None:
         self._declare("stroke", name, node)
         self.spans[name] = node.span
         model_arg = args.pop("model", None)
         parent = self._base(args, self.strokes, "stroke")
-        model = model_of(parent).name if parent is not None else "bounce"
+        model = model_of(parent).name if parent is not None else DEFAULT_MODEL
         if model_arg is not None:
             wanted = getattr(model_arg.value, "name", None)
             if wanted not in MODELS:
@@ -302,6 +310,19 @@ class _Resolver:
                 self.errors.append(error)
             except _Failed:
                 return
+
+
+HANDLERS = {
+    ast.Include: _Resolver.include,
+    ast.Family: _Resolver.family,
+    ast.Decl: _Resolver.declaration,
+}
+DECLARATIONS = {  # ast.Decl.kind → handler
+    "stick": _Resolver.stick,
+    "drum": _Resolver.drum,
+    "controller": _Resolver.controller,
+    "stroke": _Resolver.stroke_line,
+}
 
 
 def _unique(errors: list[DrumcError]) -> list[DrumcError]:

@@ -85,6 +85,9 @@ class RRepeat:
     span: object = field(default=None, compare=False)
 
 
+Event = RNote | RRest | RPlay | RRepeat  # what the score's statements resolve to
+
+
 @dataclass(frozen=True, eq=False)
 class ResolvedScore:
     name: str
@@ -166,28 +169,26 @@ class _ScoreResolver:
             return None
 
     def run(self, orchestra: Orchestra | None) -> None:
-        self.orchestra = orchestra or self._load_orchestra()
-        self.ctx = self.orchestra.context()
-        self.controller = self._controller()
-        before = len(self.errors)
-        self.tempo_map = self._tempo_map()
-        timing_ok = len(self.errors) == before
-        for st in self._of(ast.Origin)[1:] + self._of(ast.Home)[1:]:
-            self.errors.append(f.fail("only one origin and one home statement per score", st))
-        for st in self._of(ast.UseController)[1:]:
-            self.errors.append(f.fail("only one controller statement per score", st))
-        for st in self._of(ast.Home)[:1]:
-            self.home = self._guard(f.quantity, st.angle, "angle", "home angle", self.ctx) or 0.0
-        self._anchors()
-        self._motifs()
-        body = [st for st in self.tree.statements if isinstance(st, ast.BodyStatement)]
+        """The settings' readers (``SETTINGS``, in order), then the events in file order."""
+        self.orchestra = orchestra
+        for st in self.tree.statements:
+            if type(st) not in SETTINGS and type(st) not in EVENTS:
+                self.errors.append(f.fail(f"a score cannot hold a {type(st).__name__}", st))
+        for reader in dict.fromkeys(SETTINGS.values()):
+            reader(self)
+        body = [st for st in self.tree.statements if type(st) in EVENTS]
         self.events = self.block(body, top=True, prev=None)
         # Counted even after errors: placing what resolved must not blow up either.
         count = self._guard(self._count, self.events, ())
         self.count = count or 0
-        self.placeable = timing_ok and count is not None
+        self.placeable = self.timing_ok and count is not None
 
-    # ------------------------------------------------------------ header
+    # ------------------------------------------------------------ settings
+    def _use_orchestra(self) -> None:
+        if self.orchestra is None:
+            self.orchestra = self._load_orchestra()
+        self.ctx = self.orchestra.context()
+
     def _load_orchestra(self) -> Orchestra:
         uses = self._of(ast.UseOrchestra)
         for st in uses[1:]:
@@ -203,11 +204,30 @@ class _ScoreResolver:
         # Without its orchestra nothing else in the score can be checked.
         raise_collected(self.errors)
 
-    def _controller(self):
+    def _use_controller(self) -> None:
         uses = self._of(ast.UseController)
+        for st in uses[1:]:
+            self.errors.append(f.fail("only one controller statement per score", st))
         st = uses[0] if uses else None
         # On an error keep going with the default controller, to report the other errors.
-        return self._guard(self.orchestra.controller, st.name if st else None, st) or Controller()
+        controller = self._guard(self.orchestra.controller, st.name if st else None, st)
+        self.controller = controller or Controller()
+
+    def _timing(self) -> None:
+        """The tempo map from every origin, meter and tempo statement; a score whose
+        timing has errors is not placed (every later time would be wrong)."""
+        before = len(self.errors)
+        self.tempo_map = self._tempo_map()
+        self.timing_ok = len(self.errors) == before
+        for st in self._of(ast.Origin)[1:]:
+            self.errors.append(f.fail("only one origin and one home statement per score", st))
+
+    def _home(self) -> None:
+        homes = self._of(ast.Home)
+        for st in homes[1:]:
+            self.errors.append(f.fail("only one origin and one home statement per score", st))
+        for st in homes[:1]:
+            self.home = self._guard(f.quantity, st.angle, "angle", "home angle", self.ctx) or 0.0
 
     def _tempo_map(self) -> TempoMap:
         origin = 0.0
@@ -273,7 +293,6 @@ class _ScoreResolver:
             raise f.fail("a tempo ramp must end after it starts", st.until)
         return TempoPoint(beat, bpm, opt.bpm(st.ramp_to), until)
 
-    # ------------------------------------------------------------ body
     def _anchors(self) -> None:
         """Like tempo state, ``anchor`` holds for the statements written after it."""
         mode = "start"
@@ -294,28 +313,27 @@ class _ScoreResolver:
             self.anchor = self.anchor_at.get(id(st), "start")
             self.motifs[st.name] = self.block(st.body, top=False, prev=None)
 
+    # ------------------------------------------------------------ events
     def block(self, statements, top: bool, prev) -> tuple:
+        """Resolve events in order; ``prev`` is what a note may carry from (see ``note``)."""
         out = []
         for st in statements:
             if top:
                 self.anchor = self.anchor_at.get(id(st), self.anchor)
-            event = self._guard(self.event, st, top, prev)
-            if isinstance(st, ast.Note) and isinstance(event, tuple):
-                prev = event[1]
-                event = event[0]
+            event, prev = self._guard(self.event, st, top, prev) or (None, prev)
             if event is not None:
                 out.append(event)
         return tuple(out)
 
-    def event(self, st, top: bool, prev):
-        if isinstance(st, ast.Note):
-            return self.note(st, top, prev)
-        when = self.when(st.position, top) if st.position is not None else When("after_end")
-        if isinstance(st, ast.Rest):
-            return self.rest(st, when)
-        if isinstance(st, ast.Play):
-            return self.play(st, when)
-        return self.repeat(st, when, prev)
+    def event(self, st, top: bool, prev) -> tuple:
+        """(resolved event, what the next note carries from), through ``EVENTS``."""
+        handler = EVENTS.get(type(st))
+        if handler is None:
+            raise f.fail(f"a motif or repeat cannot hold a {type(st).__name__}", st)
+        return handler(self, st, top, prev)
+
+    def _when(self, st, top: bool) -> When:
+        return self.when(st.position, top) if st.position is not None else When("after_end")
 
     def when(self, position: ast.Position, top: bool) -> When:
         if position.kind == "barbeat":
@@ -368,16 +386,18 @@ class _ScoreResolver:
             errors.append(f.fail("give stretch= or dur=, not both", options["dur"]))
         return replace(note, **values)
 
-    def rest(self, st: ast.Rest, when: When) -> RRest:
+    def rest(self, st: ast.Rest, top: bool, prev) -> tuple[RRest, object]:
+        when = self._when(st, top)
         duration = opt.duration(st.duration, self.controller.rate, "rest duration")
         angle = None
         for arg in st.args:
             if arg.key != "angle":
                 raise f.fail(f"a rest takes angle=, not {arg.key!r}", arg)
             angle = f.quantity(arg.value, "angle", "rest angle", self.ctx)
-        return RRest(when, duration, angle, st.span)
+        return RRest(when, duration, angle, st.span), prev
 
-    def play(self, st: ast.Play, when: When) -> RPlay:
+    def play(self, st: ast.Play, top: bool, prev) -> tuple[RPlay, object]:
+        when = self._when(st, top)
         if st.motif not in self.motifs:
             raise f.fail(f"unknown motif {st.motif!r}", st, did_you_mean(st.motif, self.motifs))
         values = {}
@@ -388,9 +408,10 @@ class _ScoreResolver:
             values[arg.key] = OPTIONS[arg.key](arg, self.controller.rate)
         if "stretch" in values and "dur" in values:
             raise f.fail("give stretch= or dur=, not both", st)
-        return RPlay(when, st.motif, span=st.span, **values)
+        return RPlay(when, st.motif, span=st.span, **values), prev
 
-    def repeat(self, st: ast.Repeat, when: When, prev) -> RRepeat:
+    def repeat(self, st: ast.Repeat, top: bool, prev) -> tuple[RRepeat, object]:
+        when = self._when(st, top)
         count = integer(st.count, "a repeat count")
         if not 1 <= count <= MAX_REPEAT:
             raise f.fail(f"a repeat count must be in [1, {MAX_REPEAT}], got {count}", st.count)
@@ -400,7 +421,7 @@ class _ScoreResolver:
                 raise f.fail(f"repeat takes every=, not {arg.key!r}", arg)
             every = opt.duration(arg.value, self.controller.rate, "repeat every")
         body = self.block(st.body, top=False, prev=prev)
-        return RRepeat(when, count, every, body, st.span)
+        return RRepeat(when, count, every, body, st.span), prev
 
     def _count(self, events, stack) -> int:
         total = 0
@@ -417,3 +438,26 @@ class _ScoreResolver:
             if total > MAX_NOTES:
                 raise f.fail(f"the score expands to more than {MAX_NOTES} notes", ev)
         return total
+
+
+# Settings hold for the whole score wherever they are written, and one may need
+# all of another (a tempo change needs every meter), so each reader takes every
+# statement of its kinds, once and in this order, before any event is resolved.
+SETTINGS = {
+    ast.UseOrchestra: _ScoreResolver._use_orchestra,
+    ast.UseController: _ScoreResolver._use_controller,
+    ast.Origin: _ScoreResolver._timing,
+    ast.Meter: _ScoreResolver._timing,
+    ast.Tempo: _ScoreResolver._timing,
+    ast.Home: _ScoreResolver._home,
+    ast.Anchor: _ScoreResolver._anchors,
+    ast.Motif: _ScoreResolver._motifs,
+}
+# Events are resolved in the order written, at the top and in motif and repeat
+# bodies: handler(resolver, statement, top, prev) -> (event, prev).
+EVENTS = {
+    ast.Note: _ScoreResolver.note,
+    ast.Rest: _ScoreResolver.rest,
+    ast.Play: _ScoreResolver.play,
+    ast.Repeat: _ScoreResolver.repeat,
+}
