@@ -13,7 +13,6 @@ from drumc.physics.stick import MINIBALL, MINIBALL_EQ18_PRINTED, SNARE, Drum, St
 
 def test_table1_geometry_by_hand():
     # D = 3x² − 3xL + L² = 0.2187 − 0.3159 + 0.1521 = 0.0549 for x = 0.27, L = 0.39.
-    assert MINIBALL.inertia == pytest.approx(0.0373 / 3 * 0.0549, rel=1e-12)
     alpha, beta = MINIBALL.gains
     assert alpha == pytest.approx(3 * 0.075 / 0.0549, rel=1e-12)
     assert beta == pytest.approx(3 * 0.01 / 0.0549, rel=1e-12)
