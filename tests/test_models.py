@@ -156,3 +156,10 @@ def test_a_language_flag_needs_a_field_to_read_it_with():
     row = dataclasses.replace(toy_row("odd"), flags=(Flag("x", "x", "?", language=True),))
     with pytest.raises(ValueError, match="no field of the model sets 'x'"):
         register(row)
+
+
+def test_models_sharing_a_flag_must_read_it_alike():
+    clash = Flag("theta0", "drop", "starting angle", language=True)  # bounce reads a float
+    row = dataclasses.replace(toy_row("clash"), flags=(clash,))
+    with pytest.raises(ValueError, match="--theta0 is read otherwise elsewhere"):
+        register(row)

@@ -50,10 +50,10 @@ class Flag:
     ``type`` converts the option's text (argparse); with ``language`` the text
     is a value in the orchestra language instead, converted like the field's
     key in a stroke line (profiles, preset names, keywords: one syntax for both).
-    With ``part`` the flag sets that
-    attribute of the field's value (``--pivot``: ``stick.pivot``), and the
-    parts given are applied together; ``clears`` are parts reset to None
-    unless given too.  ``clear`` flags set the field to None (``--no-restore``).
+    With ``part`` the flag sets that attribute of the field's value
+    (``--pivot``: ``stick.pivot``), and the parts given are applied together;
+    ``clears`` are parts reset to None unless given too.  A ``clear`` flag sets
+    the field to None (``--no-restore``).
     """
 
     name: str
@@ -96,14 +96,22 @@ def register(model: Model) -> Model:
     if model.restitution is not None and not callable(model.restitution):
         raise TypeError(f"model {model.name!r}: restitution must be a function or None")
     attrs = {attr for attr, _ in model.fields.values()}
+    shared = {f.name: f for row in MODELS.values() if row.name != model.name for f in row.flags}
     for flag in model.flags:
         if flag.language and flag.field not in attrs:
             raise ValueError(
                 f"model {model.name!r}: --{flag.name} is read like a stroke line's value, "
                 f"but no field of the model sets {flag.field!r}"
             )
+        if flag.name in shared and _parsing(shared[flag.name]) != _parsing(flag):
+            raise ValueError(f"model {model.name!r}: --{flag.name} is read otherwise elsewhere")
     MODELS[model.name] = model
     return model
+
+
+def _parsing(flag: Flag) -> tuple:
+    """How the command line reads a flag: models sharing a flag must agree on it."""
+    return flag.type, flag.language, flag.repeat, flag.clear
 
 
 def model_of(spec) -> Model:
