@@ -5,11 +5,10 @@ import pytest
 from scipy.integrate import solve_ivp
 
 from drumc.errors import ParameterError
-
 from drumc.physics.engine import simulate
 from drumc.physics.profiles import Constant, Curve, Pulse
 from drumc.physics.spec import BounceStroke
-from drumc.physics.stick import MINIBALL, STANDARD_GRAVITY, Drum
+from drumc.physics.stick import MINIBALL, STANDARD_GRAVITY
 
 ALPHA, BETA = MINIBALL.gains
 

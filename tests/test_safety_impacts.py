@@ -72,7 +72,9 @@ def limits_of(compilation) -> Limits:
 
 def test_a_reversed_stroke_charges_the_motor_what_the_head_does_not_give(tmp_path):
     orchestra(tmp_path)
-    messages = errors_of(score(tmp_path, "i 0.5s gravity_f reverse range=head..1.2rad stretch=0.3\n"))
+    messages = errors_of(
+        score(tmp_path, "i 0.5s gravity_f reverse range=head..1.2rad stretch=0.3\n")
+    )
     assert len(messages) == 1 and "asks the motor for" in messages[0]
     share = float(messages[0].split("asks the motor for ")[1].split(" ")[0])
     assert 11_000 < share < 14_000  # the independent figure: about 12,800
@@ -231,7 +233,9 @@ def pieces(draw):
     return rate, "".join(lines)
 
 
-@settings(max_examples=25, deadline=None, suppress_health_check=[HealthCheck.function_scoped_fixture])
+@settings(
+    max_examples=25, deadline=None, suppress_health_check=[HealthCheck.function_scoped_fixture]
+)
 @given(pieces())
 def test_whatever_the_verdict_accepts_the_recheck_accepts(tmp_path_factory, piece):
     rate, body = piece

@@ -48,6 +48,8 @@ from dataclasses import dataclass
 import numpy as np
 
 from .errors import DrumcError, SourceError, Span, in_source_order, raise_collected
+from .limits import MAX_DURATION_S
+from .physics.restore import MIN_JERK_PEAK_ACCEL, MIN_JERK_PEAK_SPEED, smoothstep
 from .program import PlacedRest, Program
 from .realize import Phrase
 from .sources import gc_paused
@@ -55,10 +57,7 @@ from .stream import Controller, Marker, MotorStream, Onset
 from .transforms import rebound_speeds, restitution
 
 PREP_PREFERRED_S = 0.25  # an unhurried preparation, when the gap allows it
-MIN_JERK_PEAK_SPEED = 1.875  # max s'(u) of the minimum-jerk curve
-MIN_JERK_PEAK_ACCEL = 10 / math.sqrt(3)  # max |s''(u)|
 SAME_ANGLE = 1e-6  # rad: closer angles need no preparation (an encoder count is ~1.5e-3)
-MAX_DURATION_S = 4 * 3600.0  # a longer stream is surely a mistake (and ~0.1 GB)
 EARLY_TOLERANCE_S = 1e-9  # an anchored begin this close to 0 is float round-off, not early
 
 
@@ -117,7 +116,7 @@ def prep_curve(a: float, b: float, length: int) -> np.ndarray:
     Cached, since scores repeat the same moves; the array is read-only.
     """
     u = np.arange(1, length + 1) / length
-    curve = a + (b - a) * (u**3 * (10 - 15 * u + 6 * u * u))
+    curve = a + (b - a) * smoothstep(u)
     curve.flags.writeable = False
     return curve
 
@@ -388,11 +387,12 @@ class _Builder:
         length = item.stop - item.start
         t0 = item.start / self.rate
         self.markers.append(Marker(t0, note.stroke, "note", note.index, note.span))
-        c = restitution(result)
-        for t, v, up in self._impacts(result):
-            if t >= length / self.rate:
-                break
-            self.onsets.append(Onset(t0 + t, v, note.index, note.stroke, note.span, up, c))
+        if len(result.impact_times):
+            c = restitution(result)
+            for t, v, up in self._impacts(result):
+                if t >= length / self.rate:
+                    break
+                self.onsets.append(Onset(t0 + t, v, note.index, note.stroke, note.span, up, c))
         self._append(
             result.angles[:length], "note", note.stroke, note.span, note.index, result.grip[:length]
         )

@@ -20,13 +20,11 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass
 
-from .errors import DrumcError, SourceError, in_source_order, raise_collected
-from .lang.options import MAX_STRETCH
+from .errors import DrumcError, ParameterError, SourceError, in_source_order, raise_collected
 from .lang.score import ResolvedScore, RNote, RPlay, RRepeat, RRest, When
+from .limits import MAX_DURATION_S, MAX_STRETCH, MIN_STRETCH, check_stretch
+from .models import drumhead
 from .program import PlacedNote, PlacedRest, Program
-from .transforms import drumhead
-
-MAX_SECONDS = 4 * 3600.0  # a score longer than four hours is a mistake, not a piece
 
 
 @dataclass(slots=True)
@@ -114,14 +112,24 @@ class _Placer:
         unit, value = duration
         return self._after(start, unit, value) - start if unit == "b" else value
 
+    def stretch_ok(self, stretch: float, span) -> bool:
+        """Whether the stretch a ``dur=`` asks for is allowed; if not, the error is recorded."""
+        try:
+            check_stretch(stretch, "stretch")
+        except ParameterError:
+            bounds = f"[{MIN_STRETCH:g}, {MAX_STRETCH:g}]"
+            self.fail(f"dur= asks for a stretch of {stretch:g}, outside {bounds}", span)
+            return False
+        return True
+
     # ------------------------------------------------------------ layout
     def block(self, events, cur: _Cursor) -> list[_Item]:
         items: list[_Item] = []
         for ev in events:
             start = self.start(ev.when, cur)
-            if start > MAX_SECONDS:
+            if start > MAX_DURATION_S:
                 self.fail(
-                    f"this event starts at {start:.6g} s, beyond the {MAX_SECONDS / 3600:g} h "
+                    f"this event starts at {start:.6g} s, beyond the {MAX_DURATION_S / 3600:g} h "
                     "limit of a score",
                     ev.span,
                 )
@@ -133,24 +141,23 @@ class _Placer:
         return items
 
     def event(self, ev, start: float) -> list[_Item]:
-        if isinstance(ev, RNote):
-            stretch = ev.stretch
-            natural = ev.spec.length_samples / ev.spec.rate
-            if ev.dur is not None:
-                stretch = self.length(start, ev.dur) / natural
-                if not 1 / MAX_STRETCH <= stretch <= MAX_STRETCH:
-                    self.fail(
-                        f"dur= asks for a stretch of {stretch:g}, outside "
-                        f"[{1 / MAX_STRETCH:g}, {MAX_STRETCH:g}]",
-                        ev.span,
-                    )
-                    return []
-            return [_Item(start, natural * stretch, ev, stretch, ev.reverse)]
-        if isinstance(ev, RRest):
-            return [_Item(start, self.length(start, ev.duration), ev)]
-        if isinstance(ev, RPlay):
-            return self.play(ev, start)
-        return self.repeat(ev, start)
+        """The items ``ev`` lays out from ``start``, through ``LAYOUTS``."""
+        layout = LAYOUTS.get(type(ev))
+        if layout is None:
+            raise SourceError(f"cannot place a {type(ev).__name__}", getattr(ev, "span", None))
+        return layout(self, ev, start)
+
+    def note_items(self, ev: RNote, start: float) -> list[_Item]:
+        stretch = ev.stretch
+        natural = ev.spec.length_samples / ev.spec.rate
+        if ev.dur is not None:
+            stretch = self.length(start, ev.dur) / natural
+            if not self.stretch_ok(stretch, ev.span):
+                return []
+        return [_Item(start, natural * stretch, ev, stretch, ev.reverse)]
+
+    def rest_items(self, ev: RRest, start: float) -> list[_Item]:
+        return [_Item(start, self.length(start, ev.duration), ev)]
 
     def _sub(self, body, start: float) -> list[_Item]:
         return self.block(body, _Cursor(start, float(self.tm.beats(start))))
@@ -161,12 +168,7 @@ class _Placer:
         if ev.dur is not None:
             length = max((it.start + it.duration for it in items), default=start) - start
             k = self.length(start, ev.dur) / length if length > 0 else 1.0
-            if not 1 / MAX_STRETCH <= k <= MAX_STRETCH:
-                self.fail(
-                    f"dur= asks for a stretch of {k:g}, outside "
-                    f"[{1 / MAX_STRETCH:g}, {MAX_STRETCH:g}]",
-                    ev.span,
-                )
+            if not self.stretch_ok(k, ev.span):
                 return []
         for it in items:
             it.start = start + (it.start - start) * k
@@ -193,9 +195,9 @@ class _Placer:
             if nxt <= origin:
                 self.fail("a repeat body must take time (or give every=)", ev.span)
                 break
-            if nxt > MAX_SECONDS:
+            if nxt > MAX_DURATION_S:
                 self.fail(
-                    f"this repeat runs past the {MAX_SECONDS / 3600:g} h limit of a score",
+                    f"this repeat runs past the {MAX_DURATION_S / 3600:g} h limit of a score",
                     ev.span,
                 )
                 break
@@ -223,3 +225,12 @@ class _Placer:
         angle = self.score.home if ev.angle is None else ev.angle
         beats = float(self.tm.beats(item.start))
         return PlacedRest(item.start, item.duration, angle, beats, ev.span)
+
+
+# Resolved event → how it is laid out: layout(placer, event, start) -> items.
+LAYOUTS = {
+    RNote: _Placer.note_items,
+    RRest: _Placer.rest_items,
+    RPlay: _Placer.play,
+    RRepeat: _Placer.repeat,
+}

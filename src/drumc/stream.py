@@ -100,6 +100,14 @@ class MotorStream:
         low, high = self.envelope
         return round_inside(self.angles * scale, low * scale, high * scale) / scale
 
+    @property
+    def duration(self) -> float:
+        return len(self.angles) / self.rate
+
+    @property
+    def times(self) -> np.ndarray:
+        return np.arange(len(self.angles)) / self.rate
+
 
 def round_inside(values: np.ndarray, low: float, high: float) -> np.ndarray:
     """``values`` (n,) rounded to the nearest integer, but never outside [low, high].
@@ -111,11 +119,3 @@ def round_inside(values: np.ndarray, low: float, high: float) -> np.ndarray:
     lo = math.ceil(low) if math.isfinite(low) else -math.inf
     hi = math.floor(high) if math.isfinite(high) else math.inf
     return np.clip(q, lo, hi) if lo <= hi else q
-
-    @property
-    def duration(self) -> float:
-        return len(self.angles) / self.rate
-
-    @property
-    def times(self) -> np.ndarray:
-        return np.arange(len(self.angles)) / self.rate

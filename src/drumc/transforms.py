@@ -22,12 +22,10 @@ from dataclasses import replace
 import numpy as np
 
 from .errors import ParameterError
-from .physics.spec import BounceStroke, OscillatorStroke, StrokeResult, StrokeSpec
+from .limits import check_stretch
+from .models import model_of
+from .physics.spec import StrokeResult
 
-# The language's documented range (lang/REFERENCE.md); beyond it a stroke becomes a
-# single sample or an hours-long crawl.
-MIN_STRETCH = 0.001
-MAX_STRETCH = 1000.0
 # Impacts closer than this to a sample replace that sample as the knot.
 KNOT_MERGE_S = 1e-9
 
@@ -44,18 +42,13 @@ def stretch(result: StrokeResult, factor: float) -> StrokeResult:
     Parameters
     ----------
     result : StrokeResult with angles (n,) and k impacts.
-    factor : float in [MIN_STRETCH, MAX_STRETCH].
+    factor : float in [MIN_STRETCH, MAX_STRETCH] (drumc.limits).
 
     Returns
     -------
     StrokeResult with angles (round(n·factor),), the same k impacts.
     """
-    if not (isinstance(factor, (int, float)) and math.isfinite(factor)):
-        raise ParameterError(f"stretch factor must be a finite number, got {factor!r}")
-    if not MIN_STRETCH <= factor <= MAX_STRETCH:
-        raise ParameterError(
-            f"stretch factor must be in [{MIN_STRETCH:g}, {MAX_STRETCH:g}], got {factor:g}"
-        )
+    check_stretch(factor, "stretch factor")
     if factor == 1.0:
         return result
     n = len(result.angles)
@@ -195,22 +188,11 @@ def change_range(result: StrokeResult, lo: float, hi: float) -> StrokeResult:
 
 
 def restitution(result: StrokeResult) -> float:
-    """The coefficient of restitution c of the stroke's drumhead (1 if it has none)."""
-    spec = result.spec
-    if isinstance(spec, BounceStroke):
-        return spec.drum.restitution
-    if isinstance(spec, OscillatorStroke):
-        return spec.restitution
-    return 1.0
-
-
-def drumhead(spec: StrokeSpec) -> float:
-    """The drumhead angle a stroke of ``spec`` strikes, rad (−inf if it has none)."""
-    if isinstance(spec, BounceStroke):
-        return spec.drum.theta_max(spec.stick)
-    if isinstance(spec, OscillatorStroke) and spec.constraint is not None:
-        return spec.constraint if spec.constraint_side == "lower" else -math.inf
-    return -math.inf
+    """The coefficient of restitution c of the stroke's drumhead, from its model's row."""
+    model = model_of(result.spec)
+    if model.restitution is None:
+        raise ParameterError(f"a {model.name} stroke never strikes: it has no restitution")
+    return model.restitution(result.spec)
 
 
 def rebound_speeds(result: StrokeResult) -> np.ndarray:
@@ -222,6 +204,8 @@ def rebound_speeds(result: StrokeResult) -> np.ndarray:
     recorded = result.info.get("rebound_speeds")
     if recorded is not None and len(recorded) == len(result.impact_speeds):
         return np.asarray(recorded, dtype=float)
+    if not len(result.impact_speeds):
+        return result.impact_speeds.copy()
     return result.impact_speeds * restitution(result)
 
 

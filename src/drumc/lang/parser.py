@@ -7,14 +7,13 @@ span and the list of what would have been accepted there.
 
 from __future__ import annotations
 
-import difflib
 import re
 from functools import lru_cache
 
 from lark import Lark, Token, Tree
 from lark.exceptions import UnexpectedCharacters, UnexpectedInput, UnexpectedToken
 
-from ..errors import SourceError, Span
+from ..errors import SourceError, Span, did_you_mean
 from ..resources import data_dir
 from . import ast
 
@@ -57,7 +56,7 @@ def _lark() -> Lark:
     grammar = (data_dir("lang") / "drumc.lark").read_text(encoding="utf-8")
     return Lark(
         grammar,
-        start=["orchestra", "score"],
+        start=["orchestra", "score", "lone_value"],
         parser="lalr",
         # Spans are computed from the tokens in _ToAst: lark's propagate_positions
         # would double the parse time.  Keywords are kept so spans start at them.
@@ -79,6 +78,15 @@ def parse_score(text: str, file: str = "<score>") -> ast.ScoreFile:
     return ast.ScoreFile(tuple(statements), file, text)
 
 
+def parse_value(text: str, file: str = "<value>") -> ast.Value:
+    """Parse one value (``curve(0s 10, 1s 100)``, ``miniball``) as written after ``key=``."""
+    try:
+        tree = _lark().parse(text, start="lone_value")
+    except UnexpectedInput as error:
+        raise _syntax_error(error, file, text) from None
+    return _ToAst(file, text)._convert(tree)
+
+
 def _parse(text: str, file: str, start: str) -> list:
     try:
         tree = _lark().parse(text + "\n", start=start)
@@ -86,7 +94,7 @@ def _parse(text: str, file: str, start: str) -> list:
         raise _unknown_statement(error, file, text, start) or _syntax_error(
             error, file, text
         ) from None
-    return _ToAst(file, text).convert(tree).children
+    return _ToAst(file, text)._convert(tree).children
 
 
 def _syntax_error(error: UnexpectedInput, file: str, text: str) -> SourceError:
@@ -143,8 +151,7 @@ def _unknown_statement(error, file: str, text: str, start: str) -> SourceError |
         return None
     word, column = match[2], len(match[1]) + 1
     span = Span(file, line, column, line, column + len(word), text=text)
-    close = difflib.get_close_matches(word, sorted(keywords), n=3, cutoff=0.6)
-    hint = f"did you mean {' or '.join(repr(c) for c in close)}?" if close else None
+    hint = did_you_mean(word, sorted(keywords))
     other = "orchestra" if start == "score" else "score"
     if word in _statement_keywords(other):
         where = "an orchestra (.orc)" if other == "orchestra" else "a score (.drum)"
@@ -200,15 +207,17 @@ class _Meta:
 class _ToAst:
     """Tree → dataclasses; every node gets the span of its tokens.
 
-    A plain recursive walk: one method per rule, called as ``rule(meta, *children)``
-    with the value tokens and converted subtrees as children.
+    A plain recursive walk: one converter per rule (or alias), called as
+    ``rule(self, meta, *children)`` with the value tokens and converted
+    subtrees as children.  The converters are this class's public methods and
+    one per declaration kind, collected in ``CONVERTERS``.
     """
 
     def __init__(self, file: str, text: str):
         self.file = file
         self.text = text
 
-    def convert(self, tree: Tree):
+    def _convert(self, tree: Tree):
         return self._walk(tree)[0]
 
     def _walk(self, tree: Tree):
@@ -236,8 +245,11 @@ class _ToAst:
             if first is None:
                 first = head
             last = tail
-        value = getattr(self, tree.data)(_Meta(first, last), *children)
-        return value, first, last
+        meta = _Meta(first, last)
+        converter = CONVERTERS.get(tree.data)
+        if converter is None:
+            raise SourceError(f"the grammar rule {tree.data!r} has no converter", self._span(meta))
+        return converter(self, meta, *children), first, last
 
     def _span(self, meta) -> Span | None:
         if getattr(meta, "empty", True):
@@ -258,18 +270,10 @@ class _ToAst:
     def block(self, meta, *statements):
         return tuple(statements)
 
+    def lone_value(self, meta, value):
+        return value
+
     # -- orchestra
-    def _decl(kind):
-        def build(self, meta, name, *args):
-            return ast.Decl(kind, name.value, tuple(args), self._span(meta))
-
-        return build
-
-    stick = _decl("stick")
-    drum = _decl("drum")
-    controller = _decl("controller")
-    stroke = _decl("stroke")
-
     def family(self, meta, name, first, last, *args):
         return ast.Family(name.value, first.value, last.value, tuple(args), self._span(meta))
 
@@ -382,6 +386,22 @@ class _ToAst:
 
     def carry(self, meta):
         return ast.Carry(self._span(meta))
+
+
+def _declaration(kind: str):
+    """The converter of ``KIND NAME key=value …`` (stick, drum, controller, stroke)."""
+
+    def convert(self, meta, name, *args):
+        return ast.Decl(kind, name.value, tuple(args), self._span(meta))
+
+    return convert
+
+
+# Grammar rule or alias → converter; tests/test_statements.py checks that every rule has one.
+CONVERTERS = {
+    **{name: fn for name, fn in vars(_ToAst).items() if not name.startswith("_")},
+    **{kind: _declaration(kind) for kind in ast.DECLARATIONS},
+}
 
 
 class _Children:

@@ -13,7 +13,8 @@ from pathlib import Path
 
 import numpy as np
 
-from ..errors import DrumcError, ParameterError, raise_collected
+from ..errors import DrumcError, ParameterError, did_you_mean, raise_collected
+from ..models import DEFAULT_MODEL, MODELS, model_of
 from ..physics.stick import DRUM_PRESETS, STICK_PRESETS, Drum, Stick
 from ..resources import data_dir
 from ..sources import read_text
@@ -49,9 +50,7 @@ class Orchestra:
                 )
             return next(iter(self.controllers.values()), Controller())
         if name not in self.controllers:
-            raise f.fail(
-                f"unknown controller {name!r}", node, f.did_you_mean(name, self.controllers)
-            )
+            raise f.fail(f"unknown controller {name!r}", node, did_you_mean(name, self.controllers))
         return self.controllers[name]
 
     def context(self) -> f.Context:
@@ -106,25 +105,30 @@ class _Resolver:
         key = _file_key(tree.file)
         self.files.append(tree.file)
         for statement in tree.statements:
+            self.where = (stack + (key,), tree.file)  # the include chain and file of `statement`
             try:
-                self.statement(statement, stack + (key,), tree.file)
+                self.statement(statement)
             except DrumcError as error:
                 self.errors.append(error)
             except _Failed:
                 pass
 
-    def statement(self, st, stack, file) -> None:
-        if isinstance(st, ast.Include):
-            self.include(st, stack, file)
-        elif isinstance(st, ast.Family):
-            self.family(st)
-        elif st.kind == "stroke":
-            self.stroke(st.name, _argmap(st.args, self.errors), st)
-        else:
-            getattr(self, st.kind)(st)
+    def statement(self, st) -> None:
+        """Resolve one statement through ``HANDLERS`` (declarations: ``DECLARATIONS``)."""
+        handler = HANDLERS.get(type(st))
+        if handler is None:
+            raise f.fail(f"an orchestra cannot hold a {type(st).__name__}", st)
+        handler(self, st)
+
+    def declaration(self, st: ast.Decl) -> None:
+        handler = DECLARATIONS.get(st.kind)
+        if handler is None:
+            raise f.fail(f"an orchestra cannot declare a {st.kind!r}", st)
+        handler(self, st)
 
     # ------------------------------------------------------------ includes
-    def include(self, st: ast.Include, stack, file) -> None:
+    def include(self, st: ast.Include) -> None:
+        stack, file = self.where
         here = Path(file).parent if not file.startswith("<") else Path.cwd()
         try:
             path = find_orchestra(st.path, here)
@@ -190,7 +194,7 @@ class _Resolver:
                     f.fail(
                         f"a {kind} has no field {key!r}",
                         arg,
-                        f.did_you_mean(key, list(keys) + ["from"]),
+                        did_you_mean(key, list(keys) + ["from"]),
                     )
                 )
                 continue
@@ -222,7 +226,7 @@ class _Resolver:
         if (kind, name) in self.declared:
             raise _Failed  # the parent's own errors are already reported
         known = set(table) | {n for k, n in self.declared if k == kind}
-        raise f.fail(f"unknown {kind} {name!r}", parent.value, f.did_you_mean(name, known))
+        raise f.fail(f"unknown {kind} {name!r}", parent.value, did_you_mean(name, known))
 
     def controller(self, st: ast.Decl) -> None:
         self._declare("controller", st.name, st)
@@ -240,19 +244,22 @@ class _Resolver:
         self.controllers[st.name] = controller
 
     # ------------------------------------------------------------ strokes
+    def stroke_line(self, st: ast.Decl) -> None:
+        self.stroke(st.name, _argmap(st.args, self.errors), st)
+
     def stroke(self, name: str, args: dict, node, scales: dict | None = None) -> None:
         self._declare("stroke", name, node)
         self.spans[name] = node.span
         model_arg = args.pop("model", None)
         parent = self._base(args, self.strokes, "stroke")
-        model = s.model_of(parent) if parent is not None else "bounce"
+        model = model_of(parent).name if parent is not None else DEFAULT_MODEL
         if model_arg is not None:
             wanted = getattr(model_arg.value, "name", None)
-            if wanted not in s.MODELS:
+            if wanted not in MODELS:
                 raise f.fail(
-                    f"model must be one of {', '.join(s.MODELS)}",
+                    f"model must be one of {', '.join(MODELS)}",
                     model_arg,
-                    f.did_you_mean(str(wanted), s.MODELS),
+                    did_you_mean(str(wanted), MODELS),
                 )
             if parent is not None and wanted != model:
                 raise f.fail(
@@ -263,7 +270,7 @@ class _Resolver:
         base = s.values_of(parent) if parent is not None else {}
         errors: list = []
         values = {**base, **s.convert_fields(model, args, self.ctx, errors)}
-        defaults = s.MODELS[model]()
+        defaults = MODELS[model].spec()
         for attr, (k, arg) in (scales or {}).items():
             try:
                 values[attr] = s.scale_profile(values.get(attr, getattr(defaults, attr)), k, arg)
@@ -303,6 +310,19 @@ class _Resolver:
                 self.errors.append(error)
             except _Failed:
                 return
+
+
+HANDLERS = {
+    ast.Include: _Resolver.include,
+    ast.Family: _Resolver.family,
+    ast.Decl: _Resolver.declaration,
+}
+DECLARATIONS = {  # ast.Decl.kind → handler
+    "stick": _Resolver.stick,
+    "drum": _Resolver.drum,
+    "controller": _Resolver.controller,
+    "stroke": _Resolver.stroke_line,
+}
 
 
 def _unique(errors: list[DrumcError]) -> list[DrumcError]:
@@ -356,7 +376,7 @@ def _controller_field(key: str, arg: ast.Arg, ctx: f.Context) -> dict:
     if key in ("integer", "float") and value is None:
         return {"integer": key == "integer"}
     known = list(kinds) + ["rate", "counts_per_rev", "direction", "integer", "float", "from"]
-    raise f.fail(f"a controller has no field {key!r}", arg, f.did_you_mean(key, known))
+    raise f.fail(f"a controller has no field {key!r}", arg, did_you_mean(key, known))
 
 
 def _argmap(args, errors) -> dict:
@@ -374,7 +394,7 @@ def _levels(st: ast.Family) -> tuple[str, ...]:
             raise f.fail(
                 f"unknown dynamic level {name!r}; levels are {' '.join(LEVELS)}",
                 st,
-                f.did_you_mean(name, LEVELS),
+                did_you_mean(name, LEVELS),
             )
     i, j = LEVELS.index(st.first), LEVELS.index(st.last)
     if j < i:
