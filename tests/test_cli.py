@@ -50,6 +50,12 @@ def drumc(*args, cwd=None):
     )
 
 
+def only_resolution_warning(stderr: str) -> bool:
+    """stderr is empty or the one encoder-resolution warning (the tails of bounce trains)."""
+    lines = stderr.splitlines()
+    return not lines or (len(lines) == 1 and "less than one encoder count" in lines[0])
+
+
 @pytest.fixture
 def score(tmp_path):
     def write(text, name="piece.drum"):
@@ -77,7 +83,7 @@ def test_check_prints_one_line_and_writes_nothing(score, tmp_path):
     before = sorted(tmp_path.iterdir())
     result = drumc("check", path, cwd=tmp_path)
     assert result.returncode == 0, result.stderr
-    assert result.stderr == ""
+    assert only_resolution_warning(result.stderr)
     (line,) = result.stdout.splitlines()
     assert line.startswith("OK piece: ") and "3 notes" in line and "safety ok" in line
     assert sorted(tmp_path.iterdir()) == before
@@ -100,7 +106,7 @@ def test_build_writes_angles_and_onsets(score, tmp_path):
         i = int(t * 1000)
         assert min(angles[i], angles[i + 1]) - head < 0.01
     assert "wrote" in result.stdout and "safety: ok" in result.stdout
-    assert result.stderr == ""  # no progress lines when stderr is not a terminal
+    assert only_resolution_warning(result.stderr)  # no progress lines off a terminal
     assert sorted(p.name for p in out.iterdir()) == ["piece.angles.txt", "piece.onsets.csv"]
 
 

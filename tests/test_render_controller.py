@@ -12,6 +12,7 @@ from hypothesis import strategies as st
 from drumc.errors import DrumcError
 from drumc.render import controller as ctl
 from drumc.render import load_all
+from drumc.render.text import fixed
 from drumc.stream import Controller, Marker, MotorStream, Onset
 
 RDP = Controller(counts_per_rad=652.0, zero=2048.0, direction=-1, integer=True)
@@ -49,7 +50,7 @@ def test_float_commands_by_hand():
     st.sampled_from([0, 3, 6, 9]),
 )
 def test_fixed_point_text_parses_back(values, decimals):
-    matrix = ctl._fixed(np.array(values), decimals)
+    matrix = fixed(np.array(values), decimals)
     lines = [bytes(row[row != 0]).decode() for row in matrix]
     for value, line in zip(values, lines, strict=True):
         assert float(line) == pytest.approx(value, abs=0.5 * 10**-decimals + 1e-9)
@@ -65,14 +66,23 @@ def test_csv_header_and_values():
     buffer = io.BytesIO()
     ctl.write_csv(_stream(angles), buffer)
     text = buffer.getvalue().decode("ascii")
-    assert text.splitlines()[0] == "time_s,angle_rad,velocity_rad_s,command"
+    assert text.splitlines()[0] == (
+        "time_s,angle_rad,velocity_rad_s,command,accel_rad_s2,impact,note,grip_m_s2"
+    )
     data = np.loadtxt(io.StringIO(text), delimiter=",", skiprows=1)
     np.testing.assert_allclose(data[:, 0], t, atol=1e-12)
     np.testing.assert_allclose(data[:, 1], angles, atol=5e-10)
-    # Central differences of a 2 Hz sine: error ~ ω³h²/6 ≈ 3e-4 rad/s inside.
-    exact = 0.3 * 2 * np.pi * 2 * np.cos(2 * np.pi * 2 * t)
-    np.testing.assert_allclose(data[1:-1, 2], exact[1:-1], atol=5e-4)
+    # Central differences of a 2 Hz sine: error ~ ω³h²/6 ≈ 3e-4 rad/s inside, and
+    # twice that for the one-sided second-order differences at the two ends.
+    w = 2 * np.pi * 2
+    np.testing.assert_allclose(data[:, 2], 0.3 * w * np.cos(w * t), atol=7e-4)
     np.testing.assert_array_equal(data[:, 3], np.rint(2048 - 652 * angles))
+    # Second differences: error ~ 0.3·ω⁴h²/12 inside, 0.3·ω³h ≈ 0.6 rad/s² at the two
+    # ends (the one-sided second difference is the acceleration one sample further in).
+    np.testing.assert_allclose(data[1:-1, 4], -0.3 * w * w * np.sin(w * t[1:-1]), atol=2e-3)
+    np.testing.assert_allclose(data[[0, -1], 4], -0.3 * w * w * np.sin(w * t[[0, -1]]), atol=0.7)
+    # No impacts, no markers, no grip: flags 0, note -1, grip 0.
+    np.testing.assert_array_equal(data[:, 5:], np.tile([0, -1, 0], (500, 1)))
 
 
 def _rich_stream():

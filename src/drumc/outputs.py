@@ -42,6 +42,13 @@ def atomic_write(path: str | os.PathLike, mode: str = "w", **kwargs) -> Iterator
         raise
 
 
+def open_binary(target: str | os.PathLike | IO[bytes]) -> contextlib.AbstractContextManager:
+    """``atomic_write(target, "wb")`` for a path; an open binary file is used as it is."""
+    if isinstance(target, (str, os.PathLike)):
+        return atomic_write(target, "wb")
+    return contextlib.nullcontext(target)
+
+
 @contextlib.contextmanager
 def atomic_path(path: str | os.PathLike) -> Iterator[Path]:
     """A temporary path for libraries that want a file name (soundfile, savemat)."""

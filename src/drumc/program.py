@@ -60,3 +60,6 @@ class Program:
     controller: Controller
     tempo_map: object  # drumc.timing.TempoMap
     rest_angle: float = 0.0  # where the stick waits before the first note and between notes
+    # The files it was compiled from: the score (``source``), then every orchestra
+    # file it used, in include order (for the build manifest's sha256 sums).
+    sources: tuple[str, ...] = ()

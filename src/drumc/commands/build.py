@@ -2,7 +2,8 @@
 
 Outputs are ``DIR/NAME<suffix>`` with NAME the score's file name without
 ``.drum``: the stream itself (``.angles.txt``), its onsets (``.onsets.csv``)
-and every registered renderer's file.  Nothing is written unless the whole
+every registered renderer's file, and last the manifest (``.manifest.json``)
+with the sha256 of all of them.  Nothing is written unless the whole
 compile passes the safety check; then every output is rendered to a
 temporary file in DIR and all are renamed into place only when all have
 succeeded, so a failed build leaves earlier outputs byte-identical.
@@ -24,9 +25,10 @@ from .. import render
 from ..compiler import Compilation, compile_file_full
 from ..errors import ParameterError
 from ..outputs import staged_files
+from ..render.manifest import write_manifest
 from ..stream import MotorStream
 from ..timeline import format_timeline
-from .check import add_source_argument, summary_line
+from .check import add_source_argument, summary_line, warn_resolution
 
 ANGLE_BLOCK = 65536  # samples formatted per write: bounded memory, few calls
 
@@ -55,7 +57,7 @@ class Output:
     name: str
     suffix: str
     help: str
-    write: object
+    write: object  # write(stream, path, options); None for the manifest (see write_all)
     extra: str | None = None
 
 
@@ -65,6 +67,14 @@ CORE = (
     ),
     Output("onsets", ".onsets.csv", "impact times and speeds with their score lines", write_onsets),
 )
+MANIFEST = Output(
+    "manifest",
+    ".manifest.json",
+    "rate, scaling, limits and the sha256 of every other output and source (JSON)",
+    None,
+)
+# Optional extras with outputs, and the module each needs.
+EXTRA_MODULES = {"plot": "matplotlib", "ros": "rosbags"}
 
 
 def available_outputs() -> tuple[dict[str, Output], dict[str, str]]:
@@ -78,6 +88,7 @@ def available_outputs() -> tuple[dict[str, Output], dict[str, str]]:
             broken[module] = str(error)
     for r in render.RENDERERS.values():
         outputs.setdefault(r.name, Output(r.name, r.suffix, r.help, r.write, r.extra))
+    outputs[MANIFEST.name] = MANIFEST  # last: it hashes the others
     return outputs, broken
 
 
@@ -184,8 +195,8 @@ def selected(args, outputs: dict[str, Output], broken: dict[str, str]) -> list[O
 
 
 def _extra_available(extra: str) -> bool:
-    # The only optional extra with a renderer is "plot", which needs matplotlib.
-    return extra != "plot" or importlib.util.find_spec("matplotlib") is not None
+    module = EXTRA_MODULES.get(extra)
+    return module is None or importlib.util.find_spec(module) is not None
 
 
 def renderer_options(args) -> dict:
@@ -227,16 +238,33 @@ def score_name(path: str) -> str:
 
 
 def write_all(
-    stream: MotorStream, outputs: list[Output], folder: Path, name: str, options: dict
+    stream: MotorStream,
+    outputs: list[Output],
+    folder: Path,
+    name: str,
+    options: dict,
+    sources: tuple[str, ...] = (),
 ) -> list[Path]:
-    """Render every output to a temporary file in ``folder``, then rename all into place."""
+    """Render every output to a temporary file in ``folder``, then rename all into place.
+
+    The manifest, when chosen, is written last, from the staged bytes of the
+    others and the ``sources`` (``Program.sources``), and published with them.
+    """
     targets = []
+    staged: dict[str, Path] = {}
     with staged_files(folder) as stage:
         for out in outputs:
+            if out.name == MANIFEST.name:
+                continue
             if options.get("progress"):
                 print(f"drumc: rendering {out.name} ...", file=sys.stderr)
             target = folder / f"{name}{out.suffix}"
-            out.write(stream, str(stage(target)), options)
+            staged[target.name] = stage(target)
+            out.write(stream, str(staged[target.name]), options)
+            targets.append(target)
+        if any(out.name == MANIFEST.name for out in outputs):
+            target = folder / f"{name}{MANIFEST.suffix}"
+            write_manifest(stage(target), stream, staged, sources)
             targets.append(target)
     return targets
 
@@ -248,9 +276,15 @@ def run(args) -> int:
     compilation = compile_file_full(args.file)
     if args.timeline:
         print(format_timeline(compilation.program, compilation.stream.onsets))
+    warn_resolution(compilation)
     try:
         written = write_all(
-            compilation.stream, chosen, Path(args.output), score_name(args.file), options
+            compilation.stream,
+            chosen,
+            Path(args.output),
+            score_name(args.file),
+            options,
+            compilation.program.sources,
         )
     except OSError as error:
         raise ParameterError(f"cannot write to {args.output}: {error.strerror or error}") from None

@@ -2,7 +2,10 @@
 
 from __future__ import annotations
 
+import sys
+
 from ..compiler import Compilation, compile_file_full
+from ..render.resolution import resolution_warning
 from ..timeline import format_timeline
 
 
@@ -18,6 +21,13 @@ def summary_line(compilation: Compilation) -> str:
         f"{stream.name}: {stream.duration:.3f} s, {n_notes} note{'s' if n_notes != 1 else ''}, "
         f"{n_impacts} impact{'s' if n_impacts != 1 else ''}"
     )
+
+
+def warn_resolution(compilation: Compilation) -> None:
+    """One line on stderr when bounces are below the encoder's resolution (not an error)."""
+    warning = resolution_warning(compilation.stream, compilation.assembly.floor)
+    if warning:
+        print(warning, file=sys.stderr)
 
 
 def register(subparsers) -> None:
@@ -41,5 +51,6 @@ def run(args) -> int:
     compilation = compile_file_full(args.file)
     if args.timeline:
         print(format_timeline(compilation.program, compilation.stream.onsets))
+    warn_resolution(compilation)
     print(f"OK {summary_line(compilation)}; safety {compilation.verdict.summary()}")
     return 0

@@ -13,7 +13,7 @@ from dataclasses import dataclass
 
 from ..stream import MotorStream
 
-RENDERER_MODULES = ("controller", "midi", "audio", "plot")
+RENDERER_MODULES = ("controller", "midi", "audio", "plot", "ros")
 
 
 @dataclass(frozen=True)
@@ -22,7 +22,7 @@ class Renderer:
     suffix: str  # output file is DIR/NAME<suffix>, e.g. ".mid"
     help: str
     write: Callable[[MotorStream, str, dict], None]
-    extra: str | None = None  # pip extra it needs ("plot"), if any
+    extra: str | None = None  # pip extra it needs ("plot", "ros"), if any
     options: tuple[str, ...] = ()  # the option keys it reads (checked by `drumc build --set`)
 
 

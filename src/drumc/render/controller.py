@@ -8,9 +8,11 @@ rounded to the nearest integer (ties to even) when the controller block says
 ``integer``.  Three files carry it:
 
 - ``NAME.controller.txt``: one command per line, one line per control tick;
-- ``NAME.csv``: ``time_s,angle_rad,velocity_rad_s,command`` per tick;
-- ``NAME.mat``: MATLAB v5 file with the signals, the onsets, the markers and
-  the scaling, ready for ``load`` or a Simulink From Workspace block.
+- ``NAME.csv``: ``CSV_HEADER`` per tick: the commands with the feedforward
+  and scheduling channels of :mod:`drumc.render.channels`;
+- ``NAME.mat``: MATLAB v5 file with the same channels, the onsets, the
+  markers, the scaling and the limits, ready for ``load`` or a Simulink From
+  Workspace block.
 
 Numbers are written in fixed precision (trailing zeros dropped) by array
 operations, so the same stream gives byte-identical files, quickly.
@@ -18,23 +20,27 @@ operations, so the same stream gives byte-identical files, quickly.
 
 from __future__ import annotations
 
-import os
-from contextlib import nullcontext
+from pathlib import Path
 
 import numpy as np
 
 from .. import __version__
 from ..errors import DrumcError
-from ..outputs import atomic_path, atomic_write
+from ..outputs import atomic_path, open_binary
 from ..stream import Controller, MotorStream
 from . import register
+from .channels import Channels, channels
+from .text import rows
 
-CSV_HEADER = "time_s,angle_rad,velocity_rad_s,command"
+# command stays the 4th column it always was: positional readers keep working.
+CSV_HEADER = "time_s,angle_rad,velocity_rad_s,command,accel_rad_s2,impact,note,grip_m_s2"
 CHUNK_LINES = 1 << 16  # lines formatted at a time: bounds memory for long streams
 # Fraction digits written: far below the encoder's resolution and the solver's error.
 TIME_DECIMALS = 6  # s: exact for any rate that divides 1 MHz
 ANGLE_DECIMALS = 9  # rad
 VELOCITY_DECIMALS = 6  # rad/s
+ACCEL_DECIMALS = 3  # rad/s²
+GRIP_DECIMALS = 6  # m/s²
 COMMAND_DECIMALS = 6  # counts, when the controller takes float commands
 MAT_HEADER = f"MATLAB 5.0 MAT-file, written by drumc {__version__}".encode("ascii")
 
@@ -47,59 +53,8 @@ def commands(angles: np.ndarray, controller: Controller) -> np.ndarray:
     return np.rint(scaled).astype(np.int64) if controller.integer else scaled
 
 
-def velocity(angles: np.ndarray, rate: int) -> np.ndarray:
-    """Angular velocity (n,) rad/s by central differences (one-sided at both ends)."""
-    angles = np.asarray(angles, dtype=float)
-    if len(angles) < 2:
-        return np.zeros_like(angles)
-    return np.gradient(angles, 1.0 / rate)
-
-
-def _fixed(values: np.ndarray, decimals: int) -> np.ndarray:
-    """Decimal text of (m,) values as an (m, w) uint8 matrix, right-aligned, NUL-padded.
-
-    Rounded to ``decimals`` fraction digits; trailing fraction zeros are dropped
-    but one is kept ("2.0"), and ``decimals=0`` gives integers.  NUL bytes are
-    removed when rows are joined, so each field takes only its own width.
-    """
-    scale = 10**decimals
-    q = np.rint(np.asarray(values, dtype=float) * scale).astype(np.int64)
-    whole, frac = np.divmod(np.abs(q), scale)
-    width = len(str(int(whole.max()))) if len(q) else 1
-    powers = 10 ** np.arange(width - 1, -1, -1, dtype=np.int64)
-    leading = (whole[:, None] < powers) & (powers > 1)
-    parts = [
-        np.where(q < 0, ord("-"), 0)[:, None],
-        np.where(leading, 0, 48 + whole[:, None] // powers % 10),
-    ]
-    if decimals:
-        fpowers = 10 ** np.arange(decimals - 1, -1, -1, dtype=np.int64)
-        trailing = frac[:, None] % (10 * fpowers) == 0
-        trailing[:, 0] = False
-        parts.append(np.full((len(q), 1), ord(".")))
-        parts.append(np.where(trailing, 0, 48 + frac[:, None] // fpowers % 10))
-    return np.hstack(parts).astype(np.uint8)
-
-
-def _rows(columns: list[np.ndarray], decimals: list[int]) -> bytes:
-    """CSV rows of equal-length columns, fields joined by commas, lines ended by newlines."""
-    n = len(columns[0])
-    fields = []
-    for column, d in zip(columns, decimals, strict=True):
-        fields += [_fixed(column, d), np.full((n, 1), ord(","), dtype=np.uint8)]
-    fields[-1] = np.full((n, 1), ord("\n"), dtype=np.uint8)
-    matrix = np.hstack(fields)
-    return matrix[matrix != 0].tobytes()
-
-
 def _command_decimals(controller: Controller) -> int:
     return 0 if controller.integer else COMMAND_DECIMALS
-
-
-def _open_binary(target):
-    if isinstance(target, (str, os.PathLike)):
-        return atomic_write(target, "wb")
-    return nullcontext(target)
 
 
 def _check_finite(stream: MotorStream) -> np.ndarray:
@@ -114,31 +69,45 @@ def write_controller_text(stream: MotorStream, target) -> None:
     """``NAME.controller.txt``: one command per line (to a path, atomically, or a binary file)."""
     values = commands(_check_finite(stream), stream.controller)
     decimals = _command_decimals(stream.controller)
-    with _open_binary(target) as handle:
+    with open_binary(target) as handle:
         for start in range(0, len(values), CHUNK_LINES):
-            handle.write(_rows([values[start : start + CHUNK_LINES]], [decimals]))
+            handle.write(rows([values[start : start + CHUNK_LINES]], [decimals]))
 
 
-def write_csv(stream: MotorStream, target) -> None:
-    """``NAME.csv``: header, then time_s, angle_rad, velocity_rad_s, command per tick."""
-    angles = _check_finite(stream)
+def csv_columns(ch: Channels, controller: Controller) -> tuple[list[np.ndarray], list[int]]:
+    """The (n,) columns of ``NAME.csv`` in ``CSV_HEADER`` order, with their decimals."""
     columns = [
-        stream.times,
-        angles,
-        velocity(angles, stream.rate),
-        commands(angles, stream.controller),
+        ch.time,
+        ch.angle,
+        ch.velocity,
+        commands(ch.angle, controller),
+        ch.accel,
+        ch.impact,
+        ch.note,
+        ch.grip,
     ]
     decimals = [
         TIME_DECIMALS,
         ANGLE_DECIMALS,
         VELOCITY_DECIMALS,
-        _command_decimals(stream.controller),
+        _command_decimals(controller),
+        ACCEL_DECIMALS,
+        0,
+        0,
+        GRIP_DECIMALS,
     ]
-    with _open_binary(target) as handle:
+    return columns, decimals
+
+
+def write_csv(stream: MotorStream, target) -> None:
+    """``NAME.csv``: the ``CSV_HEADER`` line, then one row per tick."""
+    _check_finite(stream)
+    columns, decimals = csv_columns(channels(stream), stream.controller)
+    with open_binary(target) as handle:
         handle.write(CSV_HEADER.encode("ascii") + b"\n")
-        for start in range(0, len(angles), CHUNK_LINES):
+        for start in range(0, len(columns[0]), CHUNK_LINES):
             chunk = [c[start : start + CHUNK_LINES] for c in columns]
-            handle.write(_rows(chunk, decimals))
+            handle.write(rows(chunk, decimals))
 
 
 def _column(values, dtype=float) -> np.ndarray:
@@ -153,20 +122,30 @@ def _cells(strings) -> np.ndarray:
     return cells
 
 
+def _ts(time: np.ndarray, values: np.ndarray) -> dict:
+    """A Simulink "structure with time" for a From Workspace block."""
+    return {"time": time, "signals": {"values": values, "dimensions": 1}}
+
+
 def mat_variables(stream: MotorStream) -> dict:
     """The variables of ``NAME.mat`` (all columns are (n, 1); see docs/outputs.md)."""
     c = stream.controller
-    angle = _column(stream.angles)
-    time = _column(stream.times)
-    command = _column(commands(stream.angles, c), float)
+    ch = channels(stream)
+    time = _column(ch.time)
+    signals = {
+        "angle": _column(ch.angle),
+        "velocity": _column(ch.velocity),
+        "accel": _column(ch.accel),
+        "command": _column(commands(ch.angle, c), float),
+        "impact": _column(ch.impact, float),
+        "note": _column(ch.note, float),
+        "grip": _column(ch.grip),
+    }
     onsets = stream.onsets
     return {
         "time": time,
-        "angle": angle,
-        "velocity": _column(velocity(stream.angles, stream.rate)),
-        "command": command,
-        "angle_ts": {"time": time, "signals": {"values": angle, "dimensions": 1}},
-        "command_ts": {"time": time, "signals": {"values": command, "dimensions": 1}},
+        **signals,
+        **{f"{name}_ts": _ts(time, values) for name, values in signals.items()},
         "onsets": {
             "time": _column([o.time for o in onsets]),
             "speed": _column([o.speed for o in onsets]),
@@ -180,7 +159,8 @@ def mat_variables(stream: MotorStream) -> dict:
         },
         "meta": {
             "name": stream.name,
-            "source": stream.source or "",
+            # The file name only: the .mat stays byte-identical wherever it is built.
+            "source": source_name(stream.source),
             "controller": c.name,
             "rate": float(c.rate),
             "counts_per_rad": float(c.counts_per_rad),
@@ -188,11 +168,23 @@ def mat_variables(stream: MotorStream) -> dict:
             "direction": float(c.direction),
             "integer": float(c.integer),
             "limits": np.array([[c.min_angle, c.max_angle, c.max_speed, c.max_accel]]),
+            "min_angle": float(c.min_angle),
+            "max_angle": float(c.max_angle),
+            "max_speed": float(c.max_speed),
+            "max_accel": float(c.max_accel),
+            "samples": float(len(ch.angle)),
             "duration": float(stream.duration),
             "strokes": _cells(sorted({o.stroke for o in onsets})),
             "drumc_version": __version__,
         },
     }
+
+
+def source_name(source: str | None) -> str:
+    """The score's file name ("" for a score given as text)."""
+    if not source or source.startswith("<"):
+        return ""
+    return Path(source).name
 
 
 def write_mat(stream: MotorStream, path) -> None:
@@ -212,11 +204,13 @@ def _write_text(stream: MotorStream, path, options: dict) -> None:
     write_controller_text(stream, path)
 
 
-@register("csv", ".csv", "time, angle, velocity and command per control tick (CSV)")
+@register(
+    "csv", ".csv", "angle, velocity, command, accel, impact, note, grip per control tick (CSV)"
+)
 def _write_csv(stream: MotorStream, path, options: dict) -> None:
     write_csv(stream, path)
 
 
-@register("mat", ".mat", "signals, onsets, markers and scaling for MATLAB/Simulink (.mat)")
+@register("mat", ".mat", "channels, onsets, markers, scaling, limits for MATLAB/Simulink (.mat)")
 def _write_mat(stream: MotorStream, path, options: dict) -> None:
     write_mat(stream, path)

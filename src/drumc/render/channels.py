@@ -1,0 +1,167 @@
+"""Per-sample channels for feedforward and scheduling: velocity, acceleration, impacts, notes.
+
+The sampled angle has a kink at every impact: the head, not the motor,
+reverses the stick there.  A central difference across an impact averages
+the speed before and after it and reads ≈ 0 at the very sample where the
+stick arrives fastest, which would make a feedforward or spline controller
+slow the stick down before the head.  So the derivatives here never combine
+samples from both sides of an impact.
+
+The impacts cut the samples into *pieces*: sample j starts a new piece when
+an impact lies in ((j − 1)/rate, j/rate], so the first sample at or after an
+impact belongs to the side after it.  Within a piece the stick's angle is
+smooth and the usual 3-point differences are used; at a piece's ends they
+become one-sided (backward at its last sample, before an impact; forward at
+its first, after one).  The two ends of the stream are piece ends too.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+from dataclasses import dataclass
+
+import numpy as np
+
+from ..stream import Marker, MotorStream
+
+NO_NOTE = -1  # note id of samples no note owns
+
+
+@dataclass(frozen=True, eq=False)
+class Channels:
+    """Every per-sample channel of a stream, each (n,): see docs/outputs.md, "Channels"."""
+
+    time: np.ndarray  # s, i / rate
+    angle: np.ndarray  # rad
+    velocity: np.ndarray  # rad/s, never differenced across an impact
+    accel: np.ndarray  # rad/s², likewise
+    impact: np.ndarray  # int8: 1 on the first sample at or after each impact
+    note: np.ndarray  # int64: the owning note's index, NO_NOTE for none
+    grip: np.ndarray  # m/s², the thumb's acceleration; 0 where there is none
+
+
+def channels(stream: MotorStream) -> Channels:
+    """All channels of ``stream`` (angles assumed finite)."""
+    angles = np.asarray(stream.angles, dtype=float)
+    n, rate = len(angles), stream.rate
+    hits = impact_samples([o.time for o in stream.onsets], n, rate)
+    grip = np.zeros(n) if stream.grip is None else np.asarray(stream.grip, dtype=float)
+    return Channels(
+        time=stream.times,
+        angle=angles,
+        velocity=velocity(angles, rate, hits),
+        accel=acceleration(angles, rate, hits),
+        impact=impact_flags(hits, n),
+        note=note_ids(stream.markers, n, rate),
+        grip=grip,
+    )
+
+
+def impact_samples(times, n: int, rate: int) -> np.ndarray:
+    """The first sample at or after each impact time: (k,) int64, ``n`` when past the end.
+
+    "At or after" compares with the sample times i / rate exactly as written in
+    the CSV's ``time_s``, so an impact landing on a sample flags that sample.
+    """
+    sample_times = np.arange(n) / rate
+    return np.searchsorted(sample_times, np.asarray(times, dtype=float), side="left")
+
+
+def impact_flags(hits: np.ndarray, n: int) -> np.ndarray:
+    """(n,) int8: 1 on every sample in ``hits`` (several impacts on one sample still give 1)."""
+    flags = np.zeros(n, dtype=np.int8)
+    flags[hits[hits < n]] = 1
+    return flags
+
+
+def _joined(hits: np.ndarray, n: int) -> np.ndarray:
+    """(n,) bool: sample j lies in the same piece as sample j − 1 (False at 0 and after impacts)."""
+    joined = np.ones(n, dtype=bool)
+    joined[:1] = False
+    joined[hits[hits < n]] = False
+    return joined
+
+
+def _shifted(values: np.ndarray, fill) -> Callable[[int], np.ndarray]:
+    """``at(k)`` → the (n,) array values[j + k] for k in −2..2, ``fill`` past either end."""
+    n = len(values)
+    pad = np.full(2, fill, dtype=values.dtype)
+    padded = np.concatenate([pad, values, pad])
+    return lambda k: padded[2 + k : 2 + k + n]
+
+
+def _neighbours(hits: np.ndarray, n: int):
+    """Which of samples j−2, j−1, j+1, j+2 share sample j's piece: four (n,) bool arrays."""
+    joined = _shifted(_joined(hits, n), False)
+    back1, ahead1 = joined(0), joined(1)
+    return back1 & joined(-1), back1, ahead1, ahead1 & joined(2)
+
+
+def velocity(angles: np.ndarray, rate: int, hits=()) -> np.ndarray:
+    """Angular velocity (n,) rad/s, never differenced across an impact.
+
+    angles: (n,) rad; hits: (k,) first samples after the impacts (``impact_samples``).
+    Central differences inside a piece, the 3-point one-sided (second-order)
+    differences at its ends, a 2-point difference in a piece of two samples
+    and 0 for a sample alone between two impacts (the stick chattering on
+    the head, at the top of a bounce shorter than two samples).
+    """
+    a = _shifted(np.asarray(angles, dtype=float), 0.0)
+    back2, back1, ahead1, ahead2 = _neighbours(np.asarray(hits, dtype=np.int64), len(angles))
+    return np.select(
+        [back1 & ahead1, back2, ahead2, back1, ahead1],
+        [
+            (a(1) - a(-1)) * (rate / 2),
+            (3 * a(0) - 4 * a(-1) + a(-2)) * (rate / 2),
+            (-3 * a(0) + 4 * a(1) - a(2)) * (rate / 2),
+            (a(0) - a(-1)) * rate,
+            (a(1) - a(0)) * rate,
+        ],
+        0.0,
+    )
+
+
+def acceleration(angles: np.ndarray, rate: int, hits=()) -> np.ndarray:
+    """Angular acceleration (n,) rad/s², never differenced across an impact.
+
+    Central second differences inside a piece, the one-sided second difference
+    of the piece's first or last three samples at its ends, and 0 in a piece of
+    fewer than three samples (no second difference fits between its impacts).
+    """
+    a = _shifted(np.asarray(angles, dtype=float), 0.0)
+    back2, back1, ahead1, ahead2 = _neighbours(np.asarray(hits, dtype=np.int64), len(angles))
+    r2 = float(rate) ** 2
+    return np.select(
+        [back1 & ahead1, back2, ahead2],
+        [
+            (a(1) - 2 * a(0) + a(-1)) * r2,
+            (a(0) - 2 * a(-1) + a(-2)) * r2,
+            (a(2) - 2 * a(1) + a(0)) * r2,
+        ],
+        0.0,
+    )
+
+
+def note_ids(markers: tuple[Marker, ...], n: int, rate: int) -> np.ndarray:
+    """(n,) int64: the index of the note each sample belongs to, NO_NOTE for none.
+
+    Every marker (note, preparation, rest) starts on a sample and owns the
+    samples up to the next marker.  A note owns its stroke and the hold after
+    it (the stick staying where the note left it); a preparation belongs to
+    the note it prepares; rests, preparations into rests and the hold before
+    the first marker belong to no note.
+    """
+    # A sentinel marker before sample 0 owns the samples before the first real one.
+    starts = np.concatenate([[-1], marker_samples(markers, rate)])
+    owners = np.array([NO_NOTE] + [NO_NOTE if m.note is None else m.note for m in markers])
+    order = np.argsort(starts, kind="stable")  # on a tie the later marker wins
+    which = np.searchsorted(starts[order], np.arange(n), side="right") - 1
+    return owners[order][which].astype(np.int64)
+
+
+def marker_samples(markers: tuple[Marker, ...], rate: int) -> np.ndarray:
+    """The sample each marker starts on, in marker order: (m,) int64.
+
+    Markers are laid on samples (their times are i / rate), so rounding is exact.
+    """
+    return np.rint(np.array([m.time for m in markers], dtype=float) * rate).astype(np.int64)

@@ -1,0 +1,225 @@
+"""ROS 2 outputs: a ``trajectory_msgs/JointTrajectory`` as YAML, and a rosbag2 MCAP file.
+
+One point per control tick, with the angle, the impact-masked velocity and
+acceleration of :mod:`drumc.render.channels`, and ``time_from_start`` as
+exact integers computed from the sample index.  The joint is named after
+the orchestra's controller block (``controller.name``, ``rdp`` by default).
+
+The bag needs the optional ``ros`` extra (``rosbags``), imported only when
+a bag is written.
+"""
+
+from __future__ import annotations
+
+import json
+import shutil
+import struct
+import tempfile
+from pathlib import Path
+
+import numpy as np
+
+from ..errors import DrumcError
+from ..outputs import atomic_path, open_binary
+from ..stream import MotorStream
+from . import register
+from .channels import Channels, channels
+from .controller import ACCEL_DECIMALS, ANGLE_DECIMALS, CHUNK_LINES, VELOCITY_DECIMALS
+from .text import lines
+
+INSTALL = "pip install 'drumc[ros]'"
+NANO = 10**9
+# The YAML of one point, around its five numbers (flow style: one line per point).
+POINT_TEXT = [
+    b"- {positions: [",
+    b"], velocities: [",
+    b"], accelerations: [",
+    b"], effort: [], time_from_start: {sec: ",
+    b", nanosec: ",
+    b"}}\n",
+]
+TRAJECTORY_TOPIC = "/drumc/joint_trajectory"
+JOINT_STATES_TOPIC = "/drumc/joint_states"
+BAG_VERSION = 9  # rosbag2 metadata version (ROS 2 Jazzy); pinned so the bytes do not drift
+
+
+def time_from_start(samples: np.ndarray, rate: int) -> tuple[np.ndarray, np.ndarray]:
+    """(sec, nanosec) of sample indices (n,) int64 at ``rate`` Hz, integer arithmetic only.
+
+    nanosec is rounded to the nearest nanosecond (exact when ``rate`` divides 10⁹).
+    """
+    samples = np.asarray(samples, dtype=np.int64)
+    sec, rest = np.divmod(samples, rate)
+    nanosec = (2 * rest * NANO + rate) // (2 * rate)
+    return sec, nanosec
+
+
+def trajectory_header(joint: str) -> bytes:
+    # json.dumps quotes the name as a YAML double-quoted scalar.
+    return (
+        "header:\n  stamp:\n    sec: 0\n    nanosec: 0\n  frame_id: ''\n"
+        f"joint_names:\n- {json.dumps(joint)}\npoints:\n"
+    ).encode()
+
+
+def write_trajectory(stream: MotorStream, target) -> None:
+    """``NAME.trajectory.yaml``: the whole stream as one JointTrajectory message in YAML."""
+    ch = channels(stream)
+    with open_binary(target) as handle:
+        handle.write(trajectory_header(stream.controller.name))
+        for start in range(0, len(ch.angle), CHUNK_LINES):
+            stop = min(start + CHUNK_LINES, len(ch.angle))
+            handle.write(_points(ch, start, stop, stream.rate))
+
+
+def _points(ch: Channels, start: int, stop: int, rate: int) -> bytes:
+    sec, nanosec = time_from_start(np.arange(start, stop), rate)
+    columns = [ch.angle[start:stop], ch.velocity[start:stop], ch.accel[start:stop], sec, nanosec]
+    decimals = [ANGLE_DECIMALS, VELOCITY_DECIMALS, ACCEL_DECIMALS, 0, 0]
+    return lines(POINT_TEXT, columns, decimals)
+
+
+@register(
+    "trajectory",
+    ".trajectory.yaml",
+    "ROS 2 trajectory_msgs/JointTrajectory: position, velocity, accel per tick (YAML)",
+)
+def _write_trajectory(stream: MotorStream, path, options: dict) -> None:
+    write_trajectory(stream, path)
+
+
+# ---------------------------------------------------------------- rosbag2
+
+
+def _rosbags():
+    """rosbags' Writer, StoragePlugin and a ROS 2 type store, or a DrumcError saying how."""
+    try:
+        from rosbags.rosbag2 import StoragePlugin, Writer
+        from rosbags.typesys import Stores, get_typestore
+    except ImportError as error:
+        if (error.name or "").partition(".")[0] == "rosbags":
+            raise DrumcError(
+                f"a ROS 2 bag needs rosbags, which is not installed: {INSTALL}"
+            ) from None
+        raise DrumcError(f"rosbags is installed but cannot be imported: {error}") from None
+    # JointState and JointTrajectory are the same in every ROS 2 release since Humble.
+    return Writer, StoragePlugin, get_typestore(Stores.ROS2_HUMBLE)
+
+
+def write_rosbag(stream: MotorStream, path) -> None:
+    """``NAME.mcap``: a rosbag2 MCAP file with two topics (see docs/outputs.md).
+
+    ``/drumc/joint_states``: one sensor_msgs/msg/JointState per sample, stamped
+    with the sample time (bag time 0 = the first sample); ``/drumc/joint_trajectory``:
+    one trajectory_msgs/msg/JointTrajectory at time 0 holding the whole stream.
+    """
+    writer_class, plugin, store = _rosbags()
+    ch = channels(stream)
+    joint = stream.controller.name
+    states = joint_state_messages(store, joint, ch, stream.rate)
+    trajectory = trajectory_message(store, joint, ch, stream.rate)
+    sec, nanosec = time_from_start(np.arange(len(ch.angle)), stream.rate)
+    stamps = sec * NANO + nanosec  # bag time, ns: the same instants as the messages' stamps
+    with atomic_path(path) as tmp, tempfile.TemporaryDirectory() as scratch:
+        # rosbags writes a folder; its MCAP file (which embeds the bag's metadata) is
+        # the output. A fixed folder name keeps the file name recorded inside fixed.
+        folder = Path(scratch) / "drumc"
+        with writer_class(folder, version=BAG_VERSION, storage_plugin=plugin.MCAP) as bag:
+            trajectory_topic = bag.add_connection(
+                TRAJECTORY_TOPIC, "trajectory_msgs/msg/JointTrajectory", typestore=store
+            )
+            states_topic = bag.add_connection(
+                JOINT_STATES_TOPIC, "sensor_msgs/msg/JointState", typestore=store
+            )
+            bag.write(trajectory_topic, 0, trajectory)
+            for stamp, message in zip(stamps.tolist(), states, strict=True):
+                bag.write(states_topic, stamp, message.tobytes())
+        shutil.move(folder / "drumc.mcap", tmp)
+
+
+def trajectory_message(store, joint: str, ch: Channels, rate: int) -> bytes:
+    """The CDR bytes of one JointTrajectory holding every sample."""
+    types = store.types
+    duration = types["builtin_interfaces/msg/Duration"]
+    point = types["trajectory_msgs/msg/JointTrajectoryPoint"]
+    sec, nanosec = time_from_start(np.arange(len(ch.angle)), rate)
+    empty = np.zeros(0)
+    points = [
+        point(
+            positions=np.array([p]),
+            velocities=np.array([v]),
+            accelerations=np.array([a]),
+            effort=empty,
+            time_from_start=duration(sec=s, nanosec=ns),
+        )
+        for p, v, a, s, ns in zip(
+            ch.angle.tolist(),
+            ch.velocity.tolist(),
+            ch.accel.tolist(),
+            sec.tolist(),
+            nanosec.tolist(),
+            strict=True,
+        )
+    ]
+    message = types["trajectory_msgs/msg/JointTrajectory"](
+        header=_header(store, 0, 0), joint_names=[joint], points=points
+    )
+    return bytes(store.serialize_cdr(message, message.__msgtype__))
+
+
+# Probe values, each found exactly once in the serialized probe message.
+_PROBES = {"sec": 0x5EC0_5EC0, "nanosec": 0x0A5E_C0DE, "position": 1.2345e-7, "velocity": -7.5e-9}
+
+
+def joint_state_messages(store, joint: str, ch: Channels, rate: int) -> np.ndarray:
+    """The CDR bytes of one JointState per sample: (n, m) uint8, a message per row.
+
+    With one joint of a fixed name every message has the same layout, so one
+    message is serialized by rosbags with probe values and the per-sample
+    values are written into copies of it at the probes' offsets.
+    """
+    types = store.types
+    state = types["sensor_msgs/msg/JointState"]
+    probe = state(
+        header=_header(store, _PROBES["sec"], _PROBES["nanosec"]),
+        name=[joint],
+        position=np.array([_PROBES["position"]]),
+        velocity=np.array([_PROBES["velocity"]]),
+        effort=np.zeros(0),
+    )
+    template = bytes(store.serialize_cdr(probe, state.__msgtype__))
+    sec, nanosec = time_from_start(np.arange(len(ch.angle)), rate)
+    fields = {
+        "sec": (struct.pack("<i", _PROBES["sec"]), sec.astype("<i4")),
+        "nanosec": (struct.pack("<I", _PROBES["nanosec"]), nanosec.astype("<u4")),
+        "position": (struct.pack("<d", _PROBES["position"]), ch.angle.astype("<f8")),
+        "velocity": (struct.pack("<d", _PROBES["velocity"]), ch.velocity.astype("<f8")),
+    }
+    messages = np.tile(np.frombuffer(template, dtype=np.uint8), (len(ch.angle), 1))
+    for name, (probe_bytes, values) in fields.items():
+        at, width = _offset(template, probe_bytes, name), len(probe_bytes)
+        messages[:, at : at + width] = values.view(np.uint8).reshape(-1, width)
+    return messages
+
+
+def _offset(template: bytes, probe: bytes, name: str) -> int:
+    at = template.find(probe)
+    if at < 0 or template.find(probe, at + 1) >= 0:
+        raise DrumcError(f"internal error: cannot locate the JointState {name} field")
+    return at
+
+
+def _header(store, sec: int, nanosec: int):
+    types = store.types
+    stamp = types["builtin_interfaces/msg/Time"](sec=sec, nanosec=nanosec)
+    return types["std_msgs/msg/Header"](stamp=stamp, frame_id="")
+
+
+@register(
+    "rosbag",
+    ".mcap",
+    "ROS 2 bag (MCAP): JointState per tick and the whole JointTrajectory",
+    extra="ros",
+)
+def _write_rosbag(stream: MotorStream, path, options: dict) -> None:
+    write_rosbag(stream, path)

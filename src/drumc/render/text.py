@@ -1,0 +1,60 @@
+"""Fixed-precision decimal text of whole columns at once, for byte-deterministic files.
+
+Numbers are formatted by array operations into a byte matrix, one row per
+line, instead of one ``%``-format per value: the CSV, controller text and
+ROS 2 trajectory of a long piece are written in a fraction of a second.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+
+def fixed(values: np.ndarray, decimals: int) -> np.ndarray:
+    """Decimal text of (m,) values as an (m, w) uint8 matrix, right-aligned, NUL-padded.
+
+    Rounded to ``decimals`` fraction digits; trailing fraction zeros are dropped
+    but one is kept ("2.0"), and ``decimals=0`` gives integers.  NUL bytes are
+    removed when rows are joined, so each field takes only its own width.
+    """
+    scale = 10**decimals
+    q = np.rint(np.asarray(values, dtype=float) * scale).astype(np.int64)
+    whole, frac = np.divmod(np.abs(q), scale)
+    width = len(str(int(whole.max()))) if len(q) else 1
+    powers = 10 ** np.arange(width - 1, -1, -1, dtype=np.int64)
+    leading = (whole[:, None] < powers) & (powers > 1)
+    parts = [
+        np.where(q < 0, ord("-"), 0)[:, None],
+        np.where(leading, 0, 48 + whole[:, None] // powers % 10),
+    ]
+    if decimals:
+        fpowers = 10 ** np.arange(decimals - 1, -1, -1, dtype=np.int64)
+        trailing = frac[:, None] % (10 * fpowers) == 0
+        trailing[:, 0] = False
+        parts.append(np.full((len(q), 1), ord(".")))
+        parts.append(np.where(trailing, 0, 48 + frac[:, None] // fpowers % 10))
+    return np.hstack(parts).astype(np.uint8)
+
+
+def lines(literals: list[bytes], columns: list[np.ndarray], decimals: list[int]) -> bytes:
+    """Lines ``literals[0] column0 literals[1] column1 ... literals[-1]``, one per row.
+
+    literals: len(columns) + 1 byte strings (free of NUL bytes), the text around
+    the fields, the last one usually ending the line; columns: equal-length (m,)
+    arrays, each written with its ``decimals`` as in :func:`fixed`.
+    """
+    n = len(columns[0])
+    parts = [_literal(literals[0], n)]
+    for column, d, literal in zip(columns, decimals, literals[1:], strict=True):
+        parts += [fixed(column, d), _literal(literal, n)]
+    matrix = np.hstack(parts)
+    return matrix[matrix != 0].tobytes()
+
+
+def rows(columns: list[np.ndarray], decimals: list[int]) -> bytes:
+    """CSV rows of equal-length columns, fields joined by commas, lines ended by newlines."""
+    return lines([b""] + [b","] * (len(columns) - 1) + [b"\n"], columns, decimals)
+
+
+def _literal(text: bytes, n: int) -> np.ndarray:
+    return np.broadcast_to(np.frombuffer(text, dtype=np.uint8), (n, len(text)))
