@@ -312,3 +312,29 @@ def test_without_matplotlib_build_says_it_skips_the_plot(score, tmp_path, monkey
     err = capsys.readouterr().err
     assert "no plot output (needs the 'plot' extra: pip install 'drumc[plot]')" in err
     assert not list(out.glob("*.png")) and list(out.glob("*.mid"))
+
+
+def test_without_rosbags_build_says_which_extra_to_install(score, tmp_path, monkeypatch, capsys):
+    from drumc.cli import main
+    from drumc.commands import build
+
+    # Each extra is looked up by the module it needs: make both modules unfindable.
+    monkeypatch.setitem(build.EXTRA_MODULES, "ros", "drumc_test_no_such_module")
+    monkeypatch.setitem(build.EXTRA_MODULES, "plot", "drumc_test_no_such_module")
+    out = tmp_path / "o"
+    assert main(["build", str(score(GOOD)), "-o", str(out), "--no-audio"]) == 0
+    err = capsys.readouterr().err.splitlines()
+    assert "drumc: no rosbag output (needs the 'ros' extra: pip install 'drumc[ros]')" in err
+    assert "drumc: no plot output (needs the 'plot' extra: pip install 'drumc[plot]')" in err
+    assert not list(out.glob("*.mcap")) and list(out.glob("*.trajectory.yaml"))
+    assert list(out.glob("*.manifest.json"))
+
+
+def test_build_help_lists_the_new_outputs():
+    text = drumc("build", "--help").stdout
+    for name, suffix in (
+        ("trajectory", "NAME.trajectory.yaml"),
+        ("rosbag", "NAME.mcap"),
+        ("manifest", "NAME.manifest.json"),
+    ):
+        assert name in text and suffix in text and f"--no-{name}" in text

@@ -70,7 +70,7 @@ CORE = (
 MANIFEST = Output(
     "manifest",
     ".manifest.json",
-    "rate, scaling, limits and the sha256 of every other output and source (JSON)",
+    "rate, scaling, limits, sha256 of the other outputs and sources (JSON)",
     None,
 )
 # Optional extras with outputs, and the module each needs.

@@ -204,13 +204,11 @@ def _write_text(stream: MotorStream, path, options: dict) -> None:
     write_controller_text(stream, path)
 
 
-@register(
-    "csv", ".csv", "angle, velocity, command, accel, impact, note, grip per control tick (CSV)"
-)
+@register("csv", ".csv", "angle, velocity, command, accel, impact, note, grip per tick (CSV)")
 def _write_csv(stream: MotorStream, path, options: dict) -> None:
     write_csv(stream, path)
 
 
-@register("mat", ".mat", "channels, onsets, markers, scaling, limits for MATLAB/Simulink (.mat)")
+@register("mat", ".mat", "channels, onsets, markers, scaling, limits for MATLAB/Simulink")
 def _write_mat(stream: MotorStream, path, options: dict) -> None:
     write_mat(stream, path)

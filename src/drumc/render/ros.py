@@ -82,7 +82,7 @@ def _points(ch: Channels, start: int, stop: int, rate: int) -> bytes:
 @register(
     "trajectory",
     ".trajectory.yaml",
-    "ROS 2 trajectory_msgs/JointTrajectory: position, velocity, accel per tick (YAML)",
+    "ROS 2 JointTrajectory: position, velocity, accel per tick (YAML)",
 )
 def _write_trajectory(stream: MotorStream, path, options: dict) -> None:
     write_trajectory(stream, path)
@@ -218,7 +218,7 @@ def _header(store, sec: int, nanosec: int):
 @register(
     "rosbag",
     ".mcap",
-    "ROS 2 bag (MCAP): JointState per tick and the whole JointTrajectory",
+    "ROS 2 bag (MCAP): a JointState per tick and the JointTrajectory",
     extra="ros",
 )
 def _write_rosbag(stream: MotorStream, path, options: dict) -> None:
