@@ -53,7 +53,7 @@ def _peak_mb() -> float:
 
 def child(score: str, output: str | None) -> dict:
     """Compile ``score`` and write one output (or none); times and peak memory as a dict."""
-    from drumc.commands.build import available_outputs
+    from drumc.commands.build import available_outputs, write_all
     from drumc.compiler import compile_file
 
     start = time.perf_counter()
@@ -67,9 +67,9 @@ def child(score: str, output: str | None) -> dict:
     if output:
         outputs, _ = available_outputs()
         with tempfile.TemporaryDirectory() as folder:
-            target = Path(folder) / f"bench{outputs[output].suffix}"
             start = time.perf_counter()
-            outputs[output].write(stream, str(target), {"seed": 0})
+            # write_all, not the output's own write: the manifest is written only by it.
+            (target,) = write_all(stream, [outputs[output]], Path(folder), "bench", {"seed": 0})
             figures["render_s"] = time.perf_counter() - start
             figures["bytes"] = target.stat().st_size
     figures["peak_mb"] = _peak_mb()

@@ -149,3 +149,38 @@ def test_registered_renderers_write_their_files(tmp_path):
         renderers[name].write(stream, path, {})
         assert path.stat().st_size > 0
     assert len((tmp_path / "piece.controller.txt").read_text().splitlines()) == 1234
+
+
+def test_mat_has_the_channels_and_the_limits(tmp_path):
+    stream = _rich_stream()
+    path = tmp_path / "piece.mat"
+    ctl.write_mat(stream, path)
+    m = scipy.io.loadmat(path, simplify_cells=True)
+    # Onsets at 10.1 ms and 0.5 s flag samples 11 and 500; note 0 owns 0..399, the rest -1.
+    assert np.flatnonzero(m["impact"]).tolist() == [11, 500]
+    assert m["note"].tolist() == [0.0] * 400 + [-1.0] * 834
+    np.testing.assert_array_equal(m["grip"], np.zeros(1234))
+    # A straight line: every difference, one-sided or central, is its slope; accel 0.
+    slope = (0.4 + 0.2623) / 1233 * 1000
+    np.testing.assert_allclose(m["velocity"], slope, rtol=1e-9)
+    np.testing.assert_allclose(m["accel"], 0.0, atol=1e-6)
+    for name in ("angle", "velocity", "accel", "command", "impact", "note", "grip"):
+        ts = m[f"{name}_ts"]
+        np.testing.assert_array_equal(ts["time"], m["time"])
+        np.testing.assert_array_equal(ts["signals"]["values"], m[name])
+        assert ts["signals"]["dimensions"] == 1
+    meta = m["meta"]
+    c = stream.controller
+    assert [meta[k] for k in ("min_angle", "max_angle", "max_speed", "max_accel")] == [
+        c.min_angle,
+        c.max_angle,
+        c.max_speed,
+        c.max_accel,
+    ]
+    assert meta["samples"] == 1234 and len(meta["source"]) == 0  # no score file: empty
+
+
+def test_mat_source_is_a_file_name():
+    assert ctl.source_name("scores/alive.drum") == "alive.drum"
+    assert ctl.source_name("/abs/path/piece.drum") == "piece.drum"
+    assert ctl.source_name("<score>") == "" and ctl.source_name(None) == ""

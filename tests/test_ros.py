@@ -89,32 +89,52 @@ def test_rosbag_reads_back_with_rosbags(tmp_path):
     store = get_typestore(Stores.ROS2_HUMBLE)
     ch = chm.channels(stream)
     with Reader(path) as bag:
-        assert {c.topic: c.msgtype for c in bag.connections} == {
-            "/drumc/joint_trajectory": "trajectory_msgs/msg/JointTrajectory",
-            "/drumc/joint_states": "sensor_msgs/msg/JointState",
-        }
-        assert bag.message_count == 1201
-        states, trajectories = [], []
-        for connection, stamp, raw in bag.messages():
-            message = store.deserialize_cdr(raw, connection.msgtype)
-            (states if connection.topic.endswith("states") else trajectories).append(
-                (stamp, message)
-            )
-    [(stamp, trajectory)] = trajectories
-    assert stamp == 0 and trajectory.joint_names == ["stick"]
-    assert len(trajectory.points) == 1200
-    np.testing.assert_array_equal([p.positions[0] for p in trajectory.points], stream.angles)
-    np.testing.assert_array_equal([p.velocities[0] for p in trajectory.points], ch.velocity)
-    np.testing.assert_array_equal([p.accelerations[0] for p in trajectory.points], ch.accel)
-    last = trajectory.points[-1].time_from_start
-    assert (last.sec, last.nanosec) == (1, 199_000_000)
-    # One JointState per sample, bag time = header stamp = sample time, values exact.
-    assert [s for s, _ in states] == [i * 10**6 for i in range(1200)]
-    for i, (stamp, message) in enumerate(states):
+        assert [(c.topic, c.msgtype) for c in bag.connections] == [
+            ("/drumc/joint_states", "sensor_msgs/msg/JointState")
+        ]
+        assert bag.message_count == 1200 and bag.start_time == 0
+        assert bag.end_time == 1199 * 10**6 + 1  # rosbags: the nanosecond after the last
+        messages = [
+            (stamp, store.deserialize_cdr(raw, connection.msgtype))
+            for connection, stamp, raw in bag.messages()
+        ]
+    # One JointState per sample: bag time = header stamp = sample time, values exact.
+    assert [stamp for stamp, _ in messages] == [i * 10**6 for i in range(1200)]
+    for i, (stamp, message) in enumerate(messages):
         assert message.header.stamp.sec * 10**9 + message.header.stamp.nanosec == stamp
-        assert message.name == ["stick"] and len(message.effort) == 0
-        assert message.position[0] == stream.angles[i]
-        assert message.velocity[0] == ch.velocity[i]
+        assert message.header.frame_id == "" and message.name == ["stick"]
+        assert message.position.tolist() == [stream.angles[i]]
+        assert message.velocity.tolist() == [ch.velocity[i]]
+        assert len(message.effort) == 0
+
+
+def test_joint_states_match_rosbags_own_serializer():
+    pytest.importorskip("rosbags", reason="the 'ros' extra (rosbags) is not installed")
+    from rosbags.typesys import Stores, get_typestore
+
+    # Every byte of the patched messages equals rosbags' serialization of the same message,
+    # across more than one block of samples.
+    store = get_typestore(Stores.ROS2_HUMBLE)
+    stream = _stream(n=70000, name="a_longer_joint_name")
+    ch = chm.channels(stream)
+    template = ros.joint_state_template(store, "a_longer_joint_name")
+    types = store.types
+    for start, stop in ((0, 5), (65534, 65540)):
+        messages, stamps = ros.joint_states(template, ch, start, stop, 1000)
+        for i, row in zip(range(start, stop), messages, strict=True):
+            message = types["sensor_msgs/msg/JointState"](
+                header=types["std_msgs/msg/Header"](
+                    stamp=types["builtin_interfaces/msg/Time"](
+                        sec=i // 1000, nanosec=i % 1000 * 10**6
+                    ),
+                    frame_id="",
+                ),
+                name=["a_longer_joint_name"],
+                position=np.array([stream.angles[i]]),
+                velocity=np.array([ch.velocity[i]]),
+                effort=np.zeros(0),
+            )
+            assert row.tobytes() == bytes(store.serialize_cdr(message, message.__msgtype__))
 
 
 @needs_rosbags

@@ -69,7 +69,7 @@ def place(score: ResolvedScore) -> Program:
         score.controller,
         score.tempo_map,
         score.home,
-        (score.source, *score.orchestra.files),
+        sources=(score.source, *score.orchestra.files),
     )
 
 

@@ -1,8 +1,9 @@
 """ROS 2 outputs: a ``trajectory_msgs/JointTrajectory`` as YAML, and a rosbag2 MCAP file.
 
-One point per control tick, with the angle, the impact-masked velocity and
-acceleration of :mod:`drumc.render.channels`, and ``time_from_start`` as
-exact integers computed from the sample index.  The joint is named after
+The trajectory has one point per control tick, with the angle, the
+impact-masked velocity and acceleration of :mod:`drumc.render.channels`, and
+``time_from_start`` as exact integers computed from the sample index; the
+bag has one ``sensor_msgs/JointState`` per tick.  The joint is named after
 the orchestra's controller block (``controller.name``, ``rdp`` by default).
 
 The bag needs the optional ``ros`` extra (``rosbags``), imported only when
@@ -13,7 +14,6 @@ from __future__ import annotations
 
 import json
 import shutil
-import struct
 import tempfile
 from pathlib import Path
 
@@ -38,7 +38,6 @@ POINT_TEXT = [
     b", nanosec: ",
     b"}}\n",
 ]
-TRAJECTORY_TOPIC = "/drumc/joint_trajectory"
 JOINT_STATES_TOPIC = "/drumc/joint_states"
 BAG_VERSION = 9  # rosbag2 metadata version (ROS 2 Jazzy); pinned so the bytes do not drift
 
@@ -102,84 +101,50 @@ def _rosbags():
                 f"a ROS 2 bag needs rosbags, which is not installed: {INSTALL}"
             ) from None
         raise DrumcError(f"rosbags is installed but cannot be imported: {error}") from None
-    # JointState and JointTrajectory are the same in every ROS 2 release since Humble.
+    # sensor_msgs/JointState is the same in every ROS 2 release since Humble.
     return Writer, StoragePlugin, get_typestore(Stores.ROS2_HUMBLE)
 
 
 def write_rosbag(stream: MotorStream, path) -> None:
-    """``NAME.mcap``: a rosbag2 MCAP file with two topics (see docs/outputs.md).
+    """``NAME.mcap``: a rosbag2 MCAP file, one sensor_msgs/msg/JointState per sample.
 
-    ``/drumc/joint_states``: one sensor_msgs/msg/JointState per sample, stamped
-    with the sample time (bag time 0 = the first sample); ``/drumc/joint_trajectory``:
-    one trajectory_msgs/msg/JointTrajectory at time 0 holding the whole stream.
+    Topic ``/drumc/joint_states``; each message's header stamp and bag time are
+    the sample's time (bag time 0 = the first sample).  A time series is what the
+    ROS tools read best (``ros2 bag play`` into robot_state_publisher and RViz,
+    PlotJuggler, Foxglove, rqt_plot); one JointTrajectory message of a whole
+    piece would be opaque to them and grow with the piece, and it is already
+    the ``trajectory`` output.
     """
     writer_class, plugin, store = _rosbags()
     ch = channels(stream)
-    joint = stream.controller.name
-    states = joint_state_messages(store, joint, ch, stream.rate)
-    trajectory = trajectory_message(store, joint, ch, stream.rate)
-    sec, nanosec = time_from_start(np.arange(len(ch.angle)), stream.rate)
-    stamps = sec * NANO + nanosec  # bag time, ns: the same instants as the messages' stamps
     with atomic_path(path) as tmp, tempfile.TemporaryDirectory() as scratch:
         # rosbags writes a folder; its MCAP file (which embeds the bag's metadata) is
         # the output. A fixed folder name keeps the file name recorded inside fixed.
         folder = Path(scratch) / "drumc"
         with writer_class(folder, version=BAG_VERSION, storage_plugin=plugin.MCAP) as bag:
-            trajectory_topic = bag.add_connection(
-                TRAJECTORY_TOPIC, "trajectory_msgs/msg/JointTrajectory", typestore=store
-            )
-            states_topic = bag.add_connection(
+            topic = bag.add_connection(
                 JOINT_STATES_TOPIC, "sensor_msgs/msg/JointState", typestore=store
             )
-            bag.write(trajectory_topic, 0, trajectory)
-            for stamp, message in zip(stamps.tolist(), states, strict=True):
-                bag.write(states_topic, stamp, message.tobytes())
+            template = joint_state_template(store, stream.controller.name)
+            for start in range(0, len(ch.angle), CHUNK_LINES):
+                stop = min(start + CHUNK_LINES, len(ch.angle))
+                messages, stamps = joint_states(template, ch, start, stop, stream.rate)
+                for stamp, message in zip(stamps.tolist(), messages, strict=True):
+                    bag.write(topic, stamp, message.tobytes())
         shutil.move(folder / "drumc.mcap", tmp)
-
-
-def trajectory_message(store, joint: str, ch: Channels, rate: int) -> bytes:
-    """The CDR bytes of one JointTrajectory holding every sample."""
-    types = store.types
-    duration = types["builtin_interfaces/msg/Duration"]
-    point = types["trajectory_msgs/msg/JointTrajectoryPoint"]
-    sec, nanosec = time_from_start(np.arange(len(ch.angle)), rate)
-    empty = np.zeros(0)
-    points = [
-        point(
-            positions=np.array([p]),
-            velocities=np.array([v]),
-            accelerations=np.array([a]),
-            effort=empty,
-            time_from_start=duration(sec=s, nanosec=ns),
-        )
-        for p, v, a, s, ns in zip(
-            ch.angle.tolist(),
-            ch.velocity.tolist(),
-            ch.accel.tolist(),
-            sec.tolist(),
-            nanosec.tolist(),
-            strict=True,
-        )
-    ]
-    message = types["trajectory_msgs/msg/JointTrajectory"](
-        header=_header(store, 0, 0), joint_names=[joint], points=points
-    )
-    return bytes(store.serialize_cdr(message, message.__msgtype__))
 
 
 # Probe values, each found exactly once in the serialized probe message.
 _PROBES = {"sec": 0x5EC0_5EC0, "nanosec": 0x0A5E_C0DE, "position": 1.2345e-7, "velocity": -7.5e-9}
 
 
-def joint_state_messages(store, joint: str, ch: Channels, rate: int) -> np.ndarray:
-    """The CDR bytes of one JointState per sample: (n, m) uint8, a message per row.
+def joint_state_template(store, joint: str) -> bytes:
+    """A JointState for one joint serialized by rosbags, holding the probe values.
 
-    With one joint of a fixed name every message has the same layout, so one
-    message is serialized by rosbags with probe values and the per-sample
-    values are written into copies of it at the probes' offsets.
+    With one joint of a fixed name every message has the same layout, so the
+    per-sample values are written into copies of it at the probes' offsets.
     """
-    types = store.types
-    state = types["sensor_msgs/msg/JointState"]
+    state = store.types["sensor_msgs/msg/JointState"]
     probe = state(
         header=_header(store, _PROBES["sec"], _PROBES["nanosec"]),
         name=[joint],
@@ -187,19 +152,26 @@ def joint_state_messages(store, joint: str, ch: Channels, rate: int) -> np.ndarr
         velocity=np.array([_PROBES["velocity"]]),
         effort=np.zeros(0),
     )
-    template = bytes(store.serialize_cdr(probe, state.__msgtype__))
-    sec, nanosec = time_from_start(np.arange(len(ch.angle)), rate)
-    fields = {
-        "sec": (struct.pack("<i", _PROBES["sec"]), sec.astype("<i4")),
-        "nanosec": (struct.pack("<I", _PROBES["nanosec"]), nanosec.astype("<u4")),
-        "position": (struct.pack("<d", _PROBES["position"]), ch.angle.astype("<f8")),
-        "velocity": (struct.pack("<d", _PROBES["velocity"]), ch.velocity.astype("<f8")),
-    }
-    messages = np.tile(np.frombuffer(template, dtype=np.uint8), (len(ch.angle), 1))
-    for name, (probe_bytes, values) in fields.items():
-        at, width = _offset(template, probe_bytes, name), len(probe_bytes)
-        messages[:, at : at + width] = values.view(np.uint8).reshape(-1, width)
-    return messages
+    return bytes(store.serialize_cdr(probe, state.__msgtype__))
+
+
+def joint_states(
+    template: bytes, ch: Channels, start: int, stop: int, rate: int
+) -> tuple[np.ndarray, np.ndarray]:
+    """Samples start..stop as JointState CDR bytes (m, w) uint8, and their stamps (m,) ns."""
+    sec, nanosec = time_from_start(np.arange(start, stop), rate)
+    fields = (  # (name, CDR type, values)
+        ("sec", "<i4", sec),
+        ("nanosec", "<u4", nanosec),
+        ("position", "<f8", ch.angle[start:stop]),
+        ("velocity", "<f8", ch.velocity[start:stop]),
+    )
+    messages = np.tile(np.frombuffer(template, dtype=np.uint8), (stop - start, 1))
+    for name, cdr, values in fields:
+        probe = np.array([_PROBES[name]], dtype=cdr).tobytes()
+        at, width = _offset(template, probe, name), len(probe)
+        messages[:, at : at + width] = values.astype(cdr).view(np.uint8).reshape(-1, width)
+    return messages, sec * NANO + nanosec
 
 
 def _offset(template: bytes, probe: bytes, name: str) -> int:
@@ -218,7 +190,7 @@ def _header(store, sec: int, nanosec: int):
 @register(
     "rosbag",
     ".mcap",
-    "ROS 2 bag (MCAP): a JointState per tick and the JointTrajectory",
+    "ROS 2 bag (MCAP): a sensor_msgs/JointState per tick",
     extra="ros",
 )
 def _write_rosbag(stream: MotorStream, path, options: dict) -> None:
