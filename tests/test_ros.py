@@ -162,3 +162,13 @@ def test_missing_rosbags_is_one_clear_error(monkeypatch, tmp_path):
     with pytest.raises(DrumcError, match=r"needs rosbags, which is not installed: pip install"):
         ros.write_rosbag(_stream(n=10), tmp_path / "piece.mcap")
     assert not list(tmp_path.iterdir())
+
+
+def test_a_non_finite_angle_writes_no_trajectory(tmp_path):
+    from drumc.errors import DrumcError
+
+    stream = _stream(n=10)
+    stream.angles[4] = np.nan
+    with pytest.raises(DrumcError, match="non-finite angle at sample 4"):
+        ros.write_trajectory(stream, tmp_path / "piece.trajectory.yaml")
+    assert not list(tmp_path.iterdir())

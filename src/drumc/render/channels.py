@@ -22,6 +22,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from ..errors import DrumcError
 from ..stream import Marker, MotorStream
 
 NO_NOTE = -1  # note id of samples no note owns
@@ -29,7 +30,7 @@ NO_NOTE = -1  # note id of samples no note owns
 
 @dataclass(frozen=True, eq=False)
 class Channels:
-    """Every per-sample channel of a stream, each (n,): see docs/outputs.md, "Channels"."""
+    """Every per-sample channel of a stream, each (n,) (docs/outputs.md, "Feedforward ...")."""
 
     time: np.ndarray  # s, i / rate
     angle: np.ndarray  # rad
@@ -41,8 +42,8 @@ class Channels:
 
 
 def channels(stream: MotorStream) -> Channels:
-    """All channels of ``stream`` (angles assumed finite)."""
-    angles = np.asarray(stream.angles, dtype=float)
+    """All channels of ``stream``; a DrumcError if an angle is not finite."""
+    angles = finite_angles(stream)
     n, rate = len(angles), stream.rate
     hits = impact_samples([o.time for o in stream.onsets], n, rate)
     grip = np.zeros(n) if stream.grip is None else np.asarray(stream.grip, dtype=float)
@@ -57,11 +58,20 @@ def channels(stream: MotorStream) -> Channels:
     )
 
 
+def finite_angles(stream: MotorStream) -> np.ndarray:
+    """The angles (n,) as float64, or a DrumcError naming the first non-finite sample."""
+    angles = np.asarray(stream.angles, dtype=float)
+    if not np.all(np.isfinite(angles)):
+        bad = int(np.flatnonzero(~np.isfinite(angles))[0])
+        raise DrumcError(f"stream {stream.name!r} has a non-finite angle at sample {bad}")
+    return angles
+
+
 def impact_samples(times, n: int, rate: int) -> np.ndarray:
     """The first sample at or after each impact time: (k,) int64, ``n`` when past the end.
 
-    "At or after" compares with the sample times i / rate exactly as written in
-    the CSV's ``time_s``, so an impact landing on a sample flags that sample.
+    "At or after" compares with the sample times i / rate (the CSV's ``time_s``),
+    so an impact landing exactly on a sample flags that sample.
     """
     sample_times = np.arange(n) / rate
     return np.searchsorted(sample_times, np.asarray(times, dtype=float), side="left")

@@ -25,11 +25,10 @@ from pathlib import Path
 import numpy as np
 
 from .. import __version__
-from ..errors import DrumcError
 from ..outputs import atomic_path, open_binary
 from ..stream import Controller, MotorStream
 from . import register
-from .channels import Channels, channels
+from .channels import Channels, channels, finite_angles
 from .text import rows
 
 # command stays the 4th column it always was: positional readers keep working.
@@ -57,17 +56,9 @@ def _command_decimals(controller: Controller) -> int:
     return 0 if controller.integer else COMMAND_DECIMALS
 
 
-def _check_finite(stream: MotorStream) -> np.ndarray:
-    angles = np.asarray(stream.angles, dtype=float)
-    if not np.all(np.isfinite(angles)):
-        bad = int(np.flatnonzero(~np.isfinite(angles))[0])
-        raise DrumcError(f"stream {stream.name!r} has a non-finite angle at sample {bad}")
-    return angles
-
-
 def write_controller_text(stream: MotorStream, target) -> None:
     """``NAME.controller.txt``: one command per line (to a path, atomically, or a binary file)."""
-    values = commands(_check_finite(stream), stream.controller)
+    values = commands(finite_angles(stream), stream.controller)
     decimals = _command_decimals(stream.controller)
     with open_binary(target) as handle:
         for start in range(0, len(values), CHUNK_LINES):
@@ -101,7 +92,6 @@ def csv_columns(ch: Channels, controller: Controller) -> tuple[list[np.ndarray],
 
 def write_csv(stream: MotorStream, target) -> None:
     """``NAME.csv``: the ``CSV_HEADER`` line, then one row per tick."""
-    _check_finite(stream)
     columns, decimals = csv_columns(channels(stream), stream.controller)
     with open_binary(target) as handle:
         handle.write(CSV_HEADER.encode("ascii") + b"\n")

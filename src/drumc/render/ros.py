@@ -53,25 +53,26 @@ def time_from_start(samples: np.ndarray, rate: int) -> tuple[np.ndarray, np.ndar
     return sec, nanosec
 
 
-def trajectory_header(joint: str) -> bytes:
+def trajectory_header(joint: str, empty: bool = False) -> bytes:
     # json.dumps quotes the name as a YAML double-quoted scalar.
     return (
         "header:\n  stamp:\n    sec: 0\n    nanosec: 0\n  frame_id: ''\n"
-        f"joint_names:\n- {json.dumps(joint)}\npoints:\n"
+        f"joint_names:\n- {json.dumps(joint)}\npoints:{' []' if empty else ''}\n"
     ).encode()
 
 
 def write_trajectory(stream: MotorStream, target) -> None:
     """``NAME.trajectory.yaml``: the whole stream as one JointTrajectory message in YAML."""
     ch = channels(stream)
+    n = len(ch.angle)
     with open_binary(target) as handle:
-        handle.write(trajectory_header(stream.controller.name))
-        for start in range(0, len(ch.angle), CHUNK_LINES):
-            stop = min(start + CHUNK_LINES, len(ch.angle))
-            handle.write(_points(ch, start, stop, stream.rate))
+        handle.write(trajectory_header(stream.controller.name, empty=n == 0))
+        for start in range(0, n, CHUNK_LINES):
+            handle.write(_points(ch, start, min(start + CHUNK_LINES, n), stream.rate))
 
 
 def _points(ch: Channels, start: int, stop: int, rate: int) -> bytes:
+    """The YAML lines of points start..stop, one per sample."""
     sec, nanosec = time_from_start(np.arange(start, stop), rate)
     columns = [ch.angle[start:stop], ch.velocity[start:stop], ch.accel[start:stop], sec, nanosec]
     decimals = [ANGLE_DECIMALS, VELOCITY_DECIMALS, ACCEL_DECIMALS, 0, 0]
