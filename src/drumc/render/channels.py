@@ -17,7 +17,6 @@ its first, after one).  The two ends of the stream are piece ends too.
 
 from __future__ import annotations
 
-from collections.abc import Callable
 from dataclasses import dataclass
 
 import numpy as np
@@ -84,27 +83,12 @@ def impact_flags(hits: np.ndarray, n: int) -> np.ndarray:
     return flags
 
 
-def _joined(hits: np.ndarray, n: int) -> np.ndarray:
-    """(n,) bool: sample j lies in the same piece as sample j − 1 (False at 0 and after impacts)."""
-    joined = np.ones(n, dtype=bool)
-    joined[:1] = False
-    joined[hits[hits < n]] = False
-    return joined
-
-
-def _shifted(values: np.ndarray, fill) -> Callable[[int], np.ndarray]:
-    """``at(k)`` → the (n,) array values[j + k] for k in −2..2, ``fill`` past either end."""
-    n = len(values)
-    pad = np.full(2, fill, dtype=values.dtype)
-    padded = np.concatenate([pad, values, pad])
-    return lambda k: padded[2 + k : 2 + k + n]
-
-
-def _neighbours(hits: np.ndarray, n: int):
-    """Which of samples j−2, j−1, j+1, j+2 share sample j's piece: four (n,) bool arrays."""
-    joined = _shifted(_joined(hits, n), False)
-    back1, ahead1 = joined(0), joined(1)
-    return back1 & joined(-1), back1, ahead1, ahead1 & joined(2)
+def pieces(hits: np.ndarray, n: int) -> tuple[np.ndarray, np.ndarray]:
+    """First and last sample of every piece between impacts: two (p,) int64 arrays."""
+    hits = np.asarray(hits, dtype=np.int64)
+    first = np.unique(np.concatenate([[0], hits[hits < n]])) if n else np.zeros(0, np.int64)
+    last = np.append(first[1:], n) - 1
+    return first, last
 
 
 def velocity(angles: np.ndarray, rate: int, hits=()) -> np.ndarray:
@@ -116,19 +100,19 @@ def velocity(angles: np.ndarray, rate: int, hits=()) -> np.ndarray:
     and 0 for a sample alone between two impacts (the stick chattering on
     the head, at the top of a bounce shorter than two samples).
     """
-    a = _shifted(np.asarray(angles, dtype=float), 0.0)
-    back2, back1, ahead1, ahead2 = _neighbours(np.asarray(hits, dtype=np.int64), len(angles))
-    return np.select(
-        [back1 & ahead1, back2, ahead2, back1, ahead1],
-        [
-            (a(1) - a(-1)) * (rate / 2),
-            (3 * a(0) - 4 * a(-1) + a(-2)) * (rate / 2),
-            (-3 * a(0) + 4 * a(1) - a(2)) * (rate / 2),
-            (a(0) - a(-1)) * rate,
-            (a(1) - a(0)) * rate,
-        ],
-        0.0,
-    )
+    a = np.asarray(angles, dtype=float)
+    v = np.zeros(len(a))
+    v[1:-1] = a[2:] - a[:-2]
+    v *= rate / 2
+    # Only the pieces' end samples differ from the central difference: overwrite those.
+    first, last = pieces(hits, len(a))
+    s, e = first[last - first >= 2], last[last - first >= 2]
+    v[s] = (-3 * a[s] + 4 * a[s + 1] - a[s + 2]) * (rate / 2)
+    v[e] = (3 * a[e] - 4 * a[e - 1] + a[e - 2]) * (rate / 2)
+    s, e = first[last - first == 1], last[last - first == 1]
+    v[s] = v[e] = (a[e] - a[s]) * rate
+    v[first[first == last]] = 0.0
+    return v
 
 
 def acceleration(angles: np.ndarray, rate: int, hits=()) -> np.ndarray:
@@ -138,18 +122,17 @@ def acceleration(angles: np.ndarray, rate: int, hits=()) -> np.ndarray:
     of the piece's first or last three samples at its ends, and 0 in a piece of
     fewer than three samples (no second difference fits between its impacts).
     """
-    a = _shifted(np.asarray(angles, dtype=float), 0.0)
-    back2, back1, ahead1, ahead2 = _neighbours(np.asarray(hits, dtype=np.int64), len(angles))
-    r2 = float(rate) ** 2
-    return np.select(
-        [back1 & ahead1, back2, ahead2],
-        [
-            (a(1) - 2 * a(0) + a(-1)) * r2,
-            (a(0) - 2 * a(-1) + a(-2)) * r2,
-            (a(2) - 2 * a(1) + a(0)) * r2,
-        ],
-        0.0,
-    )
+    a = np.asarray(angles, dtype=float)
+    acc = np.zeros(len(a))
+    acc[1:-1] = a[2:] - 2 * a[1:-1] + a[:-2]
+    first, last = pieces(hits, len(a))
+    s, e = first[last - first >= 2], last[last - first >= 2]
+    acc[s] = a[s + 2] - 2 * a[s + 1] + a[s]
+    acc[e] = a[e] - 2 * a[e - 1] + a[e - 2]
+    short = last - first < 2
+    acc[first[short]] = acc[last[short]] = 0.0
+    acc *= float(rate) ** 2
+    return acc
 
 
 def note_ids(markers: tuple[Marker, ...], n: int, rate: int) -> np.ndarray:
@@ -161,12 +144,13 @@ def note_ids(markers: tuple[Marker, ...], n: int, rate: int) -> np.ndarray:
     the note it prepares; rests, preparations into rests and the hold before
     the first marker belong to no note.
     """
-    # A sentinel marker before sample 0 owns the samples before the first real one.
-    starts = np.concatenate([[-1], marker_samples(markers, rate)])
-    owners = np.array([NO_NOTE] + [NO_NOTE if m.note is None else m.note for m in markers])
-    order = np.argsort(starts, kind="stable")  # on a tie the later marker wins
-    which = np.searchsorted(starts[order], np.arange(n), side="right") - 1
-    return owners[order][which].astype(np.int64)
+    starts = marker_samples(markers, rate)
+    owners = np.array([NO_NOTE if m.note is None else m.note for m in markers], dtype=np.int64)
+    order = np.argsort(starts, kind="stable")
+    # A sentinel owner from sample 0; on a tie the later marker wins (the earlier is empty).
+    starts = np.concatenate([[0], np.clip(starts[order], 0, n)])
+    owners = np.concatenate([[NO_NOTE], owners[order]])
+    return np.repeat(owners, np.diff(np.append(starts, n)))
 
 
 def marker_samples(markers: tuple[Marker, ...], rate: int) -> np.ndarray:
