@@ -36,7 +36,8 @@ def register(subparsers) -> None:
         help="compile and verify a score without writing anything",
         description="Parse, resolve, place, realize, assemble and verify FILE against the "
         "controller's safety envelope. Prints a one-line summary and writes no file; "
-        "exit code 0 when the score is playable, 2 with every error otherwise.",
+        "exit code 0 when the score is playable, 2 with every error otherwise. Bounces "
+        "below one encoder count are reported in one warning line on stderr (still 0).",
     )
     add_source_argument(parser)
     parser.add_argument(
