@@ -50,6 +50,12 @@ def drumc(*args, cwd=None):
     )
 
 
+def only_resolution_warning(stderr: str) -> bool:
+    """stderr is empty or the one encoder-resolution warning (the tails of bounce trains)."""
+    lines = stderr.splitlines()
+    return not lines or (len(lines) == 1 and "less than one encoder count" in lines[0])
+
+
 @pytest.fixture
 def score(tmp_path):
     def write(text, name="piece.drum"):
@@ -77,7 +83,7 @@ def test_check_prints_one_line_and_writes_nothing(score, tmp_path):
     before = sorted(tmp_path.iterdir())
     result = drumc("check", path, cwd=tmp_path)
     assert result.returncode == 0, result.stderr
-    assert result.stderr == ""
+    assert only_resolution_warning(result.stderr)
     (line,) = result.stdout.splitlines()
     assert line.startswith("OK piece: ") and "3 notes" in line and "safety ok" in line
     assert sorted(tmp_path.iterdir()) == before
@@ -100,7 +106,7 @@ def test_build_writes_angles_and_onsets(score, tmp_path):
         i = int(t * 1000)
         assert min(angles[i], angles[i + 1]) - head < 0.01
     assert "wrote" in result.stdout and "safety: ok" in result.stdout
-    assert result.stderr == ""  # no progress lines when stderr is not a terminal
+    assert only_resolution_warning(result.stderr)  # no progress lines off a terminal
     assert sorted(p.name for p in out.iterdir()) == ["piece.angles.txt", "piece.onsets.csv"]
 
 
@@ -306,3 +312,29 @@ def test_without_matplotlib_build_says_it_skips_the_plot(score, tmp_path, monkey
     err = capsys.readouterr().err
     assert "no plot output (needs the 'plot' extra: pip install 'drumc[plot]')" in err
     assert not list(out.glob("*.png")) and list(out.glob("*.mid"))
+
+
+def test_without_rosbags_build_says_which_extra_to_install(score, tmp_path, monkeypatch, capsys):
+    from drumc.cli import main
+    from drumc.commands import build
+
+    # Each extra is looked up by the module it needs: make both modules unfindable.
+    monkeypatch.setitem(build.EXTRA_MODULES, "ros", "drumc_test_no_such_module")
+    monkeypatch.setitem(build.EXTRA_MODULES, "plot", "drumc_test_no_such_module")
+    out = tmp_path / "o"
+    assert main(["build", str(score(GOOD)), "-o", str(out), "--no-audio"]) == 0
+    err = capsys.readouterr().err.splitlines()
+    assert "drumc: no rosbag output (needs the 'ros' extra: pip install 'drumc[ros]')" in err
+    assert "drumc: no plot output (needs the 'plot' extra: pip install 'drumc[plot]')" in err
+    assert not list(out.glob("*.mcap")) and list(out.glob("*.trajectory.yaml"))
+    assert list(out.glob("*.manifest.json"))
+
+
+def test_build_help_lists_the_new_outputs():
+    text = drumc("build", "--help").stdout
+    for name, suffix in (
+        ("trajectory", "NAME.trajectory.yaml"),
+        ("rosbag", "NAME.mcap"),
+        ("manifest", "NAME.manifest.json"),
+    ):
+        assert name in text and suffix in text and f"--no-{name}" in text

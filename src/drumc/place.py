@@ -70,6 +70,7 @@ def place(score: ResolvedScore) -> Program:
         score.tempo_map,
         score.home,
         orchestra_head(score),
+        sources=(score.source, *score.orchestra.files),
     )
 
 

@@ -64,3 +64,6 @@ class Program:
     # The drumhead angle of the orchestra's drum (rad): the floor of the whole
     # stream, whatever strokes the score plays (−inf: the orchestra has no head).
     head: float = -math.inf
+    # The files it was compiled from: the score (``source``), then every orchestra
+    # file it used, in include order (for the build manifest's sha256 sums).
+    sources: tuple[str, ...] = ()

@@ -2,7 +2,10 @@
 
 from __future__ import annotations
 
+import sys
+
 from ..compiler import Compilation, compile_file_full
+from ..render.resolution import resolution_warning
 from ..timeline import format_timeline
 
 
@@ -20,13 +23,21 @@ def summary_line(compilation: Compilation) -> str:
     )
 
 
+def warn_resolution(compilation: Compilation) -> None:
+    """One line on stderr when bounces are below the encoder's resolution (not an error)."""
+    warning = resolution_warning(compilation.stream, compilation.assembly.floor)
+    if warning:
+        print(warning, file=sys.stderr)
+
+
 def register(subparsers) -> None:
     parser = subparsers.add_parser(
         "check",
         help="compile and verify a score without writing anything",
         description="Parse, resolve, place, realize, assemble and verify FILE against the "
         "controller's safety envelope. Prints a one-line summary and writes no file; "
-        "exit code 0 when the score is playable, 2 with every error otherwise.",
+        "exit code 0 when the score is playable, 2 with every error otherwise. Bounces "
+        "below one encoder count are reported in one warning line on stderr (still 0).",
     )
     add_source_argument(parser)
     parser.add_argument(
@@ -41,5 +52,6 @@ def run(args) -> int:
     compilation = compile_file_full(args.file)
     if args.timeline:
         print(format_timeline(compilation.program, compilation.stream.onsets))
+    warn_resolution(compilation)
     print(f"OK {summary_line(compilation)}; safety {compilation.verdict.summary()}")
     return 0
