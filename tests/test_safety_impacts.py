@@ -22,7 +22,6 @@ from drumc.commands.build import available_outputs, write_all
 from drumc.compiler import compile_file_full
 from drumc.errors import DrumcError
 from drumc.frontend import load_orchestra
-from drumc.render.controller import commands
 from drumc.resources import data_dir
 
 ROOT = Path(__file__).resolve().parent.parent
@@ -178,12 +177,19 @@ def test_the_verdict_names_the_head_of_a_score_of_rests(tmp_path):
 # ---------------------------------------------------------------- 5. axis sign
 
 
-def test_the_shipped_controller_is_what_the_docs_say():
+def test_the_shipped_controller_is_what_the_docs_say(tmp_path):
     c = load_orchestra(data_dir("orchestra") / "rdp.orc").controller()
     assert (c.rate, c.zero, c.direction, c.integer) == (1000, 2048, 1, True)
     assert c.counts_per_rad == pytest.approx(4096 / (2 * math.pi), rel=1e-15)
     assert (c.min_angle, c.max_angle, c.max_speed, c.max_accel) == (HEAD, 1.2, 60, 5000)
-    lifted, head = commands(np.array([0.1, HEAD]), c)
+    # Through a real build: the stick rests on the head, then waits lifted at 0.1 rad.
+    path = score(tmp_path, "i 0.5s gravity_pp\nrest + 1s angle=0.1rad\n", own_orchestra=False)
+    outputs, _ = available_outputs()
+    write_all(compile_file_full(path).stream, [outputs["controller"]], tmp_path, "piece", {})
+    counts = np.loadtxt(tmp_path / "piece.controller.txt", dtype=int)
+    head, lifted = counts.min(), counts[-1]
+    assert 2048 + 4096 / (2 * math.pi) * HEAD == pytest.approx(1877.04, abs=0.01)
+    assert (head, lifted) == (1878, 2113)  # the head rounds up, to the safe side
     docs = (ROOT / "docs" / "outputs.md").read_text()
     assert f"0.1 rad becomes {lifted}" in docs and f"becomes {head}" in docs
     assert "direction +1" in docs and lifted > 2048  # a lifted stick counts up

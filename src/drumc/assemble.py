@@ -58,6 +58,7 @@ from .transforms import rebound_speeds, restitution
 
 PREP_PREFERRED_S = 0.25  # an unhurried preparation, when the gap allows it
 SAME_ANGLE = 1e-6  # rad: closer angles need no preparation (an encoder count is ~1.5e-3)
+HEAD_ROUNDOFF = 1e-9  # rad: below the head by less than this is round-off, not a dip
 EARLY_TOLERANCE_S = 1e-9  # an anchored begin this close to 0 is float round-off, not early
 
 
@@ -421,6 +422,10 @@ class _Builder:
     def _finish(self, end: int, floor: float) -> Assembly:
         self._hold_until(end, self.angle)
         angles = np.concatenate(self.pieces) if self.pieces else np.empty(0)
+        # Float round-off may leave a resting sample a hair below the head: lift it
+        # onto the head, so no written sample, binary or text, lies below it.
+        grazing = (angles < floor) & (angles >= floor - HEAD_ROUNDOFF)
+        angles[grazing] = floor
         grip = np.zeros(len(angles))
         for segment, piece in zip(self.segments, self.grip_pieces, strict=True):
             if piece is not None:

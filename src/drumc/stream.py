@@ -9,6 +9,8 @@ import numpy as np
 
 from .errors import Span
 
+ANGLE_DECIMALS = 9  # rad, in every text output: far below an encoder count and the solver's error
+
 
 @dataclass(frozen=True, slots=True)
 class Controller:
@@ -89,7 +91,7 @@ class MotorStream:
         """(lowest, highest) angle any written sample may take, rad."""
         return max(self.head, self.controller.min_angle), self.controller.max_angle
 
-    def written_angles(self, decimals: int) -> np.ndarray:
+    def written_angles(self, decimals: int = ANGLE_DECIMALS) -> np.ndarray:
         """The angles rounded to ``decimals`` places, never outside ``envelope``.
 
         The nearest decimal, except where it would cross a limit: there the
@@ -110,12 +112,16 @@ class MotorStream:
 
 
 def round_inside(values: np.ndarray, low: float, high: float) -> np.ndarray:
-    """``values`` (n,) rounded to the nearest integer, but never outside [low, high].
+    """``values`` (n,) rounded to the nearest integer, but never across [low, high].
 
-    Only values that rounding pushed across a limit move: onto the limit
-    rounded inward (ceil for ``low``, floor for ``high``).
+    Only values that rounding pushed across a limit move, onto the limit
+    rounded inward (ceil for ``low``, floor for ``high``); a value already more
+    than one step beyond a limit (a stream no verdict accepted) stays as it is.
     """
-    q = np.rint(np.asarray(values, dtype=float))
-    lo = math.ceil(low) if math.isfinite(low) else -math.inf
-    hi = math.floor(high) if math.isfinite(high) else math.inf
-    return np.clip(q, lo, hi) if lo <= hi else q
+    v = np.asarray(values, dtype=float)
+    q = np.rint(v)
+    if math.isfinite(low):
+        q = np.where((q < low) & (v >= low - 1), math.ceil(low), q)
+    if math.isfinite(high):
+        q = np.where((q > high) & (v <= high + 1), math.floor(high), q)
+    return q

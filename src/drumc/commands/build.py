@@ -38,7 +38,7 @@ def write_angles(stream: MotorStream, path: str, options: dict) -> None:
 
     Rounded toward the safe side at the limits (``MotorStream.written_angles``).
     """
-    angles = stream.written_angles(9)
+    angles = stream.written_angles()
     with open(path, "w", encoding="ascii", newline="\n") as handle:
         for start in range(0, len(angles), ANGLE_BLOCK):
             block = angles[start : start + ANGLE_BLOCK].tolist()

@@ -33,6 +33,7 @@ class Channels:
 
     time: np.ndarray  # s, i / rate
     angle: np.ndarray  # rad
+    written: np.ndarray  # rad, as text outputs write it (MotorStream.written_angles)
     velocity: np.ndarray  # rad/s, never differenced across an impact
     accel: np.ndarray  # rad/s², likewise
     impact: np.ndarray  # int8: 1 on the first sample at or after each impact
@@ -49,6 +50,7 @@ def channels(stream: MotorStream) -> Channels:
     return Channels(
         time=stream.times,
         angle=angles,
+        written=stream.written_angles(),
         velocity=velocity(angles, rate, hits),
         accel=acceleration(angles, rate, hits),
         impact=impact_flags(hits, n),

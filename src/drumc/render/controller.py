@@ -26,7 +26,7 @@ import numpy as np
 
 from .. import __version__
 from ..outputs import atomic_path, open_binary
-from ..stream import Controller, MotorStream
+from ..stream import ANGLE_DECIMALS, Controller, MotorStream, round_inside
 from . import register
 from .channels import Channels, channels, finite_angles
 from .text import rows
@@ -36,7 +36,6 @@ CSV_HEADER = "time_s,angle_rad,velocity_rad_s,command,accel_rad_s2,impact,note,g
 CHUNK_LINES = 1 << 16  # lines formatted at a time: bounds memory for long streams
 # Fraction digits written: far below the encoder's resolution and the solver's error.
 TIME_DECIMALS = 6  # s: exact for any rate that divides 1 MHz
-ANGLE_DECIMALS = 9  # rad
 VELOCITY_DECIMALS = 6  # rad/s
 ACCEL_DECIMALS = 3  # rad/s²
 GRIP_DECIMALS = 6  # m/s²
@@ -44,12 +43,24 @@ COMMAND_DECIMALS = 6  # counts, when the controller takes float commands
 MAT_HEADER = f"MATLAB 5.0 MAT-file, written by drumc {__version__}".encode("ascii")
 
 
-def commands(angles: np.ndarray, controller: Controller) -> np.ndarray:
-    """Motor commands for angles (n,) rad: int64 (n,) if ``controller.integer``, else float64."""
-    scaled = controller.zero + controller.direction * controller.counts_per_rad * np.asarray(
-        angles, dtype=float
-    )
-    return np.rint(scaled).astype(np.int64) if controller.integer else scaled
+def commands(
+    angles: np.ndarray, controller: Controller, envelope: tuple[float, float] | None = None
+) -> np.ndarray:
+    """Motor commands for angles (n,) rad: int64 (n,) if ``controller.integer``, else float64.
+
+    With ``envelope`` (lowest, highest angle; ``MotorStream.envelope``) a
+    command that rounding would put beyond a limit is the nearest count, or
+    COMMAND_DECIMALS step, on the safe side of it.
+    """
+
+    def scaled(a):
+        return controller.zero + controller.direction * controller.counts_per_rad * a
+
+    per_unit = 1.0 if controller.integer else 10.0**COMMAND_DECIMALS
+    values = scaled(np.asarray(angles, dtype=float)) * per_unit
+    low, high = sorted(scaled(np.array(envelope or (-np.inf, np.inf))) * per_unit)
+    rounded = round_inside(values, low, high)
+    return rounded.astype(np.int64) if controller.integer else rounded / per_unit
 
 
 def _command_decimals(controller: Controller) -> int:
@@ -58,20 +69,24 @@ def _command_decimals(controller: Controller) -> int:
 
 def write_controller_text(stream: MotorStream, target) -> None:
     """``NAME.controller.txt``: one command per line (to a path, atomically, or a binary file)."""
-    values = commands(finite_angles(stream), stream.controller)
+    finite_angles(stream)
+    # From the angles as written, so a host recomputing commands from NAME.angles.txt agrees.
+    values = commands(stream.written_angles(), stream.controller, stream.envelope)
     decimals = _command_decimals(stream.controller)
     with open_binary(target) as handle:
         for start in range(0, len(values), CHUNK_LINES):
             handle.write(rows([values[start : start + CHUNK_LINES]], [decimals]))
 
 
-def csv_columns(ch: Channels, controller: Controller) -> tuple[list[np.ndarray], list[int]]:
+def csv_columns(
+    ch: Channels, controller: Controller, envelope: tuple[float, float]
+) -> tuple[list[np.ndarray], list[int]]:
     """The (n,) columns of ``NAME.csv`` in ``CSV_HEADER`` order, with their decimals."""
     columns = [
         ch.time,
-        ch.angle,
+        ch.written,
         ch.velocity,
-        commands(ch.angle, controller),
+        commands(ch.written, controller, envelope),
         ch.accel,
         ch.impact,
         ch.note,
@@ -92,7 +107,7 @@ def csv_columns(ch: Channels, controller: Controller) -> tuple[list[np.ndarray],
 
 def write_csv(stream: MotorStream, target) -> None:
     """``NAME.csv``: the ``CSV_HEADER`` line, then one row per tick."""
-    columns, decimals = csv_columns(channels(stream), stream.controller)
+    columns, decimals = csv_columns(channels(stream), stream.controller, stream.envelope)
     with open_binary(target) as handle:
         handle.write(CSV_HEADER.encode("ascii") + b"\n")
         for start in range(0, len(columns[0]), CHUNK_LINES):
@@ -126,7 +141,7 @@ def mat_variables(stream: MotorStream) -> dict:
         "angle": _column(ch.angle),
         "velocity": _column(ch.velocity),
         "accel": _column(ch.accel),
-        "command": _column(commands(ch.angle, c), float),
+        "command": _column(commands(ch.written, c, stream.envelope), float),
         "impact": _column(ch.impact, float),
         "note": _column(ch.note, float),
         "grip": _column(ch.grip),

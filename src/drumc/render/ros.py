@@ -74,7 +74,7 @@ def write_trajectory(stream: MotorStream, target) -> None:
 def _points(ch: Channels, start: int, stop: int, rate: int) -> bytes:
     """The YAML lines of points start..stop, one per sample."""
     sec, nanosec = time_from_start(np.arange(start, stop), rate)
-    columns = [ch.angle[start:stop], ch.velocity[start:stop], ch.accel[start:stop], sec, nanosec]
+    columns = [ch.written[start:stop], ch.velocity[start:stop], ch.accel[start:stop], sec, nanosec]
     decimals = [ANGLE_DECIMALS, VELOCITY_DECIMALS, ACCEL_DECIMALS, 0, 0]
     return lines(POINT_TEXT, columns, decimals)
 
