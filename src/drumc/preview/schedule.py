@@ -1,0 +1,184 @@
+"""Per-stroke PID gains (thesis 7.1): the gain table, its file, and the schedule per tick.
+
+A gain table maps stroke names to (kp, ki, kd); notes of other strokes, rests
+and the time before the first note use its default.  Each tick belongs to
+the note whose note or preparation marker came last (a rest belongs to no
+note), so a note's gains switch on when its preparation starts.  The file
+is TOML, written by ``drumc tune`` as ``NAME.gains.toml``.
+"""
+
+from __future__ import annotations
+
+import sys
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+
+from ..errors import DrumcError, ParameterError, raise_collected
+from ..sources import read_text
+from ..stream import MotorStream
+from .loop import GainChange
+from .plant import FIELDS, Plant
+
+if sys.version_info >= (3, 11):
+    import tomllib
+else:  # pragma: no cover - exercised on Python 3.10 only
+    import tomli as tomllib
+
+FORMAT = 1
+GAIN_FIELDS = {f.attr: f for f in FIELDS if f.attr in ("kp", "ki", "kd")}
+
+
+@dataclass(frozen=True, slots=True)
+class Gains:
+    kp: float
+    ki: float
+    kd: float
+
+    def as_tuple(self) -> tuple[float, float, float]:
+        return (self.kp, self.ki, self.kd)
+
+
+@dataclass(frozen=True, eq=False)
+class GainTable:
+    """Gains per stroke name; ``default`` for everything else.
+
+    figures: what ``drumc tune`` measured, kept in the file for the record
+    (``{"summary": {"before": {...}, "after": {...}}, "stroke": {name: {...}}}``).
+    """
+
+    default: Gains
+    strokes: dict[str, Gains]
+    figures: dict = field(default_factory=dict)
+    source: str | None = None
+
+    def for_stroke(self, name: str | None) -> Gains:
+        return self.strokes.get(name, self.default) if name is not None else self.default
+
+    @classmethod
+    def of_plant(cls, plant: Plant) -> GainTable:
+        return cls(Gains(plant.kp, plant.ki, plant.kd), {})
+
+
+def owners(stream: MotorStream) -> np.ndarray:
+    """(n,) int: the index of the note each tick belongs to, −1 for none."""
+    n = len(stream.angles)
+    owner = np.full(n, -1, dtype=int)
+    for marker, stop in _owner_spans(stream):
+        start = min(max(round(marker.time * stream.rate), 0), n)
+        owner[start:stop] = -1 if marker.kind == "rest" or marker.note is None else marker.note
+    return owner
+
+
+def _owner_spans(stream: MotorStream):
+    n = len(stream.angles)
+    markers = sorted(stream.markers, key=lambda m: m.time)
+    for i, marker in enumerate(markers):
+        stop = round(markers[i + 1].time * stream.rate) if i + 1 < len(markers) else n
+        yield marker, min(max(stop, 0), n)
+
+
+def note_strokes(stream: MotorStream) -> dict[int, str]:
+    """Note index → stroke name, from the stream's note markers."""
+    return {m.note: m.label for m in stream.markers if m.kind == "note" and m.note is not None}
+
+
+def gain_schedule(stream: MotorStream, table: GainTable) -> np.ndarray:
+    """(n, 3): kp, ki, kd at each tick of ``stream``, from the note owning the tick."""
+    strokes = note_strokes(stream)
+    owner = owners(stream)
+    out = np.empty((len(owner), 3))
+    out[:] = table.default.as_tuple()
+    for note in np.unique(owner[owner >= 0]):
+        out[owner == note] = table.for_stroke(strokes.get(int(note))).as_tuple()
+    return out
+
+
+def gain_changes(schedule: np.ndarray, repeat: int = 1) -> list[GainChange]:
+    """The ticks where a (n, 3) schedule changes, for the loop (each tick ``repeat`` loop ticks)."""
+    if len(schedule) == 0:
+        return []
+    changed = np.flatnonzero(np.any(np.diff(schedule, axis=0) != 0, axis=1)) + 1
+    ticks = np.concatenate([[0], changed])
+    return [GainChange(int(t) * repeat, *map(float, schedule[t])) for t in ticks]
+
+
+def load_gains(path: str | Path) -> GainTable:
+    """Read a gain table; every bad or missing gain is reported, naming its table and key."""
+    path = str(path)
+    try:
+        data = tomllib.loads(read_text(path, "gain table"))
+    except tomllib.TOMLDecodeError as error:
+        raise DrumcError(f"{path}: not a valid TOML gain table: {error}") from None
+    errors: list[DrumcError] = []
+    if data.get("format") != FORMAT:
+        errors.append(ParameterError(f"{path}: format must be {FORMAT}, got {data.get('format')!r}"))
+    default = _gains(data.get("default"), "[default]", path, errors)
+    strokes = {}
+    for name, entry in (data.get("stroke") or {}).items():
+        strokes[name] = _gains(entry, f"[stroke.{name}]", path, errors)
+    raise_collected(errors)
+    figures = {"summary": data.get("summary", {}), "stroke": _figures(data.get("stroke") or {})}
+    return GainTable(default, strokes, figures, path)
+
+
+def _gains(entry, where: str, path: str, errors: list) -> Gains | None:
+    if not isinstance(entry, dict):
+        errors.append(ParameterError(f"{path}: missing table {where} with kp, ki and kd"))
+        return None
+    values = {}
+    for attr, spec in GAIN_FIELDS.items():
+        if spec.key not in entry:
+            errors.append(ParameterError(f"{path}: missing {where} {spec.key} ({spec.meaning})"))
+            continue
+        problem = spec.check(entry[spec.key])
+        if problem:
+            errors.append(ParameterError(f"{path}: {where} {spec.key} {problem}"))
+        else:
+            values[attr] = float(entry[spec.key])
+    return Gains(**values) if len(values) == 3 else None
+
+
+def _figures(strokes: dict) -> dict:
+    keys = {f.key for f in GAIN_FIELDS.values()}
+    return {name: {k: v for k, v in e.items() if k not in keys} for name, e in strokes.items()}
+
+
+def format_gains(table: GainTable, header: str) -> str:
+    """The TOML text of ``table`` (its figures included), ``header`` as a leading comment."""
+    lines = [f"# {line}" if line else "#" for line in header.splitlines()]
+    lines += [f"format = {FORMAT}", ""]
+    lines += ["[default]", *_gain_lines(table.default), ""]
+    for name in sorted(table.strokes):
+        lines += [f"[stroke.{_key(name)}]", *_gain_lines(table.strokes[name])]
+        for key, value in table.figures.get("stroke", {}).get(name, {}).items():
+            lines.append(f"{key} = {_inline(value)}")
+        lines.append("")
+    for key, value in table.figures.get("summary", {}).items():
+        lines += [f"[summary.{key}]", *(f"{k} = {_value(v)}" for k, v in value.items()), ""]
+    return "\n".join(lines)
+
+
+def _gain_lines(gains: Gains) -> list[str]:
+    return [f"{GAIN_FIELDS[a].key} = {_value(getattr(gains, a))}" for a in ("kp", "ki", "kd")]
+
+
+def _key(name: str) -> str:
+    return name if name.replace("_", "").replace("-", "").isalnum() else f'"{name}"'
+
+
+def _value(value) -> str:
+    if isinstance(value, bool):
+        return "true" if value else "false"
+    if isinstance(value, float):
+        return repr(round(value, 6)) if np.isfinite(value) else ("nan" if value != value else "inf")
+    if value is None:
+        return '"none"'
+    return repr(value) if isinstance(value, int) else f'"{value}"'
+
+
+def _inline(value) -> str:
+    if isinstance(value, dict):
+        return "{ " + ", ".join(f"{k} = {_value(v)}" for k, v in value.items()) + " }"
+    return _value(value)
