@@ -15,7 +15,7 @@ import warnings
 from . import __version__
 from .errors import DrumcError
 
-COMMANDS = ("stroke", "listen_test", "check", "build", "plot")
+COMMANDS = ("stroke", "listen_test", "check", "build", "plot", "preview", "tune")
 
 
 def build_parser() -> argparse.ArgumentParser:

@@ -18,7 +18,7 @@ import numpy as np
 
 from ..program import Program
 from ..stream import MotorStream
-from .loop import Trace
+from .loop import UNSTABLE_ERROR, Trace
 from .schedule import owners
 
 EARLY = 0.03  # s a tracked impact may come before the commanded one
@@ -165,3 +165,66 @@ def _line_at(stream: MotorStream, notes: list[NoteFigures], tick: int) -> int | 
         return None
     lines = {x.note: x.line for x in notes}
     return lines.get(int(owner[tick]))
+
+
+WORST_SHOWN = 5  # notes listed by lag in the plain-text report
+
+
+def format_report(name: str, notes: list[NoteFigures], s: dict, source: str | None = None) -> str:
+    """The plain-text report: a summary, every miss, and the notes that lag most."""
+    gains = "per-stroke gains" if s.get("strokes_with_own_gains") else "gains"
+    lines = [
+        f"preview {name}: plant {s['plant']} at {s['rate_hz']:g} Hz, {gains} kp {s['kp']:g} "
+        f"ki {s['ki']:g} kd {s['kd']:g}, {'with' if s['feedforward'] else 'no'} feedforward"
+        + (", lead-compensated" if s["lead"] else ""),
+    ]
+    if s["unstable"]:
+        lines.append(
+            f"  UNSTABLE: the loop diverged at {s['unstable_at_s']:.3f} s (tracking error beyond "
+            f"{UNSTABLE_ERROR:g} rad); the linearised loop's largest pole is |z| = "
+            f"{s['linear_pole_max']:.4f}"
+        )
+    lines += [
+        f"  tracking error: RMS {s['tracking_rms_rad']:.4f} rad, max {s['max_error_rad']:.4f} rad "
+        f"at {s['max_error_at_s']:.3f} s{_at_line(s['max_error_line'])}",
+        f"  first impacts: {s['notes_striking'] - s['misses']} of {s['notes_striking']} notes "
+        f"struck, {s['misses']} missed; lag RMS {_ms(s['first_hit_lag_rms_ms'])}, worst "
+        f"{_ms(s['worst_lag_ms'], signed=True)}{_at_line(s['worst_lag_line'])}; speed ratio "
+        f"median {_num(s['speed_ratio_median'])}, lowest {_num(s['speed_ratio_min'])}",
+        f"  all impacts: {s['onsets_struck']} of {s['onsets_commanded']} commanded impacts "
+        f"struck, {s['extra_impacts']} struck that the stream does not ask for",
+        f"  torque: saturated {s['saturated_ms']:.0f} ms of {s['simulated_s']:.3f} s "
+        f"({s['saturated_ticks']} ticks); peak {s['peak_torque_nm']:.3f} of "
+        f"{s['torque_limit_nm']:.3f} N·m at the stick",
+    ]
+    where = source or name
+    misses = [n for n in notes if n.hit is False]
+    if misses:
+        lines.append("missed (the tracked stick does not strike the note's first impact):")
+        lines += [f"  {_where(where, n)}  note {n.note} {n.stroke}: commanded at "
+                  f"{n.commanded_s:.3f} s" for n in misses]  # fmt: skip
+    lagging = sorted((n for n in notes if n.lag_ms is not None), key=lambda n: -abs(n.lag_ms))
+    if lagging:
+        lines.append(f"largest lags (of {len(lagging)} struck notes):")
+        lines += [f"  {_where(where, n)}  note {n.note} {n.stroke}: lag "
+                  f"{_ms(n.lag_ms, signed=True)}, speed ratio {n.speed_ratio:.2f}, saturated "
+                  f"{n.saturated_ms:.0f} ms" for n in lagging[:WORST_SHOWN]]  # fmt: skip
+    return "\n".join(lines)
+
+
+def _where(source: str, note: NoteFigures) -> str:
+    return f"{source}:{note.line}:{note.column}" if note.line else source
+
+
+def _at_line(line: int | None) -> str:
+    return f" (line {line})" if line else ""
+
+
+def _ms(value: float | None, signed: bool = False) -> str:
+    if value is None:
+        return "-"
+    return f"{value:+.2f} ms" if signed else f"{value:.2f} ms"
+
+
+def _num(value: float | None) -> str:
+    return "-" if value is None else f"{value:.2f}"

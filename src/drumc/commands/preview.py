@@ -1,0 +1,170 @@
+"""``drumc preview SCORE``: will the real arm play it?  The closed loop on a model of the arm.
+
+Compiles SCORE, simulates the position loop tracking the stream on the
+plant (``--plant FILE``, default the shipped RDP plant) and reports per note
+whether the tracked stick struck, how late and how hard.  See docs/preview.md.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import math
+import sys
+from dataclasses import replace
+from pathlib import Path
+
+from ..compiler import compile_file_full
+from ..errors import ParameterError
+from ..outputs import staged_files
+from ..preview import files
+from ..preview.loop import arm_for
+from ..preview.plant import FIELDS, Plant, default_plant_path, load_plant
+from ..preview.report import format_report
+from ..preview.run import Preview, check_gains, preview, stick_of
+from ..preview.schedule import GainTable, Gains, load_gains
+from .build import score_name
+
+OVERRIDES = {"torque_limit": "--torque-limit", "kp": "--kp", "ki": "--ki", "kd": "--kd"}
+
+
+def add_plant_arguments(parser) -> None:
+    """The options ``preview`` and ``tune`` share: the plant and its common knobs."""
+    parser.add_argument("file", metavar="SCORE", help="score file (.drum)")
+    parser.add_argument(
+        "--plant",
+        metavar="FILE",
+        help=f"plant file (TOML; default: the shipped {default_plant_path().name})",
+    )
+    parser.add_argument(
+        "--torque-limit",
+        type=float,
+        metavar="NM",
+        help="the motor's peak torque, N·m (overrides [motor] torque_limit_nm)",
+    )
+    for name, unit in (("kp", "N·m/rad"), ("ki", "N·m/(rad·s)"), ("kd", "N·m·s/rad")):
+        parser.add_argument(f"--{name}", type=float, metavar="K", help=f"PID {name}, {unit}")
+    parser.add_argument(
+        "--feedforward",
+        action=argparse.BooleanOptionalAction,
+        default=None,
+        help="add the stream's own torque (J·α + friction + gravity) to the PID's "
+        "(overrides [pid] feedforward)",
+    )
+
+
+def register(subparsers) -> None:
+    parser = subparsers.add_parser(
+        "preview",
+        help="simulate the arm's position loop on a score: which notes it misses, how late",
+        description="Compile SCORE and simulate the arm's position loop (PID, torque limit, "
+        "encoder, friction, gravity, the drumhead as a contact) tracking the stream at the "
+        "loop rate. Reports per note whether the tracked stick struck its first impact, the "
+        "lag and the speed ratio, and the tracking error and saturation in sum. Exit 0 with "
+        "a report; with --strict, 2 if any note is missed or the loop is unstable.",
+    )
+    add_plant_arguments(parser)
+    parser.add_argument("--gains", metavar="FILE", help="per-stroke gain table (drumc tune)")
+    parser.add_argument(
+        "--lead",
+        action="store_true",
+        help="shift each note earlier by the lag a first run measures, and report the result",
+    )
+    parser.add_argument("--json", action="store_true", help="print the report as JSON")
+    parser.add_argument(
+        "-o", "--output", metavar="DIR", help="write NAME.tracked.csv and NAME.preview.png here"
+    )
+    parser.add_argument(
+        "--strict", action="store_true", help="exit 2 if any note is missed or the loop diverges"
+    )
+    parser.set_defaults(run=run)
+
+
+def setup(args) -> tuple:
+    """(compilation, plant with the flags applied, arm, gain table or None), all checked."""
+    plant_path = args.plant or str(default_plant_path())
+    plant = load_plant(plant_path)
+    compilation = compile_file_full(args.file)
+    stick, restitution = stick_of(compilation)
+    arm = arm_for(plant, stick, compilation.stream.head, restitution)
+    table = load_gains(args.gains) if getattr(args, "gains", None) else None
+    check_gains(plant, arm, table, plant_path)
+    plant = apply_overrides(plant, args)
+    arm = arm_for(plant, stick, compilation.stream.head, restitution)
+    if table is not None:
+        table = _override_default(table, args)
+    return compilation, plant, arm, table
+
+
+def apply_overrides(plant: Plant, args) -> Plant:
+    """The plant with ``--torque-limit``, ``--kp``, ``--ki``, ``--kd``, ``--feedforward`` applied."""
+    fields = {f.attr: f for f in FIELDS}
+    changes = {}
+    for attr, flag in OVERRIDES.items():
+        value = getattr(args, attr, None)
+        if value is None:
+            continue
+        problem = fields[attr].check(value)
+        if problem:
+            raise ParameterError(f"{flag} {problem}")
+        changes[attr] = float(value)
+    if args.feedforward is not None:
+        changes["feedforward"] = args.feedforward
+    return replace(plant, **changes)
+
+
+def _override_default(table: GainTable, args) -> GainTable:
+    given = {k: getattr(args, k) for k in ("kp", "ki", "kd") if getattr(args, k) is not None}
+    if not given:
+        return table
+    default = Gains(**{k: given.get(k, getattr(table.default, k)) for k in ("kp", "ki", "kd")})
+    return replace(table, default=default)
+
+
+def run(args) -> int:
+    compilation, plant, arm, table = setup(args)
+    result = preview(compilation, plant, table, lead=args.lead, arm=arm)
+    if args.output:
+        write_outputs(result, Path(args.output), score_name(args.file))
+    if args.json:
+        print(json.dumps(plain(result.as_dict()), indent=2, allow_nan=False))
+    else:
+        print(format_report(result.stream.name, result.notes, result.summary, args.file))
+    return verdict(result, args.strict)
+
+
+def verdict(result: Preview, strict: bool) -> int:
+    s = result.summary
+    if not strict or (not s["unstable"] and not s["misses"]):
+        return 0
+    why = "the loop is unstable" if s["unstable"] else f"{s['misses']} note(s) missed"
+    print(f"drumc: preview --strict: {why}", file=sys.stderr)
+    return 2
+
+
+def write_outputs(result: Preview, folder: Path, name: str) -> list[Path]:
+    """NAME.tracked.csv and, with matplotlib, NAME.preview.png, all or nothing."""
+    targets = [folder / f"{name}.tracked.csv"]
+    plot = files.have_matplotlib()
+    with staged_files(folder) as stage:
+        files.write_tracked_csv(result, stage(targets[0]))
+        if plot:
+            targets.append(folder / f"{name}.preview.png")
+            files.write_plot(result, stage(targets[1]))
+    if not plot:
+        print(f"drumc: note: no plot: it needs matplotlib ({files.PLOT_INSTALL})", file=sys.stderr)
+    for target in targets:
+        print(f"wrote {target}", file=sys.stderr)
+    return targets
+
+
+def plain(value):
+    """``value`` for JSON: numpy scalars as Python numbers, non-finite floats as null."""
+    if isinstance(value, dict):
+        return {k: plain(v) for k, v in value.items()}
+    if isinstance(value, (list, tuple)):
+        return [plain(v) for v in value]
+    value = value.item() if hasattr(value, "item") else value
+    if isinstance(value, float) and not math.isfinite(value):
+        return None
+    return value
