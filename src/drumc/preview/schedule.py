@@ -161,7 +161,9 @@ def format_gains(table: GainTable, header: str) -> str:
 
 
 def _gain_lines(gains: Gains) -> list[str]:
-    return [f"{GAIN_FIELDS[a].key} = {_value(getattr(gains, a))}" for a in ("kp", "ki", "kd")]
+    # Full precision: a tracked run can turn on one encoder count, so the gains
+    # read back must be exactly the ones the figures were measured with.
+    return [f"{GAIN_FIELDS[a].key} = {getattr(gains, a)!r}" for a in ("kp", "ki", "kd")]
 
 
 def _key(name: str) -> str:
