@@ -123,6 +123,8 @@ def _title(result: Preview) -> str:
     ]
     if s["lead"]:
         parts.append("lead-compensated")
-    if s["unstable"]:
-        parts.append(f"UNSTABLE at {s['unstable_at_s']:.3f} s")
+    if s["diverged"]:
+        parts.append(f"UNSTABLE: diverged at {s['unstable_at_s']:.3f} s")
+    elif s["unstable"]:
+        parts.append("UNSTABLE gains (bounded only by the torque limit)")
     return ", ".join(parts)

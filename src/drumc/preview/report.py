@@ -132,7 +132,10 @@ def summary(
         **info,
         "duration_s": len(reference) / trace.rate,
         "simulated_s": n / trace.rate,
-        "unstable": trace.unstable,
+        # Unstable: the run diverged, or the linearised loop is (a torque limit can
+        # hold an unstable loop to a bounded oscillation that never diverges).
+        "unstable": trace.unstable or not info.get("linear_stable", True),
+        "diverged": trace.unstable,
         "unstable_at_s": n / trace.rate if trace.unstable else None,
         "tracking_rms_rad": float(np.sqrt(np.mean(error**2))) if n else 0.0,
         "max_error_rad": float(abs(error[worst])) if n else 0.0,
@@ -178,11 +181,16 @@ def format_report(name: str, notes: list[NoteFigures], s: dict, source: str | No
         f"ki {s['ki']:g} kd {s['kd']:g}, {'with' if s['feedforward'] else 'no'} feedforward"
         + (", lead-compensated" if s["lead"] else ""),
     ]
-    if s["unstable"]:
+    if s["diverged"]:
         lines.append(
             f"  UNSTABLE: the loop diverged at {s['unstable_at_s']:.3f} s (tracking error beyond "
-            f"{UNSTABLE_ERROR:g} rad); the linearised loop's largest pole is |z| = "
-            f"{s['linear_pole_max']:.4f}"
+            f"{UNSTABLE_ERROR:g} rad) and the simulation stopped there; the linearised loop's "
+            f"largest pole is |z| = {s['linear_pole_max']:.4f}"
+        )
+    elif s["unstable"]:
+        lines.append(
+            f"  UNSTABLE: the linearised loop has a pole at |z| = {s['linear_pole_max']:.4f} "
+            "(> 1): these gains make the arm oscillate; only the torque limit bounds it here"
         )
     lines += [
         f"  tracking error: RMS {s['tracking_rms_rad']:.4f} rad, max {s['max_error_rad']:.4f} rad "
