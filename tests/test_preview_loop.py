@@ -57,13 +57,14 @@ def test_a_dropped_stick_rebounds_with_the_heads_restitution(plant):
 
 
 def test_a_step_beyond_the_torque_limit_saturates(plant):
+    plant = replace(plant, viscous=0.0, coulomb_friction=False)
     arm = arm_for(plant, MINIBALL, -math.inf, 1.0)
     step = np.full(1000, 0.5)  # kp·0.5 rad = 4 N·m, the stick gets 0.513
     step[0] = 0.0
     trace = simulate(step, plant, arm)
     assert trace.saturated[1:20].all()  # from the first tick that sees the step
     assert np.max(np.abs(trace.torque)) <= plant.stick_torque_limit + 1e-12
-    # Saturated, the stick can accelerate at most (limit + gravity) / J.
+    # Saturated and without friction, the stick accelerates at most (limit + gravity) / J.
     top = (plant.stick_torque_limit + arm.gravity_torque) / arm.inertia
     assert np.max(np.abs(np.diff(trace.velocity))) * plant.rate <= top * (1 + 1e-9)
 

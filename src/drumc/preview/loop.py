@@ -15,7 +15,8 @@ One tick of length dt = 1/rate, in this order:
 5. the stick, J·θ'' = τ − b·θ' − τc·sign(θ') − m·g·k·cos θ, is advanced over
    the tick exactly for the linear part (the zero-order-hold solution with
    viscous friction), with gravity and Coulomb friction held at their values
-   at the start of the tick; a stick that Coulomb friction holds stays put;
+   at the start of the tick; a stick that Coulomb friction stops, and can
+   hold against the drive, stays put;
 6. if the stick would pass the drumhead moving down, it strikes it at the
    crossing time inside the tick and leaves with −c times its speed (thesis
    Eq. 17); one that would strike again within the same tick rests on it.
@@ -36,8 +37,9 @@ from .plant import Plant
 
 # Errors beyond this (rad), or not finite, mean the loop has diverged.
 UNSTABLE_ERROR = 10.0
-# Contacts slower than this (rad/s) are resting contact, not a stroke anyone hears.
-MIN_IMPACT_SPEED = 0.01
+# Contacts slower than this (rad/s) are resting contact, not a stroke anyone hears:
+# the stroke engine's own threshold (BounceStroke.rest_threshold).
+MIN_IMPACT_SPEED = 0.05
 
 
 @dataclass(frozen=True, slots=True)
@@ -259,18 +261,19 @@ def _run(ref: list, ff: list, changes: list, k: dict, state: LoopState):  # noqa
         else:
             tau = u
         torque[i] = tau
-        f = tau + tg * cos(th) if tg else tau
+        drive = tau + tg * cos(th) if tg else tau
+        f = drive
         if tc:
             if w == 0.0:
-                if -tc <= f <= tc:
+                if -tc <= drive <= tc:
                     continue  # held by friction
-                f -= tc if f > 0 else -tc
+                f -= tc if drive > 0 else -tc
             else:
                 f -= tc if w > 0 else -tc
         th_next = th + k_tw * w + k_tf * f
         w_next = decay * w + k_wf * f
-        if tc and w_next * w < 0:
-            w_next = 0.0  # friction stopped it within the tick
+        if tc and w_next * w < 0 and -tc <= drive <= tc:
+            w_next = 0.0  # friction stopped it within the tick, and holds it
         if th_next < head:
             th_next, w_next, t_hit, v_hit = _strike(th, w, f, k)
             if v_hit >= MIN_IMPACT_SPEED:
