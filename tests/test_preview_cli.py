@@ -127,14 +127,20 @@ def test_tune_writes_a_gain_table_that_preview_reads(score, tmp_path):
 
 
 BAD = [
-    ("mount_inertia_kg_m2 = 5.0e-5", "mount_inertia_kg_m2 = -1e-4",
-     "[load] mount_inertia_kg_m2 must be in [0, 1]"),
+    (
+        "mount_inertia_kg_m2 = 5.0e-5",
+        "mount_inertia_kg_m2 = -1e-4",
+        "[load] mount_inertia_kg_m2 must be in [0, 1]",
+    ),
     ("torque_limit_nm = 0.19", "torque_limit_nm = 0", "[motor] torque_limit_nm must be in (0,"),
     ("efficiency = 0.9", "efficiency = 1.5", "[drive] efficiency must be in (0, 1]"),
     ("delay_s = 0.001", "delay_s = 0.0015", "[loop] delay_s must be a whole number of loop ticks"),
-    ("gear_ratio = 3.0", "gear_ratio = \"three\"", "[drive] gear_ratio must be a number"),
-    ("coulomb_friction_nm", "coulomb_fricton_nm",
-     "unknown field [load] coulomb_fricton_nm (did you mean 'coulomb_friction_nm'?)"),
+    ("gear_ratio = 3.0", 'gear_ratio = "three"', "[drive] gear_ratio must be a number"),
+    (
+        "coulomb_friction_nm",
+        "coulomb_fricton_nm",
+        "unknown field [load] coulomb_fricton_nm (did you mean 'coulomb_friction_nm'?)",
+    ),
     ("feedforward = false", "feedforward = 1", "[pid] feedforward must be true or false"),
 ]
 

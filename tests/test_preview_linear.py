@@ -10,7 +10,7 @@ from scipy import signal
 
 from drumc.compiler import compile_file_full
 from drumc.physics.stick import MINIBALL
-from drumc.preview import arm_for, default_plant, simulate
+from drumc.preview import LoopState, arm_for, default_plant, simulate
 from drumc.preview.linear import closed_loop, is_stable
 
 LINEAR = dict(saturation=False, contact=False, quantization=False, coulomb_friction=False,
@@ -157,9 +157,10 @@ def test_release_from_an_offset_is_the_textbook_damped_oscillator():
     kp, kd = 8.0, 0.1
     plant = second_order_plant(kp, kd)
     arm = arm_for(plant, MINIBALL, -math.inf, 1.0)
-    from drumc.preview import LoopState
 
-    tracked = simulate(np.zeros(20_000), plant, arm, state=LoopState(theta=1.0, last_error=-1.0)).angle
+    # At rest at the offset: no derivative of the error at t = 0, so no kick.
+    start = LoopState(theta=1.0, last_error=-1.0)
+    tracked = simulate(np.zeros(20_000), plant, arm, state=start).angle
     t = np.arange(20_000) / plant.rate
     expected = analytic(t, arm.inertia, kp, kd, sign=+1)
     assert np.max(np.abs(tracked - expected)) < SECOND_ORDER_TOLERANCE

@@ -10,8 +10,8 @@ import pytest
 from drumc.compiler import compile_file_full
 from drumc.physics.stick import MINIBALL, SNARE, STANDARD_GRAVITY
 from drumc.preview import (
-    GainTable,
     Gains,
+    GainTable,
     arm_for,
     default_plant,
     feedforward_torque,
@@ -168,6 +168,7 @@ def test_lead_moves_each_note_earlier_by_its_lag():
 
 def test_lead_compensation_puts_first_impacts_on_the_written_time(alive, plant):
     ff = replace(plant, feedforward=True)
-    assert preview(alive, ff, lead=True).summary["first_hit_lag_rms_ms"] < 0.5 * (
-        preview(alive, ff).summary["first_hit_lag_rms_ms"]
+    assert (
+        preview(alive, ff, lead=True).summary["first_hit_lag_rms_ms"]
+        < 0.5 * (preview(alive, ff).summary["first_hit_lag_rms_ms"])
     )

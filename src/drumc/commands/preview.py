@@ -22,7 +22,7 @@ from ..preview.loop import arm_for
 from ..preview.plant import FIELDS, Plant, default_plant_path, load_plant
 from ..preview.report import format_report
 from ..preview.run import Preview, check_gains, preview, stick_of
-from ..preview.schedule import GainTable, Gains, load_gains
+from ..preview.schedule import Gains, GainTable, load_gains
 from .build import score_name
 
 OVERRIDES = {"torque_limit": "--torque-limit", "kp": "--kp", "ki": "--ki", "kd": "--kd"}
@@ -97,7 +97,7 @@ def setup(args) -> tuple:
 
 
 def apply_overrides(plant: Plant, args) -> Plant:
-    """The plant with ``--torque-limit``, ``--kp``, ``--ki``, ``--kd``, ``--feedforward`` applied."""
+    """The plant with --torque-limit, --kp, --ki, --kd and --feedforward applied."""
     fields = {f.attr: f for f in FIELDS}
     changes = {}
     for attr, flag in OVERRIDES.items():

@@ -86,7 +86,8 @@ def format_tuning(name: str, tuning: Tuning, plant, seconds: float) -> str:
         b, a = figures["before"], figures["after"]
         lines.append(
             f"  {stroke:<12}{figures['notes']:>6}{g.kp:>9.3g}{g.ki:>9.3g}{g.kd:>8.3g}   "
-            f"{b['misses']} → {a['misses']:<4}{_arrow(b['first_hit_lag_rms_ms'], a['first_hit_lag_rms_ms']):<16}"
+            f"{b['misses']} → {a['misses']:<4}"
+            f"{_arrow(b['first_hit_lag_rms_ms'], a['first_hit_lag_rms_ms']):<16}"
             f"{b['saturated_ms']:.0f} → {a['saturated_ms']:.0f}"
         )
     b, a = table.figures["summary"]["before"], table.figures["summary"]["after"]

@@ -13,7 +13,7 @@ from .lead import lead_reference
 from .loop import Arm, LoopState, Trace, arm_for, simulate
 from .plant import Plant, default_plant, default_plant_path, load_plant
 from .run import Preview, preview, stick_of
-from .schedule import GainTable, Gains, gain_schedule, load_gains
+from .schedule import Gains, GainTable, gain_schedule, load_gains
 
 __all__ = [
     "Arm",

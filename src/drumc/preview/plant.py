@@ -54,8 +54,7 @@ class Field:
         if below or value > self.high:
             bracket = "(" if self.low_open else "["
             return (
-                f"must be in {bracket}{self.low:g}, {self.high:g}] ({self.meaning}), "
-                f"got {value:g}"
+                f"must be in {bracket}{self.low:g}, {self.high:g}] ({self.meaning}), got {value:g}"
             )
         return None
 

@@ -113,7 +113,8 @@ def load_gains(path: str | Path) -> GainTable:
         raise DrumcError(f"{path}: not a valid TOML gain table: {error}") from None
     errors: list[DrumcError] = []
     if data.get("format") != FORMAT:
-        errors.append(ParameterError(f"{path}: format must be {FORMAT}, got {data.get('format')!r}"))
+        found = data.get("format")
+        errors.append(ParameterError(f"{path}: format must be {FORMAT}, got {found!r}"))
     default = _gains(data.get("default"), "[default]", path, errors)
     strokes = {}
     for name, entry in (data.get("stroke") or {}).items():

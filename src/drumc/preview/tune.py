@@ -31,7 +31,7 @@ from .loop import Arm, GainChange, LoopState, resting_state, simulate
 from .plant import Plant
 from .report import EARLY, LATE, _match
 from .run import Preview, loop_repeat, preview
-from .schedule import GainTable, Gains, owners
+from .schedule import Gains, GainTable, owners
 
 LAG_SCALE = 1.0e-3  # s: one millisecond of first-impact lag costs 1
 ERROR_SCALE = 0.01  # rad: 10 mrad of tracking-error RMS costs 1
@@ -140,7 +140,9 @@ def _windows_by_stroke(compilation: Compilation, ctx: _Context, before: Preview)
 def _states_at(ctx: _Context, before: Preview, ticks: list[int]) -> dict[int, LoopState]:
     """The ``before`` run's loop state at each of ``ticks``, by re-running it piece by piece."""
     plant = ctx.plant
-    state = resting_state(float(ctx.reference[0]), plant, ctx.arm, plant.ki, ctx.feedforward is not None)
+    state = resting_state(
+        float(ctx.reference[0]), plant, ctx.arm, plant.ki, ctx.feedforward is not None
+    )
     states, at = {}, 0
     changes = [GainChange(0, plant.kp, plant.ki, plant.kd)]
     for tick in ticks:
@@ -236,4 +238,3 @@ def _stroke_figures(run: Preview, name: str) -> dict:
         "first_hit_lag_rms_ms": math.sqrt(sum(v * v for v in lags) / len(lags)) if lags else None,
         "saturated_ms": sum(n.saturated_ms for n in notes),
     }
-
