@@ -83,5 +83,5 @@ def require_stable(
             f"(a pole of the linearised loop at |z| = {pole:.4f}, must be < 1; inertia "
             f"{arm.inertia:.3g} kg·m², {plant.rate:g} Hz, delay {plant.delay_ticks} tick(s))",
             span,
-            hint="lower kp or kd, or raise kd if the loop oscillates slowly",
+            hint="lower kp or ki; kd damps the loop, but with its delay too much kd rings too",
         )
