@@ -57,6 +57,11 @@ class Stick:
             raise ParameterError(f"stick thumb must be >= 0 m, got {thumb:g} m")
         _positive("stick mass", self.mass, "kg")
 
+    @property
+    def inertia(self) -> float:
+        """Moment of inertia about the pivot, I = m/3 · (3x² − 3xL + L²) (Eq. 11), kg·m²."""
+        return self.mass / 3.0 * self._shape()
+
     def _shape(self) -> float:
         x, L = self.pivot, self.length
         return 3 * x * x - 3 * x * L + L * L
