@@ -13,7 +13,8 @@ drum  snare     height=7cm restitution=0.86
 ; thesis does not give the axis sign; check it on the arm before it plays, and
 ; give direction=-1 if the motor counts the other way.
 controller rdp  rate=1000Hz counts_per_rev=4096 zero=2048 direction=1 integer \
-                min_angle=head max_angle=1.2rad max_speed=60rad/s max_accel=5000rad/s²
+                min_angle=head max_angle=1.2rad max_speed=60rad/s max_accel=5000rad/s² \
+                plant="rdp.plant.toml"  ; motor, belt and PID estimates for drumc preview
 
 ; One hit: dropped from level, restored right after the first impact (454 samples).
 stroke single   stick=miniball drum=snare theta0=0rad length=454smp \

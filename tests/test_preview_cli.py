@@ -139,7 +139,7 @@ BAD = [
     (
         "coulomb_friction_nm",
         "coulomb_fricton_nm",
-        "unknown field [load] coulomb_fricton_nm (did you mean 'coulomb_friction_nm'?)",
+        "hint: did you mean 'coulomb_friction_nm'?",
     ),
     ("feedforward = false", "feedforward = 1", "[pid] feedforward must be true or false"),
 ]

@@ -32,6 +32,7 @@ class Controller:
     max_speed: float = 60.0
     max_accel: float = 5000.0
     name: str = "rdp"
+    plant: str | None = None  # the arm's plant file (drumc.preview), as the orchestra names it
 
 
 @dataclass(frozen=True, slots=True)

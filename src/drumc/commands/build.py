@@ -162,6 +162,17 @@ def register(subparsers) -> None:
     )
     parser.add_argument("--sample", metavar="WAV", help="play this WAV at every impact instead")
     parser.add_argument(
+        "--plant",
+        metavar="FILE",
+        help="plant file (TOML) for the feedforward torque channel in the CSV and .mat "
+        "(default: the one the orchestra's controller names with plant=, if any)",
+    )
+    parser.add_argument(
+        "--gains",
+        metavar="FILE",
+        help="gain table from `drumc tune`: adds the kp, ki, kd schedule to the CSV and .mat",
+    )
+    parser.add_argument(
         "--set",
         dest="options",
         metavar="KEY=VALUE",
@@ -281,6 +292,7 @@ def run(args) -> int:
     if args.timeline:
         print(format_timeline(compilation.program, compilation.stream.onsets))
     warn_resolution(compilation)
+    options.update(loop_channels(args, compilation))
     try:
         written = write_all(
             compilation.stream,
@@ -294,6 +306,25 @@ def run(args) -> int:
         raise ParameterError(f"cannot write to {args.output}: {error.strerror or error}") from None
     print_summary(compilation, written)
     return 0
+
+
+def loop_channels(args, compilation: Compilation) -> dict:
+    """The closed-loop channels of the CSV and .mat: feedforward torque with a plant
+    (``--plant``, or the controller's ``plant=``), the gain schedule with ``--gains``."""
+    # Imported here: only builds that have a plant or gains pay for the preview package.
+    stream, channels = compilation.stream, {}
+    path = args.plant or stream.controller.plant
+    if path:
+        from ..preview.feedforward import feedforward_torque
+        from ..preview.plant import load_plant
+        from ..preview.run import stick_of
+
+        channels["torque"] = feedforward_torque(stream, load_plant(path), stick_of(compilation)[0])
+    if args.gains:
+        from ..preview.schedule import gain_schedule, load_gains
+
+        channels["gains"] = gain_schedule(stream, load_gains(args.gains))
+    return channels
 
 
 def print_summary(compilation: Compilation, written: list[Path]) -> None:

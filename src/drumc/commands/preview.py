@@ -34,7 +34,8 @@ def add_plant_arguments(parser) -> None:
     parser.add_argument(
         "--plant",
         metavar="FILE",
-        help=f"plant file (TOML; default: the shipped {default_plant_path().name})",
+        help="plant file (TOML; default: the one the orchestra's controller names with "
+        f"plant=, else the shipped {default_plant_path().name})",
     )
     parser.add_argument(
         "--torque-limit",
@@ -82,9 +83,9 @@ def register(subparsers) -> None:
 
 def setup(args) -> tuple:
     """(compilation, plant with the flags applied, arm, gain table or None), all checked."""
-    plant_path = args.plant or str(default_plant_path())
-    plant = load_plant(plant_path)
     compilation = compile_file_full(args.file)
+    plant_path = plant_file(args.plant, compilation)
+    plant = load_plant(plant_path)
     stick, restitution = stick_of(compilation)
     arm = arm_for(plant, stick, compilation.stream.head, restitution)
     table = load_gains(args.gains) if getattr(args, "gains", None) else None
@@ -94,6 +95,11 @@ def setup(args) -> tuple:
     if table is not None:
         table = _override_default(table, args)
     return compilation, plant, arm, table
+
+
+def plant_file(given: str | None, compilation) -> str:
+    """--plant, else the plant the orchestra's controller names, else the shipped RDP plant."""
+    return given or compilation.stream.controller.plant or str(default_plant_path())
 
 
 def apply_overrides(plant: Plant, args) -> Plant:

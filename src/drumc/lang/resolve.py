@@ -375,8 +375,23 @@ def _controller_field(key: str, arg: ast.Arg, ctx: f.Context) -> dict:
         return {"direction": int(q)}
     if key in ("integer", "float") and value is None:
         return {"integer": key == "integer"}
+    if key == "plant":
+        return {"plant": _plant_file(arg)}
     known = list(kinds) + ["rate", "counts_per_rev", "direction", "integer", "float", "from"]
+    known.append("plant")
     raise f.fail(f"a controller has no field {key!r}", arg, did_you_mean(key, known))
+
+
+def _plant_file(arg: ast.Arg) -> str:
+    """The plant file a controller names: beside its orchestra file, else shipped."""
+    if not isinstance(arg.value, ast.String):
+        raise f.fail('plant takes a quoted file name, e.g. plant="rdp.plant.toml"', arg)
+    name = arg.value.text
+    here = Path(arg.span.file).parent if arg.span and not arg.span.file.startswith("<") else None
+    for folder in ([here] if here else []) + [data_dir("orchestra")]:
+        if (folder / name).is_file():
+            return str((folder / name).resolve())
+    raise f.fail(f"cannot find the plant file {name!r}", arg)
 
 
 def _argmap(args, errors) -> dict:

@@ -9,14 +9,13 @@ units with the unit in its key, and is checked against the range in
 
 from __future__ import annotations
 
-import difflib
 import math
 import re
 import sys
 from dataclasses import dataclass, replace
 from pathlib import Path
 
-from ..errors import DrumcError, ParameterError, Span, raise_collected
+from ..errors import DrumcError, ParameterError, Span, did_you_mean, raise_collected
 from ..resources import data_dir
 from ..sources import read_text
 
@@ -169,8 +168,10 @@ def load_plant(path: str | Path) -> Plant:
         raise DrumcError(f"{path}: not a valid TOML plant file: {error}") from None
     errors: list[DrumcError] = []
 
-    def fail(message: str, section: str | None = None, key: str | None = None) -> None:
-        errors.append(ParameterError(message, _locate(text, path, section, key)))
+    def fail(
+        message: str, section: str | None = None, key: str | None = None, hint: str | None = None
+    ) -> None:
+        errors.append(ParameterError(message, _locate(text, path, section, key), hint))
 
     values = _fields(data, fail) | _switches(data, fail)
     _check_top(data, path, fail)
@@ -225,17 +226,11 @@ def _check_top(data: dict, path: str, fail) -> None:
         if key in TOP_KEYS:
             continue
         if key not in known or not isinstance(value, dict):
-            fail(f"unknown plant entry {key!r}{_did_you_mean(key, known)}", None, key)
+            fail(f"unknown plant entry {key!r}", None, key, did_you_mean(key, known))
             continue
         for sub in value:
             if sub not in known[key]:
-                hint = _did_you_mean(sub, known[key])
-                fail(f"unknown field [{key}] {sub}{hint}", key, sub)
-
-
-def _did_you_mean(word: str, choices) -> str:
-    close = difflib.get_close_matches(word, list(choices), n=1)
-    return f" (did you mean {close[0]!r}?)" if close else ""
+                fail(f"unknown field [{key}] {sub}", key, sub, did_you_mean(sub, known[key]))
 
 
 def _locate(text: str, path: str, section: str | None, key: str | None) -> Span | None:

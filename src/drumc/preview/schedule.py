@@ -15,7 +15,7 @@ from pathlib import Path
 
 import numpy as np
 
-from ..errors import DrumcError, ParameterError, raise_collected
+from ..errors import DrumcError, ParameterError, did_you_mean, raise_collected
 from ..sources import read_text
 from ..stream import MotorStream
 from .loop import GainChange
@@ -27,6 +27,7 @@ else:  # pragma: no cover - exercised on Python 3.10 only
     import tomli as tomllib
 
 FORMAT = 1
+TOP_KEYS = {"format", "default", "stroke", "summary"}
 GAIN_FIELDS = {f.attr: f for f in FIELDS if f.attr in ("kp", "ki", "kd")}
 
 
@@ -115,6 +116,9 @@ def load_gains(path: str | Path) -> GainTable:
     if data.get("format") != FORMAT:
         found = data.get("format")
         errors.append(ParameterError(f"{path}: format must be {FORMAT}, got {found!r}"))
+    for key in sorted(set(data) - TOP_KEYS):
+        hint = did_you_mean(key, TOP_KEYS)
+        errors.append(ParameterError(f"{path}: a gain table has no {key!r}", hint=hint))
     default = _gains(data.get("default"), "[default]", path, errors)
     strokes = {}
     for name, entry in (data.get("stroke") or {}).items():

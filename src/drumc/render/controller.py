@@ -40,6 +40,7 @@ VELOCITY_DECIMALS = 6  # rad/s
 ACCEL_DECIMALS = 3  # rad/s²
 GRIP_DECIMALS = 6  # m/s²
 COMMAND_DECIMALS = 6  # counts, when the controller takes float commands
+LOOP_DECIMALS = 9  # N·m and PID gains (the preview's gain tables keep full precision)
 MAT_HEADER = f"MATLAB 5.0 MAT-file, written by drumc {__version__}".encode("ascii")
 
 
@@ -105,11 +106,28 @@ def csv_columns(
     return columns, decimals
 
 
-def write_csv(stream: MotorStream, target) -> None:
-    """``NAME.csv``: the ``CSV_HEADER`` line, then one row per tick."""
+def loop_columns(options: dict) -> list[tuple[str, np.ndarray, int]]:
+    """(header, (n,) values, decimals) of the closed-loop channels ``drumc build`` was
+    given: the feedforward torque (``options["torque"]``, with a plant) and the
+    gain schedule (``options["gains"]``, (n, 3) kp, ki, kd, with ``--gains``)."""
+    out = []
+    if options.get("torque") is not None:
+        out.append(("torque_nm", np.asarray(options["torque"]), LOOP_DECIMALS))
+    if options.get("gains") is not None:
+        gains = np.asarray(options["gains"])
+        out += [(name, gains[:, i], LOOP_DECIMALS) for i, name in enumerate(("kp", "ki", "kd"))]
+    return out
+
+
+def write_csv(stream: MotorStream, target, options: dict | None = None) -> None:
+    """``NAME.csv``: the ``CSV_HEADER`` line (plus any ``loop_columns``), then one row per tick."""
     columns, decimals = csv_columns(channels(stream), stream.controller, stream.envelope)
+    extra = loop_columns(options or {})
+    header = ",".join([CSV_HEADER] + [name for name, _, _ in extra])
+    columns += [values for _, values, _ in extra]
+    decimals += [d for _, _, d in extra]
     with open_binary(target) as handle:
-        handle.write(CSV_HEADER.encode("ascii") + b"\n")
+        handle.write(header.encode("ascii") + b"\n")
         for start in range(0, len(columns[0]), CHUNK_LINES):
             chunk = [c[start : start + CHUNK_LINES] for c in columns]
             handle.write(rows(chunk, decimals))
@@ -192,12 +210,17 @@ def source_name(source: str | None) -> str:
     return Path(source).name
 
 
-def write_mat(stream: MotorStream, path) -> None:
+def write_mat(stream: MotorStream, path, options: dict | None = None) -> None:
     """``NAME.mat`` (MATLAB v5), written atomically with a fixed header text."""
     import scipy.io  # here, not at the top: it costs 0.1 s of start-up for every command
 
+    variables = mat_variables(stream)
+    time = variables["time"]
+    for name, values, _ in loop_columns(options or {}):
+        variables[name] = _column(values)
+        variables[f"{name}_ts"] = _ts(time, _column(values))
     with atomic_path(path) as tmp:
-        scipy.io.savemat(tmp, mat_variables(stream), oned_as="column", do_compression=False)
+        scipy.io.savemat(tmp, variables, oned_as="column", do_compression=False)
         # savemat stamps the creation time into the 116-byte header text; a fixed
         # text keeps the bytes reproducible (MATLAB ignores this text).
         with open(tmp, "r+b") as f:
@@ -211,9 +234,9 @@ def _write_text(stream: MotorStream, path, options: dict) -> None:
 
 @register("csv", ".csv", "angle, velocity, command, accel, impact, note, grip per tick (CSV)")
 def _write_csv(stream: MotorStream, path, options: dict) -> None:
-    write_csv(stream, path)
+    write_csv(stream, path, options)
 
 
 @register("mat", ".mat", "channels, onsets, markers, scaling, limits for MATLAB/Simulink")
 def _write_mat(stream: MotorStream, path, options: dict) -> None:
-    write_mat(stream, path)
+    write_mat(stream, path, options)
