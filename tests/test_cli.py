@@ -208,7 +208,7 @@ def test_unwritable_output_folder_is_a_clear_error(score, tmp_path):
     blocker.write_text("not a folder")
     result = drumc("build", score(GOOD), "-o", blocker, "--only", "angles")
     assert result.returncode == 2 and "Traceback" not in result.stderr
-    assert f"cannot write to {blocker}" in result.stderr
+    assert f"output folder '{blocker}' is a file, not a folder" in result.stderr
     assert blocker.read_text() == "not a folder"
 
 

@@ -238,7 +238,7 @@ def test_plan_errors_are_collected_with_lines(tmp_path):
     with pytest.raises(DrumcError) as info:
         export(plan, tmp_path / "out")
     text = info.value.format()
-    assert "plan.toml:1:1: error: participants must be a whole number >= 1" in text
+    assert "plan.toml:1:1: error: participants must be a whole number in 1..1,000" in text
     assert "plan.toml:21:1: error: duplicate pair id 'p1'" in text
     assert "unknown key 'colour'" in text
     assert not (tmp_path / "out").exists()

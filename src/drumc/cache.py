@@ -13,10 +13,13 @@ and matches its stored checksum; anything else is rebuilt.
 
 from __future__ import annotations
 
+import contextlib
 import functools
 import hashlib
 import json
 import os
+import shutil
+import stat
 import zipfile
 from pathlib import Path
 
@@ -67,12 +70,32 @@ def _checksum(arrays: dict[str, np.ndarray], floor: float, rate: int, info: str)
 def load(spec: StrokeSpec) -> StrokeResult | None:
     """The cached result for ``spec``, or None when missing, corrupt or stale."""
     key = spec_key(spec)
+    entry = _entry(key)
+    if not _regular(entry):
+        _discard(entry)  # a folder, FIFO or device named like an entry: never read it
+        return None
     try:
-        with np.load(_entry(key), allow_pickle=False) as data:
+        with np.load(entry, allow_pickle=False) as data:
             stored = {name: data[name] for name in data.files}
     except (OSError, ValueError, KeyError, EOFError, zipfile.BadZipFile):
         return None
     return _validated(spec, key, stored)
+
+
+def _regular(path: Path) -> bool:
+    try:
+        return stat.S_ISREG(path.lstat().st_mode)
+    except OSError:
+        return False
+
+
+def _discard(path: Path) -> None:
+    """Remove whatever non-file sits at an entry's name, so the entry can be rebuilt."""
+    with contextlib.suppress(OSError):
+        if path.is_dir() and not path.is_symlink():
+            shutil.rmtree(path)
+        else:
+            path.unlink()
 
 
 def _validated(spec: StrokeSpec, key: str, stored: dict) -> StrokeResult | None:

@@ -9,6 +9,7 @@ from __future__ import annotations
 import argparse
 import importlib
 import os
+import signal
 import sys
 import warnings
 
@@ -37,8 +38,18 @@ def _show_warning(message, category, filename, lineno, file=None, line=None) -> 
     print(f"drumc: warning: {message}", file=sys.stderr)
 
 
+def _terminated(signum: int, frame) -> None:
+    # SIGTERM (and SIGHUP) unwind like Ctrl-C, so every temporary file is removed
+    # and nothing half-written is published.
+    print(f"drumc: terminated by {signal.Signals(signum).name}", file=sys.stderr)
+    raise SystemExit(128 + signum)
+
+
 def main(argv: list[str] | None = None) -> int:
     warnings.showwarning = _show_warning
+    for name in ("SIGTERM", "SIGHUP"):
+        if hasattr(signal, name):
+            signal.signal(getattr(signal, name), _terminated)
     parser = build_parser()
     args = parser.parse_args(argv)
     try:
@@ -46,6 +57,12 @@ def main(argv: list[str] | None = None) -> int:
     except DrumcError as error:
         print(error.format(), file=sys.stderr)
         return error.exit_code
+    except OSError as error:
+        # The last line of defence (a full disk, a folder removed mid-build):
+        # the writers have already removed their temporary files.
+        where = f" {error.filename!r}" if error.filename else ""
+        print(f"error: cannot write{where}: {error.strerror or error}", file=sys.stderr)
+        return 2
     except KeyboardInterrupt:
         print("drumc: interrupted", file=sys.stderr)
         return 130

@@ -8,9 +8,34 @@ lark's ``UnexpectedInput.get_context`` builds its excerpt on demand.
 from __future__ import annotations
 
 import difflib
+import functools
+import re
 from collections.abc import Iterable
 from dataclasses import dataclass, field
 from pathlib import Path
+
+# Excerpts come only from files of these kinds: an error must never echo a
+# file that is not a drumc source (an `include "/etc/passwd"`, say).
+SOURCE_SUFFIXES = frozenset({".drum", ".orc", ".toml", ".json", ".csv"})
+EXCERPT_WIDTH = 160  # characters of the offending line shown at most
+MAX_SHOWN = 100  # distinct errors printed in full; the rest are counted
+_CONTROL = re.compile(r"[\x00-\x08\x0b-\x1f\x7f-\x9f]")
+
+
+def printable(text: str) -> str:
+    """``text`` with control characters (terminal escapes) shown as \\xNN."""
+    return _CONTROL.sub(lambda m: f"\\x{ord(m.group()):02x}", text)
+
+
+def shorten(text: str, width: int = 40) -> str:
+    """``text`` cut to ``width`` characters (with "..."), for quoting user input."""
+    return text if len(text) <= width else text[: width - 3] + "..."
+
+
+@functools.lru_cache(maxsize=8)
+def _lines(text: str) -> list[str]:
+    # Cached: a file with thousands of errors is split once, not once per excerpt.
+    return text.splitlines()
 
 
 @dataclass(frozen=True, slots=True)
@@ -26,13 +51,16 @@ class Span:
     text: str | None = field(default=None, compare=False, repr=False)
 
     def source_line(self) -> str | None:
+        """The offending line, if the span is in a drumc source (see SOURCE_SUFFIXES)."""
+        if not (self.file.startswith("<") or Path(self.file).suffix in SOURCE_SUFFIXES):
+            return None
         text = self.text
         if text is None:
             try:
-                text = Path(self.file).read_text(encoding="utf-8")
-            except OSError:
+                text = Path(self.file).read_text(encoding="utf-8-sig")
+            except (OSError, UnicodeDecodeError):
                 return None
-        lines = text.splitlines()
+        lines = _lines(text)
         if 1 <= self.line <= len(lines):
             return lines[self.line - 1]
         return None
@@ -54,20 +82,31 @@ class DrumcError(Exception):
 
     def format(self) -> str:
         head = f"{self.span}: error: {self.message}" if self.span else f"error: {self.message}"
-        parts = [head]
+        parts = [printable(head)]
         line = self.span.source_line() if self.span else None
-        if line is not None:
-            width = 1
-            if self.span.end_line == self.span.line and self.span.end_column:
-                width = max(1, self.span.end_column - self.span.column)
-            parts.append(f"    {line}")
-            parts.append("    " + " " * (self.span.column - 1) + "^" * width)
+        if line is not None and self.span is not None:
+            parts += _excerpt(line, self.span)
         if self.hint:
-            parts.append(f"  hint: {self.hint}")
+            parts.append(printable(f"  hint: {self.hint}"))
         return "\n".join(parts)
 
     def __str__(self) -> str:
         return self.format()
+
+
+def _excerpt(line: str, span: Span) -> list[str]:
+    """The line (escaped, cut to EXCERPT_WIDTH around the column) and its caret."""
+    width = 1
+    if span.end_line == span.line and span.end_column:
+        width = max(1, span.end_column - span.column)
+    start = max(0, span.column - 1 - EXCERPT_WIDTH // 2)
+    cut = line[start : start + EXCERPT_WIDTH]
+    before = printable(line[start : span.column - 1])
+    marked = printable(line[span.column - 1 : span.column - 1 + width])
+    left = "…" if start > 0 else ""
+    right = "…" if start + EXCERPT_WIDTH < len(line) else ""
+    caret = " " * (len(left) + len(before)) + "^" * max(1, min(len(marked), EXCERPT_WIDTH))
+    return [f"    {left}{printable(cut)}{right}", f"    {caret}"]
 
 
 class SourceError(DrumcError):
@@ -92,9 +131,31 @@ class ErrorList(DrumcError):
         super().__init__(self.errors[0].message, self.errors[0].span)
 
     def format(self) -> str:
-        body = "\n".join(e.format() for e in self.errors)
-        n = len(self.errors)
-        return f"{body}\n{n} error{'s' if n != 1 else ''}"
+        return "\n".join(summarised(self.errors))
+
+
+def summarised(errors: list[DrumcError]) -> list[str]:
+    """Each distinct error in full, once; repeats counted; at most MAX_SHOWN shown.
+
+    An error repeated at one place (a note inside a repeat, say) is one error
+    with "… and N more like it"; linear in the number of errors.
+    """
+    groups: dict[tuple, list[DrumcError]] = {}
+    for error in errors:
+        span = error.span
+        where = (span.file, span.line, span.column) if span else None
+        groups.setdefault((where, error.message), []).append(error)
+    out = []
+    for i, same in enumerate(groups.values()):
+        if i == MAX_SHOWN:
+            out.append(f"... and {len(groups) - MAX_SHOWN} more distinct errors not shown")
+            break
+        out.append(same[0].format())
+        if len(same) > 1:
+            out.append(f"  ... and {len(same) - 1} more like it at the same place")
+    n = len(errors)
+    out.append(f"{n} error{'s' if n != 1 else ''}")
+    return out
 
 
 def did_you_mean(name: str, known: Iterable[str], list_all: bool = False) -> str | None:

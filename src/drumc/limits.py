@@ -25,6 +25,15 @@ MAX_RATE = 100_000  # Hz, of a stroke or a controller: the RDP runs at 1 kHz
 MIN_STRETCH = 0.001
 MAX_STRETCH = 1000.0
 
+# A source file (score, orchestra, plan, table): the 100k-note benchmark score is
+# ~3 MB; a bigger file is a mistake, or a link to something that never ends.
+MAX_SOURCE_BYTES = 64 * 1024 * 1024
+
+# A listening test: far more listeners than any study (the thesis had 22); each
+# gets a folder of stimuli, so the export's size is bounded too.
+MAX_PARTICIPANTS = 1000
+MAX_EXPORT_BYTES = 4 * 1024**3
+
 MAX_NOTES = 1_000_000  # in a score, after expanding motifs and repeats
 MAX_REPEAT = 100_000  # passes of one repeat
 

@@ -1,17 +1,26 @@
 """Atomic file output: write to a temporary file beside the target, then rename.
 
 A failed build therefore never leaves a half-written file or clobbers a
-previous good one.
+previous good one.  Temporary files are named ``.drumc-PID-NAME.XXXX.SUFFIX``:
+one left behind by a process that no longer runs (killed with SIGKILL, or
+the machine stopped) is removed the next time drumc writes into that folder.
+A build holds an exclusive lock on the output folder itself (flock on the
+directory: no lock file is left behind) for its whole publication, so two
+builds into one folder cannot mix their files.
 """
 
 from __future__ import annotations
 
 import contextlib
+import functools
 import os
+import re
 import tempfile
 from collections.abc import Iterator
 from pathlib import Path
 from typing import IO
+
+from .errors import DrumcError
 
 
 def _umask() -> int:
@@ -26,14 +35,93 @@ def _publish(tmp: str, target: Path) -> None:
     os.replace(tmp, target)
 
 
+TEMP_PREFIX = ".drumc-"
+_STALE = re.compile(rf"^{re.escape(TEMP_PREFIX)}(\d+)-")
+
+
+def writable_folder(path: str | os.PathLike, what: str = "output folder") -> Path:
+    """``path`` if drumc can create or write into it, checked before any work.
+
+    A DrumcError when it is a file, sits below a file, or is not writable.
+    """
+    folder = Path(path)
+    if folder.exists() and not folder.is_dir():
+        raise DrumcError(f"{what} {str(folder)!r} is a file, not a folder")
+    existing = folder
+    while not existing.exists():
+        existing = existing.parent
+    if not existing.is_dir():
+        raise DrumcError(f"{what} {str(folder)!r} would sit below the file {str(existing)!r}")
+    if not os.access(existing, os.W_OK | os.X_OK):
+        raise DrumcError(f"{what} {str(folder)!r}: no permission to write in {str(existing)!r}")
+    return folder
+
+
+def temporary(folder: Path, target: Path) -> str:
+    """A new empty temporary file for ``target`` in ``folder`` (stale ones removed first)."""
+    remove_stale(folder)
+    prefix = f"{TEMP_PREFIX}{os.getpid()}-{target.name}."
+    fd, tmp = tempfile.mkstemp(prefix=prefix, suffix=target.suffix, dir=folder)
+    os.close(fd)
+    return tmp
+
+
+@functools.lru_cache(maxsize=64)
+def remove_stale(folder: Path) -> int:
+    """Remove drumc temporaries in ``folder`` whose process has ended (once per folder)."""
+    removed = 0
+    with contextlib.suppress(OSError):
+        for entry in os.scandir(folder):
+            match = _STALE.match(entry.name)
+            if match and not _alive(int(match[1])) and entry.is_file(follow_symlinks=False):
+                with contextlib.suppress(OSError):
+                    os.unlink(entry.path)
+                    removed += 1
+    return removed
+
+
+def _alive(pid: int) -> bool:
+    if pid == os.getpid():
+        return True
+    try:
+        os.kill(pid, 0)
+    except ProcessLookupError:
+        return False
+    except (PermissionError, OverflowError):
+        return True
+    return True
+
+
+@contextlib.contextmanager
+def folder_lock(folder: Path) -> Iterator[None]:
+    """Hold an exclusive lock on ``folder``, or fail at once if another drumc holds it."""
+    try:
+        import fcntl
+    except ImportError:  # not POSIX: no lock, as before
+        yield
+        return
+    fd = os.open(folder, os.O_RDONLY)
+    try:
+        try:
+            fcntl.flock(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
+        except OSError:
+            raise DrumcError(
+                f"another drumc build is writing to {str(folder)!r} right now",
+                hint="wait for it to finish, or build into another folder",
+            ) from None
+        yield
+    finally:
+        os.close(fd)  # closing releases the lock
+
+
 @contextlib.contextmanager
 def atomic_write(path: str | os.PathLike, mode: str = "w", **kwargs) -> Iterator[IO]:
     """Open a temporary sibling of ``path``; rename it over ``path`` on success."""
     target = Path(path)
     target.parent.mkdir(parents=True, exist_ok=True)
-    fd, tmp = tempfile.mkstemp(prefix=f".{target.name}.", suffix=".tmp", dir=target.parent)
+    tmp = temporary(target.parent, target)
     try:
-        with os.fdopen(fd, mode, **kwargs) as handle:
+        with open(tmp, mode, **kwargs) as handle:
             yield handle
         _publish(tmp, target)
     except BaseException:
@@ -54,8 +142,7 @@ def atomic_path(path: str | os.PathLike) -> Iterator[Path]:
     """A temporary path for libraries that want a file name (soundfile, savemat)."""
     target = Path(path)
     target.parent.mkdir(parents=True, exist_ok=True)
-    fd, tmp = tempfile.mkstemp(prefix=f".{target.name}.", suffix=target.suffix, dir=target.parent)
-    os.close(fd)
+    tmp = temporary(target.parent, target)
     try:
         yield Path(tmp)
         _publish(tmp, target)
@@ -81,20 +168,20 @@ def staged_files(folder: str | os.PathLike) -> Iterator:
 
     def stage(target: str | os.PathLike) -> Path:
         target = Path(target)
-        fd, tmp = tempfile.mkstemp(prefix=f".{target.name}.", suffix=target.suffix, dir=folder)
-        os.close(fd)
+        tmp = temporary(folder, target)
         staged.append((tmp, target))
         return Path(tmp)
 
-    try:
-        yield stage
-    except BaseException:
-        for tmp, _ in staged:
-            with contextlib.suppress(OSError):
-                os.unlink(tmp)
-        if created:
-            with contextlib.suppress(OSError):
-                folder.rmdir()
-        raise
-    for tmp, target in staged:
-        _publish(tmp, target)
+    with folder_lock(folder):
+        try:
+            yield stage
+            for tmp, target in staged:  # in order: a manifest staged last is published last
+                _publish(tmp, target)
+        except BaseException:
+            for tmp, _ in staged:
+                with contextlib.suppress(OSError):
+                    os.unlink(tmp)
+            if created:
+                with contextlib.suppress(OSError):
+                    folder.rmdir()
+            raise

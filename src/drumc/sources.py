@@ -4,21 +4,60 @@ from __future__ import annotations
 
 import contextlib
 import gc
+import stat
 from collections.abc import Iterator
 from pathlib import Path
 
-from .errors import DrumcError
+from .errors import DrumcError, SourceError, Span
+from .limits import MAX_SOURCE_BYTES
 
 
-def read_text(path: str | Path, what: str, encoding: str = "utf-8") -> str:
-    """The text of a user's ``what`` file (score, plan, …), or a DrumcError naming it."""
+def read_text(path: str | Path, what: str) -> str:
+    """The text of a user's ``what`` file (score, plan, …), or a DrumcError naming it.
+
+    Only a regular file of at most ``MAX_SOURCE_BYTES`` is read (a link to
+    /dev/zero, a FIFO or an 8 GB sparse file is refused before reading);
+    UTF-8 with or without a byte-order mark; a byte that is not UTF-8 is
+    reported at its line and column.
+    """
     path = Path(path)
     try:
-        return path.read_text(encoding=encoding)
+        info = path.stat()
+        if not stat.S_ISREG(info.st_mode):
+            raise DrumcError(f"{what} file {str(path)!r} is not a regular file")
+        if info.st_size > MAX_SOURCE_BYTES:
+            raise DrumcError(_too_big(path, what, info.st_size))
+        with open(path, "rb") as handle:
+            data = handle.read(MAX_SOURCE_BYTES + 1)  # /proc files report size 0
     except FileNotFoundError:
         raise DrumcError(f"{what} file not found: {str(path)!r}") from None
-    except (OSError, UnicodeDecodeError) as error:
-        raise DrumcError(f"cannot read {what} file {str(path)!r}: {error}") from None
+    except OSError as error:
+        raise DrumcError(f"cannot read {what} file {str(path)!r}: {error.strerror}") from None
+    if len(data) > MAX_SOURCE_BYTES:
+        raise DrumcError(_too_big(path, what, len(data)))
+    return decode(data, str(path), what)
+
+
+def decode(data: bytes, file: str, what: str) -> str:
+    """UTF-8 text (a leading byte-order mark dropped), or an error at the bad byte."""
+    try:
+        return data.decode("utf-8-sig")
+    except UnicodeDecodeError as error:
+        start = error.start
+        line = data.count(b"\n", 0, start) + 1
+        column = start - (data.rfind(b"\n", 0, start) + 1) + 1
+        raise SourceError(
+            f"{what} file is not UTF-8: byte 0x{data[start]:02x} at line {line}, column {column}",
+            Span(file, line, column),
+            hint="save the file as UTF-8",
+        ) from None
+
+
+def _too_big(path: Path, what: str, size: int) -> str:
+    return (
+        f"{what} file {str(path)!r} is {size:,} bytes, more than the "
+        f"{MAX_SOURCE_BYTES:,} a drumc source may have"
+    )
 
 
 @contextlib.contextmanager

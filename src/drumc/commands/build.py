@@ -24,7 +24,7 @@ from pathlib import Path
 from .. import render
 from ..compiler import Compilation, compile_file_full
 from ..errors import ParameterError
-from ..outputs import staged_files
+from ..outputs import staged_files, writable_folder
 from ..render.manifest import write_manifest
 from ..stream import MotorStream
 from ..timeline import format_timeline
@@ -285,6 +285,7 @@ def write_all(
 
 
 def run(args) -> int:
+    writable_folder(args.output)
     outputs, broken = available_outputs()
     chosen = selected(args, outputs, broken)
     options = renderer_options(args)

@@ -4,8 +4,10 @@ from __future__ import annotations
 
 import argparse
 import json
+from pathlib import Path
 
 from ..errors import ParameterError
+from ..outputs import writable_folder
 
 
 def register(subparsers) -> None:
@@ -93,6 +95,7 @@ def _bounds(text: str) -> tuple[float, float]:
 def run_export(args) -> int:
     from ..listen.export import export
 
+    writable_folder(Path(args.output).parent, "export's parent folder")
     summary = export(args.plan, args.output, force=args.force)
     print(
         f"exported {summary.pairs} pairs for {summary.participants} participants to "

@@ -13,6 +13,7 @@ from pathlib import Path
 from .. import library
 from ..compiler import compile_file_full
 from ..errors import ParameterError
+from ..outputs import writable_folder
 from ..render import plot
 
 
@@ -98,6 +99,7 @@ def run(args) -> int:
     name = Path(args.target).name.removesuffix(".drum") if score else args.target
     output = Path(args.output) if args.output else Path(f"{name}.png")
     plot.check_suffix(output)  # before a compile, not after it
+    writable_folder(output.parent, "plot folder")
     if score:
         written = _plot_score(args, output)
     else:

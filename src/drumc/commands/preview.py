@@ -16,7 +16,7 @@ from pathlib import Path
 
 from ..compiler import compile_file_full
 from ..errors import ParameterError
-from ..outputs import staged_files
+from ..outputs import staged_files, writable_folder
 from ..preview import files
 from ..preview.loop import arm_for
 from ..preview.plant import FIELDS, Plant, default_plant_path, load_plant
@@ -128,6 +128,8 @@ def _override_default(table: GainTable, args) -> GainTable:
 
 
 def run(args) -> int:
+    if args.output:
+        writable_folder(args.output)
     compilation, plant, arm, table = setup(args)
     result = preview(compilation, plant, table, lead=args.lead, arm=arm)
     if args.output:

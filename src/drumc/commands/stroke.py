@@ -22,7 +22,7 @@ from ..errors import ParameterError, SourceError
 from ..lang.fields import Context
 from ..lang.parser import parse_value
 from ..models import COMMON_FLAGS, DEFAULT_MODEL, MODELS, Flag, Model, model_of
-from ..outputs import staged_files
+from ..outputs import staged_files, writable_folder
 from ..physics.stick import DRUM_PRESETS, STICK_PRESETS
 from ..render.audio import write_wav
 from ..render.plot import plot_stroke
@@ -176,6 +176,7 @@ def _base(args):
 
 
 def run(args: argparse.Namespace) -> int:
+    writable_folder(args.output)
     spec = build_spec(args)
     result = library.simulate(spec)
     out: Path = args.output

@@ -12,7 +12,7 @@ import sys
 import time
 from pathlib import Path
 
-from ..outputs import atomic_write
+from ..outputs import atomic_write, writable_folder
 from ..preview.schedule import format_gains
 from ..preview.tune import MAX_EVALUATIONS, Tuning, tune
 from .build import score_name
@@ -48,6 +48,7 @@ def run(args) -> int:
         from ..errors import ParameterError
 
         raise ParameterError(f"--evaluations must be >= 1, got {args.evaluations}")
+    writable_folder(args.output)
     compilation, plant, arm, _ = setup(args)
     started = time.perf_counter()
     tuning = tune(compilation, plant, arm, args.evaluations)

@@ -13,7 +13,7 @@ from pathlib import Path
 
 import numpy as np
 
-from ..errors import DrumcError, ParameterError, did_you_mean, raise_collected
+from ..errors import DrumcError, ParameterError, SourceError, did_you_mean, raise_collected
 from ..models import DEFAULT_MODEL, MODELS, model_of
 from ..physics.stick import DRUM_PRESETS, STICK_PRESETS, Drum, Stick
 from ..resources import data_dir
@@ -59,7 +59,8 @@ class Orchestra:
 
 def find_orchestra(name: str, relative_to: Path | None) -> Path:
     """``name`` (``rdp``, ``my.orc``, ``../x``) next to ``relative_to``, else shipped."""
-    candidates = [name] if name.endswith(".orc") else [name + ".orc", name]
+    # Only .orc files: an include never reads (or quotes in an error) another file.
+    candidates = [name] if name.endswith(".orc") else [name + ".orc"]
     folders = ([relative_to] if relative_to is not None else []) + [data_dir("orchestra")]
     for folder in folders:
         for candidate in candidates:
@@ -145,10 +146,12 @@ class _Resolver:
         if str(path) in self.files:
             return  # included twice along different branches: its names already exist
         try:
-            tree = parse_orchestra(path.read_text(encoding="utf-8"), str(path))
-        except (OSError, UnicodeDecodeError) as error:
-            raise f.fail(f"cannot read {str(path)!r}: {error}", st) from None
-        self.file(tree, stack)
+            text = read_text(path, "orchestra")
+        except SourceError:
+            raise  # a bad byte, reported at its own line and column
+        except DrumcError as error:
+            raise f.fail(error.message, st) from None
+        self.file(parse_orchestra(text, str(path)), stack)
 
     # ------------------------------------------------------------ declarations
     def _declare(self, kind: str, name: str, node) -> None:

@@ -30,6 +30,7 @@ import soundfile as sf
 
 from .. import __version__
 from ..errors import DrumcError
+from ..limits import MAX_EXPORT_BYTES
 from ..outputs import atomic_write
 from .design import Design, make_design
 from .plan import Plan, load_plan
@@ -61,6 +62,7 @@ def export(plan_path: str | Path, out: str | Path, force: bool = False) -> Expor
     stimuli = build_stimuli(plan)
     design = make_design(plan.participants, len(plan.pairs), plan.seed)
     encoded = {k: _wav_bytes(s, plan.sample_rate) for k, s in stimuli.items()}
+    _check_size(plan, encoded)
     out.parent.mkdir(parents=True, exist_ok=True)
     stage = Path(tempfile.mkdtemp(prefix=f".{out.name}.", dir=out.parent.resolve()))
     try:
@@ -72,6 +74,19 @@ def export(plan_path: str | Path, out: str | Path, force: bool = False) -> Expor
     return ExportSummary(
         out, plan.participants, len(plan.pairs), design.seed, files, _notes(plan, stimuli)
     )
+
+
+def _check_size(plan: Plan, encoded: dict[tuple[str, str], bytes]) -> None:
+    """Refuse, before writing anything, an export larger than MAX_EXPORT_BYTES."""
+    per_participant = sum(len(b) for b in encoded.values())
+    total = per_participant * plan.participants
+    if total > MAX_EXPORT_BYTES:
+        raise DrumcError(
+            f"the export would write {total / 1024**3:.1f} GB ({plan.participants} participants "
+            f"× {per_participant / 1024**2:.1f} MB of stimuli), more than the "
+            f"{MAX_EXPORT_BYTES / 1024**3:g} GB limit",
+            hint="fewer participants or pairs, or a shorter duration",
+        )
 
 
 def _wav_bytes(stimulus: Stimulus, rate: int) -> bytes:

@@ -15,6 +15,7 @@ from dataclasses import dataclass
 from pathlib import Path
 
 from ..errors import DrumcError, Span, raise_collected
+from ..limits import MAX_PARTICIPANTS
 from ..sources import read_text
 
 if sys.version_info >= (3, 11):
@@ -110,15 +111,21 @@ def load_plan(path: str | Path) -> Plan:
     plan = Plan(
         path=path,
         name=str(data.get("name", path.stem)),
-        participants=check.integer(data, "participants", 1, required=True) or 1,
-        seed=check.integer(data, "seed", 0),
-        sample_rate=check.integer(data, "sample_rate", 1) or 44100,
+        participants=check.integer(data, "participants", 1, MAX_PARTICIPANTS, required=True) or 1,
+        seed=check.integer(data, "seed", 0, 2**63 - 1),
+        sample_rate=check.integer(data, "sample_rate", 8000, 384_000) or 44100,
         level=_level(data.get("level", {}), check),
         duration=check.number(data, "duration", 0.4, 600.0),
         pairs=_pairs(data.get("pair"), check),
     )
     raise_collected(errors)
     return plan
+
+
+def _short(value) -> str:
+    """``repr(value)``, cut short: a 5,000-digit integer is not worth printing."""
+    text = repr(value) if not isinstance(value, int) or abs(value) < 10**30 else "a huge integer"
+    return text if len(text) <= 60 else text[:57] + "..."
 
 
 def _parse(path: Path, text: str) -> dict:
@@ -227,15 +234,19 @@ class _Checker:
                 )
             )
 
-    def integer(self, data: dict, key: str, low: int, required: bool = False) -> int | None:
+    def integer(
+        self, data: dict, key: str, low: int, high: int, required: bool = False
+    ) -> int | None:
         value = data.get(key)
         if value is None:
             if required:
                 self.errors.append(DrumcError(f"{self.path}: the plan needs {key} = N"))
             return None
-        if isinstance(value, bool) or not isinstance(value, int) or value < low:
+        if isinstance(value, bool) or not isinstance(value, int) or not low <= value <= high:
             self.errors.append(
-                self.error(f"{key} must be a whole number >= {low} (got {value!r})", key)
+                self.error(
+                    f"{key} must be a whole number in {low}..{high:,} (got {_short(value)})", key
+                )
             )
             return None
         return value
@@ -250,7 +261,7 @@ class _Checker:
             or not (low <= value <= high)
         ):
             self.errors.append(
-                self.error(f"{key} must be a number in {low}..{high} (got {value!r})", key)
+                self.error(f"{key} must be a number in {low}..{high} (got {_short(value)})", key)
             )
             return default
         return float(value)
@@ -288,7 +299,7 @@ class _Checker:
         snares = value.get("snares", True)
         if not isinstance(snares, bool):
             self.errors.append(DrumcError(f"{where}: snares must be true or false", span))
-        seed = self.integer(value, "seed", 0) or 0  # absent or invalid (reported) -> 0
+        seed = self.integer(value, "seed", 0, 2**63 - 1) or 0  # absent or invalid (reported) -> 0
         duration = self.number(value, "duration", 0.4, 600.0)
         delay = self.number(value, "delay", 0.0, 60.0, 0.0)
         if len(self.errors) > count:

@@ -7,7 +7,7 @@ from pathlib import Path
 
 import numpy as np
 
-from ..errors import DrumcError, raise_collected
+from ..errors import DrumcError, raise_collected, shorten
 from .tables import Row, read_table
 
 KEY_COLUMNS = ("participant", "trial", "human", "stroke_type")
@@ -110,11 +110,13 @@ def _identity(row: Row, errors) -> tuple[str, int] | None:
         return None
     text = row.values["trial"]
     try:
-        trial = int(text)
+        trial = int(text) if text.isascii() and len(text) <= 9 else 0
     except ValueError:
         trial = 0
     if trial < 1:
-        errors.append(row.error(f"trial must be a whole number >= 1 (got {text!r})", "trial"))
+        errors.append(
+            row.error(f"trial must be a whole number >= 1 (got {shorten(text)!r})", "trial")
+        )
         return None
     return participant, trial
 
@@ -123,7 +125,7 @@ def _choice(row: Row, column: str, errors) -> str | None:
     value = row.values[column].upper()
     if value in ("A", "B"):
         return value
-    what = "missing" if not value else f"{row.values[column]!r} is not A or B"
+    what = "missing" if not value else f"{shorten(row.values[column])!r} is not A or B"
     errors.append(row.error(f"{column}: {what}", column))
     return None
 
@@ -131,8 +133,9 @@ def _choice(row: Row, column: str, errors) -> str | None:
 def _rating(row: Row, column: str, errors) -> int | None:
     text = row.values[column]
     lo, hi = SCALE
-    if text.isdigit() and lo <= int(text) <= hi:
+    # ASCII digits only: '²'.isdigit() is true, and int('²') fails.
+    if text.isascii() and text.isdigit() and len(text) <= 9 and lo <= int(text) <= hi:
         return int(text)
-    what = "missing" if not text else f"{text!r} is not a whole number"
+    what = "missing" if not text else f"{shorten(text)!r} is not a whole number"
     errors.append(row.error(f"{column}: {what} in {lo}..{hi}", column))
     return None

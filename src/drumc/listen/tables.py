@@ -7,6 +7,9 @@ from dataclasses import dataclass
 from pathlib import Path
 
 from ..errors import DrumcError, Span
+from ..sources import read_text
+
+MAX_CELL = 10_000  # characters: a rating, an id or a comment, never more
 
 
 @dataclass(frozen=True, slots=True)
@@ -44,15 +47,10 @@ def read_table(path: str | Path, required: tuple[str, ...]) -> list[Row]:
     rows whose cells are all blank are skipped.
     """
     path = Path(path)
-    try:
-        text = path.read_text(encoding="utf-8-sig")
-    except FileNotFoundError:
-        raise DrumcError(f"{path}: file not found") from None
-    except (OSError, UnicodeDecodeError) as exc:
-        raise DrumcError(f"{path}: cannot read: {exc}") from None
+    text = read_text(path, "CSV")
     lines = text.splitlines()
-    reader = csv.reader(text.splitlines(keepends=True))
-    header = [h.strip().lower() for h in next(reader, [])]
+    reader = csv.reader(text.splitlines(keepends=True), strict=True)
+    header = [h.strip().lower() for h in _next(reader, path, text, 1) or []]
     missing = [c for c in required if c not in header]
     if missing:
         raise DrumcError(
@@ -60,10 +58,29 @@ def read_table(path: str | Path, required: tuple[str, ...]) -> list[Row]:
             Span(str(path), 1, 1, text=text),
         )
     rows = []
-    for cells in reader:
-        line = reader.line_num
+    while True:
+        line = reader.line_num + 1  # where the row starts (a quoted cell may span lines)
+        cells = _next(reader, path, text, line)
+        if cells is None:
+            return rows
         if not any(c.strip() for c in cells):
             continue
         values = {h: (cells[i].strip() if i < len(cells) else "") for i, h in enumerate(header)}
         rows.append(Row(str(path), line, values, lines[line - 1], text))
-    return rows
+
+
+def _next(reader, path: Path, text: str, line: int) -> list[str] | None:
+    """The next row's cells (None at the end), or a DrumcError at the row's first line."""
+    previous = csv.field_size_limit(MAX_CELL)
+    try:
+        return next(reader, None)
+    except csv.Error as error:
+        why = str(error)
+        if "field larger" in why:
+            why = f"a cell longer than {MAX_CELL:,} characters"
+        elif "EOF" in why or "end of data" in why:
+            why = "a quoted cell is never closed"
+        span = Span(str(path), line, 1, text=text)
+        raise DrumcError(f"not a readable CSV row: {why}", span) from None
+    finally:
+        csv.field_size_limit(previous)
