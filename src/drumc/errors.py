@@ -19,6 +19,7 @@ from pathlib import Path
 SOURCE_SUFFIXES = frozenset({".drum", ".orc", ".toml", ".json", ".csv"})
 EXCERPT_WIDTH = 160  # characters of the offending line shown at most
 MAX_SHOWN = 100  # distinct errors printed in full; the rest are counted
+MAX_MESSAGE = 600  # characters: a message quoting a 100,000-character name is cut
 _CONTROL = re.compile(r"[\x00-\x08\x0b-\x1f\x7f-\x9f]")
 
 
@@ -81,13 +82,14 @@ class DrumcError(Exception):
         self.hint = hint
 
     def format(self) -> str:
-        head = f"{self.span}: error: {self.message}" if self.span else f"error: {self.message}"
+        message = shorten(self.message, MAX_MESSAGE)
+        head = f"{self.span}: error: {message}" if self.span else f"error: {message}"
         parts = [printable(head)]
         line = self.span.source_line() if self.span else None
         if line is not None and self.span is not None:
             parts += _excerpt(line, self.span)
         if self.hint:
-            parts.append(printable(f"  hint: {self.hint}"))
+            parts.append(printable(f"  hint: {shorten(self.hint, MAX_MESSAGE)}"))
         return "\n".join(parts)
 
     def __str__(self) -> str:

@@ -17,6 +17,7 @@ from __future__ import annotations
 
 import math
 import os
+import shutil
 import sys
 import warnings
 from dataclasses import dataclass
@@ -24,7 +25,7 @@ from dataclasses import dataclass
 import numpy as np
 import soundfile as sf
 
-from ..errors import ParameterError
+from ..errors import DrumcError, ParameterError
 from ..outputs import atomic_path
 from . import register, snare
 from .snare import PHASES, WIRE_VARIANTS, Voice, load_sample, ring_seconds
@@ -236,6 +237,17 @@ def write_wav(
 
 
 def _write_blocks(target, voice, plan, total, rate, subtype, block, progress) -> AudioReport:
+    try:
+        return _write_blocks_raw(target, voice, plan, total, rate, subtype, block, progress)
+    except sf.LibsndfileError as error:
+        # libsndfile says only "System error." for a full disk: name the cause we can see.
+        free = shutil.disk_usage(os.path.dirname(os.path.abspath(target))).free
+        raise DrumcError(
+            f"cannot write the audio file: {error} ({free:,} bytes free on its disk)"
+        ) from None
+
+
+def _write_blocks_raw(target, voice, plan, total, rate, subtype, block, progress) -> AudioReport:
     peak, clipped = 0.0, 0
     with sf.SoundFile(target, "w", samplerate=rate, channels=1, subtype=subtype, format="WAV") as f:
         for b0 in range(0, total, block):
