@@ -265,7 +265,8 @@ BAD_INPUTS = [
     ("i 1s gravity_f\ni 1.1s single\n", "2:1", "overlaps 'gravity_f'"),
     ("repeat 1000000 0s every=1s {\n  i 0 single\n}\n", "1:8", "repeat count must be in"),
     ("tempo 60\ni 9000:1 single\n", "2:1", "beyond the 4 h limit"),
-    ("i 1s gravity_f gravity=-1e9m/s²\n", "1:24", "gravity values must be in"),
+    ("i 1s gravity_f gravity=-1e5m/s²\n", "1:24", "gravity values must be in"),
+    ("i 1s gravity_f gravity=-1e9m/s²\n", "1:24", "in [-1e+06, 1e+06] m/s²"),
 ]
 
 

@@ -207,7 +207,9 @@ def test_alive_uses_every_library_stroke_and_transform():
 
 
 def test_absurd_durations_and_origin():
-    assert "at most" in error_of("i 1s single dur=1e309s").message
+    assert "dur must be a finite number in [-100000, 100000] s, got inf" in error_of(
+        "i 1s single dur=1e309s"
+    ).message
     assert "stretch of" in error_of("i 1s prep dur=1ms").message
     assert "origin must be in" in error_of("origin -5s\ni 1:1 single").message
 
@@ -235,10 +237,10 @@ def test_every_placement_error_is_reported_once_in_line_order():
     with pytest.raises(ErrorList) as info:
         prog(text)
     errors = info.value.errors
-    assert [(e.span.line, e.span.column) for e in errors] == [(3, 3), (5, 1), (6, 1)]
+    assert [(e.span.line, e.span.column) for e in errors] == [(3, 3), (5, 3), (6, 1)]
     assert "stretch of" in errors[0].message
-    # a huge start is written compactly, not as 309 digits
-    assert "1e+308 s, beyond the 4 h limit" in errors[1].message
+    # a huge start is refused where it is written, compactly, not as 309 digits
+    assert "in [-100000, 100000] s, got 1e+308" in errors[1].message
     assert "20000 s, beyond the 4 h limit" in errors[2].message
 
 
@@ -248,7 +250,7 @@ def test_resolve_and_placement_errors_come_in_one_report():
         prog(text)
     errors = info.value.errors
     assert [e.span.line for e in errors] == [2, 3, 4]
-    assert "4 h limit" in errors[0].message
+    assert "in [-100000, 100000] s, got 1e+308" in errors[0].message
     assert "unknown stroke 'singel'" in errors[1].message
     assert "stretch of" in errors[2].message
 

@@ -19,8 +19,15 @@ from .errors import DrumcError
 COMMANDS = ("stroke", "listen_test", "check", "build", "plot", "preview", "tune")
 
 
+class _Parser(argparse.ArgumentParser):
+    """argparse, but a bad option is one line (and exit 2), not the whole usage block."""
+
+    def error(self, message: str):
+        self.exit(2, f"{self.prog}: error: {message} (see {self.prog} --help)\n")
+
+
 def build_parser() -> argparse.ArgumentParser:
-    parser = argparse.ArgumentParser(
+    parser = _Parser(
         prog="drumc",
         description="Compile drum scores into the 1 kHz motor-angle stream of a robotic drummer.",
     )

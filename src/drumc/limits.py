@@ -6,6 +6,7 @@ lang/REFERENCE.md (§8, "Errors and limits") lists them for composers.
 
 from __future__ import annotations
 
+import argparse
 import math
 
 from .errors import ParameterError
@@ -45,6 +46,65 @@ MAX_NUMERATOR = 64  # beats in a bar
 MAX_ACCEL = 1e4  # m/s², grip and gravity, either sign
 MAX_STIFFNESS = 1e6  # oscillator k; the engine also needs it >= 0
 MAX_DAMPING = 1e4  # oscillator d; likewise >= 0
+
+
+# The validation layer.  Every number of a source passes ``check_number``
+# twice: as written (at most MAX_DIGITS digits, a finite value), then as an SI
+# quantity of its kind, within the kind's bound below: far beyond anything a
+# stroke or a score means, well inside what the arithmetic after it survives.
+# Fields with tighter ranges (stretch, rate, restitution, …) check those too.
+MAX_DIGITS = 15  # digits in one number token (1e15 is already absurd everywhere)
+KIND_BOUNDS = {  # kind → (bound on |value| in SI, its unit)
+    "length": (100.0, "m"),
+    "mass": (1000.0, "kg"),
+    "angle": (100.0, "rad"),
+    "speed": (1e4, "rad/s"),
+    "angular_accel": (1e7, "rad/s²"),
+    "accel": (1e6, "m/s²"),
+    "time": (1e5, "s"),
+    "frequency": (1e6, "Hz"),
+    "fraction": (100.0, ""),
+    "number": (1e12, ""),
+    "beats": (1e6, "b"),
+}
+MAX_SEED = 2**63 - 1  # numpy's seed range
+MIN_AUDIO_RATE, MAX_AUDIO_RATE = 8000, 384_000  # Hz: what WAV players and libsndfile take
+MAX_GUESSER_RUNS = 10_000_000  # simulated experiments of the Welch test (50,000 by default)
+MIN_PULSE_PERIOD_S = 1e-3  # a grip pulse train: one control tick; shorter is below the stream
+
+
+def check_number(value: float, what: str, lo: float, hi: float, unit: str = "") -> float:
+    """``value`` if it is finite and in [lo, hi]; else a ParameterError stating the range."""
+    if not (isinstance(value, (int, float)) and math.isfinite(value) and lo <= value <= hi):
+        shown = f"{value:g}" if isinstance(value, float) else repr(value)[:40]
+        space = " " if unit else ""
+        raise ParameterError(
+            f"{what} must be a finite number in [{lo:g}, {hi:g}]{space}{unit}, got {shown}"
+        )
+    return value
+
+
+def flag(kind: type, lo: float, hi: float, unit: str = ""):
+    """An argparse ``type=`` for a numeric flag: the validation layer for the command line."""
+
+    def convert(text: str):
+        try:
+            value = kind(text)
+        except ValueError:
+            raise argparse.ArgumentTypeError(f"expected a number, got {text[:40]!r}") from None
+        try:
+            return check_number(value, "the value", lo, hi, unit)
+        except ParameterError as error:
+            raise argparse.ArgumentTypeError(error.message) from None
+
+    convert.__name__ = kind.__name__  # argparse names the type in its messages
+    return convert
+
+
+def check_kind(value: float, kind: str, what: str) -> float:
+    """The validation layer's bound for a quantity of ``kind`` (``KIND_BOUNDS``)."""
+    bound, unit = KIND_BOUNDS[kind]
+    return check_number(value, what, -bound, bound, unit)
 
 
 def check_stretch(factor: float, what: str) -> float:

@@ -24,6 +24,7 @@ from pathlib import Path
 from .. import render
 from ..compiler import Compilation, compile_file_full
 from ..errors import ParameterError
+from ..limits import MAX_AUDIO_RATE, MAX_SEED, MIN_AUDIO_RATE, flag
 from ..outputs import staged_files, writable_folder
 from ..render.manifest import write_manifest
 from ..stream import MotorStream
@@ -140,10 +141,12 @@ def register(subparsers) -> None:
         action="store_true",
         help="print every note's position in beats and seconds first",
     )
-    parser.add_argument("--seed", type=int, default=0, help="audio noise seed (default 0)")
+    parser.add_argument(
+        "--seed", type=flag(int, 0, MAX_SEED), default=0, help="audio noise seed (default 0)"
+    )
     parser.add_argument(
         "--audio-rate",
-        type=int,
+        type=flag(int, MIN_AUDIO_RATE, MAX_AUDIO_RATE, "Hz"),
         default=44100,
         metavar="HZ",
         help="audio sample rate (default 44100)",

@@ -7,6 +7,7 @@ import json
 from pathlib import Path
 
 from ..errors import ParameterError
+from ..limits import MAX_GUESSER_RUNS, MAX_SEED, flag
 from ..outputs import writable_folder
 
 
@@ -60,14 +61,14 @@ def _register_analyze(sub) -> None:
     p.add_argument("--json", action="store_true", help="print the report as one JSON object")
     p.add_argument(
         "--runs",
-        type=int,
+        type=flag(int, 1, MAX_GUESSER_RUNS),
         default=50_000,
         metavar="N",
         help="simulated guessing experiments for the Welch test (default 50000)",
     )
     p.add_argument(
         "--seed",
-        type=int,
+        type=flag(int, 0, MAX_SEED),
         default=0,
         metavar="S",
         help="seed of the guesser simulation (default 0)",

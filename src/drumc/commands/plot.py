@@ -13,6 +13,7 @@ from pathlib import Path
 from .. import library
 from ..compiler import compile_file_full
 from ..errors import ParameterError
+from ..limits import MAX_DURATION_S, flag
 from ..outputs import writable_folder
 from ..render import plot
 
@@ -42,8 +43,9 @@ def register(subparsers) -> None:
         metavar="A-B",
         help="score notes A to B inclusive, numbered as in 'drumc check --timeline' (or one: A)",
     )
-    parser.add_argument("--start", type=float, metavar="S", help="window start, s")
-    parser.add_argument("--end", type=float, metavar="S", help="window end, s")
+    window = flag(float, 0.0, MAX_DURATION_S, "s")
+    parser.add_argument("--start", type=window, metavar="S", help="window start, s")
+    parser.add_argument("--end", type=window, metavar="S", help="window end, s")
     parser.add_argument("--title", help="figure title (default: the stroke or score name)")
     parser.set_defaults(run=run)
 

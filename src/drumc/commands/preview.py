@@ -16,6 +16,7 @@ from pathlib import Path
 
 from ..compiler import compile_file_full
 from ..errors import ParameterError
+from ..limits import flag
 from ..outputs import staged_files, writable_folder
 from ..preview import files
 from ..preview.loop import arm_for
@@ -39,12 +40,13 @@ def add_plant_arguments(parser) -> None:
     )
     parser.add_argument(
         "--torque-limit",
-        type=float,
+        type=flag(float, -1e6, 1e6, "N·m"),
         metavar="NM",
         help="the motor's peak torque, N·m (overrides [motor] torque_limit_nm)",
     )
     for name, unit in (("kp", "N·m/rad"), ("ki", "N·m/(rad·s)"), ("kd", "N·m·s/rad")):
-        parser.add_argument(f"--{name}", type=float, metavar="K", help=f"PID {name}, {unit}")
+        kind = flag(float, -1e9, 1e9, unit)  # finite; the plant's own ranges then apply
+        parser.add_argument(f"--{name}", type=kind, metavar="K", help=f"PID {name}, {unit}")
     parser.add_argument(
         "--feedforward",
         action=argparse.BooleanOptionalAction,
@@ -106,13 +108,13 @@ def apply_overrides(plant: Plant, args) -> Plant:
     """The plant with --torque-limit, --kp, --ki, --kd and --feedforward applied."""
     fields = {f.attr: f for f in FIELDS}
     changes = {}
-    for attr, flag in OVERRIDES.items():
+    for attr, option in OVERRIDES.items():
         value = getattr(args, attr, None)
         if value is None:
             continue
         problem = fields[attr].check(value)
         if problem:
-            raise ParameterError(f"{flag} {problem}")
+            raise ParameterError(f"{option} {problem}")
         changes[attr] = float(value)
     if args.feedforward is not None:
         changes["feedforward"] = args.feedforward

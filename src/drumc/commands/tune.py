@@ -12,6 +12,7 @@ import sys
 import time
 from pathlib import Path
 
+from ..limits import flag
 from ..outputs import atomic_write, writable_folder
 from ..preview.schedule import format_gains
 from ..preview.tune import MAX_EVALUATIONS, Tuning, tune
@@ -34,7 +35,7 @@ def register(subparsers) -> None:
     )
     parser.add_argument(
         "--evaluations",
-        type=int,
+        type=flag(int, 1, 100_000),
         default=MAX_EVALUATIONS,
         metavar="N",
         help=f"loop simulations per stroke (default {MAX_EVALUATIONS})",

@@ -54,7 +54,7 @@ def quantity(value, kind: str, what: str, ctx: Context) -> float:
         return ctx.head
     if not isinstance(value, ast.Quantity):
         raise fail(f"{what} must be a number with a unit", value)
-    return convert(value, kind, ctx.rate)
+    return convert(value, kind, ctx.rate, what)
 
 
 def scalar(kind):

@@ -26,7 +26,7 @@ def bpm(q: ast.Quantity) -> float:
 def duration(q, rate: float, what: str) -> tuple[str, float]:
     if not isinstance(q, ast.Quantity):
         raise f.fail(f"{what} must be a time (s, ms, smp) or beats (b)", q)
-    unit, value = time_or_beats(q, rate)
+    unit, value = time_or_beats(q, rate, what)
     limit = MAX_DURATION_S if unit == "s" else MAX_DURATION_S * MAX_BPM / 60
     if not 0 < value <= limit:
         raise f.fail(f"{what} must be > 0 and at most {limit:g} {unit}", q)

@@ -14,6 +14,7 @@ from lark import Lark, Token, Tree
 from lark.exceptions import UnexpectedCharacters, UnexpectedInput, UnexpectedToken
 
 from ..errors import SourceError, Span, did_you_mean
+from ..limits import MAX_DIGITS
 from ..resources import data_dir
 from . import ast
 
@@ -174,12 +175,24 @@ def _join(items: list[str]) -> str:
     return items[0] if len(items) == 1 else ", ".join(items[:-1]) + " or " + items[-1]
 
 
+def _check_digits(text: str, span: Span | None, *parts: str | None) -> None:
+    """The lexical half of the validation layer: no part of a number longer than MAX_DIGITS."""
+    for part in parts:
+        if part is not None and sum(c.isdigit() for c in part) > MAX_DIGITS:
+            shown = text if len(text) <= 40 else text[:37] + "..."
+            raise SourceError(
+                f"number {shown!r} has more than {MAX_DIGITS} digits: no drumc value needs that",
+                span,
+            )
+
+
 def parse_quantity_text(text: str, span: Span | None = None) -> ast.Quantity:
     """``"1/3b"`` → Quantity(0.333…, "b", "1/3b")."""
     match = _QUANTITY.fullmatch(text)
     if not match:
         raise SourceError(f"malformed number {text!r}", span)
     number, denominator, exponent, unit = match.groups()
+    _check_digits(text, span, number, denominator, exponent)
     value = float(number + (exponent or ""))
     if denominator is not None:
         if int(denominator) == 0:
@@ -333,6 +346,7 @@ class _ToAst:
     def pos_barbeat(self, meta, token):
         span = self._token_span(token)
         bar, beat, sign, num, den = _BARBEAT.fullmatch(token.value).groups()
+        _check_digits(token.value, span, bar, beat, num, den)
         value = float(beat)
         if num is not None:
             if int(den) == 0:

@@ -11,7 +11,8 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass
 
-from ..errors import SourceError
+from ..errors import ParameterError, SourceError
+from ..limits import check_kind
 from .ast import Quantity
 
 DEG = math.pi / 180.0
@@ -67,18 +68,30 @@ def _unit_list(kind: Kind) -> str:
     return ", ".join(units) if units else "no unit"
 
 
-def convert(q: Quantity, kind: str, rate: float = 1000.0) -> float:
-    """The SI value of ``q`` as a quantity of ``kind`` (samples at ``rate`` Hz)."""
+def convert(q: Quantity, kind: str, rate: float = 1000.0, what: str | None = None) -> float:
+    """The SI value of ``q`` as a quantity of ``kind`` (samples at ``rate`` Hz), within
+    the kind's bound (``limits.KIND_BOUNDS``): every quantity of a source passes here."""
     spec = KINDS[kind]
     unit = canonical_unit(q.unit) or spec.default
-    if unit == spec.default:
-        return q.value
-    if unit not in spec.factors:
+    if unit != spec.default and unit not in spec.factors:
         raise SourceError(
             f"expected {spec.description} ({_unit_list(spec)}), got {q.text!r}", q.span
         )
-    factor = spec.factors[unit]
-    return q.value / rate if factor is None else q.value * factor
+    factor = 1.0 if unit == spec.default else spec.factors[unit]
+    value = q.value / rate if factor is None else q.value * factor
+    return bounded(value, kind, q, what)
+
+
+def bounded(value: float, kind: str, q: Quantity, what: str | None = None) -> float:
+    try:
+        return check_kind(value, kind, what or spec_name(kind))
+    except ParameterError as error:
+        raise SourceError(f"{error.message} ({q.text!r})", q.span) from None
+
+
+def spec_name(kind: str) -> str:
+    description = KINDS[kind].description if kind in KINDS else "a number of beats"
+    return description[0].upper() + description[1:]
 
 
 def convert_samples(q: Quantity, rate: float) -> int:
@@ -92,14 +105,16 @@ def convert_samples(q: Quantity, rate: float) -> int:
     return int(round(seconds * rate))
 
 
-def time_or_beats(q: Quantity, rate: float = 1000.0) -> tuple[str, float]:
+def time_or_beats(
+    q: Quantity, rate: float = 1000.0, what: str | None = None
+) -> tuple[str, float]:
     """("b", beats) for ``2b``, else ("s", seconds) for s, ms, smp (bare numbers are seconds)."""
     if canonical_unit(q.unit) == "b":
-        return "b", q.value
-    return "s", convert(q, "time", rate)
+        return "b", bounded(q.value, "beats", q, what)
+    return "s", convert(q, "time", rate, what)
 
 
 def integer(q: Quantity, what: str) -> int:
-    if q.unit or q.value != int(q.value):
+    if q.unit or not math.isfinite(q.value) or q.value != int(q.value):
         raise SourceError(f"{what} must be a whole number without unit, got {q.text!r}", q.span)
-    return int(q.value)
+    return int(bounded(q.value, "number", q))

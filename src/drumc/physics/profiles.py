@@ -13,6 +13,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from ..errors import ParameterError
+from ..limits import MIN_PULSE_PERIOD_S
 
 SEGMENT_SHAPES = ("linear", "step", "exp")
 
@@ -126,8 +127,11 @@ class Pulse(Profile):
     stop: float = math.inf
 
     def __post_init__(self) -> None:
-        if not (math.isfinite(self.period) and self.period > 0):
-            raise ParameterError(f"pulse period must be > 0 s, got {self.period!r}")
+        if not (math.isfinite(self.period) and self.period >= MIN_PULSE_PERIOD_S):
+            raise ParameterError(
+                f"pulse period must be at least {MIN_PULSE_PERIOD_S * 1000:g} ms (a control "
+                f"tick; shorter pulses would take the integrator forever), got {self.period!r} s"
+            )
         if not 0 < self.duty <= 1:
             raise ParameterError(f"pulse duty must be in (0, 100] %, got {self.duty * 100:g} %")
         if not math.isfinite(self.amplitude):
