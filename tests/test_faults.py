@@ -186,7 +186,11 @@ def test_sigterm_during_the_write_leaves_the_old_outputs_and_no_temporaries(tmp_
         pytest.skip("the build finished before it could be interrupted")
     process.send_signal(signal.SIGTERM)
     _, err = process.communicate(timeout=60)
-    assert process.returncode == 128 + signal.SIGTERM and "Traceback" not in err
+    assert "Traceback" not in err and not any(p.name.startswith(TEMP_PREFIX) for p in out.iterdir())
+    if process.returncode == 0:  # the signal came after the publication: a whole new set
+        assert snapshot(out).keys() > before.keys()
+        return
+    assert process.returncode == 128 + signal.SIGTERM
     assert snapshot(out) == before
 
 

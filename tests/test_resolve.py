@@ -279,7 +279,7 @@ def test_several_controllers_need_a_choice(tmp_path):
         ("family f f..pp theta0=0", "soft to loud"),
         ("stick s length=1m", "needs pivot, com, thumb, mass"),
         # absurd profiles would make the engine crawl for minutes: refused at the value
-        ("stroke a gravity=-1e9m/s²", "must be a finite number in [-1e+06, 1e+06] m/s², got -1e+09"),
+        ("stroke a gravity=-1e9m/s²", "in [-1e+06, 1e+06] m/s², got -1e+09"),
         ("stroke a gravity=-1e5m/s²", "gravity values must be in [-10000, 10000], got -100000"),
         ("stroke a grip=9.8 + 20000", "grip values must be in [-10000, 10000], got 20000"),
         ("stroke a grip=curve(0s 10, 1s 2e4)", "grip values must be in"),

@@ -35,6 +35,10 @@ MAX_SOURCE_BYTES = 64 * 1024 * 1024
 MAX_PARTICIPANTS = 1000
 MAX_EXPORT_BYTES = 4 * 1024**3
 
+# Motifs and repeats inside one another (the blocks of a source, or a chain of
+# motifs that play motifs): the stages walk them recursively.
+MAX_NESTING = 100
+
 MAX_NOTES = 1_000_000  # in a score, after expanding motifs and repeats
 MAX_REPEAT = 100_000  # passes of one repeat
 

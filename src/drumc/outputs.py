@@ -15,6 +15,7 @@ import contextlib
 import functools
 import os
 import re
+import signal
 import tempfile
 from collections.abc import Iterator
 from pathlib import Path
@@ -90,6 +91,21 @@ def _alive(pid: int) -> bool:
     except (PermissionError, OverflowError):
         return True
     return True
+
+
+@contextlib.contextmanager
+def _signals_held() -> Iterator[None]:
+    """Hold SIGINT, SIGTERM and SIGHUP while a set of files is renamed into place, so
+    a catchable signal stops a build before or after its publication, never inside it."""
+    held = {getattr(signal, n) for n in ("SIGINT", "SIGTERM", "SIGHUP") if hasattr(signal, n)}
+    if not hasattr(signal, "pthread_sigmask"):
+        yield
+        return
+    previous = signal.pthread_sigmask(signal.SIG_BLOCK, held)
+    try:
+        yield
+    finally:
+        signal.pthread_sigmask(signal.SIG_SETMASK, previous)
 
 
 @contextlib.contextmanager
@@ -175,8 +191,9 @@ def staged_files(folder: str | os.PathLike) -> Iterator:
     with folder_lock(folder):
         try:
             yield stage
-            for tmp, target in staged:  # in order: a manifest staged last is published last
-                _publish(tmp, target)
+            with _signals_held():
+                for tmp, target in staged:  # in order: a manifest staged last is published last
+                    _publish(tmp, target)
         except BaseException:
             for tmp, _ in staged:
                 with contextlib.suppress(OSError):

@@ -4,12 +4,20 @@ from __future__ import annotations
 
 import contextlib
 import gc
+import json
+import re
 import stat
+import sys
 from collections.abc import Iterator
 from pathlib import Path
 
 from .errors import DrumcError, SourceError, Span
 from .limits import MAX_SOURCE_BYTES
+
+if sys.version_info >= (3, 11):
+    import tomllib
+else:  # pragma: no cover - Python 3.10
+    import tomli as tomllib
 
 
 def read_text(path: str | Path, what: str) -> str:
@@ -36,6 +44,28 @@ def read_text(path: str | Path, what: str) -> str:
     if len(data) > MAX_SOURCE_BYTES:
         raise DrumcError(_too_big(path, what, len(data)))
     return decode(data, str(path), what)
+
+
+def parse_table(text: str, file: str, what: str) -> dict:
+    """A TOML file (or JSON, by its suffix) as a dict; errors at their line and column.
+
+    The parsers recurse, so a file nested thousands of levels deep is an error
+    here rather than a RecursionError later.
+    """
+    try:
+        data = json.loads(text) if file.lower().endswith(".json") else tomllib.loads(text)
+    except json.JSONDecodeError as error:
+        raise DrumcError(error.msg, Span(file, error.lineno, error.colno, text=text)) from None
+    except tomllib.TOMLDecodeError as error:
+        where = re.search(r"\(at line (\d+), column (\d+)\)", str(error))
+        span = Span(file, int(where[1]), int(where[2]), text=text) if where else None
+        message = re.sub(r"\s*\(at line.*\)$", "", str(error)) or "invalid TOML"
+        raise DrumcError(f"not a valid {what}: {message}", span) from None
+    except RecursionError:
+        raise DrumcError(f"{what} {file!r} nests too deep to read") from None
+    if not isinstance(data, dict):
+        raise DrumcError(f"{file}: the {what} must be a table (an object)")
+    return data
 
 
 def decode(data: bytes, file: str, what: str) -> str:

@@ -14,7 +14,7 @@ from lark import Lark, Token, Tree
 from lark.exceptions import UnexpectedCharacters, UnexpectedInput, UnexpectedToken
 
 from ..errors import SourceError, Span, did_you_mean
-from ..limits import MAX_DIGITS
+from ..limits import MAX_DIGITS, MAX_NESTING
 from ..resources import data_dir
 from . import ast
 
@@ -89,6 +89,7 @@ def parse_value(text: str, file: str = "<value>") -> ast.Value:
 
 
 def _parse(text: str, file: str, start: str) -> list:
+    _check_nesting(text, file)
     try:
         tree = _lark().parse(text + "\n", start=start)
     except UnexpectedInput as error:
@@ -96,6 +97,27 @@ def _parse(text: str, file: str, start: str) -> list:
             error, file, text
         ) from None
     return _ToAst(file, text)._convert(tree).children
+
+
+_BLOCK_TOKENS = re.compile(r'[{}]|"[^"\n]*"?|;[^\n]*|//[^\n]*')
+
+
+def _check_nesting(text: str, file: str) -> None:
+    """Blocks ({ … }) nest at most MAX_NESTING deep: the stages after the parser recurse."""
+    if text.count("{") <= MAX_NESTING:
+        return
+    depth = 0
+    for match in _BLOCK_TOKENS.finditer(text):
+        token = match.group()
+        depth += {"{": 1, "}": -1}.get(token, 0)
+        if depth > MAX_NESTING:
+            line = text.count("\n", 0, match.start()) + 1
+            column = match.start() - (text.rfind("\n", 0, match.start()) + 1) + 1
+            raise SourceError(
+                f"blocks nest more than {MAX_NESTING} deep here",
+                Span(file, line, column, text=text),
+                hint="flatten the nesting: play a motif, or repeat fewer levels",
+            )
 
 
 def _syntax_error(error: UnexpectedInput, file: str, text: str) -> SourceError:

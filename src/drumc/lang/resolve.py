@@ -186,7 +186,7 @@ class _Resolver:
         self._declare(kind, st.name, st)
         args = _argmap(st.args, self.errors)
         try:
-            base = self._base(args, table, kind)
+            base = self._base(args, table, kind, st.name)
         except DrumcError as error:  # report it with the fields' own errors
             self.errors.append(error)
             base = _FAILED
@@ -217,13 +217,15 @@ class _Resolver:
         except ParameterError as error:
             raise f.at(st, error) from None
 
-    def _base(self, args: dict, table: dict, kind: str):
+    def _base(self, args: dict, table: dict, kind: str, own: str | None = None):
         parent = args.pop("from", None)
         if parent is None:
             return None
         if not isinstance(parent.value, ast.Name):
             raise f.fail(f"from= must name a {kind}", parent)
         name = parent.value.name
+        if name == own and name not in table:
+            raise f.fail(f"{kind} {name!r} cannot inherit from itself", parent.value)
         if name in table:
             return table[name]
         if (kind, name) in self.declared:
@@ -234,7 +236,7 @@ class _Resolver:
     def controller(self, st: ast.Decl) -> None:
         self._declare("controller", st.name, st)
         args = _argmap(st.args, self.errors)
-        base = self._base(args, self.controllers, "controller") or Controller()
+        base = self._base(args, self.controllers, "controller", st.name) or Controller()
         values = {"name": st.name}
         for key, arg in args.items():
             try:
@@ -254,7 +256,7 @@ class _Resolver:
         self._declare("stroke", name, node)
         self.spans[name] = node.span
         model_arg = args.pop("model", None)
-        parent = self._base(args, self.strokes, "stroke")
+        parent = self._base(args, self.strokes, "stroke", name)
         model = model_of(parent).name if parent is not None else DEFAULT_MODEL
         if model_arg is not None:
             wanted = getattr(model_arg.value, "name", None)

@@ -15,11 +15,12 @@ from ..errors import (
     DrumcError,
     ParameterError,
     SourceError,
+    Span,
     did_you_mean,
     in_source_order,
     raise_collected,
 )
-from ..limits import MAX_NOTES, MAX_ORIGIN_S, MAX_REPEAT
+from ..limits import MAX_NESTING, MAX_NOTES, MAX_ORIGIN_S, MAX_REPEAT
 from ..stream import Controller
 from ..timing import MeterChange, TempoMap, TempoPoint, check_meter
 from . import ast
@@ -209,9 +210,15 @@ class _ScoreResolver:
         for st in uses[1:]:
             self.errors.append(f.fail("only one controller statement per score", st))
         st = uses[0] if uses else None
+        # Without a controller statement, an error (several to choose from) is the
+        # orchestra line's, or the score's first line's.
+        where = st or next(iter(self._of(ast.UseOrchestra)), None) or self._first_line()
         # On an error keep going with the default controller, to report the other errors.
-        controller = self._guard(self.orchestra.controller, st.name if st else None, st)
+        controller = self._guard(self.orchestra.controller, st.name if st else None, where)
         self.controller = controller or Controller()
+
+    def _first_line(self) -> ast.Name:
+        return ast.Name("", Span(self.tree.file, 1, 1, text=self.tree.text))
 
     def _timing(self) -> None:
         """The tempo map from every origin, meter and tempo statement; a score whose
@@ -423,18 +430,24 @@ class _ScoreResolver:
         body = self.block(st.body, top=False, prev=prev)
         return RRepeat(when, count, every, body, st.span), prev
 
-    def _count(self, events, stack) -> int:
+    def _count(self, events, stack, depth: int = 0) -> int:
         total = 0
         for ev in events:
+            if depth > MAX_NESTING:
+                raise f.fail(
+                    f"motifs and repeats nest more than {MAX_NESTING} deep here "
+                    f"(a chain of motifs playing motifs counts each link)",
+                    ev,
+                )
             if isinstance(ev, RNote):
                 total += 1
             elif isinstance(ev, RPlay):
                 if ev.motif in stack:
                     chain = " -> ".join(stack[stack.index(ev.motif) :] + (ev.motif,))
                     raise f.fail(f"motif plays itself: {chain}", ev)
-                total += self._count(self.motifs[ev.motif], stack + (ev.motif,))
+                total += self._count(self.motifs[ev.motif], stack + (ev.motif,), depth + 1)
             elif isinstance(ev, RRepeat):
-                total += ev.count * self._count(ev.body, stack)
+                total += ev.count * self._count(ev.body, stack, depth + 1)
             if total > MAX_NOTES:
                 raise f.fail(f"the score expands to more than {MAX_NOTES} notes", ev)
         return total

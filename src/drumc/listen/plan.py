@@ -16,12 +16,12 @@ from pathlib import Path
 
 from ..errors import DrumcError, Span, raise_collected
 from ..limits import MAX_PARTICIPANTS
-from ..sources import read_text
+from ..sources import parse_table, read_text
 
 if sys.version_info >= (3, 11):
-    import tomllib
+    pass
 else:  # pragma: no cover - exercised on Python 3.10 only
-    import tomli as tomllib
+    pass
 
 FORMAT = 1
 TOP_KEYS = {"format", "name", "participants", "seed", "sample_rate", "level", "duration", "pair"}
@@ -129,18 +129,7 @@ def _short(value) -> str:
 
 
 def _parse(path: Path, text: str) -> dict:
-    try:
-        data = json.loads(text) if path.suffix.lower() == ".json" else tomllib.loads(text)
-    except json.JSONDecodeError as exc:
-        raise DrumcError(exc.msg, Span(str(path), exc.lineno, exc.colno, text=text)) from None
-    except tomllib.TOMLDecodeError as exc:
-        where = re.search(r"\(at line (\d+), column (\d+)\)", str(exc))
-        span = Span(str(path), int(where[1]), int(where[2]), text=text) if where else None
-        message = re.sub(r"\s*\(at line.*\)$", "", str(exc)) or "invalid TOML"
-        raise DrumcError(message, span) from None
-    if not isinstance(data, dict):
-        raise DrumcError(f"{path}: the plan must be a table/object")
-    return data
+    return parse_table(text, str(path), "plan")
 
 
 def _level(data, check: _Checker) -> Level:

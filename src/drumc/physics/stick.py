@@ -49,12 +49,16 @@ class Stick:
                 f"stick pivot must lie on the stick: 0 < pivot < length = {length:g} m, "
                 f"got {pivot:g} m"
             )
-        com = finite("stick com (centre of mass from the pivot)", self.com)
-        if com < 0:
-            raise ParameterError(f"stick com must be >= 0 m, got {com:g} m")
-        thumb = finite("stick thumb (thumb contact from the pivot)", self.thumb)
-        if thumb < 0:
-            raise ParameterError(f"stick thumb must be >= 0 m, got {thumb:g} m")
+        # Both lie on the rod: at most the longer of its two arms from the pivot.
+        reach = max(pivot, length - pivot)
+        for name, value in (("com", self.com), ("thumb", self.thumb)):
+            value = finite(f"stick {name} (distance from the pivot)", value)
+            if not 0 <= value <= reach:
+                raise ParameterError(
+                    f"stick {name} must lie on the stick: 0 <= {name} <= {reach:g} m (the "
+                    f"longer arm of a {length:g} m stick pivoted {pivot:g} m from its tip), "
+                    f"got {value:g} m"
+                )
         _positive("stick mass", self.mass, "kg")
 
     @property

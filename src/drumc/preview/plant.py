@@ -17,12 +17,12 @@ from pathlib import Path
 
 from ..errors import DrumcError, ParameterError, Span, did_you_mean, raise_collected
 from ..resources import data_dir
-from ..sources import read_text
+from ..sources import parse_table, read_text
 
 if sys.version_info >= (3, 11):
-    import tomllib
+    pass
 else:  # pragma: no cover - exercised on Python 3.10 only
-    import tomli as tomllib
+    pass
 
 FORMAT = 1
 DEFAULT_PLANT = "rdp.plant.toml"
@@ -162,10 +162,7 @@ def load_plant(path: str | Path) -> Plant:
     """Read and check a plant file; every problem is reported, naming its field."""
     path = str(path)
     text = read_text(path, "plant")
-    try:
-        data = tomllib.loads(text)
-    except tomllib.TOMLDecodeError as error:
-        raise DrumcError(f"{path}: not a valid TOML plant file: {error}") from None
+    data = parse_table(text, path, "plant file")
     errors: list[DrumcError] = []
 
     def fail(

@@ -16,15 +16,15 @@ from pathlib import Path
 import numpy as np
 
 from ..errors import DrumcError, ParameterError, did_you_mean, raise_collected
-from ..sources import read_text
+from ..sources import parse_table, read_text
 from ..stream import MotorStream
 from .loop import GainChange
 from .plant import FIELDS, Plant
 
 if sys.version_info >= (3, 11):
-    import tomllib
+    pass
 else:  # pragma: no cover - exercised on Python 3.10 only
-    import tomli as tomllib
+    pass
 
 FORMAT = 1
 TOP_KEYS = {"format", "default", "stroke", "summary"}
@@ -108,10 +108,7 @@ def gain_changes(schedule: np.ndarray, repeat: int = 1) -> list[GainChange]:
 def load_gains(path: str | Path) -> GainTable:
     """Read a gain table; every bad or missing gain is reported, naming its table and key."""
     path = str(path)
-    try:
-        data = tomllib.loads(read_text(path, "gain table"))
-    except tomllib.TOMLDecodeError as error:
-        raise DrumcError(f"{path}: not a valid TOML gain table: {error}") from None
+    data = parse_table(read_text(path, "gain table"), path, "gain table")
     errors: list[DrumcError] = []
     if data.get("format") != FORMAT:
         found = data.get("format")
