@@ -98,6 +98,7 @@ def convert_samples(q: Quantity, rate: float) -> int:
     """A length in samples: ``5000smp`` or a time (``5s``, ``454ms``) rounded to samples."""
     unit = canonical_unit(q.unit)
     if unit == "smp" or unit == "":
+        bounded(q.value / rate, "time", q)
         if q.value != int(q.value):
             raise SourceError(f"a sample count must be a whole number, got {q.text!r}", q.span)
         return int(q.value)

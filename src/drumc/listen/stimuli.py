@@ -122,7 +122,8 @@ def _fit(audio: np.ndarray, length: int, rate: int) -> np.ndarray:
 
 def _level_match(key, audio: np.ndarray, plan: Plan, errors) -> Stimulus | None:
     pair, side = key
-    source = getattr(next(p for p in plan.pairs if p.id == pair), side).describe()
+    entry = next(p for p in plan.pairs if p.id == pair)
+    source = getattr(entry, side).describe()
     level = plan.level
     loudness = _loudness(audio, plan.sample_rate) if level.rule == "loudness" else None
     if level.rule == "loudness":
@@ -130,7 +131,8 @@ def _level_match(key, audio: np.ndarray, plan: Plan, errors) -> Stimulus | None:
             errors.append(
                 DrumcError(
                     f"pair {pair!r} {side}: no measurable loudness ({source} is silent or shorter "
-                    f"than {MIN_LOUDNESS_SECONDS} s)"
+                    f"than {MIN_LOUDNESS_SECONDS} s)",
+                    entry.span,
                 )
             )
             return None
