@@ -46,8 +46,7 @@ SCORE_TEMPLATES = [
     "i 0.5s single\ni +{N}s single",
 ]
 ORCHESTRA_TEMPLATES = [
-    "stick s length={N}m pivot=0.27m com=0.075m thumb=1cm mass=37.3g\n"
-    "stroke x from=single stick=s",
+    "stick s length={N}m pivot=0.27m com=0.075m thumb=1cm mass=37.3g\nstroke x from=single stick=s",
     "stick s length=0.39m pivot={N}m com={N}m thumb={N}cm mass={N}g\nstroke x from=single stick=s",
     "drum d height={N}cm restitution={N}%\nstroke x from=single drum=d",
     "controller c rate={N}Hz counts_per_rev={N} zero={N} max_speed={N}rad/s max_accel={N}rad/s²",
@@ -99,7 +98,9 @@ def fill(template: str, numbers: list[str]) -> str:
 
 
 SETTINGS = settings(
-    max_examples=int(os.environ.get("DRUMC_NUMBER_EXAMPLES", 60)), deadline=None, suppress_health_check=[HealthCheck.function_scoped_fixture]
+    max_examples=int(os.environ.get("DRUMC_NUMBER_EXAMPLES", 60)),
+    deadline=None,
+    suppress_health_check=[HealthCheck.function_scoped_fixture],
 )
 
 
