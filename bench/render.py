@@ -53,8 +53,9 @@ def _peak_mb() -> float:
 
 def child(score: str, output: str | None) -> dict:
     """Compile ``score`` and write one output (or none); times and peak memory as a dict."""
-    from drumc.commands.build import available_outputs, write_all
     from drumc.compiler import compile_file
+    from drumc.render import load_all
+    from drumc.render.publish import write_all
 
     start = time.perf_counter()
     stream = compile_file(score)
@@ -65,7 +66,7 @@ def child(score: str, output: str | None) -> dict:
         "compiled_mb": _peak_mb(),
     }
     if output:
-        outputs, _ = available_outputs()
+        outputs = load_all()
         with tempfile.TemporaryDirectory() as folder:
             start = time.perf_counter()
             # write_all, not the output's own write: the manifest is written only by it.
@@ -107,9 +108,9 @@ def cold_build(score: Path) -> tuple[float, float]:
 
 
 def _outputs() -> list[str]:
-    from drumc.commands.build import available_outputs
+    from drumc.render import load_all
 
-    return list(available_outputs()[0])
+    return list(load_all())
 
 
 def report(label: str, score: Path, cache: str) -> None:

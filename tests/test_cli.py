@@ -13,8 +13,9 @@ import numpy as np
 import pytest
 
 from drumc import cli
-from drumc.commands.build import CORE, score_name, write_all
 from drumc.errors import ParameterError
+from drumc.render import load_all
+from drumc.render.publish import score_name, write_all
 from drumc.stream import Controller, MotorStream, Onset
 
 GOOD = """\
@@ -163,7 +164,7 @@ def test_timeline_lists_notes_in_beats_and_seconds(score, tmp_path):
 def test_unknown_output_name_is_a_parameter_error(score, tmp_path):
     result = drumc("build", score(GOOD), "-o", tmp_path, "--only", "angels")
     assert result.returncode == 2 and "unknown output 'angels'" in result.stderr
-    assert "did you mean angles?" in result.stderr
+    assert "did you mean 'angles'?" in result.stderr
 
 
 # ---- staged writing, without the CLI
@@ -180,7 +181,8 @@ def test_write_all_renames_only_when_every_output_succeeded(tmp_path):
         raise ParameterError("renderer failed")
 
     (tmp_path / "s.angles.txt").write_text("old")
-    failing = [CORE[0], replace(CORE[1], write=broken)]
+    angles, onsets = load_all()["angles"], load_all()["onsets"]
+    failing = [angles, replace(onsets, write=broken)]
     with pytest.raises(ParameterError):
         write_all(_stream(), failing, tmp_path, "s", {})
     assert sorted(p.name for p in tmp_path.iterdir()) == ["s.angles.txt"]
@@ -188,7 +190,7 @@ def test_write_all_renames_only_when_every_output_succeeded(tmp_path):
 
 
 def test_core_file_formats_by_hand(tmp_path):
-    write_all(_stream(), list(CORE), tmp_path, "s", {})
+    write_all(_stream(), [load_all()["angles"], load_all()["onsets"]], tmp_path, "s", {})
     umask = os.umask(0)
     os.umask(umask)
     assert stat.S_IMODE((tmp_path / "s.angles.txt").stat().st_mode) == 0o666 & ~umask
@@ -304,9 +306,9 @@ def test_a_misspelt_renderer_option_is_an_error_with_a_suggestion(score, tmp_pat
 
 def test_without_matplotlib_build_says_it_skips_the_plot(score, tmp_path, monkeypatch, capsys):
     from drumc.cli import main
-    from drumc.commands import build
+    from drumc.render import publish
 
-    monkeypatch.setattr(build, "_extra_available", lambda extra: extra != "plot")
+    monkeypatch.setattr(publish, "extra_available", lambda extra: extra != "plot")
     out = tmp_path / "o"
     assert main(["build", str(score(GOOD)), "-o", str(out), "--no-audio"]) == 0
     err = capsys.readouterr().err
@@ -316,11 +318,11 @@ def test_without_matplotlib_build_says_it_skips_the_plot(score, tmp_path, monkey
 
 def test_without_rosbags_build_says_which_extra_to_install(score, tmp_path, monkeypatch, capsys):
     from drumc.cli import main
-    from drumc.commands import build
+    from drumc.render import publish
 
     # Each extra is looked up by the module it needs: make both modules unfindable.
-    monkeypatch.setitem(build.EXTRA_MODULES, "ros", "drumc_test_no_such_module")
-    monkeypatch.setitem(build.EXTRA_MODULES, "plot", "drumc_test_no_such_module")
+    monkeypatch.setitem(publish.EXTRA_MODULES, "ros", "drumc_test_no_such_module")
+    monkeypatch.setitem(publish.EXTRA_MODULES, "plot", "drumc_test_no_such_module")
     out = tmp_path / "o"
     assert main(["build", str(score(GOOD)), "-o", str(out), "--no-audio"]) == 0
     err = capsys.readouterr().err.splitlines()
@@ -338,3 +340,10 @@ def test_build_help_lists_the_new_outputs():
         ("manifest", "NAME.manifest.json"),
     ):
         assert name in text and suffix in text and f"--no-{name}" in text
+
+
+def test_build_help_lists_every_renderer_option_from_the_registry():
+    text = drumc("build", "--help").stdout.split("renderer options for --set:")[1]
+    for renderer in load_all().values():
+        for key in renderer.options:
+            assert key in text

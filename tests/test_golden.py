@@ -16,8 +16,9 @@ import numpy as np
 import pytest
 import soundfile
 
-from drumc.commands.build import available_outputs, write_all
 from drumc.compiler import compile_file_full
+from drumc.render import load_all
+from drumc.render.publish import write_all
 
 ROOT = Path(__file__).resolve().parent.parent
 GOLDEN = Path(__file__).resolve().parent / "golden"
@@ -39,7 +40,7 @@ _built: dict[str, dict[str, str]] = {}
 def build(score: Path, folder: Path) -> dict[str, str]:
     """The golden text of each kind for ``score`` (built once per session)."""
     if score.stem not in _built:
-        outputs, _ = available_outputs()
+        outputs = load_all()
         chosen = [outputs[k] for k in KINDS]
         stream = compile_file_full(score).stream
         paths = dict(

@@ -10,9 +10,10 @@ from pathlib import Path
 import pytest
 import scipy.io
 
-from drumc.commands.build import MANIFEST, available_outputs, write_all
 from drumc.compiler import compile_file_full
+from drumc.render import load_all
 from drumc.render.manifest import SHIPPED
+from drumc.render.publish import write_all
 
 SCORE = """\
 orchestra "../orc/kit"
@@ -147,7 +148,7 @@ def test_mat_source_is_the_score_file_name(built):
 def test_manifest_is_last_and_hashes_the_staged_files(tmp_path):
     score = project(tmp_path / "p")
     compilation = compile_file_full(score)
-    outputs, _ = available_outputs()
+    outputs = load_all()
     assert list(outputs)[-1] == "manifest"
     chosen = [outputs[n] for n in ("manifest", "csv", "controller")]  # order given: any
     written = write_all(
@@ -172,4 +173,4 @@ def test_only_and_no_manifest(tmp_path):
     assert sorted(p.name for p in (tmp_path / "b").iterdir()) == ["piece.csv", "piece.onsets.csv"]
     skip = drumc("build", score, "-o", tmp_path / "c", "--no-manifest", "--no-audio", cwd=tmp_path)
     assert skip.returncode == 0 and not list((tmp_path / "c").glob("*.manifest.json"))
-    assert MANIFEST.suffix == ".manifest.json"
+    assert load_all()["manifest"].suffix == ".manifest.json"

@@ -18,10 +18,11 @@ from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 from recheck import Limits, problems, read
 
-from drumc.commands.build import available_outputs, write_all
 from drumc.compiler import compile_file_full
 from drumc.errors import DrumcError
 from drumc.frontend import load_orchestra
+from drumc.render import load_all
+from drumc.render.publish import write_all
 from drumc.resources import data_dir
 
 ROOT = Path(__file__).resolve().parent.parent
@@ -53,7 +54,7 @@ def errors_of(path: Path) -> list[str]:
 
 
 def built(path: Path, folder: Path):
-    outputs, _ = available_outputs()
+    outputs = load_all()
     compilation = compile_file_full(path)
     write_all(compilation.stream, [outputs["angles"], outputs["onsets"]], folder, "piece", {})
     return compilation, read(folder, "piece")
@@ -184,7 +185,7 @@ def test_the_shipped_controller_is_what_the_docs_say(tmp_path):
     assert (c.min_angle, c.max_angle, c.max_speed, c.max_accel) == (HEAD, 1.2, 60, 5000)
     # Through a real build: the stick rests on the head, then waits lifted at 0.1 rad.
     path = score(tmp_path, "i 0.5s gravity_pp\nrest + 1s angle=0.1rad\n", own_orchestra=False)
-    outputs, _ = available_outputs()
+    outputs = load_all()
     write_all(compile_file_full(path).stream, [outputs["controller"]], tmp_path, "piece", {})
     counts = np.loadtxt(tmp_path / "piece.controller.txt", dtype=int)
     head, lifted = counts.min(), counts[-1]

@@ -1,105 +1,29 @@
 """``drumc build FILE -o DIR``: compile a score and write every output.
 
-Outputs are ``DIR/NAME<suffix>`` with NAME the score's file name without
-``.drum``: the stream itself (``.angles.txt``), its onsets (``.onsets.csv``)
-every registered renderer's file, and last the manifest (``.manifest.json``)
-with the sha256 of all of them.  Nothing is written unless the whole
-compile passes the safety check; then every output is rendered to a
-temporary file in DIR and all are renamed into place only when all have
-succeeded, so a failed build leaves earlier outputs byte-identical.
+Parses the flags and chains compile → :func:`drumc.render.publish.write_all`
+→ the summary.  The outputs, their flags and the ``--set`` keys come from the
+renderer registry (:mod:`drumc.render`); nothing is written unless the whole
+compile passes the safety check, and then all outputs or none.
 """
 
 from __future__ import annotations
 
 import argparse
-import contextlib
-import csv
-import difflib
-import importlib
-import importlib.util
 import sys
-from dataclasses import dataclass
 from pathlib import Path
 
-from .. import render
 from ..compiler import Compilation, compile_file_full
 from ..errors import ParameterError
-from ..outputs import staged_files
-from ..render.manifest import write_manifest
-from ..stream import MotorStream
+from ..render import Options, load_all
+from ..render.publish import options_help, parse_settings, score_name, select, write_all
 from ..timeline import format_timeline
 from .check import add_source_argument, summary_line, warn_resolution
 
-ANGLE_BLOCK = 65536  # samples formatted per write: bounded memory, few calls
-
-
-def write_angles(stream: MotorStream, path: str, options: dict) -> None:
-    """The stream in rad, one sample per line, ``%.9f`` (byte-deterministic).
-
-    Rounded toward the safe side at the limits (``MotorStream.written_angles``).
-    """
-    angles = stream.written_angles()
-    with open(path, "w", encoding="ascii", newline="\n") as handle:
-        for start in range(0, len(angles), ANGLE_BLOCK):
-            block = angles[start : start + ANGLE_BLOCK].tolist()
-            # One %-format per block is several times faster than np.savetxt.
-            handle.write(("%.9f\n" * len(block)) % tuple(block))
-
-
-def write_onsets(stream: MotorStream, path: str, options: dict) -> None:
-    """One row per impact: time, speed, note index, stroke, and the score line/column."""
-    with open(path, "w", encoding="utf-8", newline="") as handle:
-        out = csv.writer(handle, lineterminator="\n")
-        out.writerow(["time_s", "speed_rad_s", "note", "stroke", "line", "column"])
-        for o in stream.onsets:
-            line, column = (o.span.line, o.span.column) if o.span else ("", "")
-            out.writerow([f"{o.time:.9f}", f"{o.speed:.6f}", o.note, o.stroke, line, column])
-
-
-@dataclass(frozen=True)
-class Output:
-    name: str
-    suffix: str
-    help: str
-    write: object  # write(stream, path, options); None for the manifest (see write_all)
-    extra: str | None = None
-
-
-CORE = (
-    Output(
-        "angles", ".angles.txt", "the motor-angle stream, rad, one sample per line", write_angles
-    ),
-    Output("onsets", ".onsets.csv", "impact times and speeds with their score lines", write_onsets),
-)
-MANIFEST = Output(
-    "manifest",
-    ".manifest.json",
-    "rate, scaling, limits, sha256 of the other outputs and sources (JSON)",
-    None,
-)
-# Optional extras with outputs, and the module each needs.
-EXTRA_MODULES = {"plot": "matplotlib", "ros": "rosbags"}
-
-
-def available_outputs() -> tuple[dict[str, Output], dict[str, str]]:
-    """Every known output by name, and renderer modules that could not load (with why)."""
-    outputs = {o.name: o for o in CORE}
-    broken = {}
-    for module in render.RENDERER_MODULES:
-        try:
-            importlib.import_module(f"{render.__name__}.{module}")
-        except ImportError as error:
-            broken[module] = str(error)
-    for r in render.RENDERERS.values():
-        outputs.setdefault(r.name, Output(r.name, r.suffix, r.help, r.write, r.extra))
-    outputs[MANIFEST.name] = MANIFEST  # last: it hashes the others
-    return outputs, broken
-
 
 def register(subparsers) -> None:
-    outputs, _ = available_outputs()
-    width = max(len(o.name) for o in outputs.values())
-    listing = "\n".join(f"  {o.name:<{width}}  NAME{o.suffix}: {o.help}" for o in outputs.values())
+    outputs = load_all()
+    width = max(len(name) for name in outputs)
+    listing = "\n".join(f"  {r.name:<{width}}  NAME{r.suffix}: {r.help}" for r in outputs.values())
     parser = subparsers.add_parser(
         "build",
         help="compile a score and write the stream, onsets, controller files, MIDI, audio",
@@ -107,10 +31,7 @@ def register(subparsers) -> None:
         description="Compile FILE (parse, resolve, place, realize, assemble, verify) and\n"
         "write every output to DIR/NAME<suffix>, NAME being FILE's name without .drum.\n"
         "Nothing is written or replaced unless the whole build succeeds.",
-        epilog=f"outputs:\n{listing}\n\n"
-        "renderer options for --set: midi_note, midi_channel, midi_ppq, midi_soft,\n"
-        "  midi_loud, midi_cc (a controller number for the angle track), midi_cc_rate,\n"
-        "  midi_ramp_step; plus the audio flags above by their key (audio_rate, ...).\n\n"
+        epilog=f"outputs:\n{listing}\n\n{options_help()}\n\n"
         "exit status: 0 built, 2 source, parameter or safety errors (printed to stderr).",
     )
     add_source_argument(parser)
@@ -183,39 +104,9 @@ def register(subparsers) -> None:
     parser.set_defaults(run=run)
 
 
-def selected(args, outputs: dict[str, Output], broken: dict[str, str]) -> list[Output]:
-    """The outputs the flags ask for, in registry order; unknown names are errors."""
-    names = list(outputs)
-    if args.only:
-        names = [n.strip() for n in args.only.split(",") if n.strip()]
-        for n in names:
-            if n not in outputs:
-                close = difflib.get_close_matches(n, outputs, n=1)
-                why = f" ({broken[n]})" if n in broken else ""
-                raise ParameterError(
-                    f"--only: unknown output {n!r}{why}",
-                    hint=f"did you mean {close[0]}?" if close else f"known: {', '.join(outputs)}",
-                )
-    chosen = [outputs[n] for n in names if n not in args.skip]
-    if not args.only:
-        missing = [o for o in chosen if o.extra is not None and not _extra_available(o.extra)]
-        for o in missing:
-            print(
-                f"drumc: no {o.name} output (needs the '{o.extra}' extra: "
-                f"pip install 'drumc[{o.extra}]')",
-                file=sys.stderr,
-            )
-        chosen = [o for o in chosen if o not in missing]
-    return chosen
-
-
-def _extra_available(extra: str) -> bool:
-    module = EXTRA_MODULES.get(extra)
-    return module is None or importlib.util.find_spec(module) is not None
-
-
-def renderer_options(args) -> dict:
-    options = {
+def renderer_options(args) -> Options:
+    """The audio flags by their option keys, then every ``--set KEY=VALUE``."""
+    options: Options = {
         "seed": args.seed,
         "audio_rate": args.audio_rate,
         "audio_format": args.audio_format,
@@ -224,69 +115,19 @@ def renderer_options(args) -> dict:
     }
     if args.sample:
         options["sample"] = args.sample
-    known = {key for renderer in render.load_all().values() for key in renderer.options}
-    for item in args.options:
-        key, sep, value = item.partition("=")
-        key = key.strip()
-        if not sep or not key:
-            raise ParameterError(f"--set expects KEY=VALUE, got {item!r}")
-        if key not in known:
-            close = difflib.get_close_matches(key, known, n=1)
-            hint = f"did you mean {close[0]}?" if close else f"known: {', '.join(sorted(known))}"
-            raise ParameterError(f"--set: no renderer reads {key!r}", hint=hint)
-        options[key] = _parse_value(value.strip())
+    options.update(parse_settings(args.options))
     return options
 
 
-def _parse_value(text: str):
-    if text.lower() in ("true", "false"):
-        return text.lower() == "true"
-    for kind in (int, float):
-        with contextlib.suppress(ValueError):
-            return kind(text)
-    return text
-
-
-def score_name(path: str) -> str:
-    name = Path(path).name
-    return name[: -len(".drum")] if name.endswith(".drum") else Path(name).stem
-
-
-def write_all(
-    stream: MotorStream,
-    outputs: list[Output],
-    folder: Path,
-    name: str,
-    options: dict,
-    sources: tuple[str, ...] = (),
-) -> list[Path]:
-    """Render every output to a temporary file in ``folder``, then rename all into place.
-
-    The manifest, when chosen, is written last, from the staged bytes of the
-    others and the ``sources`` (``Program.sources``), and published with them.
-    """
-    targets = []
-    staged: dict[str, Path] = {}
-    with staged_files(folder) as stage:
-        for out in outputs:
-            if out.name == MANIFEST.name:
-                continue
-            if options.get("progress"):
-                print(f"drumc: rendering {out.name} ...", file=sys.stderr)
-            target = folder / f"{name}{out.suffix}"
-            staged[target.name] = stage(target)
-            out.write(stream, str(staged[target.name]), options)
-            targets.append(target)
-        if any(out.name == MANIFEST.name for out in outputs):
-            target = folder / f"{name}{MANIFEST.suffix}"
-            write_manifest(stage(target), stream, staged, sources)
-            targets.append(target)
-    return targets
-
-
 def run(args) -> int:
-    outputs, broken = available_outputs()
-    chosen = selected(args, outputs, broken)
+    only = [n.strip() for n in args.only.split(",") if n.strip()] if args.only else None
+    chosen, missing = select(only, args.skip)
+    for r in missing:
+        print(
+            f"drumc: no {r.name} output (needs the '{r.extra}' extra: "
+            f"pip install 'drumc[{r.extra}]')",
+            file=sys.stderr,
+        )
     options = renderer_options(args)
     compilation = compile_file_full(args.file)
     if args.timeline:

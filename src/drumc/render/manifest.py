@@ -22,6 +22,7 @@ from pathlib import Path
 from .. import __version__
 from ..resources import data_dir
 from ..stream import MotorStream
+from . import Options, register
 
 MANIFEST_VERSION = 1  # bumped when a key changes meaning or goes away
 HASH_BLOCK = 1 << 20
@@ -132,3 +133,13 @@ def to_json(data: dict) -> bytes:
 def write_manifest(path, stream: MotorStream, outputs: dict[str, Path], sources=()) -> None:
     """Write the manifest of ``outputs`` (file name → staged path) to ``path``."""
     Path(path).write_bytes(to_json(manifest(stream, outputs, sources)))
+
+
+@register(
+    "manifest",
+    ".manifest.json",
+    "rate, scaling, limits, sha256 of the other outputs and sources (JSON)",
+    last=True,
+)
+def _write(stream: MotorStream, path: str, options: Options) -> None:
+    write_manifest(path, stream, options.get("staged", {}), options.get("sources", ()))

@@ -1,0 +1,37 @@
+"""The stream itself and its impacts, as plain text: ``NAME.angles.txt`` and ``NAME.onsets.csv``.
+
+Both are byte-deterministic: the angles in rad with ``%.9f``, one sample per
+line, rounded toward the safe side at the limits
+(``MotorStream.written_angles``); one CSV row per impact with its score line.
+"""
+
+from __future__ import annotations
+
+import csv
+
+from ..stream import MotorStream
+from . import Options, register
+
+ANGLE_BLOCK = 65536  # samples formatted per write: bounded memory, few calls
+
+
+@register("angles", ".angles.txt", "the motor-angle stream, rad, one sample per line")
+def write_angles(stream: MotorStream, path: str, options: Options) -> None:
+    """The stream in rad, one sample per line, ``%.9f``."""
+    angles = stream.written_angles()
+    with open(path, "w", encoding="ascii", newline="\n") as handle:
+        for start in range(0, len(angles), ANGLE_BLOCK):
+            block = angles[start : start + ANGLE_BLOCK].tolist()
+            # One %-format per block is several times faster than np.savetxt.
+            handle.write(("%.9f\n" * len(block)) % tuple(block))
+
+
+@register("onsets", ".onsets.csv", "impact times and speeds with their score lines")
+def write_onsets(stream: MotorStream, path: str, options: Options) -> None:
+    """One row per impact: time, speed, note index, stroke, and the score line/column."""
+    with open(path, "w", encoding="utf-8", newline="") as handle:
+        out = csv.writer(handle, lineterminator="\n")
+        out.writerow(["time_s", "speed_rad_s", "note", "stroke", "line", "column"])
+        for o in stream.onsets:
+            line, column = (o.span.line, o.span.column) if o.span else ("", "")
+            out.writerow([f"{o.time:.9f}", f"{o.speed:.6f}", o.note, o.stroke, line, column])
