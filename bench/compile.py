@@ -15,12 +15,12 @@ import tempfile
 import time
 from pathlib import Path
 
-from drumc import library
+from drumc import frontend
 from drumc.assemble import assemble
+from drumc.controller import Controller
 from drumc.program import PlacedNote, Program
 from drumc.realize import realize
 from drumc.safety import verify
-from drumc.stream import Controller
 
 # Short, varied material (every transform; most notes need a preparation), so
 # that 100k notes stay within the 4-hour limit of a score.
@@ -48,7 +48,7 @@ def hand_program(n: int) -> Program:
     notes, t = [], 0.5
     for i in range(n):
         stroke, extra = PATTERN[i % len(PATTERN)]
-        spec = library.stroke(stroke)
+        spec = frontend.stroke(stroke)
         kw = dict(stretch=1.0, range=None, reverse="reverse" in extra)
         for word in extra.split():
             if word.startswith("stretch="):

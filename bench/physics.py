@@ -16,7 +16,7 @@ import time
 
 import numpy as np
 
-from drumc import library
+from drumc import frontend, library
 from drumc.physics.engine import simulate
 from drumc.physics.exact import exact_impacts
 from drumc.physics.profiles import Constant
@@ -34,12 +34,12 @@ REPEATS = 5
 
 
 # The thesis's 17 (5.2.1); rdp.orc adds the Fig. 25 and Fig. 28 strokes.
-THESIS_17 = [name for name in library.rdp_strokes() if name not in ("constant", "pulse")]
+THESIS_17 = [name for name in frontend.rdp_strokes() if name not in ("constant", "pulse")]
 
 
 def time_library(names: list[str]) -> tuple[list[float], list[float]]:
     """Wall times of simulating ``names`` into an empty cache, then from it."""
-    specs = [library.rdp_strokes()[name] for name in names]
+    specs = [frontend.rdp_strokes()[name] for name in names]
     cold, warm = [], []
     for _ in range(REPEATS):
         with tempfile.TemporaryDirectory() as folder:
@@ -140,7 +140,7 @@ def report_accuracy(count: int) -> None:
 def main() -> None:
     print(f"load average before: {', '.join(f'{x:.2f}' for x in os.getloadavg())}")
     report_times("thesis library", THESIS_17)
-    report_times("rdp.orc", list(library.rdp_strokes()))
+    report_times("rdp.orc", list(frontend.rdp_strokes()))
     report_accuracy(10)
     report_accuracy(N_IMPACTS)
     print("  target for the engine <= 1 µs")

@@ -14,11 +14,11 @@ from drumc.assemble import (
     min_prep_seconds,
     prep_curve,
 )
+from drumc.controller import Controller
 from drumc.errors import ErrorList, SourceError, Span
 from drumc.physics.spec import BounceStroke, SigmoidStroke
 from drumc.program import PlacedNote, PlacedRest, Program
 from drumc.realize import realize
-from drumc.stream import Controller
 
 HIT = BounceStroke(theta0=0.3, length_samples=1000)
 DEFAULT = Controller()

@@ -9,10 +9,11 @@ import pytest
 import soundfile as sf
 from scipy.signal import correlate, resample_poly
 
+from drumc.controller import Controller
 from drumc.errors import ParameterError
 from drumc.render import audio
 from drumc.render.audio import ClipWarning, render_onsets, write_wav
-from drumc.stream import Controller, MotorStream, Onset
+from drumc.stream import MotorStream, Onset
 
 RATE = 44100
 

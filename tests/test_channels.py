@@ -6,9 +6,10 @@ import numpy as np
 import pytest
 
 from drumc.compiler import compile_file_full
+from drumc.controller import Controller
 from drumc.render import channels as chm
 from drumc.render import controller as ctl
-from drumc.stream import Controller, Marker, MotorStream, Onset
+from drumc.stream import Marker, MotorStream, Onset
 
 RATE = 1000
 H = 1 / RATE

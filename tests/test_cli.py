@@ -13,10 +13,11 @@ import numpy as np
 import pytest
 
 from drumc import cli
+from drumc.controller import Controller
 from drumc.errors import ParameterError
 from drumc.render import load_all
 from drumc.render.publish import score_name, write_all
-from drumc.stream import Controller, MotorStream, Onset
+from drumc.stream import MotorStream, Onset
 
 GOOD = """\
 orchestra "rdp"

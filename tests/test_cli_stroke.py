@@ -8,7 +8,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from drumc import cli, library
+from drumc import cli, frontend, library
 from drumc.cli import main
 from drumc.commands.stroke import build_spec
 from drumc.lang.parser import parse_orchestra
@@ -43,7 +43,7 @@ def test_library_stroke_by_name(tmp_path):
     done = drumc("gravity_f", "-o", str(tmp_path))
     assert done.returncode == 0, done.stderr
     angles, rows = _read(tmp_path)
-    expected = library.simulate(library.rdp_strokes()["gravity_f"])
+    expected = library.simulate(frontend.rdp_strokes()["gravity_f"])
     np.testing.assert_allclose(angles, expected.angles, atol=1e-15)
     assert rows[0] == ["time_s", "speed_rad_s"]
     times = np.array([float(r[0]) for r in rows[1:]])
@@ -212,7 +212,7 @@ def test_stroke_renders_audio_and_plot(tmp_path):
     from drumc.render.audio import render_onsets
 
     assert drumc_in_process("single", "-o", str(tmp_path), "--plot-format", "svg") == 0
-    result = library.simulate(library.rdp_strokes()["single"])
+    result = library.simulate(frontend.rdp_strokes()["single"])
     audio, rate = soundfile.read(tmp_path / "stroke.wav", dtype="float32")
     assert rate == 44100 and abs(len(audio) - (result.duration + 1.0) * rate) <= 1
     expected = render_onsets(result.impact_times, result.impact_speeds, result.duration + 1.0)

@@ -1,11 +1,13 @@
 """The default RDP stroke library (thesis 5.2.1) and cached simulation."""
 
 import math
+import subprocess
+import sys
 
 import numpy as np
 import pytest
 
-from drumc import library
+from drumc import frontend, library
 from drumc.errors import ParameterError
 from drumc.physics.engine import simulate as simulate_uncached
 from drumc.physics.profiles import Constant, Curve, Pulse
@@ -36,7 +38,7 @@ EXPECTED = {
 
 
 def test_the_shipped_orchestra_is_the_documented_library():
-    strokes = library.rdp_strokes()
+    strokes = frontend.rdp_strokes()
     assert list(strokes) == list(EXPECTED)
     for name, spec in EXPECTED.items():
         assert strokes[name] == spec, name
@@ -48,19 +50,19 @@ def test_library_names_and_lengths():
         + [f"{fam}_{lv}" for fam in ("gravity", "l2h", "h2l") for lv in LEVELS]
         + ["constant", "pulse"]
     )
-    assert list(library.rdp_strokes()) == names
-    lengths = {name: spec.length_samples for name, spec in library.rdp_strokes().items()}
+    assert list(frontend.rdp_strokes()) == names
+    lengths = {name: spec.length_samples for name, spec in frontend.rdp_strokes().items()}
     assert lengths.pop("single") == 454
     assert set(lengths.values()) == {5000}
-    assert isinstance(library.rdp_strokes()["prep"], SigmoidStroke)
+    assert isinstance(frontend.rdp_strokes()["prep"], SigmoidStroke)
 
 
 @pytest.fixture(scope="module")
 def results():
     return dict(
         zip(
-            library.rdp_strokes(),
-            library.simulate_many(library.rdp_strokes().values()),
+            frontend.rdp_strokes(),
+            library.simulate_many(frontend.rdp_strokes().values()),
             strict=True,
         )
     )
@@ -135,7 +137,7 @@ def test_pulses_sustain_the_bounce(results):
 
 
 def test_simulate_many_keeps_order_and_simulates_each_spec_once():
-    a, b = library.rdp_strokes()["single"], library.rdp_strokes()["prep"]
+    a, b = frontend.rdp_strokes()["single"], frontend.rdp_strokes()["prep"]
     out = library.simulate_many([a, b, a])
     assert [r.spec for r in out] == [a, b, a]
     assert out[0] is out[2]
@@ -143,6 +145,17 @@ def test_simulate_many_keeps_order_and_simulates_each_spec_once():
 
 def test_unknown_stroke_name_suggests_close_ones():
     with pytest.raises(ParameterError) as info:
-        library.stroke("gravty_f")
+        frontend.stroke("gravty_f")
     assert "gravity_f" in info.value.format()
-    assert library.stroke("pulse") is library.rdp_strokes()["pulse"]
+    assert frontend.stroke("pulse") is frontend.rdp_strokes()["pulse"]
+
+
+def test_simulation_does_not_load_the_parser():
+    # The back end (cached simulation, realize) stands without the language front end.
+    code = (
+        "import sys, drumc.library, drumc.realize, drumc.stream; "
+        "print(sorted(m for m in sys.modules if m in ('lark', 'drumc.lang.resolve',"
+        " 'drumc.lang.parser', 'drumc.frontend')))"
+    )
+    done = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True)
+    assert done.stdout.strip() == "[]"

@@ -12,7 +12,7 @@ import pyloudnorm
 import pytest
 import soundfile as sf
 
-from drumc import library
+from drumc import frontend, library
 from drumc.errors import DrumcError
 from drumc.listen.analyze import analyze
 from drumc.listen.export import export
@@ -199,7 +199,7 @@ def test_library_stroke_side(tmp_path):
     row = read_key(tmp_path / "out")[0]
     robot = "B" if row["human"] == "A" else "A"
     audio, rate = sf.read(tmp_path / "out" / row["participant"] / f"trial01-{robot}.wav")
-    first_impact = library.simulate(library.rdp_strokes()["gravity_f"]).impact_times[0]
+    first_impact = library.simulate(frontend.rdp_strokes()["gravity_f"]).impact_times[0]
     first = np.argmax(np.abs(audio) > 0.05 * np.abs(audio).max()) / rate
     assert first == pytest.approx(first_impact, abs=0.003)
 

@@ -5,7 +5,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from drumc import library
+from drumc import frontend, library
 from drumc.errors import DrumcError
 from drumc.listen.plan import Source
 from drumc.listen.render import impacts, render_source
@@ -15,7 +15,7 @@ def test_score_note_plays_the_library_stroke(tmp_path):
     score = tmp_path / "s.drum"
     score.write_text('orchestra "rdp"\ni 0s single\ni 1s gravity_mf\n')
     times, speeds = impacts(Source("score", score, note=1))
-    ref = library.simulate(library.rdp_strokes()["gravity_mf"])
+    ref = library.simulate(frontend.rdp_strokes()["gravity_mf"])
     # Note 1 starts at 1 s; relative to its start it is the bare library stroke.
     assert np.allclose(times, ref.impact_times, atol=1e-9)
     assert np.allclose(speeds, ref.impact_speeds, rtol=1e-9)

@@ -8,10 +8,11 @@ import mido
 import numpy as np
 import pytest
 
+from drumc.controller import Controller
 from drumc.errors import ParameterError
 from drumc.render import midi
 from drumc.render.midi import MidiOptions, VelocityCurve
-from drumc.stream import Controller, Marker, MotorStream, Onset
+from drumc.stream import Marker, MotorStream, Onset
 from drumc.timing import MeterChange, TempoMap, TempoPoint
 
 

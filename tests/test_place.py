@@ -6,8 +6,7 @@ from pathlib import Path
 import pytest
 
 from drumc.errors import DrumcError, ErrorList
-from drumc.frontend import load_program, program_from_text
-from drumc.library import rdp_strokes
+from drumc.frontend import load_program, program_from_text, rdp_strokes
 from drumc.program import Program
 
 SINGLE = 0.454  # s, the library's single hit

@@ -8,10 +8,11 @@ import numpy as np
 import pytest
 
 from drumc import cli
+from drumc.controller import Controller
 from drumc.errors import DrumcError, ParameterError
 from drumc.physics.spec import SigmoidStroke, StrokeResult
 from drumc.render import load_all, plot
-from drumc.stream import Controller, Marker, MotorStream, Onset
+from drumc.stream import Marker, MotorStream, Onset
 
 PNG_MAGIC = b"\x89PNG\r\n\x1a\n"
 EXAMPLES = Path(__file__).resolve().parent.parent / "scores" / "examples"

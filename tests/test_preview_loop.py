@@ -8,6 +8,7 @@ import numpy as np
 import pytest
 
 from drumc.compiler import compile_file_full
+from drumc.controller import Controller
 from drumc.physics.stick import MINIBALL, SNARE, STANDARD_GRAVITY
 from drumc.preview import (
     Gains,
@@ -21,7 +22,7 @@ from drumc.preview import (
     simulate,
 )
 from drumc.preview.schedule import owners
-from drumc.stream import Controller, Marker, MotorStream, Onset
+from drumc.stream import Marker, MotorStream, Onset
 
 HEAD = SNARE.theta_max(MINIBALL)
 

@@ -9,11 +9,12 @@ import scipy.io
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
+from drumc.controller import Controller
 from drumc.errors import DrumcError
 from drumc.render import controller as ctl
 from drumc.render import load_all
 from drumc.render.text import fixed
-from drumc.stream import Controller, Marker, MotorStream, Onset
+from drumc.stream import Marker, MotorStream, Onset
 
 RDP = Controller(counts_per_rad=652.0, zero=2048.0, direction=-1, integer=True)
 

@@ -6,8 +6,9 @@ import sys
 import numpy as np
 import pytest
 
+from drumc.controller import Controller
 from drumc.render.resolution import bounce_heights, resolution_warning, unresolved
-from drumc.stream import Controller, Marker, MotorStream, Onset
+from drumc.stream import Marker, MotorStream, Onset
 
 FLOOR = -0.26
 CPR = 652.0  # counts/rad: one count is 1/652 ≈ 0.00153 rad

@@ -6,10 +6,10 @@ import math
 import pytest
 
 from drumc.errors import DrumcError, ErrorList, SourceError
+from drumc.frontend import rdp_strokes
 from drumc.lang.parser import parse_orchestra, parse_score
 from drumc.lang.resolve import load_orchestra, resolve_orchestra
 from drumc.lang.score import resolve_score
-from drumc.library import rdp_strokes
 from drumc.models import MODELS
 from drumc.physics.profiles import Constant, Curve, Pulse, Sum
 from drumc.physics.spec import BounceStroke, OscillatorStroke, Restore, SigmoidStroke

@@ -6,9 +6,10 @@ import numpy as np
 import pytest
 import yaml
 
+from drumc.controller import Controller
 from drumc.render import channels as chm
 from drumc.render import load_all, ros
-from drumc.stream import Controller, Marker, MotorStream, Onset
+from drumc.stream import Marker, MotorStream, Onset
 
 HAVE_ROSBAGS = importlib.util.find_spec("rosbags") is not None
 needs_rosbags = pytest.mark.skipif(

@@ -5,12 +5,13 @@ import pytest
 from synthetic import FLOOR, bounce, ramp
 
 from drumc.assemble import Assembly, Segment, assemble
+from drumc.controller import Controller
 from drumc.errors import ErrorList, SafetyError, Span
 from drumc.physics.spec import BounceStroke, SigmoidStroke, StrokeResult
 from drumc.program import PlacedNote, Program
 from drumc.realize import realize
 from drumc.safety import MAX_REPORTED, check, verify
-from drumc.stream import Controller, MotorStream
+from drumc.stream import MotorStream
 
 HIT = BounceStroke(theta0=0.3, length_samples=1000)
 DEFAULT = Controller()

@@ -47,13 +47,14 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from .controller import Controller
 from .errors import DrumcError, SourceError, Span, in_source_order, raise_collected
 from .limits import MAX_DURATION_S
 from .physics.restore import MIN_JERK_PEAK_ACCEL, MIN_JERK_PEAK_SPEED, smoothstep
 from .program import PlacedRest, Program
 from .realize import Phrase
 from .sources import gc_paused
-from .stream import Controller, Marker, MotorStream, Onset
+from .stream import Marker, MotorStream, Onset
 from .transforms import rebound_speeds, restitution
 
 PREP_PREFERRED_S = 0.25  # an unhurried preparation, when the gap allows it

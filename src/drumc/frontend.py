@@ -1,20 +1,31 @@
 """The language stages in one place: parse → resolve → place.
 
 ``load_program(path)`` is what the compiler calls; the stage functions are
-public so tests and tools can stop at any stage.
+public so tests and tools can stop at any stage.  The default stroke library
+of the RDP (thesis 5.2.1) is an orchestra too, the shipped
+``orchestra/rdp.orc``: the single hit, the preparation sigmoid, the
+only-gravity, low-to-high and high-to-low families at five dynamic levels
+each, plus the constant-grip (Fig. 25) and pulse (Fig. 28) strokes
+(``rdp_strokes``, ``stroke``).  A dynamic level is the stick's starting
+angle, dropped from rest; see docs/physics.md for the resulting impact speeds.
 """
 
 from __future__ import annotations
 
+import functools
 import os
+from collections.abc import Mapping
 from pathlib import Path
+from types import MappingProxyType
 
-from .errors import DrumcError, in_source_order, raise_collected
+from .errors import DrumcError, ParameterError, did_you_mean, in_source_order, raise_collected
 from .lang.parser import parse_orchestra, parse_score
 from .lang.resolve import Orchestra, load_orchestra, resolve_orchestra
 from .lang.score import ResolvedScore, resolve_score, resolve_score_collecting
+from .physics.spec import StrokeSpec
 from .place import place
 from .program import Program
+from .resources import data_dir
 from .sources import gc_paused, read_text
 
 __all__ = [
@@ -26,8 +37,10 @@ __all__ = [
     "parse_score",
     "place",
     "program_from_text",
+    "rdp_strokes",
     "resolve_orchestra",
     "resolve_score",
+    "stroke",
 ]
 
 
@@ -61,3 +74,19 @@ def program_from_text(
                 errors = in_source_order(errors + getattr(error, "errors", [error]), file)
         raise_collected(errors)
         return program
+
+
+@functools.lru_cache(maxsize=1)
+def rdp_strokes() -> Mapping[str, StrokeSpec]:
+    """The strokes of the default orchestra ``rdp``, by name, in file order (read once)."""
+    return MappingProxyType(load_orchestra(data_dir("orchestra") / "rdp.orc").strokes)
+
+
+def stroke(name: str) -> StrokeSpec:
+    """The library stroke called ``name``; an unknown name suggests the closest ones."""
+    strokes = rdp_strokes()
+    try:
+        return strokes[name]
+    except KeyError:
+        hint = did_you_mean(name, strokes, list_all=True)
+        raise ParameterError(f"unknown stroke {name!r}", hint=hint) from None

@@ -9,9 +9,9 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass, field
 
+from .controller import Controller
 from .errors import Span
 from .physics.spec import StrokeSpec
-from .stream import Controller
 
 
 @dataclass(frozen=True, slots=True)

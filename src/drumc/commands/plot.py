@@ -10,7 +10,7 @@ from __future__ import annotations
 import os
 from pathlib import Path
 
-from .. import library
+from .. import frontend, library
 from ..compiler import compile_file_full
 from ..errors import ParameterError
 from ..render import plot
@@ -28,7 +28,7 @@ def register(subparsers) -> None:
     parser.add_argument(
         "target",
         metavar="TARGET",
-        help=f"a score file, or a library stroke: {', '.join(library.rdp_strokes())}",
+        help=f"a score file, or a library stroke: {', '.join(frontend.rdp_strokes())}",
     )
     parser.add_argument(
         "-o",
@@ -103,7 +103,7 @@ def run(args) -> int:
     else:
         if args.notes or args.start is not None or args.end is not None:
             raise ParameterError("--notes, --start and --end apply to scores, not to a stroke")
-        result = library.simulate(library.stroke(args.target))
+        result = library.simulate(frontend.stroke(args.target))
         written = plot.plot_stroke(result, output, title=args.title or args.target)
     print(f"wrote {written}")
     return 0

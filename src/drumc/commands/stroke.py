@@ -17,7 +17,7 @@ from pathlib import Path
 
 import numpy as np
 
-from .. import library
+from .. import frontend, library
 from ..errors import ParameterError, SourceError
 from ..lang.fields import Context
 from ..lang.parser import parse_value
@@ -54,7 +54,7 @@ def register(subparsers) -> None:
         "name",
         nargs="?",
         metavar="NAME",
-        help=f"library stroke: {', '.join(library.rdp_strokes())}",
+        help=f"library stroke: {', '.join(frontend.rdp_strokes())}",
     )
     p.add_argument("-o", "--output", metavar="DIR", required=True, type=Path, help="output folder")
     p.add_argument("--model", choices=MODELS, help="stroke model (default: bounce, or NAME's)")
@@ -167,7 +167,7 @@ def _with_parts(base, model: Model, field: str, parts: dict, changes: dict, give
 def _base(args):
     if args.name is None:
         return MODELS[args.model or DEFAULT_MODEL].spec()
-    base = library.stroke(args.name)
+    base = frontend.stroke(args.name)
     if args.model and MODELS[args.model].spec is not type(base):
         raise ParameterError(
             f"stroke {args.name!r} uses the {model_of(base).name} model, not {args.model}"

@@ -8,7 +8,9 @@ overrides in scores.
 
 from __future__ import annotations
 
+import contextlib
 import math
+from collections.abc import Iterator
 from dataclasses import dataclass, field
 
 from ..errors import DrumcError, ParameterError, SourceError, Span, did_you_mean
@@ -34,6 +36,33 @@ def at(node, error: DrumcError) -> SourceError:
     if error.span is not None:
         return error
     return SourceError(error.message, span_of(node), error.hint)
+
+
+class Abandoned(Exception):
+    """Ends a statement whose errors are already collected: nothing more to report."""
+
+
+class Collector(list[DrumcError]):
+    """Every semantic error of a resolve, in the order found, raised together at the end
+    (:func:`~drumc.errors.raise_collected`).
+
+    ``fail(message, node)`` collects an error and goes on; a statement that
+    cannot go on raises its error instead, or ``Abandoned`` when its error is
+    already collected; :meth:`statement` collects the one and quietly ends the
+    other.
+    """
+
+    def fail(self, message: str, node: object, hint: str | None = None) -> None:
+        self.append(fail(message, node, hint))
+
+    @contextlib.contextmanager
+    def statement(self) -> Iterator[None]:
+        try:
+            yield
+        except DrumcError as error:
+            self.append(error)
+        except Abandoned:
+            pass
 
 
 @dataclass

@@ -1,7 +1,11 @@
 """Orchestra resolution: includes, names, inheritance, families, units → specs.
 
-All semantic errors of the orchestra (and of the files it includes) are
-collected and raised together with :func:`~drumc.errors.raise_collected`.
+This module resolves orchestra files only (``.orc``: sticks, drums,
+controllers, strokes and families); scores are resolved by
+:mod:`drumc.lang.score`, which loads their orchestra through
+:func:`load_orchestra`.  All semantic errors of the orchestra (and of the
+files it includes) go into one :class:`~drumc.lang.fields.Collector` and are
+raised together with :func:`~drumc.errors.raise_collected`.
 """
 
 from __future__ import annotations
@@ -13,12 +17,12 @@ from pathlib import Path
 
 import numpy as np
 
+from ..controller import Controller
 from ..errors import DrumcError, ParameterError, did_you_mean, raise_collected
 from ..models import DEFAULT_MODEL, MODELS, model_of
 from ..physics.stick import DRUM_PRESETS, STICK_PRESETS, Drum, Stick
 from ..resources import data_dir
 from ..sources import read_text
-from ..stream import Controller
 from . import ast
 from . import fields as f
 from . import strokes as s
@@ -93,7 +97,7 @@ def resolve_orchestra(tree: ast.OrchestraFile) -> Orchestra:
 
 class _Resolver:
     def __init__(self):
-        self.errors: list[DrumcError] = []
+        self.errors = f.Collector()
         self.ctx = f.Context(dict(STICK_PRESETS), dict(DRUM_PRESETS))
         self.strokes: dict = {}
         self.controllers: dict = {}
@@ -106,12 +110,8 @@ class _Resolver:
         self.files.append(tree.file)
         for statement in tree.statements:
             self.where = (stack + (key,), tree.file)  # the include chain and file of `statement`
-            try:
+            with self.errors.statement():
                 self.statement(statement)
-            except DrumcError as error:
-                self.errors.append(error)
-            except _Failed:
-                pass
 
     def statement(self, st) -> None:
         """Resolve one statement through ``HANDLERS`` (declarations: ``DECLARATIONS``)."""
@@ -175,35 +175,31 @@ class _Resolver:
     def _geometry(self, st, table, cls, keys, kind):
         try:
             return self._geometry_of(st, table, cls, keys, kind)
-        except (DrumcError, _Failed):
+        except (DrumcError, f.Abandoned):
             self.ctx.broken.add((kind, st.name))  # its users get no "unknown" error
             raise
 
     def _geometry_of(self, st, table, cls, keys, kind):
         self._declare(kind, st.name, st)
         args = _argmap(st.args, self.errors)
+        base, base_failed = None, False
         try:
             base = self._base(args, table, kind)
         except DrumcError as error:  # report it with the fields' own errors
             self.errors.append(error)
-            base = _FAILED
+            base_failed = True
         values = {}
         for key, arg in args.items():
             if key not in keys:
-                self.errors.append(
-                    f.fail(
-                        f"a {kind} has no field {key!r}",
-                        arg,
-                        did_you_mean(key, list(keys) + ["from"]),
-                    )
-                )
+                hint = did_you_mean(key, list(keys) + ["from"])
+                self.errors.fail(f"a {kind} has no field {key!r}", arg, hint)
                 continue
             try:
                 values[key] = f.quantity(arg.value, keys[key], key, self.ctx)
             except DrumcError as error:
                 self.errors.append(f.at(arg, error))
-        if base is _FAILED:
-            raise _Failed
+        if base_failed:
+            raise f.Abandoned
         try:
             if base is not None:
                 return dataclasses.replace(base, **values)
@@ -224,7 +220,7 @@ class _Resolver:
         if name in table:
             return table[name]
         if (kind, name) in self.declared:
-            raise _Failed  # the parent's own errors are already reported
+            raise f.Abandoned  # the parent's own errors are already reported
         known = set(table) | {n for k, n in self.declared if k == kind}
         raise f.fail(f"unknown {kind} {name!r}", parent.value, did_you_mean(name, known))
 
@@ -268,14 +264,14 @@ class _Resolver:
             model = wanted
         self.ctx.rate = parent.rate if parent is not None else 1000
         base = s.values_of(parent) if parent is not None else {}
-        errors: list = []
+        errors = f.Collector()  # this stroke's: it is built only without any
         values = {**base, **s.convert_fields(model, args, self.ctx, errors)}
         defaults = MODELS[model].spec()
         for attr, (k, arg) in (scales or {}).items():
             try:
                 values[attr] = s.scale_profile(values.get(attr, getattr(defaults, attr)), k, arg)
             except (ParameterError, AttributeError) as error:
-                errors.append(f.fail(f"cannot scale {attr!r}: {error}", arg))
+                errors.fail(f"cannot scale {attr!r}: {error}", arg)
         self.errors.extend(errors)
         if not errors:
             self.strokes[name] = s.build(model, values, node)
@@ -308,7 +304,7 @@ class _Resolver:
                 self.stroke(f"{st.name}_{level}", level_args, st, scales)
             except DrumcError as error:
                 self.errors.append(error)
-            except _Failed:
+            except f.Abandoned:
                 return
 
 
@@ -334,13 +330,6 @@ def _unique(errors: list[DrumcError]) -> list[DrumcError]:
             seen.add(key)
             out.append(error)
     return out
-
-
-class _Failed(Exception):
-    """A declaration builds on one that failed: nothing new to report."""
-
-
-_FAILED = object()  # the base of a declaration whose from= could not be found
 
 
 _POSITIVE = ("max_speed", "max_accel", "counts_per_rad")
@@ -394,11 +383,11 @@ def _plant_file(arg: ast.Arg) -> str:
     raise f.fail(f"cannot find the plant file {name!r}", arg)
 
 
-def _argmap(args, errors) -> dict:
+def _argmap(args, errors: f.Collector) -> dict:
     out: dict = {}
     for arg in args:
         if arg.key in out:
-            errors.append(f.fail(f"{arg.key!r} is given twice", arg))
+            errors.fail(f"{arg.key!r} is given twice", arg)
         out[arg.key] = arg
     return out
 

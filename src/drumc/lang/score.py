@@ -11,6 +11,7 @@ import re
 from dataclasses import dataclass, field, replace
 from pathlib import Path
 
+from ..controller import Controller
 from ..errors import (
     DrumcError,
     ParameterError,
@@ -20,7 +21,6 @@ from ..errors import (
     raise_collected,
 )
 from ..limits import MAX_NOTES, MAX_ORIGIN_S, MAX_REPEAT
-from ..stream import Controller
 from ..timing import MeterChange, TempoMap, TempoPoint, check_meter
 from . import ast
 from . import fields as f

@@ -7,7 +7,7 @@ import warnings
 
 import numpy as np
 
-from .. import library
+from .. import frontend, library
 from ..compiler import compile_file
 from ..errors import DrumcError
 from ..render.audio import render_onsets
@@ -65,7 +65,7 @@ def impacts(source: Source) -> tuple[np.ndarray, np.ndarray]:
 
 
 def _stroke_impacts(name: str):
-    result = library.simulate(library.stroke(name))
+    result = library.simulate(frontend.stroke(name))
     return np.asarray(result.impact_times, float), np.asarray(result.impact_speeds, float)
 
 

@@ -25,8 +25,9 @@ from pathlib import Path
 import numpy as np
 
 from .. import __version__
+from ..controller import Controller
 from ..outputs import atomic_path, open_binary
-from ..stream import ANGLE_DECIMALS, Controller, MotorStream, round_inside
+from ..stream import ANGLE_DECIMALS, MotorStream, round_inside
 from . import register
 from .channels import Channels, channels, finite_angles
 from .text import rows
