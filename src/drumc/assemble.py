@@ -44,6 +44,7 @@ from __future__ import annotations
 import functools
 import math
 from dataclasses import dataclass
+from typing import Literal
 
 import numpy as np
 
@@ -51,11 +52,15 @@ from .controller import Controller
 from .errors import DrumcError, SourceError, Span, in_source_order, raise_collected
 from .limits import MAX_DURATION_S
 from .physics.restore import MIN_JERK_PEAK_ACCEL, MIN_JERK_PEAK_SPEED, smoothstep
+from .physics.spec import StrokeResult
 from .program import PlacedRest, Program
 from .realize import Phrase
 from .sources import gc_paused
 from .stream import Marker, MotorStream, Onset
 from .transforms import rebound_speeds, restitution
+
+# What owns a segment's samples: a note, a composed rest, a preparation, or a wait between.
+SegmentKind = Literal["note", "rest", "prep", "hold"]
 
 PREP_PREFERRED_S = 0.25  # an unhurried preparation, when the gap allows it
 SAME_ANGLE = 1e-6  # rad: closer angles need no preparation (an encoder count is ~1.5e-3)
@@ -69,7 +74,7 @@ class Segment:
 
     start: int
     stop: int
-    kind: str  # "note" | "rest" | "prep" | "hold"
+    kind: SegmentKind
     label: str
     span: Span | None
     note: int | None = None
@@ -270,7 +275,7 @@ class _Builder:
         self.markers: list[Marker] = []
         self.errors = errors
         # Keyed by id(); the result is stored alongside so the id stays valid.
-        self.impact_lists: dict[int, tuple[object, list[tuple[float, float, float]]]] = {}
+        self.impact_lists: dict[int, tuple[StrokeResult, list[tuple[float, float, float]]]] = {}
         self.pos = 0
         self.angle = program.rest_angle
         self.free_from = 0  # earliest sample a preparation may start
@@ -384,6 +389,7 @@ class _Builder:
         self.owner = (item.label, item.span)
 
     def _emit_note(self, item: _Item) -> None:
+        assert item.phrase is not None  # an item is a rest or a note, and _place saw no rest
         note = item.phrase.note
         result = item.phrase.result
         length = item.stop - item.start
@@ -413,7 +419,15 @@ class _Builder:
     def _note_index(item: _Item) -> int | None:
         return item.phrase.note.index if item.phrase is not None else None
 
-    def _append(self, samples, kind, label, span, note=None, grip=None) -> None:
+    def _append(
+        self,
+        samples: np.ndarray,
+        kind: SegmentKind,
+        label: str,
+        span: Span | None,
+        note: int | None = None,
+        grip: np.ndarray | None = None,
+    ) -> None:
         stop = self.pos + len(samples)
         self.pieces.append(samples)
         self.grip_pieces.append(grip)

@@ -8,9 +8,10 @@ lark's ``UnexpectedInput.get_context`` builds its excerpt on demand.
 from __future__ import annotations
 
 import difflib
-from collections.abc import Iterable
+from collections.abc import Iterable, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
+from typing import TypeVar
 
 
 @dataclass(frozen=True, slots=True)
@@ -53,15 +54,16 @@ class DrumcError(Exception):
         self.hint = hint
 
     def format(self) -> str:
-        head = f"{self.span}: error: {self.message}" if self.span else f"error: {self.message}"
+        span = self.span
+        head = f"{span}: error: {self.message}" if span else f"error: {self.message}"
         parts = [head]
-        line = self.span.source_line() if self.span else None
-        if line is not None:
+        line = span.source_line() if span else None
+        if span is not None and line is not None:
             width = 1
-            if self.span.end_line == self.span.line and self.span.end_column:
-                width = max(1, self.span.end_column - self.span.column)
+            if span.end_line == span.line and span.end_column:
+                width = max(1, span.end_column - span.column)
             parts.append(f"    {line}")
-            parts.append("    " + " " * (self.span.column - 1) + "^" * width)
+            parts.append("    " + " " * (span.column - 1) + "^" * width)
         if self.hint:
             parts.append(f"  hint: {self.hint}")
         return "\n".join(parts)
@@ -97,6 +99,9 @@ class ErrorList(DrumcError):
         return f"{body}\n{n} error{'s' if n != 1 else ''}"
 
 
+E = TypeVar("E", bound=DrumcError)
+
+
 def did_you_mean(name: str, known: Iterable[str], list_all: bool = False) -> str | None:
     """A hint naming the known names closest to ``name``.
 
@@ -109,7 +114,7 @@ def did_you_mean(name: str, known: Iterable[str], list_all: bool = False) -> str
     return f"known: {', '.join(known)}" if list_all and known else None
 
 
-def in_source_order(errors: list[DrumcError], file: str | None = None) -> list[DrumcError]:
+def in_source_order(errors: Iterable[E], file: str | None = None) -> list[E]:
     """Errors by position: those without a span first, then ``file``'s own lines,
     then other files' (includes) by file, line and column."""
 
@@ -122,9 +127,12 @@ def in_source_order(errors: list[DrumcError], file: str | None = None) -> list[D
     return sorted(errors, key=position)
 
 
-def raise_collected(errors: list[DrumcError]) -> None:
+def collected(errors: Sequence[DrumcError]) -> DrumcError:
+    """The single error, or an ErrorList of all of them (at least one)."""
+    return errors[0] if len(errors) == 1 else ErrorList(list(errors))
+
+
+def raise_collected(errors: Sequence[DrumcError]) -> None:
     """Raise nothing, the single error, or an ErrorList of all of them."""
-    if len(errors) == 1:
-        raise errors[0]
     if errors:
-        raise ErrorList(errors)
+        raise collected(errors)

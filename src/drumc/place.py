@@ -18,10 +18,18 @@ body ``count`` times, each pass starting where the last one ended (or every
 from __future__ import annotations
 
 import math
+from collections.abc import Callable, Iterable
 from dataclasses import dataclass
 
-from .errors import DrumcError, ParameterError, SourceError, in_source_order, raise_collected
-from .lang.score import ResolvedScore, RNote, RPlay, RRepeat, RRest, When
+from .errors import (
+    DrumcError,
+    ParameterError,
+    SourceError,
+    Span,
+    in_source_order,
+    raise_collected,
+)
+from .lang.score import Event, ResolvedScore, RNote, RPlay, RRepeat, RRest, When
 from .limits import MAX_DURATION_S, MAX_STRETCH, MIN_STRETCH, check_stretch
 from .models import drumhead
 from .program import PlacedNote, PlacedRest, Program
@@ -55,12 +63,13 @@ def place(score: ResolvedScore) -> Program:
     placer = _Placer(score)
     items = placer.block(score.events, _Cursor(0.0, 0.0))
     raise_collected(in_source_order(placer.errors))
-    notes, rests = [], []
+    notes: list[PlacedNote] = []
+    rests: list[PlacedRest] = []
     for item in sorted(items, key=lambda it: it.start):
         if isinstance(item.event, RNote):
-            notes.append(placer.note(item, len(notes)))
+            notes.append(placer.note(item, item.event, len(notes)))
         else:
-            rests.append(placer.rest(item))
+            rests.append(placer.rest(item, item.event))
     return Program(
         score.name,
         score.source,
@@ -86,7 +95,7 @@ class _Placer:
         self.errors: list[DrumcError] = []
         self._reported: set[tuple | None] = set()
 
-    def fail(self, message: str, span) -> None:
+    def fail(self, message: str, span: Span | None) -> None:
         """Record an error once per source position (motifs and repeats revisit lines)."""
         key = None if span is None else (span.file, span.line, span.column)
         if key is None or key not in self._reported:
@@ -113,7 +122,7 @@ class _Placer:
         unit, value = duration
         return self._after(start, unit, value) - start if unit == "b" else value
 
-    def stretch_ok(self, stretch: float, span) -> bool:
+    def stretch_ok(self, stretch: float, span: Span | None) -> bool:
         """Whether the stretch a ``dur=`` asks for is allowed; if not, the error is recorded."""
         try:
             check_stretch(stretch, "stretch")
@@ -124,7 +133,7 @@ class _Placer:
         return True
 
     # ------------------------------------------------------------ layout
-    def block(self, events, cur: _Cursor) -> list[_Item]:
+    def block(self, events: Iterable[Event], cur: _Cursor) -> list[_Item]:
         items: list[_Item] = []
         for ev in events:
             start = self.start(ev.when, cur)
@@ -141,7 +150,7 @@ class _Placer:
             cur.prev_end = max([start] + [it.start + it.duration for it in new])
         return items
 
-    def event(self, ev, start: float) -> list[_Item]:
+    def event(self, ev: Event, start: float) -> list[_Item]:
         """The items ``ev`` lays out from ``start``, through ``LAYOUTS``."""
         layout = LAYOUTS.get(type(ev))
         if layout is None:
@@ -160,7 +169,7 @@ class _Placer:
     def rest_items(self, ev: RRest, start: float) -> list[_Item]:
         return [_Item(start, self.length(start, ev.duration), ev)]
 
-    def _sub(self, body, start: float) -> list[_Item]:
+    def _sub(self, body: Iterable[Event], start: float) -> list[_Item]:
         return self.block(body, _Cursor(start, float(self.tm.beats(start))))
 
     def play(self, ev: RPlay, start: float) -> list[_Item]:
@@ -206,8 +215,7 @@ class _Placer:
         return items
 
     # ------------------------------------------------------------ output
-    def note(self, item: _Item, index: int) -> PlacedNote:
-        ev = item.event
+    def note(self, item: _Item, ev: RNote, index: int) -> PlacedNote:
         return PlacedNote(
             index=index,
             start=item.start,
@@ -221,15 +229,15 @@ class _Placer:
             anchor=ev.anchor,
         )
 
-    def rest(self, item: _Item) -> PlacedRest:
-        ev = item.event
+    def rest(self, item: _Item, ev: RRest) -> PlacedRest:
         angle = self.score.home if ev.angle is None else ev.angle
         beats = float(self.tm.beats(item.start))
         return PlacedRest(item.start, item.duration, angle, beats, ev.span)
 
 
-# Resolved event → how it is laid out: layout(placer, event, start) -> items.
-LAYOUTS = {
+# Resolved event → how it is laid out: layout(placer, event, start) -> items,
+# each layout taking its own event type.
+LAYOUTS: dict[type, Callable[..., list[_Item]]] = {
     RNote: _Placer.note_items,
     RRest: _Placer.rest_items,
     RPlay: _Placer.play,

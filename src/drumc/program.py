@@ -8,10 +8,15 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass, field
+from typing import Literal
 
 from .controller import Controller
 from .errors import Span
 from .physics.spec import StrokeSpec
+from .timing import TempoMap
+
+# What a note's position is: where its stroke begins, or where its first impact lands.
+Anchor = Literal["start", "impact"]
 
 
 @dataclass(frozen=True, slots=True)
@@ -34,7 +39,7 @@ class PlacedNote:
     reverse: bool = False
     beats: float | None = None
     span: Span | None = field(default=None, compare=False)
-    anchor: str = "start"
+    anchor: Anchor = "start"
 
     @property
     def duration(self) -> float:
@@ -59,7 +64,7 @@ class Program:
     notes: tuple[PlacedNote, ...]
     rests: tuple[PlacedRest, ...]
     controller: Controller
-    tempo_map: object  # drumc.timing.TempoMap
+    tempo_map: TempoMap | None  # None: free time only (a program built by hand)
     rest_angle: float = 0.0  # where the stick waits before the first note and between notes
     # The drumhead angle of the orchestra's drum (rad): the floor of the whole
     # stream, whatever strokes the score plays (−inf: the orchestra has no head).

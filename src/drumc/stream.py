@@ -4,11 +4,15 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass, field
+from typing import Literal
 
 import numpy as np
 
 from .controller import Controller
 from .errors import Span
+from .timing import TempoMap
+
+MarkerKind = Literal["note", "rest", "prep"]
 
 ANGLE_DECIMALS = 9  # rad, in every text output: far below an encoder count and the solver's error
 
@@ -37,7 +41,7 @@ class Marker:
 
     time: float
     label: str
-    kind: str  # "note" | "rest" | "prep"
+    kind: MarkerKind
     note: int | None = None
     span: Span | None = field(default=None, compare=False)
 
@@ -56,7 +60,7 @@ class MotorStream:
     onsets: tuple[Onset, ...]
     markers: tuple[Marker, ...]
     controller: Controller
-    tempo_map: object | None = None  # drumc.timing.TempoMap
+    tempo_map: TempoMap | None = None
     source: str | None = None
     grip: np.ndarray | None = None
     head: float = -math.inf

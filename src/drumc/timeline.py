@@ -7,7 +7,11 @@ so a composer can check the arithmetic of a score without listening to it.
 
 from __future__ import annotations
 
+from collections.abc import Iterable
+from typing import TypeGuard
+
 from .program import PlacedNote, PlacedRest, Program
+from .stream import Onset
 
 HEADER = (
     f"{'#':>5}  {'line':>5}  {'event':<16} {'bar:beat':>10} {'beats':>9} "
@@ -15,17 +19,16 @@ HEADER = (
 )
 
 
-def _metric(beats: float | None) -> bool:
+def _metric(beats: float | None) -> TypeGuard[float]:
     # Events before bar 1 (an ``origin`` passage) are in free time: no bar to show.
     return beats is not None and beats >= 0
 
 
 def bar_beat(program: Program, beats: float | None) -> str:
     """``bar:beat`` of a metric position, or ``free`` before bar 1."""
-    convert = getattr(program.tempo_map, "beats_to_bar_beat", None)
-    if not _metric(beats) or convert is None:
+    if not _metric(beats) or program.tempo_map is None:
         return "free"
-    bar, beat = convert(beats)
+    bar, beat = program.tempo_map.beats_to_bar_beat(beats)
     return f"{bar}:{beat:g}"
 
 
@@ -58,7 +61,7 @@ def _row(program: Program, event: PlacedNote | PlacedRest, first_hits: dict[int,
     ).rstrip()
 
 
-def format_timeline(program: Program, onsets=()) -> str:
+def format_timeline(program: Program, onsets: Iterable[Onset] = ()) -> str:
     """One line per note and rest, in time order, under a header.
 
     A note's position is where its stroke begins (or, for ``anchor=impact``,
@@ -69,7 +72,7 @@ def format_timeline(program: Program, onsets=()) -> str:
     first_hits: dict[int, float] = {}
     for onset in onsets:
         first_hits.setdefault(onset.note, onset.time)
-    events = sorted(
+    events: list[PlacedNote | PlacedRest] = sorted(
         [*program.notes, *program.rests],
         key=lambda e: (e.start, isinstance(e, PlacedRest)),
     )

@@ -7,6 +7,7 @@ parsed tree compares equal to one written by hand in a test.
 from __future__ import annotations
 
 from dataclasses import dataclass, field
+from typing import Literal
 
 from ..errors import Span
 
@@ -133,6 +134,9 @@ class OrchestraFile:
 
 
 # ---------------------------------------------------------------- score
+PositionKind = Literal["abs", "barbeat", "after_end", "after_start"]
+
+
 @dataclass(frozen=True, slots=True)
 class Position:
     """Where an event starts.
@@ -142,7 +146,7 @@ class Position:
     "after_start" (``^+offset``).
     """
 
-    kind: str
+    kind: PositionKind
     offset: Quantity | None = None
     bar: int = 0
     beat: float = 0.0

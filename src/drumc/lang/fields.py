@@ -12,6 +12,7 @@ import contextlib
 import math
 from collections.abc import Iterator
 from dataclasses import dataclass, field
+from typing import Any
 
 from ..errors import DrumcError, ParameterError, SourceError, Span, did_you_mean
 from ..limits import MAX_LENGTH_SAMPLES, MAX_RATE
@@ -31,7 +32,7 @@ def fail(message: str, node, hint: str | None = None) -> SourceError:
     return SourceError(message, span_of(node), hint)
 
 
-def at(node, error: DrumcError) -> SourceError:
+def at(node, error: DrumcError) -> DrumcError:
     """Re-raise a ParameterError (or a span-less error) at ``node``."""
     if error.span is not None:
         return error
@@ -52,7 +53,7 @@ class Collector(list[DrumcError]):
     other.
     """
 
-    def fail(self, message: str, node: object, hint: str | None = None) -> None:
+    def fail(self, message: str, node, hint: str | None = None) -> None:
         self.append(fail(message, node, hint))
 
     @contextlib.contextmanager
@@ -185,7 +186,8 @@ def _curve(call: ast.Call, kind: str, ctx: Context, bounded) -> Curve:
         items = list(arg.value.items) if isinstance(arg.value, ast.Seq) else []
         shape = "linear"
         if items and isinstance(items[0], ast.Name):
-            shape = items.pop(0).name
+            shape = items[0].name
+            items = items[1:]
         if arg.key is not None or len(items) != 2 or isinstance(items[1], ast.Name):
             raise fail("a curve point is [linear|step|exp] TIME VALUE, e.g. `exp 1.6s 180`", arg)
         value = bounded(convert(items[1], kind), items[1])
@@ -228,7 +230,7 @@ def _pulse(call: ast.Call, kind: str, ctx: Context, bounded) -> Pulse:
         raise at(call, error) from None
 
 
-_RESTORE_KEYS = {"target": "angle", "duration": "time", "at": "time", "after": None}
+_RESTORE_KEYS = {"target": "angle", "duration": "time", "at": "time"}  # and after= (impacts)
 
 
 def restore(value, what, ctx) -> Restore | None:
@@ -236,15 +238,15 @@ def restore(value, what, ctx) -> Restore | None:
         return None
     if not (isinstance(value, ast.Call) and value.name == "restore"):
         raise fail(f"{what} must be restore(target= duration= [at=|after=]) or none", value)
-    values = {}
+    values: dict[str, Any] = {}  # Restore fields by name
     for arg in value.args:
-        if arg.key not in _RESTORE_KEYS:
-            hint = did_you_mean(str(arg.key), _RESTORE_KEYS)
-            raise fail("restore(...) takes target= duration= at= after=", arg, hint)
         if arg.key == "after":
             values["after_impacts"] = whole(arg.value, "restore after (impacts)", ctx)
-        else:
+        elif arg.key in _RESTORE_KEYS:
             values[arg.key] = quantity(arg.value, _RESTORE_KEYS[arg.key], f"restore {arg.key}", ctx)
+        else:
+            hint = did_you_mean(str(arg.key), [*_RESTORE_KEYS, "after"])
+            raise fail("restore(...) takes target= duration= at= after=", arg, hint)
     if "at" in values and "after_impacts" in values:
         raise fail("restore(...) takes at= or after=, not both", value)
     if values.get("duration", 1.0) <= 0:
@@ -257,8 +259,8 @@ def hits(value, what, ctx) -> tuple[tuple[float, float], ...]:
         raise fail(f"{what} must be a list [TIME AMPLITUDE, ...]", value)
     out = []
     for item in value.items:
-        parts = item.items
-        if len(parts) != 2 or not all(isinstance(p, ast.Quantity) for p in parts):
+        time, amplitude = item.items if len(item.items) == 2 else (None, None)
+        if not (isinstance(time, ast.Quantity) and isinstance(amplitude, ast.Quantity)):
             raise fail("a hit is TIME AMPLITUDE, e.g. `0.2s 0.5rad`", item)
-        out.append((convert(parts[0], "time", ctx.rate), convert(parts[1], "angle")))
+        out.append((convert(time, "time", ctx.rate), convert(amplitude, "angle")))
     return tuple(out)

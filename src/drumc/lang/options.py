@@ -8,12 +8,15 @@ from __future__ import annotations
 
 from ..errors import ParameterError, did_you_mean
 from ..limits import MAX_BPM, MAX_DURATION_S, check_stretch
+from ..program import Anchor
 from . import ast
 from . import fields as f
-from .units import convert, time_or_beats
+from .units import Duration, convert, time_or_beats
 
 NOTE_KEYS = ("stretch", "dur", "range", "reverse", "anchor")
-ANCHORS = ("start", "impact")  # a note's position is where its stroke begins / first hits
+ANCHORS: tuple[Anchor, ...] = ("start", "impact")  # where a note's stroke begins / first hits
+# What a note may carry from (``.``): the previous note's stroke and arguments.
+Carried = tuple[str, dict[str | None, ast.Arg]] | None
 _YES = {"yes": True, "true": True, "on": True, "no": False, "false": False, "off": False}
 
 
@@ -23,7 +26,7 @@ def bpm(q: ast.Quantity) -> float:
     return q.value
 
 
-def duration(q, rate: float, what: str) -> tuple[str, float]:
+def duration(q: ast.Value | None, rate: float, what: str) -> Duration:
     if not isinstance(q, ast.Quantity):
         raise f.fail(f"{what} must be a time (s, ms, smp) or beats (b)", q)
     unit, value = time_or_beats(q, rate)
@@ -43,7 +46,7 @@ def _stretch(arg: ast.Arg, rate: float) -> float:
         raise f.at(arg, error) from None
 
 
-def _dur(arg: ast.Arg, rate: float) -> tuple[str, float]:
+def _dur(arg: ast.Arg, rate: float) -> Duration:
     return duration(arg.value, rate, "dur")
 
 
@@ -73,16 +76,17 @@ def _reverse(arg: ast.Arg, rate: float) -> bool:
     raise f.fail("reverse is a flag: reverse, reverse=yes or reverse=no", arg)
 
 
-def anchor_mode(value, what: str) -> str:
+def anchor_mode(value: ast.Value, what: str) -> Anchor:
     """``start`` or ``impact``; anything else is an error with a did-you-mean."""
     name = value.name if isinstance(value, ast.Name) else None
-    if name not in ANCHORS:
-        hint = did_you_mean(name, ANCHORS) if name else None
-        raise f.fail(f"{what} must be start or impact", value, hint)
-    return name
+    for anchor in ANCHORS:
+        if name == anchor:
+            return anchor
+    hint = did_you_mean(name, ANCHORS) if name else None
+    raise f.fail(f"{what} must be start or impact", value, hint)
 
 
-def _anchor(arg: ast.Arg, rate: float) -> str:
+def _anchor(arg: ast.Arg, rate: float) -> Anchor:
     if arg.value is None:
         raise f.fail("anchor takes a value: anchor=impact or anchor=start", arg)
     return anchor_mode(arg.value, "anchor")
@@ -97,21 +101,22 @@ OPTIONS = {
 }
 
 
-def carry(st: ast.Note, prev) -> dict:
-    """The note's arguments after carry: ``.`` as stroke takes every field of the
-    previous note; ``key=.`` takes that one field."""
+def carry(st: ast.Note, prev: Carried) -> tuple[str, dict[str | None, ast.Arg]]:
+    """The note's stroke and arguments after carry: ``.`` as stroke takes the
+    stroke and every field of the previous note; ``key=.`` takes that one field."""
     if (st.stroke is None or any(isinstance(a.value, ast.Carry) for a in st.args)) and not prev:
         raise f.fail("nothing to carry: there is no previous note in this block", st)
-    args = dict(prev[1]) if st.stroke is None else {}
-    given: set[str] = set()
+    prev_stroke, prev_args = prev or ("", {})
+    args = dict(prev_args) if st.stroke is None else {}
+    given: set[str | None] = set()
     for arg in st.args:
         if arg.key in given:
             raise f.fail(f"{arg.key!r} is given twice", arg)
         given.add(arg.key)
         if isinstance(arg.value, ast.Carry):
-            if arg.key not in prev[1]:
+            if arg.key not in prev_args:
                 raise f.fail(f"nothing to carry: the previous note has no {arg.key}=", arg)
-            args[arg.key] = prev[1][arg.key]
+            args[arg.key] = prev_args[arg.key]
         else:
             args[arg.key] = arg
-    return args
+    return (prev_stroke if st.stroke is None else st.stroke), args

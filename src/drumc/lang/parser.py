@@ -104,10 +104,11 @@ def _syntax_error(error: UnexpectedInput, file: str, text: str) -> SourceError:
     expected = sorted({_TERMINAL_NAMES.get(t, repr(t.lower())) for t in _expected(error)})
     wanted = f"; expected {_join(expected)}" if expected else ""
     if isinstance(error, UnexpectedCharacters):
-        if text.startswith("/*", error.pos_in_stream):
+        pos = error.pos_in_stream or 0  # typed Optional; always set for UnexpectedCharacters
+        if text.startswith("/*", pos):
             span = Span(file, line, column, line, column + 2, text=text)
             return SourceError("this /* comment is never closed: */ is missing", span)
-        char = text[error.pos_in_stream] if error.pos_in_stream < len(text) else "end of file"
+        char = text[pos] if pos < len(text) else "end of file"
         return SourceError(f"unexpected character {char!r}{wanted}", span)
     if isinstance(error, UnexpectedToken):
         token = error.token
@@ -222,13 +223,14 @@ class _ToAst:
 
     def _walk(self, tree: Tree):
         """(converted tree, first token, last token) — the tokens bound its span."""
-        children, first, last = [], None, None
+        children: list[object] = []  # converted subtrees, value tokens, None for an absent [x]
+        first, last = None, None
         append = children.append
         for child in tree.children:
             if child is None:  # an absent [optional]
                 append(None)
                 continue
-            if type(child) is Tree:
+            if isinstance(child, Tree):
                 value, head, tail = self._walk(child)
                 append(value)
                 if head is None:
@@ -257,9 +259,9 @@ class _ToAst:
         return Span(self.file, meta.line, meta.column, meta.end_line, meta.end_column, self.text)
 
     def _token_span(self, token: Token) -> Span:
-        return Span(
-            self.file, token.line, token.column, token.end_line, token.end_column, self.text
-        )
+        # lark types a token's position Optional; the parser always sets it.
+        line, column = token.line or 1, token.column or 1
+        return Span(self.file, line, column, token.end_line, token.end_column, self.text)
 
     # -- files and blocks
     def orchestra(self, meta, *statements):
@@ -332,7 +334,9 @@ class _ToAst:
     # -- positions
     def pos_barbeat(self, meta, token):
         span = self._token_span(token)
-        bar, beat, sign, num, den = _BARBEAT.fullmatch(token.value).groups()
+        match = _BARBEAT.fullmatch(token.value)
+        assert match is not None  # the grammar's BARBEAT terminal has this form
+        bar, beat, sign, num, den = match.groups()
         value = float(beat)
         if num is not None:
             if int(den) == 0:

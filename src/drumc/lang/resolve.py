@@ -12,6 +12,7 @@ from __future__ import annotations
 
 import dataclasses
 import math
+from collections.abc import Callable
 from dataclasses import dataclass, field
 from pathlib import Path
 
@@ -288,7 +289,7 @@ class _Resolver:
         levels = _levels(st)
         args = _argmap(st.args, self.errors)
         per_level = {
-            k: _spread(a, len(levels))
+            k: _spread(a, a.value, len(levels))
             for k, a in args.items()
             if isinstance(a.value, (ast.Range, ast.ListValue))
         }
@@ -308,12 +309,13 @@ class _Resolver:
                 return
 
 
-HANDLERS = {
+# Each handler takes its own statement type.
+HANDLERS: dict[type, Callable[..., None]] = {
     ast.Include: _Resolver.include,
     ast.Family: _Resolver.family,
     ast.Decl: _Resolver.declaration,
 }
-DECLARATIONS = {  # ast.Decl.kind → handler
+DECLARATIONS: dict[str, Callable[[_Resolver, ast.Decl], None]] = {  # ast.Decl.kind → handler
     "stick": _Resolver.stick,
     "drum": _Resolver.drum,
     "controller": _Resolver.controller,
@@ -406,9 +408,9 @@ def _levels(st: ast.Family) -> tuple[str, ...]:
     return LEVELS[i : j + 1]
 
 
-def _spread(arg: ast.Arg, n: int) -> list:
-    """One value per level: a range lo..hi spaced evenly, or a list with n items."""
-    value = arg.value
+def _spread(arg: ast.Arg, value: ast.Range | ast.ListValue, n: int) -> list:
+    """One value per level of ``arg``'s ``value``: a range lo..hi spaced evenly,
+    or a list with n items."""
     if isinstance(value, ast.Range):
         lo, hi = value.lo, value.hi
         if not (isinstance(lo, ast.Quantity) and isinstance(hi, ast.Quantity)):
@@ -416,7 +418,7 @@ def _spread(arg: ast.Arg, n: int) -> list:
         if lo.unit and hi.unit and lo.unit != hi.unit:
             raise f.fail(f"{arg.key}=LO..HI needs one unit for both ends", arg)
         unit = hi.unit or lo.unit
-        steps = np.linspace(value.lo.value, value.hi.value, n)
+        steps = np.linspace(lo.value, hi.value, n)
         return [ast.Quantity(float(v), unit, f"{v:g}{unit}", value.span) for v in steps]
     if len(value.items) != n or any(len(item.items) != 1 for item in value.items):
         raise f.fail(f"{arg.key} needs one value per dynamic level ({n})", arg)

@@ -8,29 +8,36 @@ exact times.  All semantic errors of the score are reported together.
 from __future__ import annotations
 
 import re
+from collections.abc import Callable, Iterable
 from dataclasses import dataclass, field, replace
 from pathlib import Path
+from typing import Any, Literal, TypeVar
 
 from ..controller import Controller
 from ..errors import (
     DrumcError,
     ParameterError,
     SourceError,
+    Span,
+    collected,
     did_you_mean,
     in_source_order,
     raise_collected,
 )
 from ..limits import MAX_NOTES, MAX_ORIGIN_S, MAX_REPEAT
+from ..physics.spec import StrokeSpec
+from ..program import Anchor
 from ..timing import MeterChange, TempoMap, TempoPoint, check_meter
 from . import ast
 from . import fields as f
 from . import options as opt
 from . import strokes as s
-from .options import NOTE_KEYS, OPTIONS
+from .options import NOTE_KEYS, OPTIONS, Carried
 from .resolve import Orchestra, find_orchestra, load_orchestra
-from .units import integer, time_or_beats
+from .units import Duration, TimeUnit, integer, time_or_beats
 
 _PLAY_KEYS = ("stretch", "dur", "reverse")
+T = TypeVar("T")
 
 
 @dataclass(frozen=True, slots=True)
@@ -39,8 +46,8 @@ class When:
 
     ``top``: an absolute beat counted from bar 1 (not from the enclosing block)."""
 
-    kind: str
-    unit: str = "s"
+    kind: Literal["abs", "after_end", "after_start"]
+    unit: TimeUnit = "s"
     value: float = 0.0
     top: bool = False
 
@@ -49,21 +56,21 @@ class When:
 class RNote:
     when: When
     stroke: str
-    spec: object
+    spec: StrokeSpec
     stretch: float = 1.0
-    dur: tuple[str, float] | None = None
+    dur: Duration | None = None
     range: tuple[float, float] | None = None
     reverse: bool = False
-    anchor: str = "start"
-    span: object = field(default=None, compare=False)
+    anchor: Anchor = "start"
+    span: Span | None = field(default=None, compare=False)
 
 
 @dataclass(frozen=True, slots=True)
 class RRest:
     when: When
-    duration: tuple[str, float]
+    duration: Duration
     angle: float | None
-    span: object = field(default=None, compare=False)
+    span: Span | None = field(default=None, compare=False)
 
 
 @dataclass(frozen=True, slots=True)
@@ -72,17 +79,17 @@ class RPlay:
     motif: str
     stretch: float = 1.0
     reverse: bool = False
-    dur: tuple[str, float] | None = None
-    span: object = field(default=None, compare=False)
+    dur: Duration | None = None
+    span: Span | None = field(default=None, compare=False)
 
 
 @dataclass(frozen=True, slots=True)
 class RRepeat:
     when: When
     count: int
-    every: tuple[str, float] | None
-    body: tuple
-    span: object = field(default=None, compare=False)
+    every: Duration | None
+    body: tuple[Event, ...]
+    span: Span | None = field(default=None, compare=False)
 
 
 Event = RNote | RRest | RPlay | RRepeat  # what the score's statements resolve to
@@ -93,11 +100,11 @@ class ResolvedScore:
     name: str
     source: str
     orchestra: Orchestra
-    controller: object
+    controller: Controller
     tempo_map: TempoMap
     home: float
-    events: tuple
-    motifs: dict
+    events: tuple[Event, ...]
+    motifs: dict[str, tuple[Event, ...]]
     note_count: int
 
 
@@ -107,6 +114,7 @@ def resolve_score(
     """Resolve a parsed score; ``orchestra`` overrides the score's ``orchestra`` line."""
     score, errors = resolve_score_collecting(tree, orchestra, base_dir)
     raise_collected(errors)
+    assert score is not None  # only a score with errors cannot be placed
     return score
 
 
@@ -141,8 +149,9 @@ class _ScoreResolver:
         self.events: tuple = ()
         self.count = 0
         self.placeable = False
-        self.anchor = "start"  # the anchor in force where the statement being resolved is written
-        self.anchor_at: dict[int, str] = {}  # id(top-level statement) → its anchor in force
+        # The anchor in force where the statement being resolved is written.
+        self.anchor: Anchor = "start"
+        self.anchor_at: dict[int, Anchor] = {}  # id(top-level statement) → its anchor in force
 
     def score(self) -> ResolvedScore:
         file = self.tree.file
@@ -161,7 +170,7 @@ class _ScoreResolver:
     def _of(self, cls):
         return [st for st in self.tree.statements if isinstance(st, cls)]
 
-    def _guard(self, fn, *args):
+    def _guard(self, fn: Callable[..., T], *args: Any) -> T | None:
         try:
             return fn(*args)
         except DrumcError as error:
@@ -170,7 +179,7 @@ class _ScoreResolver:
 
     def run(self, orchestra: Orchestra | None) -> None:
         """The settings' readers (``SETTINGS``, in order), then the events in file order."""
-        self.orchestra = orchestra
+        self.given = orchestra
         for st in self.tree.statements:
             if type(st) not in SETTINGS and type(st) not in EVENTS:
                 self.errors.append(f.fail(f"a score cannot hold a {type(st).__name__}", st))
@@ -185,8 +194,7 @@ class _ScoreResolver:
 
     # ------------------------------------------------------------ settings
     def _use_orchestra(self) -> None:
-        if self.orchestra is None:
-            self.orchestra = self._load_orchestra()
+        self.orchestra = self._load_orchestra() if self.given is None else self.given
         self.ctx = self.orchestra.context()
 
     def _load_orchestra(self) -> Orchestra:
@@ -202,7 +210,7 @@ class _ScoreResolver:
         except DrumcError as error:
             self.errors.append(error)
         # Without its orchestra nothing else in the score can be checked.
-        raise_collected(self.errors)
+        raise collected(self.errors)
 
     def _use_controller(self) -> None:
         uses = self._of(ast.UseController)
@@ -279,14 +287,14 @@ class _ScoreResolver:
                 return self.grid.bar_beat_to_beats(position.bar, position.beat)
             except ParameterError as error:
                 raise f.at(position, error) from None
-        if position.kind == "abs" and position.offset.unit == "b":
+        if position.kind == "abs" and position.offset is not None and position.offset.unit == "b":
             return position.offset.value
         raise f.fail(f"{what} must be at a bar:beat (5:1) or a beat (16b)", position)
 
     def _tempo(self, st: ast.Tempo) -> TempoPoint:
         beat = 0.0 if st.position is None else self._beat_of(st.position, "a tempo change")
         bpm = opt.bpm(st.bpm)
-        if st.ramp_to is None:
+        if st.ramp_to is None or st.until is None:  # the grammar gives both or neither
             return TempoPoint(beat, bpm)
         until = self._beat_of(st.until, "a tempo ramp's end")
         if until <= beat:
@@ -295,7 +303,7 @@ class _ScoreResolver:
 
     def _anchors(self) -> None:
         """Like tempo state, ``anchor`` holds for the statements written after it."""
-        mode = "start"
+        mode: Anchor = "start"
         for st in self.tree.statements:
             if isinstance(st, ast.Anchor):
                 node = ast.Name(st.mode, st.mode_span or st.span)
@@ -314,18 +322,21 @@ class _ScoreResolver:
             self.motifs[st.name] = self.block(st.body, top=False, prev=None)
 
     # ------------------------------------------------------------ events
-    def block(self, statements, top: bool, prev) -> tuple:
+    def block(
+        self, statements: Iterable[ast.ScoreStatement], top: bool, prev: Carried
+    ) -> tuple[Event, ...]:
         """Resolve events in order; ``prev`` is what a note may carry from (see ``note``)."""
-        out = []
+        out: list[Event] = []
         for st in statements:
             if top:
                 self.anchor = self.anchor_at.get(id(st), self.anchor)
-            event, prev = self._guard(self.event, st, top, prev) or (None, prev)
-            if event is not None:
+            resolved = self._guard(self.event, st, top, prev)
+            if resolved is not None:
+                event, prev = resolved
                 out.append(event)
         return tuple(out)
 
-    def event(self, st, top: bool, prev) -> tuple:
+    def event(self, st: ast.ScoreStatement, top: bool, prev: Carried) -> tuple[Event, Carried]:
         """(resolved event, what the next note carries from), through ``EVENTS``."""
         handler = EVENTS.get(type(st))
         if handler is None:
@@ -351,9 +362,8 @@ class _ScoreResolver:
             raise f.fail("a start position cannot be negative", position)
         return When(position.kind, unit, value, top)
 
-    def note(self, st: ast.Note, top: bool, prev):
-        args = opt.carry(st, prev)
-        stroke = st.stroke if st.stroke is not None else prev[0]
+    def note(self, st: ast.Note, top: bool, prev: Carried) -> tuple[RNote, Carried]:
+        stroke, args = opt.carry(st, prev)
         when = self.when(st.position, top)
         spec = self._spec(stroke, st)
         options = {k: a for k, a in args.items() if k in NOTE_KEYS}
@@ -376,7 +386,7 @@ class _ScoreResolver:
         return strokes[stroke]
 
     def _note_options(self, note: RNote, options: dict, errors: list) -> RNote:
-        values = {}
+        values: dict[str, Any] = {}  # RNote fields by name: each option's own type
         for key, arg in options.items():
             try:
                 values[key] = OPTIONS[key](arg, self.controller.rate)
@@ -386,7 +396,7 @@ class _ScoreResolver:
             errors.append(f.fail("give stretch= or dur=, not both", options["dur"]))
         return replace(note, **values)
 
-    def rest(self, st: ast.Rest, top: bool, prev) -> tuple[RRest, object]:
+    def rest(self, st: ast.Rest, top: bool, prev: Carried) -> tuple[RRest, Carried]:
         when = self._when(st, top)
         duration = opt.duration(st.duration, self.controller.rate, "rest duration")
         angle = None
@@ -396,21 +406,21 @@ class _ScoreResolver:
             angle = f.quantity(arg.value, "angle", "rest angle", self.ctx)
         return RRest(when, duration, angle, st.span), prev
 
-    def play(self, st: ast.Play, top: bool, prev) -> tuple[RPlay, object]:
+    def play(self, st: ast.Play, top: bool, prev: Carried) -> tuple[RPlay, Carried]:
         when = self._when(st, top)
         if st.motif not in self.motifs:
             raise f.fail(f"unknown motif {st.motif!r}", st, did_you_mean(st.motif, self.motifs))
-        values = {}
+        values: dict[str, Any] = {}  # RPlay fields by name: each option's own type
         for arg in st.args:
             if arg.key not in _PLAY_KEYS:
-                hint = did_you_mean(arg.key, _PLAY_KEYS)
+                hint = did_you_mean(str(arg.key), _PLAY_KEYS)
                 raise f.fail(f"play takes stretch=, dur= and reverse, not {arg.key!r}", arg, hint)
             values[arg.key] = OPTIONS[arg.key](arg, self.controller.rate)
         if "stretch" in values and "dur" in values:
             raise f.fail("give stretch= or dur=, not both", st)
         return RPlay(when, st.motif, span=st.span, **values), prev
 
-    def repeat(self, st: ast.Repeat, top: bool, prev) -> tuple[RRepeat, object]:
+    def repeat(self, st: ast.Repeat, top: bool, prev: Carried) -> tuple[RRepeat, Carried]:
         when = self._when(st, top)
         count = integer(st.count, "a repeat count")
         if not 1 <= count <= MAX_REPEAT:
@@ -443,7 +453,7 @@ class _ScoreResolver:
 # Settings hold for the whole score wherever they are written, and one may need
 # all of another (a tempo change needs every meter), so each reader takes every
 # statement of its kinds, once and in this order, before any event is resolved.
-SETTINGS = {
+SETTINGS: dict[type, Callable[[_ScoreResolver], None]] = {
     ast.UseOrchestra: _ScoreResolver._use_orchestra,
     ast.UseController: _ScoreResolver._use_controller,
     ast.Origin: _ScoreResolver._timing,
@@ -454,8 +464,9 @@ SETTINGS = {
     ast.Motif: _ScoreResolver._motifs,
 }
 # Events are resolved in the order written, at the top and in motif and repeat
-# bodies: handler(resolver, statement, top, prev) -> (event, prev).
-EVENTS = {
+# bodies: handler(resolver, statement, top, prev) -> (event, prev), each handler
+# taking its own statement type.
+EVENTS: dict[type, Callable[..., tuple[Event, Carried]]] = {
     ast.Note: _ScoreResolver.note,
     ast.Rest: _ScoreResolver.rest,
     ast.Play: _ScoreResolver.play,

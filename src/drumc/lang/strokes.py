@@ -9,6 +9,7 @@ import dataclasses
 from ..errors import DrumcError, ParameterError, SourceError, did_you_mean
 from ..models import MODELS, model_of
 from ..physics.profiles import Constant, Curve, Profile, Pulse, Sum
+from ..physics.spec import StrokeSpec
 from . import ast
 from . import fields as f
 
@@ -44,7 +45,7 @@ def convert_fields(
     return values
 
 
-def build(model: str, values: dict, node) -> object:
+def build(model: str, values: dict, node) -> StrokeSpec:
     """Construct and sanity-check a spec; ParameterError → SourceError at ``node``."""
     try:
         return MODELS[model].spec(**values)

@@ -10,11 +10,14 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
+from typing import Literal
 
 from ..errors import SourceError
 from .ast import Quantity
 
 DEG = math.pi / 180.0
+TimeUnit = Literal["s", "b"]  # a time in seconds, or in quarter-note beats
+Duration = tuple[TimeUnit, float]  # ("s", seconds) or ("b", beats)
 
 # Alternative spellings → canonical unit.
 _ALIASES = {
@@ -92,7 +95,7 @@ def convert_samples(q: Quantity, rate: float) -> int:
     return int(round(seconds * rate))
 
 
-def time_or_beats(q: Quantity, rate: float = 1000.0) -> tuple[str, float]:
+def time_or_beats(q: Quantity, rate: float = 1000.0) -> tuple[TimeUnit, float]:
     """("b", beats) for ``2b``, else ("s", seconds) for s, ms, smp (bare numbers are seconds)."""
     if canonical_unit(q.unit) == "b":
         return "b", q.value
