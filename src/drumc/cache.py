@@ -108,7 +108,7 @@ def store(result: StrokeResult) -> None:
                 rate=result.rate,
                 info=info,
                 checksum=checksum,
-                **arrays,
+                **arrays,  # type: ignore[arg-type]  # numpy's stub matches **kwds to allow_pickle
             )
     except OSError:
         return

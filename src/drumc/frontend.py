@@ -73,6 +73,7 @@ def program_from_text(
             except DrumcError as error:
                 errors = in_source_order(errors + getattr(error, "errors", [error]), file)
         raise_collected(errors)
+        assert program is not None  # placed whenever nothing failed
         return program
 
 

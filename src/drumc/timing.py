@@ -17,6 +17,7 @@ from __future__ import annotations
 
 import bisect
 import math
+from collections.abc import Iterable
 from dataclasses import dataclass
 
 import numpy as np
@@ -187,6 +188,7 @@ class TempoMap:
         if not step_beats > 0:
             raise ParameterError(f"step_beats must be > 0, got {step_beats!r}")
         events: list[tuple[float, float]] = []
+        steps: Iterable[tuple[float, float]]
         for i, start in enumerate(self._starts):
             if self._slope[i] == 0:
                 steps = [(float(start), float(self._v0[i]))]

@@ -13,6 +13,7 @@ import math
 import sys
 from dataclasses import replace
 from pathlib import Path
+from typing import Any
 
 from ..compiler import compile_file_full
 from ..errors import ParameterError
@@ -105,7 +106,7 @@ def plant_file(given: str | None, compilation) -> str:
 def apply_overrides(plant: Plant, args) -> Plant:
     """The plant with --torque-limit, --kp, --ki, --kd and --feedforward applied."""
     fields = {f.attr: f for f in FIELDS}
-    changes = {}
+    changes: dict[str, Any] = {}  # Plant fields by name
     for attr, flag in OVERRIDES.items():
         value = getattr(args, attr, None)
         if value is None:

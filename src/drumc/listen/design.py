@@ -11,6 +11,7 @@ seed through numpy's SeedSequence.
 
 from __future__ import annotations
 
+import secrets
 from dataclasses import dataclass
 
 import numpy as np
@@ -38,7 +39,7 @@ class Design:
 def make_design(participants: int, pairs: int, seed: int | None) -> Design:
     """A counterbalanced, shuffled design; ``seed`` None draws a fresh one (logged)."""
     if seed is None:
-        seed = int(np.random.SeedSequence().entropy % 2**63)
+        seed = secrets.randbits(63)  # as SeedSequence() draws its entropy, in 63 bits
     position_rng, order_rng = (
         np.random.default_rng(s) for s in np.random.SeedSequence(seed).spawn(2)
     )

@@ -71,7 +71,7 @@ class Source:
     delay: float = 0.0
 
     def describe(self) -> str:
-        return self.name if self.kind == "stroke" else str(self.path)
+        return str(self.name if self.kind == "stroke" else self.path)
 
 
 @dataclass(frozen=True, slots=True)

@@ -56,10 +56,12 @@ def render_source(source: Source, sample_rate: int, duration: float | None) -> n
 def impacts(source: Source) -> tuple[np.ndarray, np.ndarray]:
     """(k,) impact times in s from the stimulus start and (k,) speeds in rad/s."""
     if source.kind == "stroke":
+        assert source.name is not None  # a plan's stroke source always names its stroke
         return _stroke_impacts(source.name)
     if source.kind == "onsets":
         return _csv_impacts(source.path)
     if source.kind == "score":
+        assert source.note is not None  # a plan's score source always gives note=
         return _score_impacts(source.path, source.note)
     raise DrumcError(f"a {source.kind!r} source is not rendered by drumc")
 

@@ -13,6 +13,7 @@ from .tables import Row, read_table
 KEY_COLUMNS = ("participant", "trial", "human", "stroke_type")
 RESPONSE_COLUMNS = ("participant", "trial", "answer", "confidence", "similarity")
 SCALE = (1, 5)  # confidence and similarity ratings, inclusive
+Answer = tuple[str, int, int, str]  # answer, confidence, similarity, and where: "file:line"
 
 
 @dataclass(frozen=True, eq=False)
@@ -34,7 +35,7 @@ def load_trials(responses: list[str | Path], key: str | Path) -> Trials:
     """Read and cross-check the key and every response file; all errors together."""
     errors: list[DrumcError] = []
     truth = _read_key(key, errors)
-    answers = {}
+    answers: dict[tuple[str, int], Answer] = {}
     for path in responses:
         _read_responses(path, truth, answers, errors)
     for ident, (row, _, _) in truth.items():
@@ -53,7 +54,7 @@ def load_trials(responses: list[str | Path], key: str | Path) -> Trials:
 
 
 def _read_key(path, errors) -> dict[tuple[str, int], tuple[Row, str, str]]:
-    truth = {}
+    truth: dict[tuple[str, int], tuple[Row, str, str]] = {}
     for row in read_table(path, KEY_COLUMNS):
         ident = _identity(row, errors)
         human = _choice(row, "human", errors)

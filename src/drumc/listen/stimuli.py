@@ -56,7 +56,7 @@ def build_stimuli(plan: Plan) -> dict[tuple[str, str], Stimulus]:
     raise_collected(errors)
     stimuli = {k: _level_match(k, a, plan, errors) for k, a in raw.items()}
     raise_collected(errors)
-    return stimuli
+    return {k: s for k, s in stimuli.items() if s is not None}  # None only with an error
 
 
 def _read_wav(source: Source, plan: Plan, pair: Pair, side: str, errors) -> np.ndarray | None:

@@ -41,7 +41,7 @@ from ..errors import ParameterError
 from .hybrid import Contact, HybridIntegrator
 from .restore import dips_below, fill_restore, overshoot_margin, quintic
 from .scalar import clamped, compile_profile, constant_on, segment_edges
-from .spec import BounceStroke, StrokeResult
+from .spec import BounceStroke, Restore, StrokeResult
 from .validate import check_common, check_profiles, finite
 
 # s: a restore that waited (rule 4) ends at least this long before the last
@@ -98,11 +98,10 @@ def validate(spec: BounceStroke) -> None:
     if spec.rest_threshold <= 0:
         raise ParameterError(f"rest_threshold must be > 0 rad/s, got {spec.rest_threshold:g}")
     if spec.restore is not None:
-        _validate_restore(spec, floor)
+        _validate_restore(spec, spec.restore, floor)
 
 
-def _validate_restore(spec: BounceStroke, floor: float) -> None:
-    r = spec.restore
+def _validate_restore(spec: BounceStroke, r: Restore, floor: float) -> None:
     span = (spec.length_samples - 1) / spec.rate
     if not (math.isfinite(r.duration) and 0 < r.duration <= span):
         raise ParameterError(
@@ -138,12 +137,12 @@ def simulate_bounce(spec: BounceStroke) -> StrokeResult:
     )
     if spec.theta0 == floor:
         integ.start_on_contact()
-    info = {"model": "bounce"}
+    info: dict = {"model": "bounce"}  # StrokeResult.info: diagnostics by name
     if spec.restore is None:
         integ.run(float(times[-1]))
         info["restore"] = "none"
     else:
-        info.update(_run_with_restore(integ, spec, floor, times))
+        info.update(_run_with_restore(integ, spec, spec.restore, floor, times))
     n_hits = len(integ.impact_times)
     info["rebound_speeds"] = integ.rebound_speeds[:n_hits]
     return StrokeResult(
@@ -159,9 +158,8 @@ def simulate_bounce(spec: BounceStroke) -> StrokeResult:
 
 
 def _run_with_restore(
-    integ: HybridIntegrator, spec: BounceStroke, floor: float, times: np.ndarray
+    integ: HybridIntegrator, spec: BounceStroke, r: Restore, floor: float, times: np.ndarray
 ) -> dict:
-    r = spec.restore
     t_end = float(times[-1])
     t_late = t_end - r.duration
     t_req = r.at if r.at is not None else math.inf
@@ -173,7 +171,7 @@ def _run_with_restore(
     duration = r.duration
     _, theta, omega = integ.state()
     if dips_below(quintic(theta, omega, r.target, r.duration), floor):
-        picked = _after_a_dip(integ, spec, floor, t_late, forced)
+        picked = _after_a_dip(integ, spec, r.duration, floor, t_late, forced)
         if picked is None:
             return {"restore": "none"}
         trigger, duration = picked
@@ -181,16 +179,23 @@ def _run_with_restore(
 
 
 def _after_a_dip(
-    integ: HybridIntegrator, spec: BounceStroke, floor: float, t_late: float, forced: bool
+    integ: HybridIntegrator,
+    spec: BounceStroke,
+    restore_s: float,
+    floor: float,
+    t_late: float,
+    forced: bool,
 ) -> tuple[str, float] | None:
-    """Rule 3: a rebound to switch at instead, and the restore duration; None if none."""
+    """Rule 3: a rebound to switch at instead, and the restore duration; None if none.
+
+    restore_s: the restore's own duration, s."""
     t_end = float(integ.times[-1])
     next_hit = len(integ.impact_times) + 1
     if not forced and integ.run(t_late, stop_after_impacts=next_hit) == "impacts":
-        return "next rebound", spec.restore.duration
+        return "next rebound", restore_s
     if integ.impact_times:
         integ.restart(integ.impact_times[-1], (floor, integ.rebound_speeds[-1]))
-        return "last rebound", spec.restore.duration
+        return "last rebound", restore_s
     if integ.run(t_end, stop_after_impacts=1) == "impacts":
         duration = t_end - integ.t
         if duration * spec.rate >= 1:

@@ -61,7 +61,7 @@ class Curve(Profile):
     """
 
     points: tuple[tuple[float, float], ...]
-    shapes: tuple[str, ...] | None = None
+    shapes: tuple[str, ...] = ()  # () or omitted: every segment linear
 
     def __post_init__(self) -> None:
         if len(self.points) < 1:

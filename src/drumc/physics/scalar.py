@@ -100,7 +100,8 @@ def constant_on(profile: Profile, lo: float, hi: float) -> float | None:
         return profile.at(mid) if profile.shapes[i] == "step" or same else None
     if isinstance(profile, Sum):
         parts = [constant_on(term, lo, hi) for term in profile.terms]
-        return None if any(p is None for p in parts) else math.fsum(parts)
+        known = [p for p in parts if p is not None]
+        return math.fsum(known) if len(known) == len(parts) else None
     return None
 
 

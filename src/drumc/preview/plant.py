@@ -217,7 +217,8 @@ def _switches(data: dict, fail) -> dict:
 def _check_top(data: dict, path: str, fail) -> None:
     if data.get("format", FORMAT) != FORMAT:
         fail(f"format must be {FORMAT}, got {data.get('format')!r}", None, "format")
-    known = {f.section: set() for f in FIELDS} | {"model": set()}
+    known: dict[str, set[str]] = {f.section: set() for f in FIELDS}
+    known["model"] = set()
     for field in FIELDS:
         known[field.section].add(field.key)
     for name, (section, _) in SWITCHES.items():

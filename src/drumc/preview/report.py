@@ -13,6 +13,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
+from typing import Any
 
 import numpy as np
 
@@ -65,7 +66,9 @@ def note_figures(
         note = stream.onsets[j].note
         first.setdefault(note, j)
         count.setdefault(note, []).append(j)
-    strokes = {m.note: m.label for m in stream.markers if m.kind == "note"}
+    strokes: dict[int, str] = {
+        m.note: m.label for m in stream.markers if m.kind == "note" and m.note is not None
+    }
     if program:
         strokes |= {n.index: n.stroke for n in program.notes}
     sat_ms = np.bincount(owner[owner >= 0], weights=trace.saturated[owner >= 0],
@@ -74,13 +77,15 @@ def note_figures(
     for note in sorted(strokes):
         mine = owner == note
         span = spans.get(note)
-        j = first.get(note)
-        figures = dict(hit=None, lag_ms=None, speed_ratio=None, commanded_s=None, tracked_s=None)
-        if j is not None:
-            onset = stream.onsets[j]
-            figures.update(hit=j in struck, commanded_s=onset.time)
-            if j in struck:
-                i = struck[j]
+        j1 = first.get(note)  # the note's first onset
+        figures: dict[str, Any] = dict(  # NoteFigures fields by name
+            hit=None, lag_ms=None, speed_ratio=None, commanded_s=None, tracked_s=None
+        )
+        if j1 is not None:
+            onset = stream.onsets[j1]
+            figures.update(hit=j1 in struck, commanded_s=onset.time)
+            if j1 in struck:
+                i = struck[j1]
                 figures.update(
                     lag_ms=float(trace.impact_times[i] - onset.time) * 1000.0,
                     speed_ratio=float(trace.impact_speeds[i] / onset.speed),
@@ -126,7 +131,7 @@ def summary(
     worst = int(np.argmax(np.abs(error))) if n else 0
     expected = [x for x in notes if x.hit is not None]
     lags = [x for x in expected if x.lag_ms is not None]
-    worst_lag = max(lags, key=lambda x: abs(x.lag_ms), default=None)
+    worst_lag = max(lags, key=_abs_lag, default=None)
     line_at = _line_at(stream, notes, worst // max(1, round(trace.rate / stream.rate)))
     return {
         **info,
@@ -146,8 +151,10 @@ def summary(
         "misses": sum(not x.hit for x in expected),
         "worst_lag_ms": worst_lag.lag_ms if worst_lag else None,
         "worst_lag_line": worst_lag.line if worst_lag else None,
-        "first_hit_lag_rms_ms": _rms([x.lag_ms for x in lags]),
-        "speed_ratio_min": min((x.speed_ratio for x in lags), default=None),
+        "first_hit_lag_rms_ms": _rms([x.lag_ms for x in lags if x.lag_ms is not None]),
+        "speed_ratio_min": min(
+            (x.speed_ratio for x in lags if x.speed_ratio is not None), default=None
+        ),
         "speed_ratio_median": float(np.median([x.speed_ratio for x in lags])) if lags else None,
         "onsets_commanded": len(stream.onsets),
         "onsets_struck": len(struck),
@@ -156,6 +163,11 @@ def summary(
         "saturated_ticks": int(trace.saturated.sum()),
         "peak_torque_nm": float(np.max(np.abs(trace.torque))) if n else 0.0,
     }
+
+
+def _abs_lag(x: NoteFigures) -> float:
+    """|lag| of a struck note, ms (0 for a note without one)."""
+    return abs(x.lag_ms) if x.lag_ms is not None else 0.0
 
 
 def _rms(values: list[float]) -> float | None:
@@ -211,7 +223,7 @@ def format_report(name: str, notes: list[NoteFigures], s: dict, source: str | No
         lines.append("missed (the tracked stick does not strike the note's first impact):")
         lines += [f"  {_where(where, n)}  note {n.note} {n.stroke}: commanded at "
                   f"{n.commanded_s:.3f} s" for n in misses]  # fmt: skip
-    lagging = sorted((n for n in notes if n.lag_ms is not None), key=lambda n: -abs(n.lag_ms))
+    lagging = sorted((n for n in notes if n.lag_ms is not None), key=lambda n: -_abs_lag(n))
     if lagging:
         lines.append(f"largest lags (of {len(lagging)} struck notes):")
         lines += [f"  {_where(where, n)}  note {n.note} {n.stroke}: lag "

@@ -120,10 +120,13 @@ def load_gains(path: str | Path) -> GainTable:
         hint = did_you_mean(key, TOP_KEYS)
         errors.append(ParameterError(f"{path}: a gain table has no {key!r}", hint=hint))
     default = _gains(data.get("default"), "[default]", path, errors)
-    strokes = {}
+    strokes: dict[str, Gains] = {}
     for name, entry in (data.get("stroke") or {}).items():
-        strokes[name] = _gains(entry, f"[stroke.{name}]", path, errors)
+        gains = _gains(entry, f"[stroke.{name}]", path, errors)
+        if gains is not None:  # None only with an error, raised next
+            strokes[name] = gains
     raise_collected(errors)
+    assert default is not None  # _gains gives None only with an error
     figures = {"summary": data.get("summary", {}), "stroke": _figures(data.get("stroke") or {})}
     return GainTable(default, strokes, figures, path)
 

@@ -147,7 +147,7 @@ def joint_state_template(store, joint: str) -> bytes:
     """
     state = store.types["sensor_msgs/msg/JointState"]
     probe = state(
-        header=_header(store, _PROBES["sec"], _PROBES["nanosec"]),
+        header=_header(store, int(_PROBES["sec"]), int(_PROBES["nanosec"])),
         name=[joint],
         position=np.array([_PROBES["position"]]),
         velocity=np.array([_PROBES["velocity"]]),
