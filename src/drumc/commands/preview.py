@@ -24,7 +24,7 @@ from ..preview.plant import FIELDS, Plant, default_plant_path, load_plant
 from ..preview.report import format_report
 from ..preview.run import Preview, check_gains, preview, stick_of
 from ..preview.schedule import Gains, GainTable, load_gains
-from .build import score_name
+from ..render.publish import score_name
 
 OVERRIDES = {"torque_limit": "--torque-limit", "kp": "--kp", "ki": "--ki", "kd": "--kd"}
 

@@ -15,7 +15,7 @@ from pathlib import Path
 from ..outputs import atomic_write
 from ..preview.schedule import format_gains
 from ..preview.tune import MAX_EVALUATIONS, Tuning, tune
-from .build import score_name
+from ..render.publish import score_name
 from .preview import add_plant_arguments, plain, setup
 
 
