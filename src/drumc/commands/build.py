@@ -14,6 +14,8 @@ from pathlib import Path
 
 from ..compiler import Compilation, compile_file_full
 from ..errors import ParameterError
+from ..limits import MAX_AUDIO_RATE, MAX_SEED, MIN_AUDIO_RATE, flag
+from ..outputs import writable_folder
 from ..render import Options, load_all
 from ..render.publish import options_help, parse_settings, score_name, select, write_all
 from ..timeline import format_timeline
@@ -61,10 +63,12 @@ def register(subparsers) -> None:
         action="store_true",
         help="print every note's position in beats and seconds first",
     )
-    parser.add_argument("--seed", type=int, default=0, help="audio noise seed (default 0)")
+    parser.add_argument(
+        "--seed", type=flag(int, 0, MAX_SEED), default=0, help="audio noise seed (default 0)"
+    )
     parser.add_argument(
         "--audio-rate",
-        type=int,
+        type=flag(int, MIN_AUDIO_RATE, MAX_AUDIO_RATE, "Hz"),
         default=44100,
         metavar="HZ",
         help="audio sample rate (default 44100)",
@@ -120,6 +124,7 @@ def renderer_options(args) -> Options:
 
 
 def run(args) -> int:
+    writable_folder(args.output)
     only = [n.strip() for n in args.only.split(",") if n.strip()] if args.only else None
     chosen, missing = select(only, args.skip)
     for r in missing:

@@ -4,8 +4,11 @@ from __future__ import annotations
 
 import argparse
 import json
+from pathlib import Path
 
 from ..errors import ParameterError
+from ..limits import MAX_GUESSER_RUNS, MAX_SEED, flag
+from ..outputs import writable_folder
 
 
 def register(subparsers) -> None:
@@ -58,14 +61,14 @@ def _register_analyze(sub) -> None:
     p.add_argument("--json", action="store_true", help="print the report as one JSON object")
     p.add_argument(
         "--runs",
-        type=int,
+        type=flag(int, 1, MAX_GUESSER_RUNS),
         default=50_000,
         metavar="N",
         help="simulated guessing experiments for the Welch test (default 50000)",
     )
     p.add_argument(
         "--seed",
-        type=int,
+        type=flag(int, 0, MAX_SEED),
         default=0,
         metavar="S",
         help="seed of the guesser simulation (default 0)",
@@ -93,6 +96,7 @@ def _bounds(text: str) -> tuple[float, float]:
 def run_export(args) -> int:
     from ..listen.export import export
 
+    writable_folder(Path(args.output).parent, "export's parent folder")
     summary = export(args.plan, args.output, force=args.force)
     print(
         f"exported {summary.pairs} pairs for {summary.participants} participants to "

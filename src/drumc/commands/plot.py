@@ -13,6 +13,8 @@ from pathlib import Path
 from .. import frontend, library
 from ..compiler import compile_file_full
 from ..errors import ParameterError
+from ..limits import MAX_DURATION_S, flag
+from ..outputs import writable_folder
 from ..render import plot
 
 
@@ -41,8 +43,9 @@ def register(subparsers) -> None:
         metavar="A-B",
         help="score notes A to B inclusive, numbered as in 'drumc check --timeline' (or one: A)",
     )
-    parser.add_argument("--start", type=float, metavar="S", help="window start, s")
-    parser.add_argument("--end", type=float, metavar="S", help="window end, s")
+    window = flag(float, 0.0, MAX_DURATION_S, "s")
+    parser.add_argument("--start", type=window, metavar="S", help="window start, s")
+    parser.add_argument("--end", type=window, metavar="S", help="window end, s")
     parser.add_argument("--title", help="figure title (default: the stroke or score name)")
     parser.set_defaults(run=run)
 
@@ -98,6 +101,7 @@ def run(args) -> int:
     name = Path(args.target).name.removesuffix(".drum") if score else args.target
     output = Path(args.output) if args.output else Path(f"{name}.png")
     plot.check_suffix(output)  # before a compile, not after it
+    writable_folder(output.parent, "plot folder")
     if score:
         written = _plot_score(args, output)
     else:

@@ -12,7 +12,8 @@ import sys
 import time
 from pathlib import Path
 
-from ..outputs import atomic_write
+from ..limits import flag
+from ..outputs import atomic_write, writable_folder
 from ..preview.schedule import format_gains
 from ..preview.tune import MAX_EVALUATIONS, Tuning, tune
 from ..render.publish import score_name
@@ -34,7 +35,7 @@ def register(subparsers) -> None:
     )
     parser.add_argument(
         "--evaluations",
-        type=int,
+        type=flag(int, 1, 100_000),
         default=MAX_EVALUATIONS,
         metavar="N",
         help=f"loop simulations per stroke (default {MAX_EVALUATIONS})",
@@ -48,6 +49,7 @@ def run(args) -> int:
         from ..errors import ParameterError
 
         raise ParameterError(f"--evaluations must be >= 1, got {args.evaluations}")
+    writable_folder(args.output)
     compilation, plant, arm, _ = setup(args)
     started = time.perf_counter()
     tuning = tune(compilation, plant, arm, args.evaluations)
