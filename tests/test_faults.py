@@ -14,7 +14,7 @@ import numpy as np
 import pytest
 
 from drumc.cache import cache_dir, spec_key
-from drumc.library import rdp_strokes
+from drumc.frontend import rdp_strokes
 from drumc.outputs import TEMP_PREFIX, folder_lock
 
 GOOD = 'orchestra "rdp"\ni 0.5s single\ni +0.3s gravity_mf\n'

@@ -10,9 +10,10 @@ from __future__ import annotations
 import difflib
 import functools
 import re
-from collections.abc import Iterable
+from collections.abc import Iterable, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
+from typing import TypeVar
 
 # Excerpts come only from files of these kinds: an error must never echo a
 # file that is not a drumc source (an `include "/etc/passwd"`, say).
@@ -160,6 +161,9 @@ def summarised(errors: list[DrumcError]) -> list[str]:
     return out
 
 
+E = TypeVar("E", bound=DrumcError)
+
+
 def did_you_mean(name: str, known: Iterable[str], list_all: bool = False) -> str | None:
     """A hint naming the known names closest to ``name``.
 
@@ -172,7 +176,7 @@ def did_you_mean(name: str, known: Iterable[str], list_all: bool = False) -> str
     return f"known: {', '.join(known)}" if list_all and known else None
 
 
-def in_source_order(errors: list[DrumcError], file: str | None = None) -> list[DrumcError]:
+def in_source_order(errors: Iterable[E], file: str | None = None) -> list[E]:
     """Errors by position: those without a span first, then ``file``'s own lines,
     then other files' (includes) by file, line and column."""
 
@@ -185,9 +189,12 @@ def in_source_order(errors: list[DrumcError], file: str | None = None) -> list[D
     return sorted(errors, key=position)
 
 
-def raise_collected(errors: list[DrumcError]) -> None:
+def collected(errors: Sequence[DrumcError]) -> DrumcError:
+    """The single error, or an ErrorList of all of them (at least one)."""
+    return errors[0] if len(errors) == 1 else ErrorList(list(errors))
+
+
+def raise_collected(errors: Sequence[DrumcError]) -> None:
     """Raise nothing, the single error, or an ErrorList of all of them."""
-    if len(errors) == 1:
-        raise errors[0]
     if errors:
-        raise ErrorList(errors)
+        raise collected(errors)

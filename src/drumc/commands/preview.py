@@ -13,6 +13,7 @@ import math
 import sys
 from dataclasses import replace
 from pathlib import Path
+from typing import Any
 
 from ..compiler import compile_file_full
 from ..errors import ParameterError
@@ -24,7 +25,7 @@ from ..preview.plant import FIELDS, Plant, default_plant_path, load_plant
 from ..preview.report import format_report
 from ..preview.run import Preview, check_gains, preview, stick_of
 from ..preview.schedule import Gains, GainTable, load_gains
-from .build import score_name
+from ..render.publish import score_name
 
 OVERRIDES = {"torque_limit": "--torque-limit", "kp": "--kp", "ki": "--ki", "kd": "--kd"}
 
@@ -107,7 +108,7 @@ def plant_file(given: str | None, compilation) -> str:
 def apply_overrides(plant: Plant, args) -> Plant:
     """The plant with --torque-limit, --kp, --ki, --kd and --feedforward applied."""
     fields = {f.attr: f for f in FIELDS}
-    changes = {}
+    changes: dict[str, Any] = {}  # Plant fields by name
     for attr, option in OVERRIDES.items():
         value = getattr(args, attr, None)
         if value is None:

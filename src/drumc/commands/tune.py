@@ -16,7 +16,7 @@ from ..limits import flag
 from ..outputs import atomic_write, writable_folder
 from ..preview.schedule import format_gains
 from ..preview.tune import MAX_EVALUATIONS, Tuning, tune
-from .build import score_name
+from ..render.publish import score_name
 from .preview import add_plant_arguments, plain, setup
 
 

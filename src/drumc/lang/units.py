@@ -10,12 +10,15 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
+from typing import Literal
 
 from ..errors import ParameterError, SourceError
 from ..limits import check_kind
 from .ast import Quantity
 
 DEG = math.pi / 180.0
+TimeUnit = Literal["s", "b"]  # a time in seconds, or in quarter-note beats
+Duration = tuple[TimeUnit, float]  # ("s", seconds) or ("b", beats)
 
 # Alternative spellings → canonical unit.
 _ALIASES = {
@@ -108,7 +111,7 @@ def convert_samples(q: Quantity, rate: float) -> int:
 
 def time_or_beats(
     q: Quantity, rate: float = 1000.0, what: str | None = None
-) -> tuple[str, float]:
+) -> tuple[TimeUnit, float]:
     """("b", beats) for ``2b``, else ("s", seconds) for s, ms, smp (bare numbers are seconds)."""
     if canonical_unit(q.unit) == "b":
         return "b", bounded(q.value, "beats", q, what)

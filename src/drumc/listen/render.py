@@ -7,7 +7,7 @@ import warnings
 
 import numpy as np
 
-from .. import library
+from .. import frontend, library
 from ..compiler import compile_file
 from ..errors import DrumcError
 from ..render.audio import render_onsets
@@ -56,16 +56,18 @@ def render_source(source: Source, sample_rate: int, duration: float | None) -> n
 def impacts(source: Source) -> tuple[np.ndarray, np.ndarray]:
     """(k,) impact times in s from the stimulus start and (k,) speeds in rad/s."""
     if source.kind == "stroke":
+        assert source.name is not None  # a plan's stroke source always names its stroke
         return _stroke_impacts(source.name)
     if source.kind == "onsets":
         return _csv_impacts(source.path)
     if source.kind == "score":
+        assert source.note is not None  # a plan's score source always gives note=
         return _score_impacts(source.path, source.note)
     raise DrumcError(f"a {source.kind!r} source is not rendered by drumc")
 
 
 def _stroke_impacts(name: str):
-    result = library.simulate(library.stroke(name))
+    result = library.simulate(frontend.stroke(name))
     return np.asarray(result.impact_times, float), np.asarray(result.impact_speeds, float)
 
 

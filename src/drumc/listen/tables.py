@@ -57,7 +57,7 @@ def read_table(path: str | Path, required: tuple[str, ...]) -> list[Row]:
             f"header lacks column(s) {', '.join(missing)}; expected {','.join(required)}",
             Span(str(path), 1, 1, text=text),
         )
-    rows = []
+    rows: list[Row] = []
     while True:
         line = reader.line_num + 1  # where the row starts (a quoted cell may span lines)
         cells = _next(reader, path, text, line)
