@@ -19,6 +19,7 @@ drumc promises (docs/outputs.md, "Safety"):
 from __future__ import annotations
 
 import csv
+import json
 import math
 from dataclasses import dataclass
 from pathlib import Path
@@ -37,6 +38,21 @@ class Limits:
     max_speed: float
     max_accel: float
     restitution: float
+
+
+def limits_from_manifest(folder: Path, name: str) -> Limits:
+    """The limits a build states in ``NAME.manifest.json`` (what a host would read)."""
+    data = json.loads((folder / f"{name}.manifest.json").read_text())
+    lim, head = data["limits"], data["head"]
+    return Limits(
+        data["rate"],
+        head["angle"],
+        lim["min_angle"],
+        lim["max_angle"],
+        lim["max_speed"],
+        lim["max_accel"],
+        head["restitution"] if head["restitution"] is not None else 1.0,
+    )
 
 
 def read(folder: Path, name: str) -> tuple[list[float], list[tuple[float, float]]]:

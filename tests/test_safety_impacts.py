@@ -16,7 +16,7 @@ import numpy as np
 import pytest
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
-from recheck import Limits, problems, read
+from recheck import Limits, limits_from_manifest, problems, read
 
 from drumc.compiler import compile_file_full
 from drumc.errors import DrumcError
@@ -54,17 +54,20 @@ def errors_of(path: Path) -> list[str]:
 
 
 def built(path: Path, folder: Path):
+    """Compile and write the angles, onsets and manifest: what the re-check reads."""
     outputs = load_all()
     compilation = compile_file_full(path)
-    write_all(compilation.stream, [outputs["angles"], outputs["onsets"]], folder, "piece", {})
+    chosen = [outputs["angles"], outputs["onsets"], outputs["manifest"]]
+    write_all(compilation.stream, chosen, folder, "piece", {}, compilation.program.sources)
     return compilation, read(folder, "piece")
 
 
-def limits_of(compilation) -> Limits:
+def limits_of(compilation, folder: Path) -> Limits:
+    """The limits as the build's manifest states them (checked against the orchestra's)."""
+    limits = limits_from_manifest(folder, "piece")
     c = compilation.stream.controller
-    return Limits(
-        c.rate, compilation.stream.head, c.min_angle, c.max_angle, c.max_speed, c.max_accel, C
-    )
+    assert (limits.rate, limits.max_speed, limits.max_accel) == (c.rate, c.max_speed, c.max_accel)
+    return limits
 
 
 # ---------------------------------------------------------------- 1. impacts
@@ -139,7 +142,7 @@ def test_every_output_agrees_at_any_controller_rate(tmp_path, rate):
     assert len(angles) == pytest.approx(11.5 * rate, abs=2)
     # The physics does not depend on the rate the stream is sampled at.
     assert onsets[0][0] == pytest.approx(0.5 + 0.1144, abs=1e-3)
-    assert problems(angles, onsets, limits_of(compilation)) == []
+    assert problems(angles, onsets, limits_of(compilation, tmp_path)) == []
 
 
 def test_at_100_hz_the_stream_meets_the_head_where_the_onsets_say(tmp_path):
@@ -157,7 +160,7 @@ def test_the_library_plays_at_2_khz(tmp_path):
     body = "".join(f"i {6 * k}s {name}\n" for k, name in enumerate(names))
     compilation, (angles, onsets) = built(score(tmp_path, body), tmp_path)
     assert compilation.verdict.ok and compilation.verdict.peak_accel < 5000
-    assert problems(angles, onsets, limits_of(compilation)) == []
+    assert problems(angles, onsets, limits_of(compilation, tmp_path)) == []
 
 
 # ---------------------------------------------------------------- 4. the floor
@@ -202,7 +205,7 @@ def test_the_shipped_controller_is_what_the_docs_say(tmp_path):
 @pytest.mark.parametrize("path", SCORES, ids=lambda p: p.stem)
 def test_every_shipped_score_passes_the_independent_recheck(tmp_path, path):
     compilation, (angles, onsets) = built(path, tmp_path)
-    assert problems(angles, onsets, limits_of(compilation)) == []
+    assert problems(angles, onsets, limits_of(compilation, tmp_path)) == []
 
 
 def test_the_cli_refuses_an_unsafe_stream_with_exit_2_and_writes_nothing(tmp_path):
@@ -253,4 +256,4 @@ def test_whatever_the_verdict_accepts_the_recheck_accepts(tmp_path_factory, piec
         compilation, (angles, onsets) = built(path, folder)
     except DrumcError:
         return  # refused: nothing written, nothing to re-check
-    assert problems(angles, onsets, limits_of(compilation)) == []
+    assert problems(angles, onsets, limits_of(compilation, folder)) == []

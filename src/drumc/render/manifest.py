@@ -16,6 +16,7 @@ from __future__ import annotations
 
 import hashlib
 import json
+import math
 import os
 from pathlib import Path
 
@@ -85,12 +86,23 @@ def manifest(stream: MotorStream, outputs: dict[str, Path], sources=()) -> dict:
             "max_speed": float(c.max_speed),
             "max_accel": float(c.max_accel),
         },
+        # The floor and rebound an independent re-check needs (docs/outputs.md).
+        "head": {
+            "angle": float(stream.head) if math.isfinite(stream.head) else None,
+            "restitution": _restitution(stream),
+        },
         "outputs": {
             name: {"bytes": os.path.getsize(path), "sha256": sha256(path)}
             for name, path in sorted(outputs.items())
         },
         "sources": source_entries(sources),
     }
+
+
+def _restitution(stream: MotorStream) -> float | None:
+    """The head's c if every impact shares one (one drum), else None."""
+    values = {o.restitution for o in stream.onsets}
+    return float(values.pop()) if len(values) == 1 else None
 
 
 def source_entries(sources) -> list[dict]:
