@@ -35,6 +35,8 @@ class Recording:
 def read_recording(path: str | Path) -> Recording:
     """The samples of a sound file, checked: readable, not empty, not clipped."""
     name = str(path)
+    if not Path(name).is_file():
+        raise RecordingError(f"recording {name!r} does not exist (or is not a file)")
     try:
         data, rate = sf.read(name, dtype="float64", always_2d=True)
     except (RuntimeError, OSError, ValueError, TypeError) as error:
