@@ -16,7 +16,7 @@ import warnings
 from . import __version__
 from .errors import DrumcError
 
-COMMANDS = ("stroke", "listen_test", "check", "build", "plot", "preview", "tune", "fit")
+COMMANDS = ("stroke", "listen_test", "check", "build", "plot", "preview", "tune", "fit", "sweep")
 
 
 class _Parser(argparse.ArgumentParser):
