@@ -98,9 +98,11 @@ def recording(
     seed: int = 0,
     latency: float | None = None,
     silence: float | None = None,
+    clicks: tuple[float, ...] = (),
 ) -> tuple[np.ndarray, Truth]:
     """A noisy recording of one stroke and its ground truth; latency and silence drawn
-    from ``seed`` (0–50 ms, 0.2–0.8 s) unless given."""
+    from ``seed`` (0–50 ms, 0.2–0.8 s) unless given.  ``clicks``: times (s after the
+    first impact) of extra knocks, as loud as the first impact, that are not the stroke."""
     rng = np.random.default_rng(seed)
     latency = rng.uniform(0.0, 0.05) if latency is None else latency
     silence = rng.uniform(0.2, 0.8) if silence is None else silence
@@ -110,6 +112,9 @@ def recording(
     times, speeds = exact_stroke(restitution, grip, theta0, count)
     times = times + silence + latency
     clean = render(times, speeds, times[-1] + 0.5, rng)
+    if clicks:
+        knocks = np.asarray(clicks) + times[0]
+        clean += render(knocks, np.full(len(knocks), speeds[0]), len(clean) / RATE, rng)
     noisy = add_noise(clean, times[0], times[-1], snr_db, rng)
     truth = Truth(restitution, grip, theta0, latency, silence, times, speeds)
     return noisy.astype(np.float32), truth

@@ -206,7 +206,8 @@ class _Reader:
                 continue
             found = re.match(r"\s*([\w-]+)\s*=", line)
             if key is not None and current == table and found and found.group(1) == key:
-                return Span(self.name, number, line.index(key) + 1, text=self.text)
+                column = line.index(key) + 1
+                return Span(self.name, number, column, number, column + len(key), self.text)
         return Span(self.name, 1, 1, text=self.text) if table is None else None
 
     def grid(self, doc: dict) -> Grid:
