@@ -119,12 +119,14 @@ class Layout:
         named |= {f"grip{i}": g for i, g in enumerate(values["grip"])}
         return np.array([named[n] for n in self.names], dtype=float)
 
-    def bounds(self, first_onset: float) -> tuple[list[float], list[float]]:
+    def bounds(self, times: np.ndarray) -> tuple[list[float], list[float]]:
+        """Bounds of each coordinate; the first impact lies within the onsets' span
+        (or up to 1 s before it, if the detector missed it)."""
         table = {
             "restitution": (0.05, 0.999),
             "drop": (1e-4, 2.0),
             "omega0": (-30.0, 30.0),
-            "first": (first_onset - 1.0, first_onset + 0.05),
+            "first": (times[0] - 1.0, times[-1]),
         }
         pairs = [table.get(n, GRIP_BOUNDS) for n in self.names]
         return [p[0] for p in pairs], [p[1] for p in pairs]
@@ -183,31 +185,46 @@ class Model:
 
 
 def pair(measured: np.ndarray, model: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """Nearest one-to-one pairs (onset indices, impact indices), each within the gate."""
+    """Nearest one-to-one pairs (onset indices, impact indices), each within the gate.
+
+    An assignment problem on |measured − model|, with pairs beyond the gate
+    (GATE of the model's shorter neighbouring interval) forbidden and one
+    "unpaired" choice per onset that costs more than any allowed pair: an extra
+    onset stays unpaired instead of pushing its neighbours off their impacts.
+    """
     if not model.size or not measured.size:
         return np.empty(0, dtype=int), np.empty(0, dtype=int)
-    cost = np.abs(measured[:, None] - model[None, :])
-    rows, cols = linear_sum_assignment(cost)
     gaps = np.diff(model)
-    widest = gaps.max() if gaps.size else np.inf
+    widest = gaps.max() if gaps.size else 1.0
     left = np.concatenate([[widest], gaps])
     right = np.concatenate([gaps, [gaps[-1] if gaps.size else widest]])
-    ok = cost[rows, cols] <= GATE * np.minimum(left, right)[cols]
-    return rows[ok], cols[ok]
+    gate = GATE * np.minimum(left, right)
+    # Only impacts that could be within some onset's gate take part (speed).
+    near = np.flatnonzero((model + gate >= measured[0]) & (model - gate <= measured[-1]))
+    if not near.size:
+        return np.empty(0, dtype=int), np.empty(0, dtype=int)
+    cost = np.abs(measured[:, None] - model[None, near])
+    forbidden = cost > gate[None, near]
+    unpaired = float(gate[near].max()) * 1.001 + 1e-12
+    cost[forbidden] = 1e6
+    full = np.hstack([cost, np.full((len(measured), len(measured)), unpaired)])
+    rows, cols = linear_sum_assignment(full)
+    ok = cols < len(near)
+    ok[ok] &= ~forbidden[rows[ok], cols[ok]]
+    return rows[ok], near[cols[ok]]
 
 
-def initial_values(times: np.ndarray, setup: FitSetup, grip: float) -> dict:
-    """Start values from the intervals, read as a linearised free bounce.
+def initial_values(c: float, first: float, setup: FitSetup, grip: float) -> dict:
+    """Start values from restitution ``c`` and first bounce interval ``first`` (s),
+    read as a linearised free bounce.
 
     With a constant downward acceleration A' = A·cos θ_max (A = αg + β·grip)
-    the flights form a geometric series of ratio c; the first interval
-    2c·v1/A' fixes the first impact speed v1, and the drop from rest, of
-    height v1²/2A, fixes θ0.  With θ0 known, the same relations give the grip.
+    the first interval 2c·v1/A' fixes the first impact speed v1, and the drop
+    from rest, of height v1²/2A, fixes θ0.  With θ0 known, the same relations
+    give the grip.
     """
     alpha, beta = setup.stick.gains
     floor = setup.floor
-    c = restitution_from_intervals(times)
-    first = times[1] - times[0]
     if setup.theta0 is not None:
         rise = math.sin(setup.theta0) - math.sin(floor)
         total = 2 * rise * (2 * c / first) ** 2 / math.cos(floor) ** 2

@@ -5,9 +5,10 @@ minus its measured time.  The solver (``scipy.optimize.least_squares``,
 soft-L1 loss, so a stray residual costs linearly rather than quadratically)
 runs with the pairing held fixed, in two stages:
 
-1. the first EARLY onsets paired in order with the first impacts (the
-   loudest, least often missed), which places the stroke without any
-   guesswork about pairing;
+1. the first EARLY onsets paired with the bounces a linearised, geometric
+   bounce assigns them (``start.geometric_start``: it tries every choice of
+   the first two impacts, so an early extra knock or a missed early bounce
+   does not shift the count), which places the stroke;
 2. every onset paired to its nearest model impact, one to one
    (``model.pair``), redone after each solve until it no longer changes, so
    an extra onset stays unpaired and a missed one leaves its impact unpaired.
@@ -29,6 +30,7 @@ from ..physics.spec import BounceStroke
 from . import FitError
 from .model import MAX_THETA0, FitSetup, Layout, Model, initial_values, pair, stroke_spec
 from .onsets import MIN_ONSETS
+from .start import geometric_start
 
 F_SCALE = 2.5e-4  # s: the soft-L1 loss turns linear beyond about this residual
 EARLY = 8  # onsets paired in order in stage 1
@@ -98,11 +100,11 @@ def fit_onsets(times, setup: FitSetup = FitSetup()) -> Fit:
     span = times[-1] - min(times[0], setup.trigger)
     grip_times = tuple(float(t) for t in np.linspace(0.0, span, setup.grip_knots))
     model = Model(layout, grip_times, int(math.ceil((span + TAIL_S) * 1000)))
-    bounds = layout.bounds(times[0])
-    start = layout.vector(initial_values(times, setup, START_GRIP), times[0])
-    x = np.clip(start, *bounds)
-    early = np.arange(min(EARLY, len(times)))
-    x = _solve(model, times, x, bounds, (early, early))
+    bounds = layout.bounds(times)
+    start = geometric_start(times)
+    values = initial_values(start.restitution, start.interval, setup, START_GRIP)
+    x = np.clip(layout.vector(values, start.first), *bounds)
+    x = _solve(model, times, x, bounds, (start.rows[:EARLY], start.cols[:EARLY]))
     for _ in range(MAX_ROUNDS):
         rows, cols = pair(times, model.times(x))
         if len(rows) <= len(x):
