@@ -35,9 +35,10 @@ from .start import geometric_start
 F_SCALE = 2.5e-4  # s: the soft-L1 loss turns linear beyond about this residual
 EARLY = 8  # onsets paired in order in stage 1
 MAX_ROUNDS = 5  # pairing rounds of stage 2
-MAX_EVALUATIONS = 300  # engine calls per solve
+MAX_EVALUATIONS = 200  # engine calls per solve
 CONVERGED_RMS = 1e-3  # s: paired onsets scattering more than this: not converged
 MATCHED_SHARE = 0.6  # ... nor a fit pairing fewer than this share of the onsets
+START_SHARE = 0.5  # the bounce series of the start must pair at least this share
 INLIER = 4 * F_SCALE  # s: residuals counted in the uncertainty estimate
 MISSING = 0.05  # s: the residual of an onset paired to an impact the model no longer makes
 TAIL_S = 1.0  # s simulated past the last onset
@@ -102,6 +103,7 @@ def fit_onsets(times, setup: FitSetup = FitSetup()) -> Fit:
     model = Model(layout, grip_times, int(math.ceil((span + TAIL_S) * 1000)))
     bounds = layout.bounds(times)
     start = geometric_start(times)
+    _refuse_shapeless(start, times)
     values = initial_values(start.restitution, start.interval, setup, START_GRIP)
     x = np.clip(layout.vector(values, start.first), *bounds)
     x = _solve(model, times, x, bounds, (start.rows[:EARLY], start.cols[:EARLY]))
@@ -132,6 +134,20 @@ def _check(times: np.ndarray, setup: FitSetup) -> None:
             f"theta0 must be above the drumhead ({setup.floor:.4f} rad) and at most "
             f"{MAX_THETA0} rad, got {setup.theta0:g}"
         )
+
+
+def _refuse_shapeless(start, times: np.ndarray) -> None:
+    """Onsets that not even a nearly geometric series follows are no bounce stroke:
+    say so at once rather than after hundreds of simulations."""
+    k, n = len(start.rows), len(times)
+    if k >= max(MIN_ONSETS, math.ceil(START_SHARE * n)):
+        return
+    raise FitError(
+        f"the fit did not converge: the onsets do not shrink like the bounces of one "
+        f"stroke (the best bounce series pairs only {k} of {n} onsets)",
+        hint="look at the onsets with --json; a recording of several strokes, or of "
+        "something else, cannot be fitted",
+    )
 
 
 def _residuals(model: Model, times: np.ndarray, rows: np.ndarray, cols: np.ndarray):
