@@ -80,8 +80,12 @@ def run_case(i: int, case) -> dict:
         default=np.nan,
     )
     out = {
-        "case": case, "detected": len(onsets.times), "impacts": len(speeds),
-        "missed": missed, "extras": extras, "timing": timing,
+        "case": case,
+        "detected": len(onsets.times),
+        "impacts": len(speeds),
+        "missed": missed,
+        "extras": extras,
+        "timing": timing,
         "missed_db": [20 * np.log10(speeds[k] / speeds[0]) for k in missed],
         "quietest_found_db": quietest_found,
     }
@@ -111,14 +115,22 @@ def print_case(i: int, r: dict) -> list[tuple[str, bool]]:
     c, grip, theta0, clicks = r["case"]
     premise = r["detected"] - len(r["extras"]) >= MIN_BOUNCES
     knock = f", {len(clicks)} extra knock" if clicks else ""
-    print(f"case {i + 1}: c {c:.2f}, grip {grip:g} m/s², theta0 {theta0:.2f} rad{knock}"
-          + ("" if premise else f"  [fewer than {MIN_BOUNCES} bounces: outside the premise]"))
+    print(
+        f"case {i + 1}: c {c:.2f}, grip {grip:g} m/s², theta0 {theta0:.2f} rad{knock}"
+        + ("" if premise else f"  [fewer than {MIN_BOUNCES} bounces: outside the premise]")
+    )
     timing = r["timing"] * 1e3
-    misses = ", ".join(f"#{k + 1} ({db:.0f} dB)" for k, db in zip(r["missed"], r["missed_db"],
-                                                                  strict=True)) or "none"
-    print(f"  detector: {r['detected']} onsets for {r['impacts']} impacts; timing "
-          f"{timing.mean():+.3f} ± {timing.std():.3f} ms (max |{np.abs(timing).max():.3f}|); "
-          f"missed {misses}; extras {len(r['extras'])}")
+    misses = (
+        ", ".join(
+            f"#{k + 1} ({db:.0f} dB)" for k, db in zip(r["missed"], r["missed_db"], strict=True)
+        )
+        or "none"
+    )
+    print(
+        f"  detector: {r['detected']} onsets for {r['impacts']} impacts; timing "
+        f"{timing.mean():+.3f} ± {timing.std():.3f} ms (max |{np.abs(timing).max():.3f}|); "
+        f"missed {misses}; extras {len(r['extras'])}"
+    )
     verdicts = []
     for mode in ("theta0 fitted", "theta0 given"):
         f = r[mode]
@@ -130,10 +142,12 @@ def print_case(i: int, r: dict) -> list[tuple[str, bool]]:
         ok_g = grip_ok(f["grip"], grip)
         ok_l = abs(f["latency"]) <= TOLERANCE["latency"]
         share = f" ({100 * f['grip'] / grip:+.1f} %)" if grip else ""
-        print(f"  {mode:13}: restitution {f['restitution']:+.5f} {_mark(ok_c)}  grip "
-              f"{f['grip']:+.2f} m/s²{share} (sd {f['grip_sd']:.2f}) {_mark(ok_g)}  latency "
-              f"{f['latency'] * 1e3:+.3f} ms (sd {f['latency_sd'] * 1e3:.3f}) {_mark(ok_l)}  "
-              f"rms {f['rms'] * 1e3:.3f} ms, {f['seconds']:.1f} s")
+        print(
+            f"  {mode:13}: restitution {f['restitution']:+.5f} {_mark(ok_c)}  grip "
+            f"{f['grip']:+.2f} m/s²{share} (sd {f['grip_sd']:.2f}) {_mark(ok_g)}  latency "
+            f"{f['latency'] * 1e3:+.3f} ms (sd {f['latency_sd'] * 1e3:.3f}) {_mark(ok_l)}  "
+            f"rms {f['rms'] * 1e3:.3f} ms, {f['seconds']:.1f} s"
+        )
         if premise:
             verdicts.append((mode, ok_c and ok_g and ok_l))
     return verdicts
@@ -154,14 +168,18 @@ def main() -> None:
         verdicts += print_case(i, results[-1])
     for mode in ("theta0 fitted", "theta0 given"):
         mine = [ok for m, ok in verdicts if m == mode]
-        print(f"{mode}: {sum(mine)} of {len(mine)} cases with >= {MIN_BOUNCES} bounces meet "
-              "all three targets")
+        print(
+            f"{mode}: {sum(mine)} of {len(mine)} cases with >= {MIN_BOUNCES} bounces meet "
+            "all three targets"
+        )
     found = [r["quietest_found_db"] for r in results]
     missed = [db for r in results for db in r["missed_db"]]
-    print(f"detector: quietest impact found {min(found):.1f} dB below the first; "
-          f"{len(missed)} impacts missed, the loudest of them "
-          f"{max(missed, default=float('nan')):.1f} dB below its first; "
-          f"{sum(len(r['extras']) for r in results)} extra onsets")
+    print(
+        f"detector: quietest impact found {min(found):.1f} dB below the first; "
+        f"{len(missed)} impacts missed, the loudest of them "
+        f"{max(missed, default=float('nan')):.1f} dB below its first; "
+        f"{sum(len(r['extras']) for r in results)} extra onsets"
+    )
     print(f"total {time.perf_counter() - start:.0f} s")
 
 

@@ -30,27 +30,60 @@ def register(subparsers) -> None:
         "their uncertainties and the residual of every onset.",
     )
     p.add_argument("recording", nargs="?", metavar="RECORDING", help="a sound file (WAV …)")
-    p.add_argument("--onsets", metavar="FILE.csv", type=Path,
-                   help="fit these onset times instead (a time_s column, or times in column 1)")
+    p.add_argument(
+        "--onsets",
+        metavar="FILE.csv",
+        type=Path,
+        help="fit these onset times instead (a time_s column, or times in column 1)",
+    )
     p.add_argument("--json", action="store_true", help="print the fit as JSON")
-    p.add_argument("-o", "--output", action="append", type=Path, default=[],
-                   metavar="FILE", help="write FILE.orc (a stroke definition) or FILE.png "
-                   "(measured vs fitted onsets); repeatable")
+    p.add_argument(
+        "-o",
+        "--output",
+        action="append",
+        type=Path,
+        default=[],
+        metavar="FILE",
+        help="write FILE.orc (a stroke definition) or FILE.png "
+        "(measured vs fitted onsets); repeatable",
+    )
     p.add_argument("--plot", type=Path, metavar="FILE.png", help="draw the plot to FILE.png")
     p.add_argument("--name", help="the stroke's name in FILE.orc (default: from the file name)")
     g = p.add_argument_group("model")
-    g.add_argument("--grip-knots", type=int, default=1, metavar="K",
-                   help="fit the grip as a linear curve through K values (default 1: constant)")
-    g.add_argument("--theta0", type=float, metavar="RAD",
-                   help="the known starting angle (then the grip is well determined)")
-    g.add_argument("--omega0", default="0", metavar="RAD_PER_S|free",
-                   help="the starting speed (default 0), or 'free' to fit it")
-    g.add_argument("--trigger", type=float, default=0.0, metavar="S",
-                   help="recording time at which the stroke was commanded (latency counts "
-                   "from it; default 0)")
+    g.add_argument(
+        "--grip-knots",
+        type=int,
+        default=1,
+        metavar="K",
+        help="fit the grip as a linear curve through K values (default 1: constant)",
+    )
+    g.add_argument(
+        "--theta0",
+        type=float,
+        metavar="RAD",
+        help="the known starting angle (then the grip is well determined)",
+    )
+    g.add_argument(
+        "--omega0",
+        default="0",
+        metavar="RAD_PER_S|free",
+        help="the starting speed (default 0), or 'free' to fit it",
+    )
+    g.add_argument(
+        "--trigger",
+        type=float,
+        default=0.0,
+        metavar="S",
+        help="recording time at which the stroke was commanded (latency counts from it; default 0)",
+    )
     g.add_argument("--stick", choices=STICK_PRESETS, default="miniball", help="stick preset")
-    g.add_argument("--drum-height", type=float, default=SNARE.height, metavar="M",
-                   help=f"pivot height above the head (default {SNARE.height:g})")
+    g.add_argument(
+        "--drum-height",
+        type=float,
+        default=SNARE.height,
+        metavar="M",
+        help=f"pivot height above the head (default {SNARE.height:g})",
+    )
     p.set_defaults(run=run)
 
 
@@ -60,8 +93,9 @@ def run(args: argparse.Namespace) -> int:
     fit = fit_onsets(onsets.times, _setup(args))
     name = args.name or report.stroke_name(source)
     _write(fit, targets, name, source)
-    print(report.as_json(fit, onsets, source, rate) if args.json else
-          report.text(fit, onsets, source))
+    print(
+        report.as_json(fit, onsets, source, rate) if args.json else report.text(fit, onsets, source)
+    )
     return 0
 
 
@@ -77,9 +111,7 @@ def _targets(args) -> list[Path]:
         if args.plot == target and suffix not in PLOT_SUFFIXES:
             raise ParameterError(f"--plot {target}: a plot is .png, .svg or .pdf")
         if suffix in PLOT_SUFFIXES and importlib.util.find_spec("matplotlib") is None:
-            raise ParameterError(
-                "plotting needs matplotlib: pip install 'drumc[plot]'"
-            )
+            raise ParameterError("plotting needs matplotlib: pip install 'drumc[plot]'")
     if args.name is not None and report.stroke_name(args.name) != args.name:
         raise ParameterError(
             f"--name {args.name!r} is not a playable stroke name (letters, digits and _, "

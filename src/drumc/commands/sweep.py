@@ -23,15 +23,26 @@ def register(subparsers) -> None:
         epilog=f"parameters: {', '.join(PARAMETERS)}",
     )
     p.add_argument("grid", metavar="GRID.toml", type=Path, help="the grid (docs/sweep.md)")
-    p.add_argument("-o", "--output", metavar="DIR", type=Path, required=True,
-                   help="output folder")
-    p.add_argument("-j", "--jobs", type=int, default=1, metavar="N",
-                   help="parallel jobs (default 1; -1: every core or cluster worker)")
-    p.add_argument("--backend", choices=BACKENDS,
-                   help="run on a cluster through joblib: dask or ray (their extras)")
-    p.add_argument("--scheduler", metavar="ADDRESS",
-                   help="dask scheduler address (default $DASK_SCHEDULER_ADDRESS, else a "
-                   "local cluster of N workers)")
+    p.add_argument("-o", "--output", metavar="DIR", type=Path, required=True, help="output folder")
+    p.add_argument(
+        "-j",
+        "--jobs",
+        type=int,
+        default=1,
+        metavar="N",
+        help="parallel jobs (default 1; -1: every core or cluster worker)",
+    )
+    p.add_argument(
+        "--backend",
+        choices=BACKENDS,
+        help="run on a cluster through joblib: dask or ray (their extras)",
+    )
+    p.add_argument(
+        "--scheduler",
+        metavar="ADDRESS",
+        help="dask scheduler address (default $DASK_SCHEDULER_ADDRESS, else a "
+        "local cluster of N workers)",
+    )
     p.set_defaults(run=run)
 
 
@@ -44,8 +55,9 @@ def run(args: argparse.Namespace) -> int:
     grid = load_grid(args.grid)
     if args.output.exists() and not args.output.is_dir():
         raise ParameterError(f"-o {args.output}: exists and is not a folder")
-    summary = run_sweep(grid, args.output, args.jobs, args.backend, terminal_progress(),
-                        args.scheduler)
+    summary = run_sweep(
+        grid, args.output, args.jobs, args.backend, terminal_progress(), args.scheduler
+    )
     print(
         f"sweep: {summary.points} points ({summary.rendered} rendered, {summary.reused} "
         f"reused) in {summary.seconds:.1f} s with {args.jobs} job"

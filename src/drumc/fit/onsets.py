@@ -181,8 +181,7 @@ def one_stroke(onsets: Onsets, source: str) -> Onsets:
             f"no stroke detected in {source}: {len(times)} onset"
             f"{'s' if len(times) != 1 else ''} found, a multiple-bounce stroke needs at "
             f"least {MIN_ONSETS}",
-            hint="check that the file holds one recorded stroke and is loud enough "
-            "above its noise",
+            hint="check that the file holds one recorded stroke and is loud enough above its noise",
         )
     big = [g for g in groups(times) if len(g) > STRAY_MAX]
     if len(big) > 1:

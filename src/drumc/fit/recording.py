@@ -62,8 +62,7 @@ def _refuse_clipping(data: np.ndarray, rate: int, name: str) -> None:
                 f"recording {name!r} is clipped: {runs.size} flat run"
                 f"{'s' if runs.size != 1 else ''} at full scale, the first at "
                 f"{runs[0] / rate:.4f} s",
-                hint="record again with less gain: clipping flattens the impacts the fit "
-                "times",
+                hint="record again with less gain: clipping flattens the impacts the fit times",
             )
 
 

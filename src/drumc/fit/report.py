@@ -41,8 +41,8 @@ def text(fit: Fit, onsets: Onsets, source: str) -> str:
     u = fit.uncertainties
     n, k = len(fit.onset_times), int(fit.matched.sum())
     lines = [
-        f"{source}: {n} onsets" + (f" ({len(onsets.dropped)} stray dropped)" if onsets.dropped
-                                   else ""),
+        f"{source}: {n} onsets"
+        + (f" ({len(onsets.dropped)} stray dropped)" if onsets.dropped else ""),
         f"fit: {k} of {n} onsets paired, rms residual {fit.rms * 1e3:.3f} ms, "
         f"{fit.evaluations} simulations",
         _line("restitution", fit.restitution, u["restitution"], 5, ""),
@@ -56,7 +56,8 @@ def text(fit: Fit, onsets: Onsets, source: str) -> str:
     lines.append(latency + f" (after {fit.setup.trigger:g} s)")
     lines += _warnings(fit)
     lines.append("  onset    time_s      model_s     residual_ms")
-    for i, (t, m, r) in enumerate(zip(fit.onset_times, fit.model_times, fit.residuals), 1):
+    columns = zip(fit.onset_times, fit.model_times, fit.residuals, strict=True)
+    for i, (t, m, r) in enumerate(columns, 1):
         tag = "" if fit.matched[i - 1] else "  unpaired (extra onset?)"
         lines.append(f"  {i:5d}  {t:10.6f}  {m:10.6f}  {r * 1e3:+10.3f}{tag}")
     for t in fit.missed:
@@ -70,8 +71,9 @@ def _ms(value):
 
 def _warnings(fit: Fit) -> list[str]:
     sds = fit.uncertainties["grip"]
-    poor = any(sd is not None and sd > POOR_GRIP * abs(g) + 5 for g, sd in zip(fit.grip, sds,
-                                                                               strict=True))
+    poor = any(
+        sd is not None and sd > POOR_GRIP * abs(g) + 5 for g, sd in zip(fit.grip, sds, strict=True)
+    )
     if not poor or fit.setup.theta0 is not None:
         return []
     return [
@@ -114,7 +116,11 @@ def as_json(fit: Fit, onsets: Onsets, source: str, rate: int | None) -> str:
                 "paired": bool(p),
             }
             for t, level, m, r, p in zip(
-                fit.onset_times, onsets.levels, fit.model_times, fit.residuals, fit.matched,
+                fit.onset_times,
+                onsets.levels,
+                fit.model_times,
+                fit.residuals,
+                fit.matched,
                 strict=True,
             )
         ],
@@ -132,9 +138,7 @@ def _finite(value) -> float | None:
 
 def played_length(fit: Fit) -> int:
     """Samples for the written stroke: its bounces until rest, the restore, a margin."""
-    probe = fit.stroke(
-        int(MAX_STROKE_S * 1000), restore=None, rest_threshold=PLAYED_REST_THRESHOLD
-    )
+    probe = fit.stroke(int(MAX_STROKE_S * 1000), restore=None, rest_threshold=PLAYED_REST_THRESHOLD)
     hits = simulate(probe).impact_times
     last = float(hits[-1]) if hits.size else 0.0
     return int(math.ceil((last + Restore().duration + 0.1) * 1000))
@@ -188,18 +192,38 @@ def plot(fit: Fit, path: Path, title: str) -> None:
     length = int(math.ceil((fit.onset_times[-1] - offset + 0.3) * 1000))
     result = simulate(fit.stroke(max(length, 2)))
     t = np.arange(len(result.angles)) / result.rate + offset
-    fig, (top, bottom) = plt.subplots(2, 1, figsize=(10, 6), sharex=True,
-                                      gridspec_kw={"height_ratios": [3, 1]})
+    fig, (top, bottom) = plt.subplots(
+        2, 1, figsize=(10, 6), sharex=True, gridspec_kw={"height_ratios": [3, 1]}
+    )
     top.plot(t, result.angles, lw=1, color="0.2", label="fitted stroke")
     top.axhline(result.floor, color="0.6", lw=0.8, ls="--", label="drumhead")
-    top.plot(result.impact_times + offset, np.full(len(result.impact_times), result.floor),
-             "o", ms=5, mfc="none", color="tab:blue", label="model impacts")
+    top.plot(
+        result.impact_times + offset,
+        np.full(len(result.impact_times), result.floor),
+        "o",
+        ms=5,
+        mfc="none",
+        color="tab:blue",
+        label="model impacts",
+    )
     paired = fit.matched
-    top.plot(fit.onset_times[paired], np.full(int(paired.sum()), result.floor), "^",
-             color="tab:orange", ms=6, label="measured onsets")
+    top.plot(
+        fit.onset_times[paired],
+        np.full(int(paired.sum()), result.floor),
+        "^",
+        color="tab:orange",
+        ms=6,
+        label="measured onsets",
+    )
     if (~paired).any():
-        top.plot(fit.onset_times[~paired], np.full(int((~paired).sum()), result.floor), "x",
-                 color="tab:red", ms=8, label="unpaired onsets")
+        top.plot(
+            fit.onset_times[~paired],
+            np.full(int((~paired).sum()), result.floor),
+            "x",
+            color="tab:red",
+            ms=8,
+            label="unpaired onsets",
+        )
     top.set_ylabel("angle (rad)")
     top.set_title(title)
     top.legend(loc="upper right", fontsize=8)

@@ -90,12 +90,14 @@ class Fit:
         return replace(spec, **changes)
 
 
-def fit_onsets(times, setup: FitSetup = FitSetup()) -> Fit:
-    """Fit the bounce model to onset ``times`` (s, increasing) of one stroke.
+def fit_onsets(times, setup: FitSetup | None = None) -> Fit:
+    """Fit the bounce model to onset ``times`` (s, increasing) of one stroke
+    (``setup``: what is known; the Mini-ball on a snare, ω0 = 0 by default).
 
     Raises FitError, naming the best residual reached, if the fit does not converge.
     """
     times = np.asarray(times, dtype=float)
+    setup = FitSetup() if setup is None else setup
     _check(times, setup)
     layout = Layout(setup)
     span = times[-1] - min(times[0], setup.trigger)

@@ -88,5 +88,6 @@ def _fit(times: np.ndarray, first: int, x: np.ndarray) -> Start:
             ).x
     rows, cols = pair(times, series(*x))
     residuals = series(*x)[cols] - times[rows]
-    return Start(float(x[0]), float(x[1]), float(x[2]), rows, cols,
-                 _cost(residuals, len(times) - len(rows)))
+    return Start(
+        float(x[0]), float(x[1]), float(x[2]), rows, cols, _cost(residuals, len(times) - len(rows))
+    )

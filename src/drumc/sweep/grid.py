@@ -99,11 +99,10 @@ PARAMETERS: dict[str, tuple[Callable, Callable]] = {
         _flag,
         lambda s, v: dataclasses.replace(s, restore=(s.restore or Restore()) if v else None),
     ),
-    "restore_target": (
-        _number, lambda s, v: dataclasses.replace(s, restore=_restore(s, target=v))
-    ),
+    "restore_target": (_number, lambda s, v: dataclasses.replace(s, restore=_restore(s, target=v))),
     "restore_duration": (
-        _number, lambda s, v: dataclasses.replace(s, restore=_restore(s, duration=v))
+        _number,
+        lambda s, v: dataclasses.replace(s, restore=_restore(s, duration=v)),
     ),
 }
 WHOLE = ("length", "rate")  # sampled ranges of these are rounded
@@ -215,7 +214,9 @@ class _Reader:
             if table not in TABLES or not isinstance(doc[table], dict):
                 raise self.fail(
                     f"unknown table [{table}] (a grid has {', '.join(f'[{t}]' for t in TABLES)})",
-                    table, None, did_you_mean(table, TABLES),
+                    table,
+                    None,
+                    did_you_mean(table, TABLES),
                 )
         base = self.base(doc.get("stroke", {}))
         axes, ranges = self.axes(doc.get("grid", {}))
@@ -223,17 +224,21 @@ class _Reader:
         render = Render(**self.options("render", doc.get("render", {}), RENDER_KEYS))
         grid = Grid(self.name, base, axes, ranges, sample, render)
         if grid.size() > MAX_POINTS:
-            raise self.fail(f"the grid has {grid.size()} points, more than {MAX_POINTS}",
-                            "grid", None)
+            raise self.fail(
+                f"the grid has {grid.size()} points, more than {MAX_POINTS}", "grid", None
+            )
         self.check_points(grid)
         return grid
 
     def known(self, table: str, key: str) -> None:
         if key not in PARAMETERS:
             raise self.fail(
-                f"unknown parameter {key!r} in [{table}]", table, key,
-                did_you_mean(key, [*PARAMETERS, "from"] if table == "stroke" else PARAMETERS,
-                             list_all=True),
+                f"unknown parameter {key!r} in [{table}]",
+                table,
+                key,
+                did_you_mean(
+                    key, [*PARAMETERS, "from"] if table == "stroke" else PARAMETERS, list_all=True
+                ),
             )
 
     def parameter(self, table: str, key: str, value):
@@ -251,8 +256,9 @@ class _Reader:
             except ParameterError as error:
                 raise self.fail(error.message, "stroke", "from", error.hint) from None
             if not isinstance(spec, BounceStroke):
-                raise self.fail(f"stroke {table['from']!r} is not a bounce stroke", "stroke",
-                                "from")
+                raise self.fail(
+                    f"stroke {table['from']!r} is not a bounce stroke", "stroke", "from"
+                )
         for key, value in table.items():
             if key != "from":
                 spec = self.apply(spec, key, self.parameter("stroke", key, value), "stroke")
@@ -282,7 +288,9 @@ class _Reader:
                 self.known("grid", key)
                 raise self.fail(
                     f"[grid] {key} must be a list or a range {{start=…, stop=…, num=…}}, got "
-                    f"{value!r} (a single value belongs in [stroke])", "grid", key,
+                    f"{value!r} (a single value belongs in [stroke])",
+                    "grid",
+                    key,
                 )
         return axes, ranges
 
@@ -297,7 +305,8 @@ class _Reader:
                 f"[grid] {key}: a range is {{start=…, stop=…, num=…}}"
                 + (f"; unknown {', '.join(sorted(unknown))}" if unknown else "")
                 + (f"; missing {', '.join(sorted(missing))}" if missing else ""),
-                "grid", key,
+                "grid",
+                key,
             )
         try:
             start, stop = _number(value["start"], "start"), _number(value["stop"], "stop")
@@ -305,8 +314,9 @@ class _Reader:
         except ParameterError as error:
             raise self.fail(f"[grid] {key}: {error.message}", "grid", key) from None
         if num < 1:
-            raise self.fail(f"[grid] {key}: an empty range (num = {num}; need num >= 1)",
-                            "grid", key)
+            raise self.fail(
+                f"[grid] {key}: an empty range (num = {num}; need num >= 1)", "grid", key
+            )
         if num > 1 and start == stop:
             raise self.fail(f"[grid] {key}: start and stop are both {start:g}", "grid", key)
         return start, stop, num
@@ -318,21 +328,30 @@ class _Reader:
         if "n" not in options or options["n"] < 1:
             raise self.fail("[sample] needs n >= 1 (the number of points)", "sample", "n")
         if not axes:
-            raise self.fail("[sample] needs at least one axis in [grid] to draw from",
-                            "sample", None)
+            raise self.fail(
+                "[sample] needs at least one axis in [grid] to draw from", "sample", None
+            )
         return options["n"], options.get("seed", 0)
 
     def options(self, table: str, values: dict, known: dict) -> dict:
         out = {}
         for key, value in values.items():
             if key not in known:
-                raise self.fail(f"unknown key {key!r} in [{table}]", table, key,
-                                did_you_mean(key, known, list_all=True))
+                raise self.fail(
+                    f"unknown key {key!r} in [{table}]",
+                    table,
+                    key,
+                    did_you_mean(key, known, list_all=True),
+                )
             kind = known[key]
-            ok = isinstance(value, bool) if kind is bool else (
-                isinstance(value, int) and not isinstance(value, bool))
+            ok = (
+                isinstance(value, bool)
+                if kind is bool
+                else (isinstance(value, int) and not isinstance(value, bool))
+            )
             if not ok:
-                raise self.fail(f"[{table}] {key} must be {'true or false' if kind is bool else 'a whole number'}, got {value!r}", table, key)  # noqa: E501
+                wanted = "true or false" if kind is bool else "a whole number"
+                raise self.fail(f"[{table}] {key} must be {wanted}, got {value!r}", table, key)
             out[key] = value
         if table == "render" and not 8000 <= out.get("rate", 44100) <= 384000:
             raise self.fail("[render] rate must be in 8000..384000 Hz", "render", "rate")
@@ -340,8 +359,14 @@ class _Reader:
 
     def check_points(self, grid: Grid) -> None:
         """Build the corner points' specs now, so a bad value fails before any work."""
-        corners = [dict(zip(grid.axes, c, strict=True)) for c in itertools.product(
-            *[(v[0], v[-1]) for v in grid.axes.values()])] if grid.axes else [{}]
+        corners = (
+            [
+                dict(zip(grid.axes, c, strict=True))
+                for c in itertools.product(*[(v[0], v[-1]) for v in grid.axes.values()])
+            ]
+            if grid.axes
+            else [{}]
+        )
         for values in corners[:64]:
             try:
                 spec = grid.spec(values)
@@ -352,5 +377,6 @@ class _Reader:
                     )
             except ParameterError as error:
                 where = next((k for k in values), None)
-                raise self.fail(f"the point {values}: {error.message}",
-                                "grid" if where else "stroke", where) from None
+                raise self.fail(
+                    f"the point {values}: {error.message}", "grid" if where else "stroke", where
+                ) from None

@@ -41,13 +41,19 @@ def check_backend(jobs: int, backend: str | None) -> None:
         require("ray", "--backend ray")
 
 
-def parallel_map(fn: Callable, argument_tuples: list[tuple], jobs: int, backend: str | None,
-                 scheduler: str | None = None) -> Iterator:
+def parallel_map(
+    fn: Callable,
+    argument_tuples: list[tuple],
+    jobs: int,
+    backend: str | None,
+    scheduler: str | None = None,
+) -> Iterator:
     """``fn(*args)`` for every tuple, in order, as results arrive."""
     from joblib import Parallel, delayed, parallel_config
 
-    with _cluster(backend, jobs, scheduler), parallel_config(
-        backend=backend or "loky", n_jobs=jobs
+    with (
+        _cluster(backend, jobs, scheduler),
+        parallel_config(backend=backend or "loky", n_jobs=jobs),
     ):
         # Tasks are already batched to ~0.1 s each (run.chunks): one per dispatch.
         yield from Parallel(batch_size=1, return_as="generator")(
@@ -62,8 +68,9 @@ def _cluster(backend: str | None, jobs: int, scheduler: str | None):
         from dask.distributed import Client
 
         address = scheduler or os.environ.get("DASK_SCHEDULER_ADDRESS")
-        client = Client(address) if address else Client(n_workers=max(jobs, 1),
-                                                        threads_per_worker=1)
+        client = (
+            Client(address) if address else Client(n_workers=max(jobs, 1), threads_per_worker=1)
+        )
         try:
             yield
         finally:
