@@ -98,11 +98,11 @@ def as_json(fit: Fit, onsets: Onsets, source: str, rate: int | None) -> str:
         "latency_s": fit.latency,
         "trigger_s": fit.setup.trigger,
         "uncertainties": {
-            "restitution": u["restitution"],
-            "grip": (u["grip"][0] if constant else list(u["grip"])) if u["grip"] else None,
-            "theta0": u["theta0"],
-            "omega0": u["omega0"],
-            "latency_s": u["latency_s"],
+            "restitution": _finite(u["restitution"]),
+            "grip": _grip_sd(u["grip"], constant),
+            "theta0": _finite(u["theta0"]),
+            "omega0": _finite(u["omega0"]),
+            "latency_s": _finite(u["latency_s"]),
         },
         "fixed": [name for name in ("theta0", "omega0") if getattr(fit.setup, name) is not None],
         "rms_residual_s": fit.rms,
@@ -132,8 +132,17 @@ def as_json(fit: Fit, onsets: Onsets, source: str, rate: int | None) -> str:
 
 
 def _finite(value) -> float | None:
+    """A JSON number, or null for a missing, fixed or undeterminable value."""
+    if value is None:
+        return None
     value = float(value)
     return value if math.isfinite(value) else None
+
+
+def _grip_sd(sds, constant: bool):
+    if not sds:
+        return None
+    return _finite(sds[0]) if constant else [_finite(v) for v in sds]
 
 
 def played_length(fit: Fit) -> int:

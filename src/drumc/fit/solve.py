@@ -249,15 +249,25 @@ def uncertainties(model: Model, times, x, rows, cols) -> dict:
         phys[:, j] = (layout.physical(shifted) - layout.physical(x)) / step
     jac, r = jac[inlier], base[inlier]
     s2 = float(r @ r) / (len(r) - n)
-    cov = phys @ np.linalg.pinv(jac.T @ jac) @ phys.T * s2
+    # (JᵀJ)⁻¹ from the SVD of J with columns scaled to their typical size: positive by
+    # construction, and a direction the data cannot determine gets a huge variance (a
+    # pseudo-inverse would report it as known exactly).
+    scale = layout.scales()
+    _, sv, vt = np.linalg.svd(jac * scale, full_matrices=False)
+    with np.errstate(divide="ignore"):
+        inverse = (vt.T / sv**2) @ vt
+    cov = phys @ (inverse * np.outer(scale, scale)) @ phys.T * s2
     sd = dict(zip(layout.physical_names, np.sqrt(np.clip(np.diag(cov), 0, None)), strict=True))
-    out["restitution"] = float(sd["restitution"])
-    out["grip"] = tuple(float(sd[f"grip{i}"]) for i in range(layout.setup.grip_knots))
+    out["restitution"] = _maybe(sd["restitution"])
+    out["grip"] = tuple(_maybe(sd[f"grip{i}"]) for i in range(layout.setup.grip_knots))
     out["theta0"] = _maybe(sd.get("theta0"))
     out["omega0"] = _maybe(sd.get("omega0"))
-    out["latency_s"] = float(sd["latency_s"])
+    out["latency_s"] = _maybe(sd["latency_s"])
     return out
 
 
 def _maybe(value) -> float | None:
-    return None if value is None else float(value)
+    """A standard deviation; None for a fixed value, inf for one the data cannot fix."""
+    if value is None:
+        return None
+    return float(value) if np.isfinite(value) else math.inf
