@@ -6,8 +6,11 @@ both cores; ``--points N`` for a smaller run).  Each run starts from an empty
 stroke cache and an empty output folder, so both do the same work; the -j 2
 folder is then swept again to time a rerun (physics from the cache, unchanged
 files kept).  Targets: 10,000 points in under 10 minutes, and -j 2 at least
-1.8 times as fast as -j 1.  The output folders (about 2.7 GB for 10,000
-points) are deleted afterwards.
+1.8 times as fast as -j 1.  Each run also prints the CPU time its processes
+used and the load average before it: on a shared machine, a -j 2 run that
+keeps fewer than two cores busy was held back by other work, not by the
+sweep.  The output folders (about 2.7 GB for 10,000 points) are deleted
+afterwards.
 """
 
 from __future__ import annotations
@@ -44,14 +47,41 @@ TARGET_SECONDS = 600.0  # for 10,000 points
 TARGET_SPEEDUP = 1.8
 
 
+def tree_cpu_seconds() -> float:
+    """CPU seconds used so far by this process and its live descendants (Linux /proc)."""
+    me, total = os.getpid(), 0.0
+    tick = os.sysconf("SC_CLK_TCK")
+    parents = {}
+    stats = {}
+    for entry in Path("/proc").iterdir():
+        if entry.name.isdigit():
+            try:
+                fields = (entry / "stat").read_text().rsplit(")", 1)[1].split()
+            except OSError:
+                continue
+            parents[int(entry.name)] = int(fields[1])
+            stats[int(entry.name)] = (int(fields[11]) + int(fields[12])) / tick
+    for pid, cpu in stats.items():
+        p = pid
+        while p in parents and p != me:
+            p = parents[p]
+        if p == me:
+            total += cpu
+    return total
+
+
 def timed_run(grid_path: Path, out: Path, jobs: int) -> float:
     grid = load_grid(grid_path)
+    load = os.getloadavg()[0]
+    cpu = tree_cpu_seconds()
     start = time.perf_counter()
     summary = run_sweep(grid, out, jobs)
     elapsed = time.perf_counter() - start
+    used = tree_cpu_seconds() - cpu
     print(
         f"-j {jobs}: {summary.points} points ({summary.rendered} rendered, {summary.reused} "
-        f"reused) in {elapsed:.1f} s, {1e3 * elapsed / summary.points:.1f} ms per point",
+        f"reused) in {elapsed:.1f} s, {1e3 * elapsed / summary.points:.1f} ms per point; "
+        f"{used:.0f} CPU s = {used / elapsed:.2f} cores busy (load before: {load:.2f})",
         flush=True,
     )
     return elapsed
