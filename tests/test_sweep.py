@@ -9,7 +9,7 @@ import numpy as np
 import pytest
 import soundfile as sf
 
-from drumc import library
+from drumc import frontend
 from drumc.cli import main
 from drumc.errors import DrumcError
 from drumc.physics import engine
@@ -198,4 +198,4 @@ def test_impact_stats_of_a_stroke_without_bounces_are_empty_cells():
 def test_library_strokes_can_be_the_base(tmp_path):
     grid = load_grid(_write(tmp_path, '[stroke]\nfrom = "l2h_mf"\n[grid]\nomega0 = [0, 1]\n'))
     spec = grid.spec({"omega0": 1.0})
-    assert spec.grip == library.stroke("l2h_mf").grip and spec.omega0 == 1.0
+    assert spec.grip == frontend.stroke("l2h_mf").grip and spec.omega0 == 1.0

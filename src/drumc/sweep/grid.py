@@ -31,7 +31,7 @@ from pathlib import Path
 
 import numpy as np
 
-from .. import library
+from .. import frontend
 from ..errors import DrumcError, ParameterError, SourceError, Span, did_you_mean
 from ..physics.profiles import Constant
 from ..physics.spec import BounceStroke, Restore
@@ -252,7 +252,7 @@ class _Reader:
         spec = BounceStroke()
         if "from" in table:
             try:
-                spec = library.stroke(str(table["from"]))
+                spec = frontend.stroke(str(table["from"]))
             except ParameterError as error:
                 raise self.fail(error.message, "stroke", "from", error.hint) from None
             if not isinstance(spec, BounceStroke):
