@@ -220,6 +220,7 @@ def read_onsets_csv(path: str | Path) -> Onsets:
         raise RecordingError(f"cannot read onset list {name!r}: {error}") from None
     if not rows:
         raise RecordingError(f"onset list {name!r} is empty")
+    t_col: int | None
     t_col, l_col, body, first_line = 0, None, rows, 1
     header = [c.strip().lower() for c in rows[0]]
     if not _is_number(header[0]):

@@ -235,7 +235,9 @@ def uncertainties(model: Model, times, x, rows, cols) -> dict:
     fun = _residuals(model, times, rows, cols)
     base = fun(x)
     inlier = np.abs(base) <= INLIER
-    out = {"restitution": None, "grip": None, "theta0": None, "omega0": None, "latency_s": None}
+    out: dict[str, float | tuple[float | None, ...] | None] = dict.fromkeys(
+        ("restitution", "grip", "theta0", "omega0", "latency_s")
+    )
     n = len(x)
     if inlier.sum() <= n:
         return out

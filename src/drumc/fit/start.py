@@ -52,7 +52,7 @@ def series(
 def geometric_start(times: np.ndarray) -> Start:
     """The best nearly geometric series over every choice of the first two impacts."""
     n = len(times)
-    best = None
+    best: Start | None = None
     for a in range(min(CANDIDATES, n - 2)):
         for b in range(a + 1, min(a + CANDIDATES, n - 1)):
             # Onsets between the two chosen impacts are taken for extras here.
@@ -62,6 +62,7 @@ def geometric_start(times: np.ndarray) -> Start:
             start = _fit(times, a, np.array([times[a], times[b] - times[a], c0, 0.0]))
             if best is None or start.cost < best.cost:
                 best = start
+    assert best is not None  # the caller has at least three onsets: one pair is tried
     return best
 
 

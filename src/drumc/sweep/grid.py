@@ -34,7 +34,7 @@ import numpy as np
 from .. import frontend
 from ..errors import DrumcError, ParameterError, SourceError, Span, did_you_mean
 from ..physics.profiles import Constant
-from ..physics.spec import BounceStroke, Restore
+from ..physics.spec import BounceStroke, Restore, StrokeSpec
 from ..physics.stick import STICK_PRESETS, Drum
 
 if sys.version_info >= (3, 11):
@@ -252,13 +252,14 @@ class _Reader:
         spec = BounceStroke()
         if "from" in table:
             try:
-                spec = frontend.stroke(str(table["from"]))
+                parent: StrokeSpec = frontend.stroke(str(table["from"]))
             except ParameterError as error:
                 raise self.fail(error.message, "stroke", "from", error.hint) from None
-            if not isinstance(spec, BounceStroke):
+            if not isinstance(parent, BounceStroke):
                 raise self.fail(
                     f"stroke {table['from']!r} is not a bounce stroke", "stroke", "from"
                 )
+            spec = parent
         for key, value in table.items():
             if key != "from":
                 spec = self.apply(spec, key, self.parameter("stroke", key, value), "stroke")
