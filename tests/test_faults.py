@@ -15,7 +15,7 @@ import pytest
 
 from drumc.cache import cache_dir, spec_key
 from drumc.frontend import rdp_strokes
-from drumc.outputs import TEMP_PREFIX, folder_lock
+from drumc.outputs import TEMP_PREFIX, folder_lock, remove_stale
 
 GOOD = 'orchestra "rdp"\ni 0.5s single\ni +0.3s gravity_mf\n'
 
@@ -268,3 +268,32 @@ def test_listening_test_tables_survive_huge_cells_odd_digits_and_open_quotes(tmp
         assert f"{name}:" in run.stderr
         if name == "quote.csv":
             assert f"{name}:3:" in run.stderr  # where the unclosed quote opens
+
+
+def _dead_pid() -> int:
+    pid = 4_000_000
+    while True:
+        try:
+            os.kill(pid, 0)
+        except ProcessLookupError:
+            return pid
+        except PermissionError:
+            pass
+        pid += 1
+
+
+def test_stale_temporaries_and_staging_folders_of_dead_processes_are_removed(tmp_path):
+    dead, alive = _dead_pid(), os.getppid()
+    stale_file = tmp_path / f"{TEMP_PREFIX}{dead}-piece.wav.x1.wav"
+    stale_folder = tmp_path / f"{TEMP_PREFIX}{dead}-export.x2"
+    live_file = tmp_path / f"{TEMP_PREFIX}{alive}-piece.mid.x3.mid"
+    other = tmp_path / ".piece.wav.tmp"  # not drumc's naming: never touched
+    stale_file.write_text("x")
+    stale_folder.mkdir()
+    (stale_folder / "p1").mkdir()
+    live_file.write_text("x")
+    other.write_text("x")
+    remove_stale.cache_clear()
+    assert remove_stale(tmp_path) == 2
+    assert not stale_file.exists() and not stale_folder.exists()
+    assert live_file.exists() and other.exists()

@@ -15,6 +15,7 @@ import contextlib
 import functools
 import os
 import re
+import shutil
 import signal
 import tempfile
 from collections.abc import Iterator
@@ -67,17 +68,28 @@ def temporary(folder: Path, target: Path) -> str:
     return tmp
 
 
+def temporary_folder(parent: Path, target: Path) -> Path:
+    """A new empty staging folder for ``target`` in ``parent`` (stale ones removed first)."""
+    remove_stale(parent)
+    return Path(tempfile.mkdtemp(prefix=f"{TEMP_PREFIX}{os.getpid()}-{target.name}.", dir=parent))
+
+
 @functools.lru_cache(maxsize=64)
 def remove_stale(folder: Path) -> int:
-    """Remove drumc temporaries in ``folder`` whose process has ended (once per folder)."""
+    """Remove drumc temporaries (files and staging folders) in ``folder`` whose process
+    has ended (once per folder and process)."""
     removed = 0
     with contextlib.suppress(OSError):
         for entry in os.scandir(folder):
             match = _STALE.match(entry.name)
-            if match and not _alive(int(match[1])) and entry.is_file(follow_symlinks=False):
-                with contextlib.suppress(OSError):
+            if not match or _alive(int(match[1])):
+                continue
+            with contextlib.suppress(OSError):
+                if entry.is_dir(follow_symlinks=False):
+                    shutil.rmtree(entry.path)
+                else:
                     os.unlink(entry.path)
-                    removed += 1
+                removed += 1
     return removed
 
 

@@ -21,7 +21,6 @@ import io
 import json
 import os
 import shutil
-import tempfile
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -31,7 +30,7 @@ import soundfile as sf
 from .. import __version__
 from ..errors import DrumcError
 from ..limits import MAX_EXPORT_BYTES
-from ..outputs import atomic_write
+from ..outputs import atomic_write, temporary_folder
 from .design import Design, make_design
 from .plan import Plan, load_plan
 from .responses import KEY_COLUMNS, RESPONSE_COLUMNS
@@ -64,7 +63,7 @@ def export(plan_path: str | Path, out: str | Path, force: bool = False) -> Expor
     encoded = {k: _wav_bytes(s, plan.sample_rate) for k, s in stimuli.items()}
     _check_size(plan, encoded)
     out.parent.mkdir(parents=True, exist_ok=True)
-    stage = Path(tempfile.mkdtemp(prefix=f".{out.name}.", dir=out.parent.resolve()))
+    stage = temporary_folder(out.parent.resolve(), out)
     try:
         files = _write_all(stage, plan, design, stimuli, encoded)
         _swap_into_place(stage, out)
@@ -181,7 +180,7 @@ def _swap_into_place(stage: Path, out: Path) -> None:
     if not out.exists():
         os.replace(stage, out)
         return
-    old = Path(tempfile.mkdtemp(prefix=f".{out.name}.old.", dir=out.parent.resolve()))
+    old = temporary_folder(out.parent.resolve(), out)
     os.replace(out, old / out.name)
     os.replace(stage, out)
     shutil.rmtree(old, ignore_errors=True)

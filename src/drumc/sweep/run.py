@@ -21,7 +21,6 @@ import os
 import re
 import shutil
 import sys
-import tempfile
 import time
 from collections.abc import Callable, Iterable
 from dataclasses import dataclass
@@ -31,7 +30,7 @@ import numpy as np
 
 from .. import library
 from ..cache import spec_key
-from ..outputs import atomic_write
+from ..outputs import atomic_write, temporary_folder
 from ..physics.spec import BounceStroke
 from ..render.audio import ring_seconds, write_wav
 from .grid import Grid, Render
@@ -175,7 +174,7 @@ def run_sweep(
     width = max(5, len(str(grid.size() - 1)))
     created = not out.exists()
     out.mkdir(parents=True, exist_ok=True)
-    stage = Path(tempfile.mkdtemp(prefix=".sweep-", dir=out))
+    stage = temporary_folder(out, out / "sweep")
     try:
         mapper = _mapper(grid.render, width, stage, jobs, backend, scheduler)
         rows = _execute(points, grid.render, jobs, mapper, progress)
