@@ -201,7 +201,8 @@ def _join(items: list[str]) -> str:
 def _check_digits(text: str, span: Span | None, *parts: str | None) -> None:
     """The lexical half of the validation layer: no part of a number longer than MAX_DIGITS."""
     for part in parts:
-        if part is not None and sum(c.isdigit() for c in part) > MAX_DIGITS:
+        # len() first: the digit count only matters for the rare long token.
+        if part is not None and len(part) > MAX_DIGITS and sum(map(str.isdigit, part)) > MAX_DIGITS:
             shown = text if len(text) <= 40 else text[:37] + "..."
             raise SourceError(
                 f"number {shown!r} has more than {MAX_DIGITS} digits: no drumc value needs that",
