@@ -11,6 +11,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+from cli_run import drumc
 
 from drumc import cli
 from drumc.controller import Controller
@@ -40,16 +41,6 @@ TYPO = """\
 orchestra "rdp"
 i 0.5s   singel
 """
-
-
-def drumc(*args, cwd=None):
-    return subprocess.run(
-        [sys.executable, "-m", "drumc.cli", *map(str, args)],
-        capture_output=True,
-        text=True,
-        cwd=cwd,
-        timeout=300,
-    )
 
 
 def only_resolution_warning(stderr: str) -> bool:

@@ -2,7 +2,6 @@
 --onsets, and bad inputs (exit 2, one error, nothing written)."""
 
 import json
-import subprocess
 import sys
 from pathlib import Path
 
@@ -13,15 +12,8 @@ import soundfile as sf
 from drumc.cli import main
 
 sys.path.insert(0, str(Path(__file__).resolve().parent.parent / "bench"))
+from cli_run import drumc
 from recordings import RATE, recording  # noqa: E402
-
-ENTRY = "import sys; from drumc.cli import main; sys.exit(main())"
-
-
-def drumc(*args, cwd=None):
-    return subprocess.run(
-        [sys.executable, "-c", ENTRY, *args], capture_output=True, text=True, timeout=300, cwd=cwd
-    )
 
 
 @pytest.fixture(scope="module")

@@ -1,12 +1,11 @@
 """`drumc stroke` run as a real subprocess."""
 
 import csv
-import subprocess
-import sys
 from pathlib import Path
 
 import numpy as np
 import pytest
+from cli_run import drumc as run_drumc
 
 from drumc import cli, frontend, library
 from drumc.cli import main
@@ -18,13 +17,9 @@ from drumc.physics.profiles import Constant, Curve, Pulse, Sum
 from drumc.physics.spec import BounceStroke, OscillatorStroke, Restore
 from drumc.physics.stick import Drum
 
-ENTRY = "import sys; from drumc.cli import main; sys.exit(main())"
-
 
 def drumc(*args):
-    return subprocess.run(
-        [sys.executable, "-c", ENTRY, "stroke", *args], capture_output=True, text=True, timeout=120
-    )
+    return run_drumc("stroke", *args, timeout=120)
 
 
 def drumc_in_process(*args):

@@ -12,22 +12,13 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+from cli_run import drumc
 
 from drumc.cache import cache_dir, spec_key
 from drumc.frontend import rdp_strokes
 from drumc.outputs import TEMP_PREFIX, folder_lock, remove_stale
 
 GOOD = 'orchestra "rdp"\ni 0.5s single\ni +0.3s gravity_mf\n'
-
-
-def drumc(*args, timeout=120, **kw):
-    return subprocess.run(
-        [sys.executable, "-m", "drumc.cli", *map(str, args)],
-        capture_output=True,
-        text=True,
-        timeout=timeout,
-        **kw,
-    )
 
 
 def clean(run) -> None:

@@ -3,12 +3,11 @@
 import hashlib
 import json
 import shutil
-import subprocess
-import sys
 from pathlib import Path
 
 import pytest
 import scipy.io
+from cli_run import drumc
 
 from drumc.compiler import compile_file_full
 from drumc.render import load_all
@@ -26,16 +25,6 @@ include "rdp"
 stick heavy     from=miniball mass=50g com=8cm
 stroke thud     stick=heavy theta0=0.3rad length=3s
 """
-
-
-def drumc(*args, cwd):
-    return subprocess.run(
-        [sys.executable, "-m", "drumc.cli", *map(str, args)],
-        capture_output=True,
-        text=True,
-        cwd=cwd,
-        timeout=300,
-    )
 
 
 def project(root: Path) -> Path:

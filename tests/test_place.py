@@ -206,9 +206,10 @@ def test_alive_uses_every_library_stroke_and_transform():
 
 
 def test_absurd_durations_and_origin():
-    assert "dur must be a finite number in [-100000, 100000] s, got inf" in error_of(
-        "i 1s single dur=1e309s"
-    ).message
+    assert (
+        "dur must be a finite number in [-100000, 100000] s, got inf"
+        in error_of("i 1s single dur=1e309s").message
+    )
     assert "stretch of" in error_of("i 1s prep dur=1ms").message
     assert "origin must be in" in error_of("origin -5s\ni 1:1 single").message
 

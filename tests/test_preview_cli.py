@@ -2,11 +2,10 @@
 
 import csv
 import json
-import subprocess
-import sys
 from pathlib import Path
 
 import pytest
+from cli_run import drumc
 
 from drumc.commands import preview as preview_command
 from drumc.compiler import compile_file_full
@@ -21,11 +20,6 @@ i 0.5s   single
 i +0.4s  single stretch=0.8
 i +0.4s  gravity_f
 """
-
-
-def drumc(*args, cwd=None):
-    return subprocess.run([sys.executable, "-m", "drumc.cli", *map(str, args)],
-                          capture_output=True, text=True, cwd=cwd, timeout=300)  # fmt: skip
 
 
 @pytest.fixture

@@ -2,12 +2,11 @@
 cache, parallel runs, and failures that leave the output folder as it was."""
 
 import csv
-import subprocess
-import sys
 
 import numpy as np
 import pytest
 import soundfile as sf
+from cli_run import drumc
 
 from drumc import frontend
 from drumc.cli import main
@@ -18,8 +17,6 @@ from drumc.physics.spec import BounceStroke
 from drumc.physics.stick import SNARE, Drum
 from drumc.sweep.grid import load_grid
 from drumc.sweep.run import STATS, impact_stats
-
-ENTRY = "import sys; from drumc.cli import main; sys.exit(main())"
 
 GRID = """\
 [stroke]
@@ -36,12 +33,6 @@ stream = true
 audio = true
 rate = 22050
 """
-
-
-def drumc(*args, cwd=None):
-    return subprocess.run(
-        [sys.executable, "-c", ENTRY, *args], capture_output=True, text=True, timeout=300, cwd=cwd
-    )
 
 
 def _write(tmp_path, text, name="grid.toml"):
