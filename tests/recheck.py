@@ -18,6 +18,7 @@ drumc promises (docs/outputs.md, "Safety"):
 
 from __future__ import annotations
 
+import bisect
 import csv
 import json
 import math
@@ -96,8 +97,6 @@ def problems(angles: list[float], onsets: list[tuple[float, float]], lim: Limits
 
 
 def _near(times: list[float], t: float, dt: float) -> list[float]:
-    import bisect
-
     lo = bisect.bisect_left(times, t - dt)
     hi = bisect.bisect_right(times, t + dt)
     return times[lo:hi]

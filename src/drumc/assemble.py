@@ -50,7 +50,7 @@ import numpy as np
 
 from .controller import Controller
 from .errors import DrumcError, SourceError, Span, in_source_order, raise_collected
-from .limits import MAX_DURATION_S
+from .limits import ANGLE_ROUNDOFF, MAX_DURATION_S
 from .physics.restore import MIN_JERK_PEAK_ACCEL, MIN_JERK_PEAK_SPEED, smoothstep
 from .physics.spec import StrokeResult
 from .program import PlacedRest, Program
@@ -64,7 +64,6 @@ SegmentKind = Literal["note", "rest", "prep", "hold"]
 
 PREP_PREFERRED_S = 0.25  # an unhurried preparation, when the gap allows it
 SAME_ANGLE = 1e-6  # rad: closer angles need no preparation (an encoder count is ~1.5e-3)
-HEAD_ROUNDOFF = 1e-9  # rad: below the head by less than this is round-off, not a dip
 EARLY_TOLERANCE_S = 1e-9  # an anchored begin this close to 0 is float round-off, not early
 
 
@@ -439,7 +438,7 @@ class _Builder:
         angles = np.concatenate(self.pieces) if self.pieces else np.empty(0)
         # Float round-off may leave a resting sample a hair below the head: lift it
         # onto the head, so no written sample, binary or text, lies below it.
-        grazing = (angles < floor) & (angles >= floor - HEAD_ROUNDOFF)
+        grazing = (angles < floor) & (angles >= floor - ANGLE_ROUNDOFF)
         angles[grazing] = floor
         grip = np.zeros(len(angles))
         for segment, piece in zip(self.segments, self.grip_pieces, strict=True):

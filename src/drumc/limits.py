@@ -57,6 +57,11 @@ MAX_DAMPING = 1e4  # oscillator d; likewise >= 0
 # quantity of its kind, within the kind's bound below: far beyond anything a
 # stroke or a score means, well inside what the arithmetic after it survives.
 # Fields with tighter ranges (stretch, rate, restitution, …) check those too.
+# rad: an angle this close to the head (or a joint limit) is float round-off of
+# it, not a dip below it: the engine's start-on-the-head test, assembly's lift
+# onto the head and the safety check's tolerance all read this one value.
+ANGLE_ROUNDOFF = 1e-9
+
 MAX_DIGITS = 15  # digits in one number token (1e15 is already absurd everywhere)
 KIND_BOUNDS = {  # kind → (bound on |value| in SI, its unit)
     "length": (100.0, "m"),

@@ -45,9 +45,9 @@ import numpy as np
 
 from .assemble import Assembly, Segment
 from .errors import SafetyError, in_source_order, raise_collected
+from .limits import ANGLE_ROUNDOFF
 from .stream import MotorStream
 
-ANGLE_TOLERANCE = 1e-9  # rad: float round-off at the head is not a violation
 # Ticks: the one-sided secants at an impact reach at least this far, so an impact
 # just after a sample does not divide a rounding error by a tiny time.
 SECANT_GAP = 0.25
@@ -98,9 +98,9 @@ def check(assembly: Assembly) -> Verdict:
     joins[inner - 1] = True
     report = _Reporter(assembly, starts)
     if math.isfinite(assembly.floor):
-        report.low(theta < assembly.floor - ANGLE_TOLERANCE, theta, "floor", assembly.floor)
-    report.low(theta < c.min_angle - ANGLE_TOLERANCE, theta, "min_angle", c.min_angle)
-    report.high(theta > c.max_angle + ANGLE_TOLERANCE, theta, c.max_angle)
+        report.low(theta < assembly.floor - ANGLE_ROUNDOFF, theta, "floor", assembly.floor)
+    report.low(theta < c.min_angle - ANGLE_ROUNDOFF, theta, "min_angle", c.min_angle)
+    report.high(theta > c.max_angle + ANGLE_ROUNDOFF, theta, c.max_angle)
     too_fast = speed > c.max_speed * (1 + LIMIT_TOLERANCE)
     jumps = np.flatnonzero(too_fast & joins)
     # A jump is reported once, not again as the acceleration it implies.
@@ -109,7 +109,7 @@ def check(assembly: Assembly) -> Verdict:
     report.bound(too_fast & joins, speed, 1, "jump", c.max_speed)
     report.bound(too_fast & ~joins, speed, 1, "speed", c.max_speed)
     report.bound(accel > c.max_accel * (1 + LIMIT_TOLERANCE), accel, 1, "accel", c.max_accel)
-    impact_speed, impact_accel = _impact_figures(stream, assembly.floor)
+    impact_speed, impact_accel = _impact_figures(stream)
     report.impacts(impact_speed, "speed", c.max_speed)
     report.impacts(impact_accel, "accel", c.max_accel)
     return Verdict(
@@ -143,10 +143,10 @@ def _finite_differences(theta: np.ndarray, rate: int) -> tuple[np.ndarray, np.nd
     return velocity, accel
 
 
-def _impact_figures(stream: MotorStream, head: float) -> tuple[np.ndarray, np.ndarray]:
+def _impact_figures(stream: MotorStream) -> tuple[np.ndarray, np.ndarray]:
     """Per onset (k,): the exact speed at the head (arriving or leaving, rad/s)
     and the motor's share of the reversal (rad/s², see the module doc)."""
-    onsets = stream.onsets
+    onsets, head = stream.onsets, stream.head
     if not onsets or not math.isfinite(head):
         return np.zeros(len(onsets)), np.zeros(len(onsets))
     t = np.array([o.time for o in onsets])

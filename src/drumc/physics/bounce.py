@@ -38,6 +38,7 @@ import math
 import numpy as np
 
 from ..errors import ParameterError
+from ..limits import ANGLE_ROUNDOFF
 from .hybrid import Contact, HybridIntegrator
 from .restore import dips_below, fill_restore, overshoot_margin, quintic
 from .scalar import clamped, compile_profile, constant_on, segment_edges
@@ -48,8 +49,6 @@ from .validate import check_common, check_profiles, finite
 # sample, so the stroke still ends on a short hold at the target (a stretched
 # copy's last sample then still lands on the target exactly).
 WAIT_END_HOLD = 0.01
-# rad: a start this close to the head is in contact with it (float round-off of `head`).
-CONTACT_TOLERANCE = 1e-9
 
 
 def make_rhs_factory(spec: BounceStroke):
@@ -88,7 +87,7 @@ def validate(spec: BounceStroke) -> None:
             f"theta0 must be >= the drumhead angle theta_max = {floor:.4f} rad, "
             f"got {spec.theta0:g} rad"
         )
-    if spec.theta0 - floor <= CONTACT_TOLERANCE and spec.omega0 < 0:
+    if spec.theta0 - floor <= ANGLE_ROUNDOFF and spec.omega0 < 0:
         raise ParameterError(
             f"the stroke starts on the drumhead (theta0 {spec.theta0:.4f} rad) moving into it "
             f"at omega0 = {spec.omega0:g} rad/s: a stick in contact with the head cannot move "
