@@ -138,7 +138,8 @@ def run(args) -> int:
     if args.timeline:
         print(format_timeline(compilation.program, compilation.stream.onsets))
     warn_resolution(compilation)
-    options.update(loop_channels(args, compilation))
+    if any(r.name in LOOP_CHANNEL_OUTPUTS for r in chosen):
+        options.update(loop_channels(args, compilation))
     try:
         written = write_all(
             compilation.stream,
@@ -152,6 +153,9 @@ def run(args) -> int:
         raise ParameterError(f"cannot write to {args.output}: {error.strerror or error}") from None
     print_summary(compilation, written)
     return 0
+
+
+LOOP_CHANNEL_OUTPUTS = ("csv", "mat")  # the outputs that carry the closed-loop channels
 
 
 def loop_channels(args, compilation: Compilation) -> dict:
