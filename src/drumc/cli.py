@@ -16,7 +16,10 @@ import warnings
 from . import __version__
 from .errors import DrumcError
 
-COMMANDS = ("stroke", "listen_test", "check", "build", "plot", "preview", "tune", "fit", "sweep")
+COMMANDS = (
+    "stroke", "listen_test", "check", "build", "plot", "preview", "tune", "fit", "sweep",
+    "play", "receive",
+)
 
 
 class _Parser(argparse.ArgumentParser):

@@ -12,14 +12,20 @@ import argparse
 import sys
 from pathlib import Path
 
-from ..compiler import Compilation, compile_file_full
+from ..compiler import Compilation
 from ..errors import ParameterError
 from ..limits import MAX_AUDIO_RATE, MAX_SEED, MIN_AUDIO_RATE, flag
 from ..outputs import writable_folder
 from ..render import Options, load_all
 from ..render.publish import options_help, parse_settings, score_name, select, write_all
 from ..timeline import format_timeline
-from .check import add_source_argument, summary_line, warn_resolution
+from .check import (
+    add_slice_arguments,
+    add_source_argument,
+    compile_args,
+    summary_line,
+    warn_resolution,
+)
 
 
 def register(subparsers) -> None:
@@ -37,6 +43,7 @@ def register(subparsers) -> None:
         "exit status: 0 built, 2 source, parameter or safety errors (printed to stderr).",
     )
     add_source_argument(parser)
+    add_slice_arguments(parser)
     parser.add_argument(
         "-o",
         "--output",
@@ -134,7 +141,7 @@ def run(args) -> int:
             file=sys.stderr,
         )
     options = renderer_options(args)
-    compilation = compile_file_full(args.file)
+    compilation = compile_args(args)
     if args.timeline:
         print(format_timeline(compilation.program, compilation.stream.onsets))
     warn_resolution(compilation)

@@ -2,15 +2,49 @@
 
 from __future__ import annotations
 
+import argparse
 import sys
 
-from ..compiler import Compilation, compile_file_full
+from ..compiler import Compilation
+from ..errors import ParameterError
 from ..render.resolution import resolution_warning
+from ..slicing import Position, compile_slice, parse_position
 from ..timeline import format_timeline
 
 
 def add_source_argument(parser) -> None:
     parser.add_argument("file", metavar="FILE", help="score file (.drum)")
+
+
+def _position(text: str) -> Position:
+    try:
+        return parse_position(text)
+    except ParameterError as error:
+        raise argparse.ArgumentTypeError(error.message) from None
+
+
+def add_slice_arguments(parser) -> None:
+    """``--from`` / ``--to``: compile only a passage (see drumc.slicing)."""
+    parser.add_argument(
+        "--from",
+        dest="start",
+        type=_position,
+        metavar="POS",
+        help="start at BAR:BEAT (5:1) or seconds (12.5s); the stick is prepared from home "
+        "during a 0.25 s lead-in",
+    )
+    parser.add_argument(
+        "--to",
+        dest="stop",
+        type=_position,
+        metavar="POS",
+        help="leave out every note from BAR:BEAT or seconds on (a note before it plays whole)",
+    )
+
+
+def compile_args(args) -> Compilation:
+    """The score of ``args.file``, or the passage ``--from``/``--to`` pick out of it."""
+    return compile_slice(args.file, args.start, args.stop)
 
 
 def summary_line(compilation: Compilation) -> str:
@@ -40,6 +74,7 @@ def register(subparsers) -> None:
         "below one encoder count are reported in one warning line on stderr (still 0).",
     )
     add_source_argument(parser)
+    add_slice_arguments(parser)
     parser.add_argument(
         "--timeline",
         action="store_true",
@@ -49,7 +84,7 @@ def register(subparsers) -> None:
 
 
 def run(args) -> int:
-    compilation = compile_file_full(args.file)
+    compilation = compile_args(args)
     if args.timeline:
         print(format_timeline(compilation.program, compilation.stream.onsets))
     warn_resolution(compilation)

@@ -32,6 +32,7 @@ from .snare import PHASES, WIRE_VARIANTS, Voice, load_sample, ring_seconds
 
 __all__ = [
     "render_onsets",
+    "render_blocks",
     "write_wav",
     "AudioReport",
     "ClipWarning",
@@ -196,6 +197,24 @@ def render_onsets(
     return out
 
 
+def render_blocks(
+    times,
+    speeds,
+    duration,
+    *,
+    sample_rate=44100,
+    seed=0,
+    snares=True,
+    sample=None,
+    block_samples=BLOCK_SAMPLES,
+):
+    """The samples of :func:`render_onsets`, as consecutive float32 blocks of at most
+    ``block_samples`` (for playing while rendering: memory does not grow with the piece)."""
+    voice, plan, total = _prepare(times, speeds, duration, sample_rate, seed, snares, sample)
+    for b0 in range(0, total, block_samples):
+        yield _render_block(voice, plan, b0, min(b0 + block_samples, total))
+
+
 def write_wav(
     target,
     times,
@@ -272,6 +291,17 @@ def _terminal_progress(fraction: float) -> None:
     )
 
 
+def stream_onsets(stream, options: dict) -> tuple[np.ndarray, np.ndarray, float]:
+    """(k,) impact times and speeds of ``stream`` and the audio's duration, s: the
+    stream's, or longer so the last impact rings out instead of being cut."""
+    rate = options.get("audio_rate", 44100)
+    times = np.array([o.time for o in stream.onsets], dtype=float)
+    speeds = np.array([o.speed for o in stream.onsets], dtype=float)
+    ring = ring_seconds(bool(options.get("snares", True)))
+    duration = max(stream.duration, float(times.max()) + ring if len(times) else 0.0, 1 / rate)
+    return times, speeds, duration
+
+
 @register(
     "audio",
     ".wav",
@@ -281,11 +311,7 @@ def _terminal_progress(fraction: float) -> None:
 def write(stream, path, options: dict) -> None:
     """Options: audio_rate (44100), audio_format ("PCM_16"), seed (0), snares (True), sample."""
     rate = options.get("audio_rate", 44100)
-    times = np.array([o.time for o in stream.onsets], dtype=float)
-    speeds = np.array([o.speed for o in stream.onsets], dtype=float)
-    # Let the last impact ring out instead of cutting it at the stream's end.
-    ring = ring_seconds(bool(options.get("snares", True)))
-    duration = max(stream.duration, float(times.max()) + ring if len(times) else 0.0, 1 / rate)
+    times, speeds, duration = stream_onsets(stream, options)
     write_wav(
         path,
         times,
