@@ -17,8 +17,17 @@ from . import __version__
 from .errors import DrumcError
 
 COMMANDS = (
-    "stroke", "listen_test", "check", "build", "plot", "preview", "tune", "fit", "sweep",
-    "play", "receive",
+    "stroke",
+    "listen_test",
+    "check",
+    "build",
+    "plot",
+    "preview",
+    "tune",
+    "fit",
+    "sweep",
+    "play",
+    "receive",
 )
 
 

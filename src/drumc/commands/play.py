@@ -49,6 +49,12 @@ def register(subparsers) -> None:
         help=f"send each chunk this long before it is due (default {LOOKAHEAD_MS:g})",
     )
     parser.add_argument(
+        "--no-realtime",
+        dest="realtime",
+        action="store_false",
+        help="do not ask the OS to run the sending thread at real-time priority (SCHED_FIFO)",
+    )
+    parser.add_argument(
         "--audio-rate",
         type=flag(int, MIN_AUDIO_RATE, MAX_AUDIO_RATE, "Hz"),
         default=44100,
@@ -108,7 +114,7 @@ def _play(args, compilation, stack: contextlib.ExitStack):
     report = None
     if sinks:
         hello = _hello(compilation, chunk, args.lookahead / 1000)
-        report = Sender(stream, sinks, plan, chunk).run(hello)
+        report = Sender(stream, sinks, plan, chunk, args.realtime).run(hello)
     if audio is not None and not (report and report.interrupted):
         audio.wait()
         if audio.underruns:

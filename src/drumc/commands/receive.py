@@ -64,7 +64,8 @@ def run(args) -> int:
             f"(worst {max(got.late_ms):.1f} ms late)",
             file=sys.stderr,
         )
-    print(f"wrote {args.output}")
+    # With --json, stdout holds the JSON alone.
+    print(f"wrote {args.output}", file=sys.stderr if args.json else sys.stdout)
     return 0
 
 

@@ -10,7 +10,10 @@ cannot bunch or stretch the chunks.
 
 from __future__ import annotations
 
+import contextlib
+import os
 import time
+from collections.abc import Iterator
 from dataclasses import dataclass
 
 import numpy as np
@@ -58,6 +61,32 @@ def wait_until(deadline_ns: int) -> int:
     while (now := time.monotonic_ns()) < deadline_ns:
         pass
     return now
+
+
+REALTIME_PRIORITY = 10  # SCHED_FIFO priority of the sending thread: low among real-time ones
+
+
+@contextlib.contextmanager
+def realtime(wanted: bool = True) -> Iterator[bool]:
+    """Run the calling thread under SCHED_FIFO if the OS allows it (yields whether it does).
+
+    On a loaded machine a normal thread wakes from its sleep when the scheduler
+    gets round to it, milliseconds late; a real-time one preempts the others.
+    Best effort, like JACK: without the privilege it runs as before.
+    """
+    if not wanted or not hasattr(os, "sched_setscheduler"):
+        yield False
+        return
+    policy, param = os.sched_getscheduler(0), os.sched_getparam(0)
+    try:
+        os.sched_setscheduler(0, os.SCHED_FIFO, os.sched_param(REALTIME_PRIORITY))
+    except OSError:
+        yield False
+        return
+    try:
+        yield True
+    finally:
+        os.sched_setscheduler(0, policy, param)
 
 
 @dataclass(frozen=True, slots=True)

@@ -25,10 +25,11 @@ import numpy as np
 from ..errors import DrumcError
 from ..render.controller import COMMAND_DECIMALS, commands
 from ..render.text import rows
+from ..sources import gc_paused
 from ..stream import MotorStream
 from . import framing
 from .framing import ELEMENT_FLOAT, ELEMENT_INT, KIND_DATA, KIND_END, KIND_HELLO, Frame
-from .pacing import Jitter, Schedule, jitter, wait_until
+from .pacing import Jitter, Schedule, jitter, realtime, wait_until
 
 
 def command_chunks(stream: MotorStream, size: int) -> Iterator[tuple[int, np.ndarray]]:
@@ -130,8 +131,16 @@ def element_of(stream: MotorStream) -> int:
 class Sender:
     """Sends one stream to ``sinks`` on ``plan``; ``run`` returns the report."""
 
-    def __init__(self, stream: MotorStream, sinks: list[Sink], plan: Schedule, chunk: int):
+    def __init__(
+        self,
+        stream: MotorStream,
+        sinks: list[Sink],
+        plan: Schedule,
+        chunk: int,
+        realtime: bool = True,
+    ):
         self.stream, self.sinks, self.plan, self.chunk = stream, sinks, plan, chunk
+        self.realtime = realtime  # ask for SCHED_FIFO while sending (pacing.realtime)
         self.element = element_of(stream)
         self.digest = hashlib.sha256()
         self.late: list[int] = []
@@ -162,7 +171,9 @@ class Sender:
         self._send(self._frame(KIND_HELLO, 0, 0, info=hello), None)
         interrupted, stopped = False, None
         try:
-            self._data()
+            # A collection mid-stream would delay a chunk by milliseconds.
+            with gc_paused(), realtime(self.realtime):
+                self._data()
         except (KeyboardInterrupt, SystemExit) as signal:
             # Ctrl-C, or SIGTERM unwinding (drumc.cli): END still tells the receiver.
             interrupted, stopped = True, signal
