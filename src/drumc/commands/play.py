@@ -86,25 +86,26 @@ def chunk_samples(chunk_ms: float, rate: int, element: int) -> int:
 def run(args) -> int:
     if not (args.udp or args.osc or args.audio):
         raise ParameterError("nothing to play to: give --udp HOST:PORT, --osc HOST:PORT or --audio")
-    compilation = compile_args(args)
-    print(summary_line(compilation))
     with contextlib.ExitStack() as stack:
-        report = _play(args, compilation, stack)
+        # The addresses first: a typo fails at once, not after the compile.
+        sinks = _sinks(args)
+        stack.callback(close_all, sinks)
+        compilation = compile_args(args)
+        print(summary_line(compilation), flush=True)  # before the stream starts, even into a pipe
+        report = _play(args, compilation, sinks, stack)
     if report is not None:
         print(report.summary())
         return 130 if report.interrupted else 0
     return 0
 
 
-def _play(args, compilation, stack: contextlib.ExitStack):
-    """Open the sinks and the player, then send and play; the report, if anything was sent."""
+def _play(args, compilation, sinks: list, stack: contextlib.ExitStack):
+    """Open the player, then send and play; the report, if anything was sent."""
     from ..live.pacing import schedule
-    from ..live.send import Sender, close_all, element_of
+    from ..live.send import Sender, element_of
 
     stream = compilation.stream
     chunk = chunk_samples(args.chunk, stream.rate, element_of(stream))
-    sinks = _sinks(args)
-    stack.callback(close_all, sinks)
     audio = _player(args, stream)
     if audio is not None:
         stack.callback(audio.close)
@@ -120,6 +121,12 @@ def _play(args, compilation, stack: contextlib.ExitStack):
         if audio.underruns:
             print(f"drumc: warning: the audio ran dry {audio.underruns} time(s)")
     return report
+
+
+def close_all(sinks: list) -> None:
+    from ..live.send import close_all as close
+
+    close(sinks)
 
 
 def _sinks(args) -> list:

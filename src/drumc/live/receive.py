@@ -133,7 +133,7 @@ def missing_ranges(got: Reception, total: int) -> list[tuple[int, int]]:
 
 def problems(got: Reception) -> list[str]:
     """Why the stream cannot be rebuilt whole (empty: it can)."""
-    if not got.sequences:
+    if not got.sequences and not got.corrupt:
         return ["no frame arrived"]
     out = []
     if got.end is None:

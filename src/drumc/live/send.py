@@ -185,7 +185,9 @@ class Sender:
         }
         datagrams = self._frame(KIND_END, self.frames + 1, self.sent, info=end)
         for _ in range(framing.END_REPEATS):  # the repeats share one sequence number
-            self._send(datagrams)
+            # A receiver that stopped at the first END refuses the repeats: not an error.
+            with contextlib.suppress(DrumcError):
+                self._send(datagrams)
         if isinstance(stopped, SystemExit):
             raise stopped
         labels = tuple(s.label for s in self.sinks)
