@@ -322,3 +322,90 @@ def test_ctrl_c_during_play_stops_both_ends_cleanly(tmp_path):
     assert "(interrupted)" in p_out and "Traceback" not in p_err
     assert receiver.returncode == 2 and "the sender was interrupted" in r_err
     assert not list(out.iterdir())  # no file, no temporary either
+
+
+class _FakeDevice:
+    """sounddevice.OutputStream at the boundary: pulls the callback as fast as it can."""
+
+    latency = 0.0
+    played: list = []
+
+    def __init__(self, samplerate, channels, dtype, callback, finished_callback):
+        self.callback, self.finished, self.rate = callback, finished_callback, samplerate
+        self.thread = threading.Thread(target=self._run, daemon=True)
+
+    def _run(self):
+        while True:
+            out = np.full((512, 1), np.nan, dtype=np.float32)
+            try:
+                self.callback(out, 512, None, None)
+            except _FakeSd.CallbackStop:
+                self.played.append(out[:, 0].copy())
+                break
+            self.played.append(out[:, 0].copy())
+            time.sleep(512 / self.rate)  # the device's pace: real time
+        self.finished()
+
+    def start(self):
+        self.thread.start()
+
+    def abort(self):
+        pass
+
+    def close(self):
+        pass
+
+
+class _FakeSd:
+    class PortAudioError(Exception):
+        pass
+
+    class CallbackStop(Exception):
+        pass
+
+    OutputStream = _FakeDevice
+    devices: list = ["speakers"]
+
+    @classmethod
+    def query_devices(cls, kind=None):
+        if not cls.devices:
+            raise cls.PortAudioError("Error querying device -1")
+        return {"name": cls.devices[0]}
+
+
+def test_audio_plays_the_built_wav_after_the_lead(stream, monkeypatch):
+    from drumc.live import sound
+    from drumc.render.audio import render_onsets, stream_onsets
+
+    monkeypatch.setitem(sys.modules, "sounddevice", _FakeSd)
+    _FakeDevice.played = []
+    options = {"audio_rate": 8000, "seed": 3, "snares": True}
+    player = sound.player(stream, options)
+    plan = schedule(1000, 0.2)
+    player.start(plan)
+    player.wait()
+    player.close()
+    assert player.underruns == 0
+    played = np.concatenate(_FakeDevice.played)
+    expected = render_onsets(*stream_onsets(stream, options), sample_rate=8000, seed=3)
+    lead = np.argmax(played != 0) - np.argmax(expected != 0)
+    assert 0.15 * 8000 < lead <= 0.26 * 8000  # silence until stream sample 0 is due
+    np.testing.assert_array_equal(played[lead : lead + len(expected)], expected)
+    assert not np.any(played[lead + len(expected) :])  # then silence: nothing lost
+
+
+def test_audio_without_a_device_is_one_line(stream, monkeypatch):
+    from drumc.live import sound
+
+    monkeypatch.setitem(sys.modules, "sounddevice", _FakeSd)
+    monkeypatch.setattr(_FakeSd, "devices", [])
+    with pytest.raises(DrumcError, match="no sound output device"):
+        sound.player(stream, {})
+
+
+def test_play_audio_here_fails_or_plays_in_one_line(score):
+    run = drumc("play", score, "--audio", "--to", "1:2")
+    if run.returncode != 0:  # no extra, no PortAudio, or no device on this machine
+        assert run.returncode == 2 and "Traceback" not in run.stderr
+        assert run.stderr.strip().startswith("error: drumc play --audio")
+        assert len(run.stderr.strip().splitlines()) == 1

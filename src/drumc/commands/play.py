@@ -86,6 +86,8 @@ def chunk_samples(chunk_ms: float, rate: int, element: int) -> int:
 def run(args) -> int:
     if not (args.udp or args.osc or args.audio):
         raise ParameterError("nothing to play to: give --udp HOST:PORT, --osc HOST:PORT or --audio")
+    from ..live.send import close_all
+
     with contextlib.ExitStack() as stack:
         # The addresses first: a typo fails at once, not after the compile.
         sinks = _sinks(args)
@@ -121,12 +123,6 @@ def _play(args, compilation, sinks: list, stack: contextlib.ExitStack):
         if audio.underruns:
             print(f"drumc: warning: the audio ran dry {audio.underruns} time(s)")
     return report
-
-
-def close_all(sinks: list) -> None:
-    from ..live.send import close_all as close
-
-    close(sinks)
 
 
 def _sinks(args) -> list:

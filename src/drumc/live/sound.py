@@ -75,10 +75,13 @@ class Player:
     def start(self, plan: Schedule) -> None:
         """Start the device so that audio sample 0 sounds when stream sample 0 is due."""
         self.feeder.start()
-        self.device.start()
-        started = time.monotonic_ns()
+        while self.pending.empty() and self.feeder.is_alive():
+            time.sleep(0.001)  # the first block ready, or the device would start on an underrun
         latency = float(getattr(self.device, "latency", 0.0) or 0.0)
-        self.lead = max(0, round(((plan.due_ns(0) - started) / NS - latency) * self.rate))
+        self.lead = max(
+            0, round(((plan.due_ns(0) - time.monotonic_ns()) / NS - latency) * self.rate)
+        )
+        self.device.start()
 
     def _callback(self, outdata, frames, time_info, status) -> None:
         out = outdata[:, 0]
