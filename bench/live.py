@@ -51,6 +51,7 @@ def main() -> None:
     parser.add_argument("--seconds", type=float, default=30.0)
     parser.add_argument("--chunk", type=float, default=20.0, help="ms")
     parser.add_argument("--lookahead", type=float, default=100.0, help="ms")
+    parser.add_argument("--no-realtime", dest="realtime", action="store_false")
     args = parser.parse_args()
 
     from drumc.commands.play import chunk_samples
@@ -84,7 +85,7 @@ def main() -> None:
         wait_bound(port)
         sink = UdpSink(f"127.0.0.1:{port}")
         plan = schedule(stream.rate, args.lookahead / 1000)
-        report = Sender(stream, [sink], plan, chunk).run({"name": stream.name})
+        report = Sender(stream, [sink], plan, chunk, args.realtime).run({"name": stream.name})
         sink.close()
         out, _ = receiver.communicate(timeout=60)
         got = json.loads(out)
@@ -94,7 +95,8 @@ def main() -> None:
     j = report.jitter
     print(
         f"stream: {stream.name}, {stream.duration:.1f} s at {stream.rate} Hz, "
-        f"{report.frames} chunks of {chunk} samples, look-ahead {args.lookahead:g} ms"
+        f"{report.frames} chunks of {chunk} samples, look-ahead {args.lookahead:g} ms, "
+        f"real-time priority requested: {args.realtime}"
     )
     ok = "ok" if j.p99 * 1e3 <= TARGET_P99_MS else "MISSED"
     print(f"p99 send jitter: {j.p99 * 1e3:.3f} ms (target <= {TARGET_P99_MS:g} ms) {ok}")
