@@ -101,7 +101,8 @@ def _send_raw(port: int, datagrams) -> None:
 def _frames(stream, chunk=20):
     """Every frame of ``stream`` as the sender makes them (no pacing)."""
     chunks = list(command_chunks(stream, chunk))
-    frames = [Frame(KIND_HELLO, 0, 0, 0, 1000, info={"name": stream.name})]
+    hello = {"name": stream.name, "samples": len(stream.angles)}
+    frames = [Frame(KIND_HELLO, 0, 0, 0, 1000, info=hello)]
     for i, (first, values) in enumerate(chunks, start=1):
         frames.append(Frame(KIND_DATA, i, 0, first, 1000, ELEMENT_INT, values))
     return frames
@@ -129,7 +130,8 @@ def test_a_lost_chunk_is_reported_and_nothing_written(stream, tmp_path):
     sock.close()
     assert got.lost_frames() == 1
     assert receive.missing_ranges(got, len(stream.angles)) == [(40, 60)]
-    assert receive.problems(got) == ["1 chunk(s) lost (samples 40..60)"]
+    total = len(stream.angles)
+    assert receive.problems(got) == [f"1 chunk(s) lost, 20 of {total} samples missing (40..60)"]
 
 
 def test_receiver_rebuilds_the_controller_file_byte_for_byte(stream, tmp_path):
@@ -409,3 +411,40 @@ def test_play_audio_here_fails_or_plays_in_one_line(score):
         assert run.returncode == 2 and "Traceback" not in run.stderr
         assert run.stderr.strip().startswith("error: drumc play --audio")
         assert len(run.stderr.strip().splitlines()) == 1
+
+
+def test_a_receiver_that_falls_behind_reports_the_loss(stream):
+    """Frames arriving faster than the receiver reads overflow its socket buffer."""
+    frames = _frames(stream, chunk=1)  # one datagram per sample: thousands at once
+    end = Frame(
+        KIND_END,
+        len(frames),
+        0,
+        len(stream.angles),
+        1000,
+        info={
+            "samples": len(stream.angles),
+            "frames": len(frames) - 1,
+            "sha256": "0" * 64,
+            "interrupted": False,
+        },
+    )
+    port = free_port()
+    sock = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+    sock.setsockopt(socket.SOL_SOCKET, socket.SO_RCVBUF, 4096)  # a receiver far behind
+    sock.bind(("127.0.0.1", port))
+    _send_raw(port, [framing.pack(f) for f in frames] + [framing.pack(end)] * 3)
+    got = receive.collect(sock, wait=2, silence=0.3)
+    sock.close()
+    assert got.frames < len(frames) - 1  # the kernel dropped what did not fit
+    assert any("samples missing" in p for p in receive.problems(got))
+
+
+def test_a_chunk_after_its_due_time_is_late():
+    got = receive.Reception()
+    due = 1_000_000_000_000
+    got.add(Frame(KIND_DATA, 1, due, 0, 1000, ELEMENT_INT, np.arange(3)), due + 5_000_000)
+    got.add(Frame(KIND_DATA, 2, due + 3_000_000, 3, 1000, ELEMENT_INT, np.arange(3)), due)
+    assert got.late_ms == [5.0] and got.slack_ms == -5.0
+    got.add(Frame(KIND_DATA, 2, due + 3_000_000, 3, 1000, ELEMENT_INT, np.arange(3)), due)
+    assert got.duplicates == 1

@@ -78,9 +78,12 @@ class Reception:
         return len(self.chunks)
 
     def lost_frames(self) -> int:
-        if self.end is None:
-            return 0
-        return max(0, int(self.end["frames"]) - len(self.chunks))
+        """DATA frames sent (END says; else the highest sequence seen) that never arrived."""
+        if self.end is not None:
+            sent = int(self.end["frames"])
+        else:
+            sent = max(self.sequences - {0}, default=0)  # DATA frames are numbered from 1
+        return max(0, sent - len(self.chunks))
 
     def add(self, frame: Frame, arrival_ns: int) -> None:
         if frame.kind == KIND_HELLO:
@@ -131,6 +134,14 @@ def missing_ranges(got: Reception, total: int) -> list[tuple[int, int]]:
     return gaps
 
 
+def expected_samples(got: Reception) -> int:
+    """Samples of the whole stream: END's count, else HELLO's, else as far as chunks reach."""
+    for info in (got.end, got.hello):
+        if info and "samples" in info:
+            return int(info["samples"])
+    return max((f + len(c) for f, c in got.chunks.items()), default=0)
+
+
 def problems(got: Reception) -> list[str]:
     """Why the stream cannot be rebuilt whole (empty: it can)."""
     if not got.sequences and not got.corrupt:
@@ -140,15 +151,13 @@ def problems(got: Reception) -> list[str]:
         out.append("no end-of-stream frame (the sender stopped or the stream was cut short)")
     elif got.end.get("interrupted"):
         out.append(f"the sender was interrupted after {got.end['samples']} samples")
-    total = (
-        int(got.end["samples"])
-        if got.end
-        else max((f + len(c) for f, c in got.chunks.items()), default=0)
-    )
+    total = expected_samples(got)
     gaps = missing_ranges(got, total)
     if gaps or got.lost_frames():
         shown = ", ".join(f"{a}..{b}" for a, b in gaps[:5]) + (" ..." if len(gaps) > 5 else "")
-        out.append(f"{max(got.lost_frames(), len(gaps))} chunk(s) lost (samples {shown})")
+        missing = sum(b - a for a, b in gaps)
+        frames = f"{got.lost_frames()} chunk(s) lost, " if got.lost_frames() else ""
+        out.append(f"{frames}{missing} of {total} samples missing ({shown})")
     if got.corrupt:
         out.append(f"{got.corrupt} damaged frame(s) (CRC32 or layout)")
     return out
