@@ -1,4 +1,4 @@
-"""The language stages in one place: parse → resolve → place.
+"""The language stages in one place: parse → resolve → place → solve.
 
 ``load_program(path)`` is what the compiler calls; the stage functions are
 public so tests and tools can stop at any stage.  The default stroke library
@@ -26,6 +26,7 @@ from .physics.spec import StrokeSpec
 from .place import place
 from .program import Program
 from .resources import data_dir
+from .solve import solve
 from .sources import gc_paused, read_text
 
 __all__ = [
@@ -45,7 +46,7 @@ __all__ = [
 
 
 def load_program(path: str | os.PathLike, orchestra: Orchestra | None = None) -> Program:
-    """Read the score at ``path`` and run parse → resolve → place.
+    """Read the score at ``path`` and run parse → resolve → place → solve.
 
     The score's ``orchestra "name"`` line (default ``rdp``) is looked up next
     to the score, then among the shipped orchestras; ``orchestra`` overrides it.
@@ -57,7 +58,7 @@ def load_program(path: str | os.PathLike, orchestra: Orchestra | None = None) ->
 def program_from_text(
     text: str, file: str = "<score>", orchestra: Orchestra | None = None
 ) -> Program:
-    """parse → resolve → place for score source text (``file`` names it in errors).
+    """parse → resolve → place → solve for score source text (``file`` names it in errors).
 
     When resolving finds errors, what did resolve is still placed, so that the
     placement errors (time limits, impossible ``dur=``) come in the same report.
@@ -70,6 +71,7 @@ def program_from_text(
         if score is not None:
             try:
                 program = place(score)
+                program = solve(program) if not errors else program
             except DrumcError as error:
                 errors = in_source_order(errors + getattr(error, "errors", [error]), file)
         raise_collected(errors)

@@ -80,6 +80,7 @@ def place(score: ResolvedScore) -> Program:
         score.home,
         orchestra_head(score),
         sources=(score.source, *score.orchestra.files),
+        dynamics=score.dynamics,
     )
 
 
@@ -227,6 +228,7 @@ class _Placer:
             beats=float(self.tm.beats(item.start)),
             span=ev.span,
             anchor=ev.anchor,
+            dynamic=ev.dynamic,
         )
 
     def rest(self, item: _Item, ev: RRest) -> PlacedRest:

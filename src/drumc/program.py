@@ -11,6 +11,7 @@ from dataclasses import dataclass, field
 from typing import Literal
 
 from .controller import Controller
+from .dynamics import DynamicMark, NoteDynamic
 from .errors import Span
 from .physics.spec import StrokeSpec
 from .timing import TempoMap
@@ -40,6 +41,7 @@ class PlacedNote:
     beats: float | None = None
     span: Span | None = field(default=None, compare=False)
     anchor: Anchor = "start"
+    dynamic: NoteDynamic | None = None  # its own dyn=/vel=/accent (drumc.solve)
 
     @property
     def duration(self) -> float:
@@ -72,3 +74,5 @@ class Program:
     # The files it was compiled from: the score (``source``), then every orchestra
     # file it used, in include order (for the build manifest's sha256 sums).
     sources: tuple[str, ...] = ()
+    # The score's dynamics marks and hairpins (drumc.solve turns them into strokes).
+    dynamics: tuple[DynamicMark, ...] = ()

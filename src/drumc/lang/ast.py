@@ -123,7 +123,15 @@ class Include:
     span: Span | None = _span()
 
 
-OrcStatement = Decl | Family | Include
+@dataclass(frozen=True, slots=True)
+class DynamicsDecl:
+    """``dynamics ppp=SPEED … fff=SPEED accent=FACTOR``: the orchestra's dynamics table."""
+
+    args: tuple[Arg, ...] = ()
+    span: Span | None = _span()
+
+
+OrcStatement = Decl | Family | Include | DynamicsDecl
 
 
 @dataclass(frozen=True, slots=True)
@@ -254,8 +262,28 @@ class Anchor:
     mode_span: Span | None = _span()
 
 
+@dataclass(frozen=True, slots=True)
+class Dynamics:
+    """``dynamics [POS] LEVEL [-> LEVEL until POS]``: a level from POS on, or a hairpin."""
+
+    position: Position | None
+    level: Name
+    to: Name | None = None
+    until: Position | None = None
+    span: Span | None = _span()
+
+
 ScoreStatement = (
-    UseOrchestra | UseController | Tempo | Meter | Origin | Home | Anchor | Motif | BodyStatement
+    UseOrchestra
+    | UseController
+    | Tempo
+    | Meter
+    | Origin
+    | Home
+    | Anchor
+    | Dynamics
+    | Motif
+    | BodyStatement
 )
 
 

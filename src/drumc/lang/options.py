@@ -1,4 +1,4 @@
-"""Note options (stretch, dur, range, reverse, anchor), durations and carry.
+"""Note options (stretch, dur, range, reverse, anchor, dyn, vel, accent), durations and carry.
 
 Small named converters from a note's arguments to placement values; each
 error names the option and its valid range.
@@ -6,6 +6,7 @@ error names the option and its valid range.
 
 from __future__ import annotations
 
+from ..dynamics import LEVELS, MAX_VELOCITY, MIN_VELOCITY
 from ..errors import ParameterError, did_you_mean
 from ..limits import MAX_BPM, MAX_DURATION_S, check_stretch
 from ..program import Anchor
@@ -13,7 +14,8 @@ from . import ast
 from . import fields as f
 from .units import Duration, convert, time_or_beats
 
-NOTE_KEYS = ("stretch", "dur", "range", "reverse", "anchor")
+NOTE_KEYS = ("stretch", "dur", "range", "reverse", "anchor", "dyn", "vel", "accent")
+DYNAMIC_KEYS = ("dyn", "vel", "accent")  # options that make a NoteDynamic, not RNote fields
 ANCHORS: tuple[Anchor, ...] = ("start", "impact")  # where a note's stroke begins / first hits
 # What a note may carry from (``.``): the previous note's stroke and arguments.
 Carried = tuple[str, dict[str | None, ast.Arg]] | None
@@ -68,12 +70,43 @@ def _bound(bound, pair: ast.Range) -> float:
     return convert(ast.Quantity(bound.value, unit, bound.text, bound.span), "angle")
 
 
-def _reverse(arg: ast.Arg, rate: float) -> bool:
+def _flag(arg: ast.Arg, name: str) -> bool:
     if arg.value is None:
         return True
     if isinstance(arg.value, ast.Name) and arg.value.name in _YES:
         return _YES[arg.value.name]
-    raise f.fail("reverse is a flag: reverse, reverse=yes or reverse=no", arg)
+    raise f.fail(f"{name} is a flag: {name}, {name}=yes or {name}=no", arg)
+
+
+def _reverse(arg: ast.Arg, rate: float) -> bool:
+    return _flag(arg, "reverse")
+
+
+def _accent(arg: ast.Arg, rate: float) -> bool:
+    return _flag(arg, "accent")
+
+
+def level(value: ast.Value | None, what: str) -> str:
+    """A dynamic level name, ppp … fff; anything else is an error with a did-you-mean."""
+    name = value.name if isinstance(value, ast.Name) else None
+    if name in LEVELS:
+        return name
+    hint = did_you_mean(name, LEVELS) if name else None
+    raise f.fail(f"{what} must be a dynamic level: {' '.join(LEVELS)}", value, hint)
+
+
+def _dyn(arg: ast.Arg, rate: float) -> str:
+    return level(arg.value if arg.value is not None else arg, "dyn")
+
+
+def _vel(arg: ast.Arg, rate: float) -> int:
+    value = arg.value
+    number = value.value if isinstance(value, ast.Quantity) and not value.unit else None
+    if number is None or number != int(number) or not MIN_VELOCITY <= number <= MAX_VELOCITY:
+        raise f.fail(
+            f"vel is a MIDI velocity, a whole number in {MIN_VELOCITY}..{MAX_VELOCITY}", arg
+        )
+    return int(number)
 
 
 def anchor_mode(value: ast.Value, what: str) -> Anchor:
@@ -98,6 +131,9 @@ OPTIONS = {
     "range": _range,
     "reverse": _reverse,
     "anchor": _anchor,
+    "dyn": _dyn,
+    "vel": _vel,
+    "accent": _accent,
 }
 
 

@@ -318,6 +318,9 @@ class _ToAst:
     def include(self, meta, path):
         return ast.Include(path.value[1:-1], self._span(meta))
 
+    def dynamics_table(self, meta, *args):
+        return ast.DynamicsDecl(tuple(args), self._span(meta))
+
     # -- score
     def use_orchestra(self, meta, name):
         return ast.UseOrchestra(name.value[1:-1], self._span(meta))
@@ -331,6 +334,13 @@ class _ToAst:
 
     def ramp(self, meta, to, until):
         return (to, until)
+
+    def dynamics(self, meta, position, level, hairpin=None):
+        to, until = hairpin if hairpin else (None, None)
+        return ast.Dynamics(position, self.name(meta, level), to, until, self._span(meta))
+
+    def hairpin(self, meta, to, until):
+        return (self.name(meta, to), until)
 
     def meter(self, meta, position, signature):
         return ast.Meter(position, signature, self._span(meta))

@@ -19,6 +19,7 @@ from pathlib import Path
 import numpy as np
 
 from ..controller import Controller
+from ..dynamics import LEVELS, DynamicsTable
 from ..errors import DrumcError, ParameterError, SourceError, did_you_mean, raise_collected
 from ..models import DEFAULT_MODEL, MODELS, model_of
 from ..physics.stick import DRUM_PRESETS, STICK_PRESETS, Drum, Stick
@@ -29,7 +30,6 @@ from . import fields as f
 from . import strokes as s
 from .parser import parse_orchestra
 
-LEVELS = ("ppp", "pp", "p", "mp", "mf", "f", "ff", "fff")
 
 
 @dataclass(frozen=True, eq=False)
@@ -42,6 +42,7 @@ class Orchestra:
     controllers: dict = field(default_factory=dict)
     spans: dict = field(default_factory=dict)  # stroke name → declaration span
     files: tuple[str, ...] = ()
+    dynamics: DynamicsTable = field(default_factory=DynamicsTable)
 
     def controller(self, name: str | None = None, node=None) -> Controller:
         """The named controller, the only one declared, or the default Controller()."""
@@ -94,6 +95,7 @@ def resolve_orchestra(tree: ast.OrchestraFile) -> Orchestra:
         resolver.controllers,
         resolver.spans,
         tuple(resolver.files),
+        resolver.dynamics_table,
     )
 
 
@@ -106,6 +108,8 @@ class _Resolver:
         self.spans: dict = {}
         self.files: list[str] = []
         self.declared: dict = {}
+        self.dynamics_table = DynamicsTable()
+        self.dynamics_at = None  # the span of the orchestra's dynamics line, once read
 
     def file(self, tree: ast.OrchestraFile, stack: tuple[str, ...]) -> None:
         key = _file_key(tree.file)
@@ -245,6 +249,30 @@ class _Resolver:
             raise f.fail("controller min_angle must be below max_angle", st)
         self.controllers[st.name] = controller
 
+    def dynamics(self, st: ast.DynamicsDecl) -> None:
+        """The dynamics table: the default, with the levels (and accent) this line gives."""
+        if self.dynamics_at is not None:
+            raise f.fail(f"the orchestra already has a dynamics line at {self.dynamics_at}", st)
+        self.dynamics_at = st.span
+        speeds, accent = list(self.dynamics_table.speeds), self.dynamics_table.accent
+        for key, arg in _argmap(st.args, self.errors).items():
+            try:
+                if key in LEVELS:
+                    what = f"dynamics {key}"
+                    speeds[LEVELS.index(key)] = f.quantity(arg.value, "speed", what, self.ctx)
+                elif key == "accent":
+                    accent = f.quantity(arg.value, "number", "dynamics accent", self.ctx)
+                else:
+                    hint = did_you_mean(str(key), (*LEVELS, "accent"))
+                    self.errors.fail(f"dynamics takes the levels {' '.join(LEVELS)} "
+                                     f"and accent=, not {key!r}", arg, hint)
+            except DrumcError as error:
+                self.errors.append(f.at(arg, error))
+        try:
+            self.dynamics_table = DynamicsTable(tuple(speeds), accent)
+        except ParameterError as error:
+            raise f.at(st, error) from None
+
     # ------------------------------------------------------------ strokes
     def stroke_line(self, st: ast.Decl) -> None:
         self.stroke(st.name, _argmap(st.args, self.errors), st)
@@ -319,6 +347,7 @@ HANDLERS: dict[type, Callable[..., None]] = {
     ast.Include: _Resolver.include,
     ast.Family: _Resolver.family,
     ast.Decl: _Resolver.declaration,
+    ast.DynamicsDecl: _Resolver.dynamics,
 }
 DECLARATIONS: dict[str, Callable[[_Resolver, ast.Decl], None]] = {  # ast.Decl.kind → handler
     "stick": _Resolver.stick,

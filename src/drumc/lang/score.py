@@ -14,6 +14,7 @@ from pathlib import Path
 from typing import Any, Literal, TypeVar
 
 from ..controller import Controller
+from ..dynamics import DynamicMark, DynamicsMap, NoteDynamic, velocity_speed
 from ..errors import (
     DrumcError,
     ParameterError,
@@ -32,7 +33,7 @@ from . import ast
 from . import fields as f
 from . import options as opt
 from . import strokes as s
-from .options import NOTE_KEYS, OPTIONS, Carried
+from .options import DYNAMIC_KEYS, NOTE_KEYS, OPTIONS, Carried
 from .resolve import Orchestra, find_orchestra, load_orchestra
 from .units import Duration, TimeUnit, integer, time_or_beats
 
@@ -63,6 +64,7 @@ class RNote:
     reverse: bool = False
     anchor: Anchor = "start"
     span: Span | None = field(default=None, compare=False)
+    dynamic: NoteDynamic | None = None
 
 
 @dataclass(frozen=True, slots=True)
@@ -106,6 +108,7 @@ class ResolvedScore:
     events: tuple[Event, ...]
     motifs: dict[str, tuple[Event, ...]]
     note_count: int
+    dynamics: tuple[DynamicMark, ...] = ()  # the score's dynamics marks and hairpins
 
 
 def resolve_score(
@@ -146,6 +149,7 @@ class _ScoreResolver:
         self.base_dir = base_dir
         self.home = 0.0
         self.motifs: dict = {}
+        self.dynamics: tuple[DynamicMark, ...] = ()
         self.events: tuple = ()
         self.count = 0
         self.placeable = False
@@ -165,6 +169,7 @@ class _ScoreResolver:
             self.events,
             self.motifs,
             self.count,
+            self.dynamics,
         )
 
     def _of(self, cls):
@@ -307,6 +312,43 @@ class _ScoreResolver:
             raise f.fail("a tempo ramp must end after it starts", st.until)
         return TempoPoint(beat, bpm, opt.bpm(st.ramp_to), until)
 
+    def _dynamics(self) -> None:
+        """Every dynamics mark and hairpin; one starting inside a hairpin is an error."""
+        marks = [m for m in map(self._guard_mark, self._of(ast.Dynamics)) if m is not None]
+        dmap = DynamicsMap(tuple(marks), self.tempo_map)
+        for mark, message in dmap.overlaps():
+            self.errors.append(SourceError(message, mark.span))
+        self.dynamics = tuple(marks)
+
+    def _guard_mark(self, st: ast.Dynamics) -> DynamicMark | None:
+        return self._guard(self._mark, st)
+
+    def _mark(self, st: ast.Dynamics) -> DynamicMark:
+        unit, at = ("s", 0.0) if st.position is None else self._mark_at(st.position)
+        table = self.orchestra.dynamics
+        level = opt.level(st.level, "a dynamics mark")
+        mark = DynamicMark(at, unit, table.speed(level), level, span=st.span)
+        if st.to is None or st.until is None:  # the grammar gives both or neither
+            return mark
+        to = opt.level(st.to, "a hairpin's end")
+        until_unit, until = self._mark_at(st.until)
+        if until_unit != unit:
+            raise f.fail("a hairpin starts and ends in the same units (bar:beat or s)", st.until)
+        if until <= at:
+            raise f.fail("a hairpin must end after it starts", st.until)
+        return replace(mark, to=table.speed(to), to_label=to, until=until)
+
+    def _mark_at(self, position: ast.Position) -> tuple[str, float]:
+        """A dynamics position: ("b", beats) for bar:beat or Nb, ("s", seconds) for a time."""
+        if position.kind == "barbeat" or (
+            position.kind == "abs" and position.offset is not None and position.offset.unit == "b"
+        ):
+            return "b", self._beat_of(position, "a dynamics mark")
+        if position.kind != "abs" or position.offset is None:
+            raise f.fail("a dynamics mark is at a bar:beat (5:1), a beat (16b) or a time (12s)",
+                         position)
+        return time_or_beats(position.offset, self.controller.rate)
+
     def _anchors(self) -> None:
         """Like tempo state, ``anchor`` holds for the statements written after it."""
         mode: Anchor = "start"
@@ -400,7 +442,20 @@ class _ScoreResolver:
                 errors.append(f.at(arg, error))
         if "stretch" in values and "dur" in values:
             errors.append(f.fail("give stretch= or dur=, not both", options["dur"]))
-        return replace(note, **values)
+        given = {k: values.pop(k) for k in DYNAMIC_KEYS if k in values}
+        if "dyn" in given and "vel" in given:
+            errors.append(f.fail("give dyn= or vel=, not both", options["vel"]))
+        return replace(note, dynamic=self._note_dynamic(given), **values)
+
+    def _note_dynamic(self, given: dict) -> NoteDynamic | None:
+        """A note's dyn=/vel= as a target speed, and its accent as the table's factor."""
+        table = self.orchestra.dynamics
+        accent = table.accent if given.get("accent") else 1.0
+        if "dyn" in given:
+            return NoteDynamic(table.speed(given["dyn"]), f"dyn={given['dyn']}", accent)
+        if "vel" in given:
+            return NoteDynamic(velocity_speed(given["vel"]), f"vel={given['vel']}", accent)
+        return NoteDynamic(accent=accent) if accent != 1.0 else None
 
     def rest(self, st: ast.Rest, top: bool, prev: Carried) -> tuple[RRest, Carried]:
         when = self._when(st, top)
@@ -471,6 +526,7 @@ SETTINGS: dict[type, Callable[[_ScoreResolver], None]] = {
     ast.Origin: _ScoreResolver._timing,
     ast.Meter: _ScoreResolver._timing,
     ast.Tempo: _ScoreResolver._timing,
+    ast.Dynamics: _ScoreResolver._dynamics,
     ast.Home: _ScoreResolver._home,
     ast.Anchor: _ScoreResolver._anchors,
     ast.Motif: _ScoreResolver._motifs,

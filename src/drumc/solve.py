@@ -1,0 +1,311 @@
+"""Solve: each note's dynamic → the stroke start that first hits the head at that speed.
+
+Between placement and realization.  A note with a target first-impact speed
+v (its ``dyn=``/``vel=``, the score's ``dynamics`` mark in force, times its
+accent; :mod:`drumc.dynamics`) plays its stroke with ``theta0`` (and, where no
+drop from rest is fast enough, ``omega0``) replaced so that the first impact
+*as played* has speed v.  A time-stretch s plays the same path s times
+slower, so the unstretched stroke must hit at u = v·s.
+
+The speed of the first impact is a smooth, increasing function of the start
+in the exact event-located physics (``drumc.physics.hybrid``: the integrator
+the engine uses, run only until the first impact).  The solver scans the
+joint range once per stroke, then finds the root with Brent's method
+(``scipy.optimize.brentq``):
+
+1. θ0 in [head, min(max_angle, π/2 − 0.1)] with ω0 = 0 — a drop from rest,
+   what a preparation ending at rest delivers;
+2. if even the highest start is too slow, ω0 in [−max_speed·s, 0] (a
+   downward throw) from the highest start.
+
+Targets are rounded to ``STEPS_PER_DECADE`` steps per decade (0.23 % apart,
+so at most 0.12 % off; the MIDI preview resolves 63 per decade) so a hairpin
+over many notes shares solutions.  Each solution is checked on the full,
+restored stroke (the one realize plays, through the stroke cache) to lie
+within ``ACCURACY`` of the unrounded target, and is cached on disk like the
+strokes (keyed by the engine's fingerprint and the spec's repr).  The solved
+note is just another note: its new stroke is realized, transformed and
+anchored the usual way.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import hashlib
+import json
+import math
+from dataclasses import dataclass
+
+import numpy as np
+from scipy.optimize import brentq
+
+from . import library
+from .cache import cache_dir, engine_fingerprint
+from .dynamics import DynamicsMap, Target
+from .errors import DrumcError, SourceError, raise_collected
+from .outputs import atomic_write
+from .physics.bounce import make_rhs_factory
+from .physics.engine import ENGINE_VERSION
+from .physics.hybrid import Contact, HybridIntegrator
+from .physics.scalar import segment_edges
+from .physics.spec import BounceStroke, StrokeSpec
+from .program import PlacedNote, Program
+from .realize import at_rate
+from .render.midi import VelocityCurve
+
+SOLVE_VERSION = "1"
+STEPS_PER_DECADE = 1000  # target rounding: 10^(1/1000) = 1.0023 per step
+ACCURACY = 0.01  # relative: the first impact as played vs the target
+GRID = 16  # starts scanned per stroke for the reachable range and a bracket
+THETA_CEILING = math.pi / 2 - 0.1  # rad: past π/2 gravity pulls the stick backwards
+HEAD_GAP = 1e-6  # rad above the head: the lowest start that still drops
+XTOL = 1e-13  # rad (or rad/s): Brent's tolerance on the start
+
+
+@dataclass(frozen=True, slots=True)
+class Bounds:
+    """Where a stroke may start: θ0 in [theta_lo, theta_hi] rad, a throw up to omega_max."""
+
+    theta_lo: float
+    theta_hi: float
+    omega_max: float
+
+
+def solve(program: Program) -> Program:
+    """``program`` with every note that has a dynamic playing its solved stroke.
+
+    All unreachable targets are reported together, each at its note.
+    """
+    if not program.dynamics and not any(n.dynamic for n in program.notes):
+        return program
+    solver = _Solver(program)
+    notes, errors = [], []
+    for note in program.notes:
+        try:
+            notes.append(solver.note(note))
+        except DrumcError as error:
+            errors.append(_at_note(error, note))
+    raise_collected(errors)
+    return dataclasses.replace(program, notes=tuple(notes))
+
+
+def first_impact(spec: BounceStroke) -> tuple[float, float] | None:
+    """(time s, speed rad/s) of ``spec``'s first impact, or None if it never lands.
+
+    The engine's own hybrid integrator from the stroke's start, stopped at the
+    first impact (the restore, which comes later, does not change it).
+    """
+    floor = spec.drum.theta_max(spec.stick)
+    times = np.arange(spec.length_samples) / spec.rate
+    contact = Contact(floor, 1.0, spec.drum.restitution, spec.rest_threshold)
+    edges = segment_edges([spec.grip, spec.gravity], 0.0, float(times[-1]))
+    y0 = (spec.theta0, spec.omega0)
+    integ = HybridIntegrator(make_rhs_factory(spec), edges, contact, times, y0)
+    if spec.theta0 <= floor:
+        integ.start_on_contact()
+    integ.run(float(times[-1]), stop_after_impacts=1)
+    if not integ.impact_times:
+        return None
+    return integ.impact_times[0], integ.impact_speeds[0]
+
+
+def rounded(speed: float) -> int:
+    """The target's step on the solver's grid (``STEPS_PER_DECADE`` per decade)."""
+    return round(math.log10(speed) * STEPS_PER_DECADE)
+
+
+class _Solver:
+    def __init__(self, program: Program):
+        self.program = program
+        self.controller = program.controller
+        self.dmap = DynamicsMap(program.dynamics, program.tempo_map)
+        self.keys: dict[int, tuple[StrokeSpec, str]] = {}  # id(spec) → (spec, repr hash)
+        self.solved: dict[tuple, StrokeSpec] = {}
+        self.scans: dict[tuple, list[tuple[float, float | None]]] = {}
+
+    # ------------------------------------------------------------ targets
+    def target(self, note: PlacedNote) -> Target | None:
+        """What ``note`` must hit at, as played (its own level wins over the marks)."""
+        dyn = note.dynamic
+        target = Target(dyn.speed, dyn.label) if dyn and dyn.speed is not None else None
+        target = target or self.dmap.at(note.start)
+        if dyn is None or dyn.accent == 1.0:
+            return target
+        if target is None:  # an accent on the stroke's own speed
+            spec = self._bounce(note)
+            natural = self._first(spec, spec.theta0, spec.omega0)
+            if natural is None:
+                raise SourceError(f"'{note.stroke}' never reaches the head: it has no accent")
+            target = Target(natural[1] / note.stretch, "its own speed")
+        return Target(target.speed * dyn.accent, f"{target.reason} with accent")
+
+    def note(self, note: PlacedNote) -> PlacedNote:
+        target = self.target(note)
+        if target is None:
+            return note
+        spec = self._bounce(note)
+        self._check_transforms(note, target)
+        bounds = self._bounds(spec, note.stretch)
+        key = (id(spec), rounded(target.speed * note.stretch), bounds)
+        if key not in self.solved:
+            self.solved[key] = self._solve(note, spec, target, bounds)
+        return dataclasses.replace(note, spec=self.solved[key])
+
+    def _bounce(self, note: PlacedNote) -> BounceStroke:
+        spec = note.spec
+        if not isinstance(spec, BounceStroke):
+            kind = type(spec).__name__
+            raise SourceError(
+                f"'{note.stroke}' is a {kind}, which drumc cannot solve for a dynamic: "
+                "dynamics set the start of a bounce stroke (the default model)",
+                note.span,
+            )
+        return spec
+
+    @staticmethod
+    def _check_transforms(note: PlacedNote, target: Target) -> None:
+        if note.range is not None:
+            raise SourceError(
+                f"{target.reason} and range= both set how '{note.stroke}' hits: range= rescales "
+                "the solved stroke, so its first impact would miss the target",
+                note.span,
+                hint="leave out range= (the dynamic chooses the height), or the dynamic",
+            )
+        if note.reverse:
+            raise SourceError(
+                f"a reversed '{note.stroke}' cannot take {target.reason}: played backwards its "
+                "first impact is the stroke's last bounce, which its start does not control",
+                note.span,
+                hint="give the dynamic to a forward stroke",
+            )
+
+    def _bounds(self, spec: BounceStroke, stretch: float) -> Bounds:
+        c = self.controller
+        head = spec.drum.theta_max(spec.stick)
+        lo = max(head, c.min_angle) + HEAD_GAP
+        return Bounds(lo, min(c.max_angle, THETA_CEILING), c.max_speed * stretch)
+
+    # ------------------------------------------------------------ the solve
+    def _solve(self, note: PlacedNote, spec: BounceStroke, target: Target, b: Bounds):
+        u = 10 ** (rounded(target.speed * note.stretch) / STEPS_PER_DECADE)
+        cached = self._load(spec, u, b)
+        if cached is not None:
+            return dataclasses.replace(spec, theta0=cached[0], omega0=cached[1])
+        theta0, omega0 = self._root(note, spec, target, u, b)
+        solved = dataclasses.replace(spec, theta0=theta0, omega0=omega0)
+        self._verify(note, solved, target)
+        self._store(spec, u, b, theta0, omega0)
+        return solved
+
+    def _root(self, note, spec: BounceStroke, target: Target, u: float, b: Bounds):
+        scan = self._scan(spec, b)
+        valid = [(th, v) for th, v in scan if v is not None]
+        low = valid[0][1] if valid else math.inf
+        if valid and low <= u:
+            for (t0, v0), (t1, v1) in zip(scan, scan[1:], strict=False):
+                if v0 is not None and v1 is not None and v0 <= u <= v1:
+                    theta = brentq(lambda th: self._speed(spec, th, 0.0) - u, t0, t1, xtol=XTOL)
+                    return float(theta), 0.0
+        if valid and u > valid[-1][1]:
+            top = valid[-1][0]
+            fastest = self._speed(spec, top, -b.omega_max)
+            if u <= fastest and u <= self.controller.max_speed * note.stretch:
+                omega = brentq(lambda w: self._speed(spec, top, w) - u, -b.omega_max, 0.0, xtol=XTOL)
+                return top, float(omega)
+            high = min(fastest, self.controller.max_speed * note.stretch)
+        else:
+            high = valid[-1][1] if valid else 0.0
+        raise _unreachable(note, target, low / note.stretch, high / note.stretch, b)
+
+    def _scan(self, spec: BounceStroke, b: Bounds) -> list[tuple[float, float | None]]:
+        """(θ0, first-impact speed or None) on a grid spaced so the speeds come out even."""
+        key = (id(spec), b.theta_lo, b.theta_hi)
+        if key not in self.scans:
+            fractions = np.linspace(0.0, 1.0, GRID) ** 2  # speed grows like √(θ0 − head)
+            thetas = b.theta_lo + (b.theta_hi - b.theta_lo) * fractions
+            self.scans[key] = [(float(th), self._speed_or_none(spec, th, 0.0)) for th in thetas]
+        return self.scans[key]
+
+    def _first(self, spec: BounceStroke, theta0: float, omega0: float):
+        return first_impact(dataclasses.replace(spec, theta0=theta0, omega0=omega0))
+
+    def _speed_or_none(self, spec: BounceStroke, theta0: float, omega0: float) -> float | None:
+        hit = self._first(spec, theta0, omega0)
+        return None if hit is None else hit[1]
+
+    def _speed(self, spec: BounceStroke, theta0: float, omega0: float) -> float:
+        speed = self._speed_or_none(spec, theta0, omega0)
+        return -math.inf if speed is None else speed
+
+    def _verify(self, note: PlacedNote, solved: BounceStroke, target: Target) -> None:
+        """The full stroke, as realize will play it, hits within ACCURACY of the target."""
+        result = library.simulate(at_rate(solved, self.controller.rate))
+        played = result.impact_speeds[0] / note.stretch if len(result.impact_speeds) else 0.0
+        if abs(played - target.speed) > ACCURACY * target.speed:
+            raise SourceError(
+                f"'{note.stroke}' started at theta0 {solved.theta0:.4f} rad would hit at "
+                f"{target.speed:.3g} rad/s, but its restore cuts in first: as played it hits "
+                f"at {played:.3g} rad/s",
+                note.span,
+                hint="give the stroke a later restore, or a softer dynamic",
+            )
+
+    # ------------------------------------------------------------ disk cache
+    def _entry(self, spec: StrokeSpec, u: float, b: Bounds):
+        known = self.keys.get(id(spec))
+        if known is None or known[0] is not spec:
+            digest = hashlib.sha256(repr(spec).encode("utf-8")).hexdigest()
+            self.keys[id(spec)] = known = (spec, digest)
+        text = (
+            f"drumc-solve {SOLVE_VERSION} {ENGINE_VERSION} {engine_fingerprint()} {known[1]} "
+            f"{u!r} {b.theta_lo!r} {b.theta_hi!r} {b.omega_max!r}"
+        )
+        return cache_dir() / "solve" / (hashlib.sha256(text.encode()).hexdigest() + ".json")
+
+    def _load(self, spec: StrokeSpec, u: float, b: Bounds) -> tuple[float, float] | None:
+        try:
+            with open(self._entry(spec, u, b), encoding="utf-8") as handle:
+                data = json.load(handle)
+            theta0, omega0 = float(data["theta0"]), float(data["omega0"])
+        except (OSError, ValueError, KeyError, TypeError):
+            return None
+        inside = b.theta_lo <= theta0 <= b.theta_hi and -b.omega_max <= omega0 <= 0
+        return (theta0, omega0) if inside and math.isfinite(theta0 + omega0) else None
+
+    def _store(self, spec, u: float, b: Bounds, theta0: float, omega0: float) -> None:
+        try:
+            with atomic_write(self._entry(spec, u, b), "w", encoding="utf-8") as handle:
+                json.dump({"theta0": theta0, "omega0": omega0}, handle)
+        except OSError:
+            return  # an unwritable cache is only slower
+
+
+def _unreachable(note: PlacedNote, target: Target, low: float, high: float, b: Bounds):
+    curve = VelocityCurve()
+    vel_lo, vel_hi = (int(v) for v in curve([max(low, 1e-12), max(high, 1e-12)]))
+    stretch = f" at stretch {note.stretch:.3g}" if note.stretch != 1.0 else ""
+    louder = target.speed > high
+    hint = (
+        "a shorter dur= or stretch= hits harder (speed scales as 1/stretch), a stroke with a "
+        "firmer grip reaches further; or choose a softer dynamic"
+        if louder
+        else "a longer dur= or stretch= hits softer; or choose a louder dynamic"
+    )
+    return SourceError(
+        f"{target.reason} asks '{note.stroke}'{stretch} for a first impact at "
+        f"{target.speed:.3g} rad/s, but from any start within the controller's limits "
+        f"(theta0 {b.theta_lo:.4f}..{b.theta_hi:.4f} rad, a throw of at most "
+        f"{b.omega_max / note.stretch:g} rad/s) it reaches {low:.3g}..{high:.3g} rad/s "
+        f"(MIDI velocity {vel_lo}..{vel_hi})",
+        note.span,
+        hint=hint,
+    )
+
+
+def _at_note(error: DrumcError, note: PlacedNote) -> DrumcError:
+    if error.span is not None or note.span is None:
+        return error
+    located = SourceError(f"note '{note.stroke}': {error.message}", note.span, error.hint)
+    located.__cause__ = error
+    return located
+
