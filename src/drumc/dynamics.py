@@ -32,10 +32,11 @@ MIN_ACCENT, MAX_ACCENT = 1.0, 4.0  # an accent louder than 4x (+12 dB) is a diff
 
 # rad/s, ppp … fff.  pp … f are the first impacts of the library's gravity family
 # (Mini-ball dropped from rest at -0.20, -0.10, 0.05, 0.25 and 0.50 rad: 2.21, 3.58,
-# 4.98, 6.38, 7.70 rad/s, docs/physics.md), rounded; ppp, ff and fff continue the
-# steps and stay reachable from rest below the RDP's 1.2 rad joint limit (9.78 rad/s).
-DEFAULT_SPEEDS = (1.2, 2.2, 3.6, 5.0, 6.4, 7.7, 8.8, 9.6)
-DEFAULT_ACCENT = 1.4  # +2.9 dB, about nine MIDI velocity steps
+# 4.98, 6.38, 7.70 rad/s, docs/physics.md), rounded; ppp continues the steps down,
+# ff and fff go up to what `single` reaches unstretched (8.99 rad/s: higher drops
+# land after its restore has begun).
+DEFAULT_SPEEDS = (1.2, 2.2, 3.6, 5.0, 6.4, 7.7, 8.3, 8.9)
+DEFAULT_ACCENT = 1.25  # +1.9 dB, six MIDI velocity steps
 
 
 @dataclass(frozen=True, slots=True)

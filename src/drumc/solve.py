@@ -15,8 +15,11 @@ joint range once per stroke, then finds the root with Brent's method
 
 1. θ0 in [head, min(max_angle, π/2 − 0.1)] with ω0 = 0 — a drop from rest,
    what a preparation ending at rest delivers;
-2. if even the highest start is too slow, ω0 in [−max_speed·s, 0] (a
-   downward throw) from the highest start.
+2. if even the highest start is too slow, a downward throw ω0 from the
+   highest start, no faster (as played) than ``THROW_SHARE`` of what the
+   controller can reach from rest in one tick, min(max_speed, max_accel/rate):
+   the preparation before a note ends at rest, so the stream's speed steps
+   from 0 to ω0 between two samples (4.5 rad/s on the RDP's controller).
 
 Targets are rounded to ``STEPS_PER_DECADE`` steps per decade (0.23 % apart,
 so at most 0.12 % off; the MIDI preview resolves 63 per decade) so a hairpin
@@ -45,6 +48,7 @@ from .dynamics import DynamicsMap, Target
 from .errors import DrumcError, SourceError, raise_collected
 from .outputs import atomic_write
 from .physics.bounce import make_rhs_factory
+from .physics import engine
 from .physics.engine import ENGINE_VERSION
 from .physics.hybrid import Contact, HybridIntegrator
 from .physics.scalar import segment_edges
@@ -60,6 +64,8 @@ GRID = 16  # starts scanned per stroke for the reachable range and a bracket
 THETA_CEILING = math.pi / 2 - 0.1  # rad: past π/2 gravity pulls the stick backwards
 HEAD_GAP = 1e-6  # rad above the head: the lowest start that still drops
 XTOL = 1e-13  # rad (or rad/s): Brent's tolerance on the start
+EDGE_TOL = 1e-4  # rad: how closely the highest start that lands in time is found
+THROW_SHARE = 0.9  # of the speed one tick of max_accel gives: margin for gravity's pull
 
 
 @dataclass(frozen=True, slots=True)
@@ -90,10 +96,9 @@ def solve(program: Program) -> Program:
 
 
 def first_impact(spec: BounceStroke) -> tuple[float, float] | None:
-    """(time s, speed rad/s) of ``spec``'s first impact, or None if it never lands.
-
-    The engine's own hybrid integrator from the stroke's start, stopped at the
-    first impact (the restore, which comes later, does not change it).
+    """(time s, speed rad/s) of ``spec``'s first impact in free flight, or None if it
+    never lands: the engine's own hybrid integrator from the stroke's start, stopped
+    at the first impact.  The restore may cut in before it (see ``lands``).
     """
     floor = spec.drum.theta_max(spec.stick)
     times = np.arange(spec.length_samples) / spec.rate
@@ -107,6 +112,23 @@ def first_impact(spec: BounceStroke) -> tuple[float, float] | None:
     if not integ.impact_times:
         return None
     return integ.impact_times[0], integ.impact_speeds[0]
+
+
+def lands(spec: BounceStroke, hit: tuple[float, float] | None) -> bool:
+    """Whether the full stroke keeps the free-flight first impact ``hit``.
+
+    A restore cannot begin before ``Restore.at`` nor before the stroke's end less
+    its duration; an impact before both always stays.  A later one stays only if
+    the restore policy waits for it (``drumc.physics.bounce``, rule 3): the
+    engine, uncached, decides.
+    """
+    if hit is None:
+        return False
+    r, end = spec.restore, (spec.length_samples - 1) / spec.rate
+    if r is None or hit[0] <= min(end - r.duration, math.inf if r.at is None else r.at):
+        return True
+    times = engine.simulate(spec).impact_times
+    return len(times) > 0 and abs(float(times[0]) - hit[0]) < 1e-6
 
 
 def rounded(speed: float) -> int:
@@ -133,10 +155,10 @@ class _Solver:
             return target
         if target is None:  # an accent on the stroke's own speed
             spec = self._bounce(note)
-            natural = self._first(spec, spec.theta0, spec.omega0)
+            natural = self._speed_or_none(spec, spec.theta0, spec.omega0)
             if natural is None:
                 raise SourceError(f"'{note.stroke}' never reaches the head: it has no accent")
-            target = Target(natural[1] / note.stretch, "its own speed")
+            target = Target(natural / note.stretch, "its own speed")
         return Target(target.speed * dyn.accent, f"{target.reason} with accent")
 
     def note(self, note: PlacedNote) -> PlacedNote:
@@ -183,7 +205,8 @@ class _Solver:
         c = self.controller
         head = spec.drum.theta_max(spec.stick)
         lo = max(head, c.min_angle) + HEAD_GAP
-        return Bounds(lo, min(c.max_angle, THETA_CEILING), c.max_speed * stretch)
+        throw = THROW_SHARE * min(c.max_speed, c.max_accel / c.rate)
+        return Bounds(lo, min(c.max_angle, THETA_CEILING), throw * stretch)
 
     # ------------------------------------------------------------ the solve
     def _solve(self, note: PlacedNote, spec: BounceStroke, target: Target, b: Bounds):
@@ -198,40 +221,59 @@ class _Solver:
         return solved
 
     def _root(self, note, spec: BounceStroke, target: Target, u: float, b: Bounds):
+        """(θ0, ω0) whose first impact has speed ``u`` (unstretched), or the unreachable error."""
         scan = self._scan(spec, b)
-        valid = [(th, v) for th, v in scan if v is not None]
-        low = valid[0][1] if valid else math.inf
-        if valid and low <= u:
+        low = scan[0][1] if scan else math.inf
+        if scan and low <= u <= scan[-1][1]:
             for (t0, v0), (t1, v1) in zip(scan, scan[1:], strict=False):
-                if v0 is not None and v1 is not None and v0 <= u <= v1:
+                if v0 <= u <= v1:
                     theta = brentq(lambda th: self._speed(spec, th, 0.0) - u, t0, t1, xtol=XTOL)
                     return float(theta), 0.0
-        if valid and u > valid[-1][1]:
-            top = valid[-1][0]
-            fastest = self._speed(spec, top, -b.omega_max)
-            if u <= fastest and u <= self.controller.max_speed * note.stretch:
-                omega = brentq(lambda w: self._speed(spec, top, w) - u, -b.omega_max, 0.0, xtol=XTOL)
+        high = scan[-1][1] if scan else 0.0
+        if scan and u > high:
+            top = scan[-1][0]
+            high = max(high, self._speed(spec, top, -b.omega_max))
+            if u <= high:
+                omega = brentq(
+                    lambda w: self._speed(spec, top, w) - u, -b.omega_max, 0.0, xtol=XTOL
+                )
                 return top, float(omega)
-            high = min(fastest, self.controller.max_speed * note.stretch)
-        else:
-            high = valid[-1][1] if valid else 0.0
         raise _unreachable(note, target, low / note.stretch, high / note.stretch, b)
 
-    def _scan(self, spec: BounceStroke, b: Bounds) -> list[tuple[float, float | None]]:
-        """(θ0, first-impact speed or None) on a grid spaced so the speeds come out even."""
+    def _scan(self, spec: BounceStroke, b: Bounds) -> list[tuple[float, float]]:
+        """(θ0, first-impact speed) from rest on a grid spaced so the speeds come out even,
+        up to the highest start that still lands before the restore (found by bisection):
+        the starts from the head up that are sure to land, one connected range."""
         key = (id(spec), b.theta_lo, b.theta_hi)
         if key not in self.scans:
             fractions = np.linspace(0.0, 1.0, GRID) ** 2  # speed grows like √(θ0 − head)
-            thetas = b.theta_lo + (b.theta_hi - b.theta_lo) * fractions
-            self.scans[key] = [(float(th), self._speed_or_none(spec, th, 0.0)) for th in thetas]
+            scan: list[tuple[float, float]] = []
+            for theta in (b.theta_lo + (b.theta_hi - b.theta_lo) * fractions).tolist():
+                speed = self._speed_or_none(spec, theta, 0.0)
+                if speed is None:  # a higher start falls longer: the range ends here
+                    scan.extend(self._edge(spec, scan[-1][0], theta) if scan else [])
+                    break
+                scan.append((theta, speed))
+            self.scans[key] = scan
         return self.scans[key]
 
-    def _first(self, spec: BounceStroke, theta0: float, omega0: float):
-        return first_impact(dataclasses.replace(spec, theta0=theta0, omega0=omega0))
+    def _edge(self, spec: BounceStroke, lands: float, misses: float) -> list[tuple[float, float]]:
+        """The highest start in [lands, misses] that still lands in time, within EDGE_TOL."""
+        speed = self._speed(spec, lands, 0.0)
+        while misses - lands > EDGE_TOL:
+            mid = 0.5 * (lands + misses)
+            hit = self._speed_or_none(spec, mid, 0.0)
+            if hit is None:
+                misses = mid
+            else:
+                lands, speed = mid, hit
+        return [(lands, speed)]
 
     def _speed_or_none(self, spec: BounceStroke, theta0: float, omega0: float) -> float | None:
-        hit = self._first(spec, theta0, omega0)
-        return None if hit is None else hit[1]
+        """The first impact's speed from (θ0, ω0); None if it misses or the restore cuts it."""
+        start = dataclasses.replace(spec, theta0=theta0, omega0=omega0)
+        hit = first_impact(start)
+        return hit[1] if lands(start, hit) else None
 
     def _speed(self, spec: BounceStroke, theta0: float, omega0: float) -> float:
         speed = self._speed_or_none(spec, theta0, omega0)
@@ -295,7 +337,8 @@ def _unreachable(note: PlacedNote, target: Target, low: float, high: float, b: B
         f"{target.reason} asks '{note.stroke}'{stretch} for a first impact at "
         f"{target.speed:.3g} rad/s, but from any start within the controller's limits "
         f"(theta0 {b.theta_lo:.4f}..{b.theta_hi:.4f} rad, a throw of at most "
-        f"{b.omega_max / note.stretch:g} rad/s) it reaches {low:.3g}..{high:.3g} rad/s "
+        f"{b.omega_max / note.stretch:.3g} rad/s) that lands before the stroke's restore, it "
+        f"reaches {low:.3g}..{high:.3g} rad/s "
         f"(MIDI velocity {vel_lo}..{vel_hi})",
         note.span,
         hint=hint,
