@@ -72,7 +72,10 @@ class DynamicsTable:
         return self.speeds[LEVELS.index(level)]
 
 
-def velocity_speed(velocity: int, curve: VelocityCurve = VelocityCurve()) -> float:
+MIDI_CURVE = VelocityCurve()  # the MIDI preview's default curve
+
+
+def velocity_speed(velocity: int, curve: VelocityCurve = MIDI_CURVE) -> float:
     """The impact speed (rad/s) the MIDI preview writes as ``velocity``: the inverse of
     its curve, soft · (loud/soft)^((velocity − 1)/126), so ``vel=N`` comes back as N."""
     return curve.soft * (curve.loud / curve.soft) ** ((velocity - MIN_VELOCITY) / 126)
@@ -150,8 +153,11 @@ class DynamicsMap:
             if start < end - 1e-9:
                 where = f"line {prev.span.line}" if prev.span else "an earlier line"
                 problems.append(
-                    (mark, f"this dynamics mark starts inside the hairpin of {where}, which "
-                     f"runs until {end:.4g} s")
+                    (
+                        mark,
+                        f"this dynamics mark starts inside the hairpin of {where}, which "
+                        f"runs until {end:.4g} s",
+                    )
                 )
         return problems
 

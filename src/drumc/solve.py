@@ -47,8 +47,8 @@ from .cache import cache_dir, engine_fingerprint
 from .dynamics import DynamicsMap, Target
 from .errors import DrumcError, SourceError, raise_collected
 from .outputs import atomic_write
-from .physics.bounce import make_rhs_factory
 from .physics import engine
+from .physics.bounce import make_rhs_factory
 from .physics.engine import ENGINE_VERSION
 from .physics.hybrid import Contact, HybridIntegrator
 from .physics.scalar import segment_edges
@@ -224,6 +224,10 @@ class _Solver:
         """(θ0, ω0) whose first impact has speed ``u`` (unstretched), or the unreachable error."""
         scan = self._scan(spec, b)
         low = scan[0][1] if scan else math.inf
+        cap = self.controller.max_speed * note.stretch  # an impact faster is unsafe as played
+        if u > cap:
+            high = min(cap, max(self._speed(spec, scan[-1][0], -b.omega_max), scan[-1][1]))
+            raise _unreachable(note, target, low / note.stretch, high / note.stretch, b)
         if scan and low <= u <= scan[-1][1]:
             for (t0, v0), (t1, v1) in zip(scan, scan[1:], strict=False):
                 if v0 <= u <= v1:
@@ -238,6 +242,7 @@ class _Solver:
                     lambda w: self._speed(spec, top, w) - u, -b.omega_max, 0.0, xtol=XTOL
                 )
                 return top, float(omega)
+        high = min(high, cap)
         raise _unreachable(note, target, low / note.stretch, high / note.stretch, b)
 
     def _scan(self, spec: BounceStroke, b: Bounds) -> list[tuple[float, float]]:
@@ -351,4 +356,3 @@ def _at_note(error: DrumcError, note: PlacedNote) -> DrumcError:
     located = SourceError(f"note '{note.stroke}': {error.message}", note.span, error.hint)
     located.__cause__ = error
     return located
-

@@ -31,7 +31,6 @@ from . import strokes as s
 from .parser import parse_orchestra
 
 
-
 @dataclass(frozen=True, eq=False)
 class Orchestra:
     """Everything an orchestra declares, by name, as engine objects."""
@@ -264,8 +263,11 @@ class _Resolver:
                     accent = f.quantity(arg.value, "number", "dynamics accent", self.ctx)
                 else:
                     hint = did_you_mean(str(key), (*LEVELS, "accent"))
-                    self.errors.fail(f"dynamics takes the levels {' '.join(LEVELS)} "
-                                     f"and accent=, not {key!r}", arg, hint)
+                    self.errors.fail(
+                        f"dynamics takes the levels {' '.join(LEVELS)} and accent=, not {key!r}",
+                        arg,
+                        hint,
+                    )
             except DrumcError as error:
                 self.errors.append(f.at(arg, error))
         try:

@@ -345,8 +345,9 @@ class _ScoreResolver:
         ):
             return "b", self._beat_of(position, "a dynamics mark")
         if position.kind != "abs" or position.offset is None:
-            raise f.fail("a dynamics mark is at a bar:beat (5:1), a beat (16b) or a time (12s)",
-                         position)
+            raise f.fail(
+                "a dynamics mark is at a bar:beat (5:1), a beat (16b) or a time (12s)", position
+            )
         return time_or_beats(position.offset, self.controller.rate)
 
     def _anchors(self) -> None:
