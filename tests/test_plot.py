@@ -172,3 +172,52 @@ def test_the_installed_drumc_script_plots_a_stroke_and_a_note_range(tmp_path):
     assert done.returncode == 2 and done.stdout == "" and "did you mean" in done.stderr
     assert "Traceback" not in done.stderr and not (tmp_path / "x.png").exists()
     assert run("--version").stdout.startswith("drumc ")
+
+
+# ---------------------------------------------------------------- the music in the plot
+def _crescendo():
+    from drumc.compiler import compile_program_full
+    from drumc.frontend import program_from_text
+
+    text = """origin 1s
+tempo 120
+meter 3/4
+dynamics 1:1 pp -> f until 4:1
+repeat 9 1:1 every=1b {
+  i 0 single dur=1/2b
+}
+"""
+    return compile_program_full(program_from_text(text, "c.drum")).stream
+
+
+def test_stream_plot_has_a_first_impact_lane_with_the_crescendo():
+    stream = _crescendo()
+    fig = plot.stream_figure(stream, grip=stream.grip)
+    angle, lane, grip = fig.axes
+    assert "first impact" in lane.get_ylabel() and "grip" in grip.get_ylabel()
+    times, speeds = lane.lines[0].get_data()
+    firsts = {}
+    for onset in stream.onsets:
+        firsts.setdefault(onset.note, (onset.time, onset.speed))
+    assert list(times) == [t for t, _ in firsts.values()]
+    assert list(speeds) == [v for _, v in firsts.values()]
+    assert np.all(np.diff(speeds) > 0)  # the crescendo rises in the lane
+
+
+def test_bar_lines_and_numbers_where_the_score_is_metric():
+    stream = _crescendo()  # 3/4 at 120 bpm from 1 s: bars start 1.5 s apart
+    fig = plot.stream_figure(stream)
+    angle = fig.axes[0]
+    numbers = [text.get_text() for text in angle.texts if text.get_text().isdigit()]
+    assert numbers == ["1", "2", "3"]
+    bars = plot.bar_starts(stream.tempo_map, 0.0, stream.duration)
+    assert [(b, round(s, 9)) for b, s in bars[:3]] == [(1, 1.0), (2, 2.5), (3, 4.0)]
+    vertical = {round(line.get_xdata()[0], 9) for line in angle.lines if len(line.get_xdata()) == 2}
+    assert {1.0, 2.5, 4.0} <= vertical
+
+
+def test_free_time_has_no_bar_lines():
+    fig = plot.stream_figure(_stream())
+    assert not plot.is_metric(_stream().tempo_map)
+    assert not [t for t in fig.axes[0].texts if t.get_text().isdigit()]
+    assert len(fig.axes) == 2  # no grip: angle and the first-impact lane

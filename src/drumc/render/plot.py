@@ -1,5 +1,10 @@
 """Plots in the style of the thesis's Figs. 24-28: the angle with its impacts, the grip below.
 
+A stream's plot has a lane between the two: each note's first-impact speed
+(its dynamic, what the MIDI velocity and the audio level follow), so a
+crescendo shows as a rising line; where the score is metric (it sets a
+tempo, a meter or an origin) the angle panel carries bar lines and numbers.
+
 matplotlib is an optional extra (``pip install 'drumc[plot]'``); it is imported
 only when a plot is drawn, and its absence is one clear DrumcError.  Figures
 are drawn on the Agg canvas without pyplot, so nothing needs a display and no
@@ -24,6 +29,8 @@ FIGURE_SIZE = (10.0, 6.0)  # inches
 DPI = 120
 MAX_POINTS = 4000  # longer curves are drawn as a per-bin min/max envelope
 MAX_MARKER_LINES = 120  # note starts are drawn only when this few are in view
+MAX_BAR_LINES = 400  # bar lines beyond this many in view would be a grey wash
+MAX_BAR_NUMBERS = 32  # bar numbers written at most; every k-th bar past that
 MAX_LABELS = 40  # note names are written only when this few markers are in view
 LABEL_GAP = 0.012  # fraction of the window between two written note names
 INSTALL = "pip install 'drumc[plot]'"
@@ -73,7 +80,7 @@ def check_suffix(path) -> str:
     return suffix
 
 
-def _figure(title: str, with_grip: bool):
+def _figure(title: str):
     matplotlib, Figure, Canvas = _matplotlib()
     fig = Figure(figsize=FIGURE_SIZE, dpi=DPI)
     # Fixed margins: a constrained layout costs extra drawing passes for the same result.
@@ -83,7 +90,7 @@ def _figure(title: str, with_grip: bool):
     top.set_title(title)
     top.set_ylabel("stick angle (rad)")
     bottom.set_xlabel("time (s)")
-    bottom.set_ylabel("thumb acceleration (m/s²)" if with_grip else "impact speed (rad/s)")
+    bottom.set_ylabel("thumb acceleration (m/s²)")
     for ax in (top, bottom):
         ax.grid(True, alpha=0.3)
     return fig, top, bottom
@@ -110,12 +117,89 @@ def _draw_angle(ax, t, angles, impact_times, floor: float | None) -> None:
     ax.legend(loc="upper right", fontsize="small")
 
 
-def _draw_lower(ax, t, grip, impact_times, impact_speeds) -> None:
-    if grip is not None:
-        ax.plot(*envelope(t, grip), color="tab:green", linewidth=0.9)
-    elif len(impact_times):
-        ax.vlines(impact_times, 0, impact_speeds, color="tab:red", linewidth=0.8)
-        ax.set_ylim(bottom=0)
+def _draw_grip(ax, t, grip) -> None:
+    ax.plot(*envelope(t, grip), color="tab:green", linewidth=0.9)
+
+
+def _stream_figure(title: str, with_grip: bool):
+    """Angle above, the first-impact lane, and the grip below (if there is one)."""
+    matplotlib, Figure, Canvas = _matplotlib()
+    fig = Figure(figsize=FIGURE_SIZE, dpi=DPI)
+    fig.subplots_adjust(left=0.08, right=0.98, top=0.92, bottom=0.08, hspace=0.1)
+    Canvas(fig)
+    ratios = (3, 1.3, 1) if with_grip else (3, 1.3)
+    axes = fig.subplots(len(ratios), 1, sharex=True, height_ratios=ratios)
+    axes[0].set_title(title, pad=14)
+    axes[0].set_ylabel("stick angle (rad)")
+    axes[1].set_ylabel("first impact\n(rad/s)")
+    if with_grip:
+        axes[2].set_ylabel("grip (m/s²)")
+    axes[-1].set_xlabel("time (s)")
+    for ax in axes:
+        ax.grid(True, alpha=0.3)
+    return fig, axes
+
+
+def first_impacts(stream: MotorStream, t0: float, t1: float) -> tuple[np.ndarray, np.ndarray]:
+    """(k,) times and speeds of each note's first impact within ``t0``..``t1`` s."""
+    firsts: dict[int, tuple[float, float]] = {}
+    for onset in stream.onsets:
+        if onset.note not in firsts:
+            firsts[onset.note] = (onset.time, onset.speed)
+    pairs = sorted(p for p in firsts.values() if t0 <= p[0] <= t1)
+    return np.array([p[0] for p in pairs]), np.array([p[1] for p in pairs])
+
+
+def _draw_dynamics(ax, times: np.ndarray, speeds: np.ndarray) -> None:
+    if len(times):
+        ax.vlines(times, 0, speeds, color="tab:red", linewidth=0.6, alpha=0.5)
+        ax.plot(times, speeds, "o-", color="tab:red", markersize=2.5, linewidth=0.8)
+        ax.set_ylim(0, 1.1 * float(speeds.max()))
+
+
+def is_metric(tempo_map) -> bool:
+    """Whether a score's time is bars and beats: it set a tempo, a meter or an origin."""
+    if tempo_map is None:
+        return False
+    default = len(tempo_map.meters) == 1 and tempo_map.meters[0][0].bar_beats == 4.0
+    return bool(tempo_map.points) or not default or tempo_map.origin > 0
+
+
+def bar_starts(tempo_map, t0: float, t1: float) -> list[tuple[int, float]]:
+    """(bar number, start s) of the bars that start within ``t0``..``t1`` s."""
+    bars = []
+    first = max(1, tempo_map.beats_to_bar_beat(max(float(tempo_map.beats(t0)), 0.0))[0])
+    bar = first
+    while len(bars) <= MAX_BAR_LINES:
+        start = float(tempo_map.seconds(tempo_map.meter_at_bar(bar)[1]))
+        if start > t1:
+            break
+        if start >= t0:
+            bars.append((bar, start))
+        bar += 1
+    return bars
+
+
+def _draw_bars(axes, tempo_map, t0: float, t1: float) -> None:
+    bars = bar_starts(tempo_map, t0, t1)
+    if not bars or len(bars) > MAX_BAR_LINES:
+        return
+    step = -(-len(bars) // MAX_BAR_NUMBERS)
+    for ax in axes:
+        for _, start in bars:
+            ax.axvline(start, color="0.25", linewidth=0.6, alpha=0.45)
+    for bar, start in bars:
+        if (bar - bars[0][0]) % step == 0:
+            axes[0].annotate(
+                str(bar),
+                (start, 1.0),
+                xycoords=("data", "axes fraction"),
+                xytext=(0, 2),
+                textcoords="offset points",
+                ha="center",
+                va="bottom",
+                fontsize="x-small",
+            )
 
 
 def save_figure(fig, path) -> Path:
@@ -131,10 +215,10 @@ def save_figure(fig, path) -> Path:
 def plot_stroke(result, path, title: str = "stroke") -> Path:
     """Angle (with impacts on the drumhead line) and grip a_ext(t) of one StrokeResult."""
     check_suffix(path)
-    fig, top, bottom = _figure(title, with_grip=True)
+    fig, top, bottom = _figure(title)
     t = np.arange(len(result.angles)) / result.rate
     _draw_angle(top, t, result.angles, result.impact_times, result.floor)
-    _draw_lower(bottom, t, result.grip, result.impact_times, result.impact_speeds)
+    _draw_grip(bottom, t, result.grip)
     return save_figure(fig, path)
 
 
@@ -189,23 +273,37 @@ def plot_stream(
     floor: float | None = None,
     title: str | None = None,
 ) -> Path:
-    """A stream (or its window ``start``..``end`` s): angle, impacts, note starts; below, the
-    grip (n,) m/s² if given, else the impact speeds."""
+    """A stream (or its window ``start``..``end`` s): angle, impacts, note starts and bar
+    lines; below, each note's first-impact speed, then the grip (n,) m/s² if given."""
     check_suffix(path)
+    return save_figure(stream_figure(stream, grip, start, end, floor, title), path)
+
+
+def stream_figure(
+    stream: MotorStream,
+    grip: np.ndarray | None = None,
+    start: float | None = None,
+    end: float | None = None,
+    floor: float | None = None,
+    title: str | None = None,
+):
+    """The figure ``plot_stream`` saves (its axes: angle, first impacts[, grip])."""
     window = _window(stream, start, end)
     t = stream.times[window]
-    onsets = [o for o in stream.onsets if t[0] <= o.time <= t[-1]]
-    times = np.array([o.time for o in onsets])
-    speeds = np.array([o.speed for o in onsets])
-    fig, top, bottom = _figure(title or stream.name, with_grip=grip is not None)
-    _draw_angle(top, t, stream.angles[window], times, floor)
-    _draw_markers(top, stream, t[0], t[-1])
-    _draw_lower(bottom, t, None if grip is None else grip[window], times, speeds)
-    return save_figure(fig, path)
+    times = np.array([o.time for o in stream.onsets if t[0] <= o.time <= t[-1]])
+    fig, axes = _stream_figure(title or stream.name, with_grip=grip is not None)
+    _draw_angle(axes[0], t, stream.angles[window], times, floor)
+    _draw_markers(axes[0], stream, t[0], t[-1])
+    _draw_dynamics(axes[1], *first_impacts(stream, t[0], t[-1]))
+    if grip is not None:
+        _draw_grip(axes[2], t, grip[window])
+    if is_metric(stream.tempo_map):
+        _draw_bars(axes, stream.tempo_map, t[0], t[-1])
+    axes[0].set_xlim(t[0], t[-1])
+    return fig
 
 
 @register("plot", ".png", "plot of the angle with impacts and note starts (PNG)", extra="plot")
 def write(stream: MotorStream, path, options: dict) -> None:
-    # A MotorStream carries no drumhead angle: impacts are marked on the curve.
-    # Without a grip (a hand-built stream) the lower panel shows impact speeds.
-    plot_stream(stream, path, grip=stream.grip)
+    # Without a grip (a hand-built stream) there is no grip panel.
+    plot_stream(stream, path, grip=stream.grip, floor=stream.head)
