@@ -131,15 +131,16 @@ class DynamicsMap:
     def _seconds_at(self, mark: DynamicMark) -> float:
         return self._seconds(mark.at, mark.unit)
 
-    def at(self, seconds: float) -> Target | None:
-        """The level in force at ``seconds`` (a hairpin interpolated in dB), or None."""
+    def at(self, seconds: float, beats: float | None = None) -> Target | None:
+        """The level in force at ``seconds`` (a hairpin interpolated in dB), or None;
+        ``beats``, if known, is the same instant on the beat axis (saves converting it)."""
         i = bisect.bisect_right(self.starts, seconds + 1e-9) - 1
         if i < 0:
             return None
         mark = self.marks[i]
         if mark.to is None or mark.until is None:
             return Target(mark.speed, f"dynamics {mark.label}")
-        u = self._fraction(mark, seconds)
+        u = self._fraction(mark, seconds, beats)
         speed = mark.speed * (mark.to / mark.speed) ** u
         return Target(speed, f"the hairpin {mark.label} -> {mark.to_label} ({u:.0%} of the way)")
 
@@ -161,10 +162,11 @@ class DynamicsMap:
                 )
         return problems
 
-    def _fraction(self, mark: DynamicMark, seconds: float) -> float:
+    def _fraction(self, mark: DynamicMark, seconds: float, beats: float | None) -> float:
         assert mark.until is not None
         if mark.unit == "b":
-            here, a, b = float(self.tm.beats(seconds)), mark.at, mark.until
+            here = float(self.tm.beats(seconds)) if beats is None else beats
+            a, b = mark.at, mark.until
         else:
             here, a, b = seconds, mark.at, mark.until
         return min(1.0, max(0.0, (here - a) / (b - a)))

@@ -142,7 +142,7 @@ class _Solver:
         self.controller = program.controller
         self.dmap = DynamicsMap(program.dynamics, program.tempo_map)
         self.keys: dict[int, tuple[StrokeSpec, str]] = {}  # id(spec) → (spec, repr hash)
-        self.solved: dict[tuple, StrokeSpec] = {}
+        self.solved: dict[tuple, StrokeSpec] = {}  # (id(spec), target step, stretch) → solved
         self.scans: dict[tuple, list[tuple[float, float | None]]] = {}
 
     # ------------------------------------------------------------ targets
@@ -150,7 +150,7 @@ class _Solver:
         """What ``note`` must hit at, as played (its own level wins over the marks)."""
         dyn = note.dynamic
         target = Target(dyn.speed, dyn.label) if dyn and dyn.speed is not None else None
-        target = target or self.dmap.at(note.start)
+        target = target or self.dmap.at(note.start, note.beats)
         if dyn is None or dyn.accent == 1.0:
             return target
         if target is None:  # an accent on the stroke's own speed
@@ -167,10 +167,9 @@ class _Solver:
             return note
         spec = self._bounce(note)
         self._check_transforms(note, target)
-        bounds = self._bounds(spec, note.stretch)
-        key = (id(spec), rounded(target.speed * note.stretch), bounds)
+        key = (id(spec), rounded(target.speed * note.stretch), note.stretch)
         if key not in self.solved:
-            self.solved[key] = self._solve(note, spec, target, bounds)
+            self.solved[key] = self._solve(note, spec, target, self._bounds(spec, note.stretch))
         return dataclasses.replace(note, spec=self.solved[key])
 
     def _bounce(self, note: PlacedNote) -> BounceStroke:
