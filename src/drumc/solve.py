@@ -114,7 +114,7 @@ def first_impact(spec: BounceStroke) -> tuple[float, float] | None:
     return integ.impact_times[0], integ.impact_speeds[0]
 
 
-def lands(spec: BounceStroke, hit: tuple[float, float] | None) -> bool:
+def lands(spec: BounceStroke, hit: tuple[float, float]) -> bool:
     """Whether the full stroke keeps the free-flight first impact ``hit``.
 
     A restore cannot begin before ``Restore.at`` nor before the stroke's end less
@@ -122,8 +122,6 @@ def lands(spec: BounceStroke, hit: tuple[float, float] | None) -> bool:
     the restore policy waits for it (``drumc.physics.bounce``, rule 3): the
     engine, uncached, decides.
     """
-    if hit is None:
-        return False
     r, end = spec.restore, (spec.length_samples - 1) / spec.rate
     if r is None or hit[0] <= min(end - r.duration, math.inf if r.at is None else r.at):
         return True
@@ -143,7 +141,7 @@ class _Solver:
         self.dmap = DynamicsMap(program.dynamics, program.tempo_map)
         self.keys: dict[int, tuple[StrokeSpec, str]] = {}  # id(spec) → (spec, repr hash)
         self.solved: dict[tuple, StrokeSpec] = {}  # (id(spec), target step, stretch) → solved
-        self.scans: dict[tuple, list[tuple[float, float | None]]] = {}
+        self.scans: dict[tuple, list[tuple[float, float]]] = {}
 
     # ------------------------------------------------------------ targets
     def target(self, note: PlacedNote) -> Target | None:
@@ -277,7 +275,7 @@ class _Solver:
         """The first impact's speed from (θ0, ω0); None if it misses or the restore cuts it."""
         start = dataclasses.replace(spec, theta0=theta0, omega0=omega0)
         hit = first_impact(start)
-        return hit[1] if lands(start, hit) else None
+        return hit[1] if hit is not None and lands(start, hit) else None
 
     def _speed(self, spec: BounceStroke, theta0: float, omega0: float) -> float:
         speed = self._speed_or_none(spec, theta0, omega0)

@@ -86,7 +86,7 @@ def _accent(arg: ast.Arg, rate: float) -> bool:
     return _flag(arg, "accent")
 
 
-def level(value: ast.Value | None, what: str) -> str:
+def level(value: ast.Value | ast.Arg | None, what: str) -> str:
     """A dynamic level name, ppp … fff; anything else is an error with a did-you-mean."""
     name = value.name if isinstance(value, ast.Name) else None
     if name in LEVELS:

@@ -167,7 +167,7 @@ def is_metric(tempo_map) -> bool:
 
 def bar_starts(tempo_map, t0: float, t1: float) -> list[tuple[int, float]]:
     """(bar number, start s) of the bars that start within ``t0``..``t1`` s."""
-    bars = []
+    bars: list[tuple[int, float]] = []
     first = max(1, tempo_map.beats_to_bar_beat(max(float(tempo_map.beats(t0)), 0.0))[0])
     bar = first
     while len(bars) <= MAX_BAR_LINES:
