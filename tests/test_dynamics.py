@@ -334,3 +334,17 @@ def test_faster_than_the_controller_allows_is_unreachable(tmp_path):
     error = error_of(text, str(tmp_path / "s.drum"))
     assert "for a first impact at 70 rad/s" in error.message
     assert error.message.endswith("it reaches 0.0881..60 rad/s (MIDI velocity 1..127)")
+
+
+def test_marks_pass_over_notes_they_cannot_be_solved_for():
+    text = """origin 1s
+dynamics mf
+i 1s prep
+i 7s single range=head..0.3rad
+i 9s single reverse
+i 11s single
+"""
+    p = prog(text)
+    strokes = rdp_strokes()
+    assert [n.spec for n in p.notes[:3]] == [strokes["prep"], strokes["single"], strokes["single"]]
+    assert energy_speed(p.notes[3].spec) == pytest.approx(TABLE["mf"], rel=0.01)

@@ -23,12 +23,11 @@ import math
 from dataclasses import dataclass, field
 
 from .errors import ParameterError, Span
+from .limits import MAX_ACCENT, MIN_ACCENT, MIN_VELOCITY
 from .render.midi import VelocityCurve
 from .timing import TempoMap
 
 LEVELS = ("ppp", "pp", "p", "mp", "mf", "f", "ff", "fff")
-MIN_VELOCITY, MAX_VELOCITY = 1, 127
-MIN_ACCENT, MAX_ACCENT = 1.0, 4.0  # an accent louder than 4x (+12 dB) is a different level
 
 # rad/s, ppp … fff.  pp … f are the first impacts of the library's gravity family
 # (Mini-ball dropped from rest at -0.20, -0.10, 0.05, 0.25 and 0.50 rad: 2.21, 3.58,

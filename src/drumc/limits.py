@@ -43,6 +43,8 @@ MAX_NOTES = 1_000_000  # in a score, after expanding motifs and repeats
 MAX_REPEAT = 100_000  # passes of one repeat
 
 MIN_BPM, MAX_BPM = 1.0, 1000.0  # quarter notes per minute
+MIN_VELOCITY, MAX_VELOCITY = 1, 127  # a note's vel=, as in MIDI
+MIN_ACCENT, MAX_ACCENT = 1.0, 4.0  # the dynamics table's accent: past 4x (+12 dB) it is a level
 MAX_NUMERATOR = 64  # beats in a bar
 
 # Profile values: far beyond any musical stroke (the library's firmest grip is

@@ -160,6 +160,10 @@ class _Solver:
         return Target(target.speed * dyn.accent, f"{target.reason} with accent")
 
     def note(self, note: PlacedNote) -> PlacedNote:
+        """``note`` playing its solved stroke; the score's marks pass over a note they cannot
+        be solved for (a preparation, a range= or a reversed note), its own dynamic cannot."""
+        if note.dynamic is None and not self._solvable(note):
+            return note
         target = self.target(note)
         if target is None:
             return note
@@ -169,6 +173,10 @@ class _Solver:
         if key not in self.solved:
             self.solved[key] = self._solve(note, spec, target, self._bounds(spec, note.stretch))
         return dataclasses.replace(note, spec=self.solved[key])
+
+    @staticmethod
+    def _solvable(note: PlacedNote) -> bool:
+        return isinstance(note.spec, BounceStroke) and note.range is None and not note.reverse
 
     def _bounce(self, note: PlacedNote) -> BounceStroke:
         spec = note.spec

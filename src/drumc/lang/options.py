@@ -6,9 +6,9 @@ error names the option and its valid range.
 
 from __future__ import annotations
 
-from ..dynamics import LEVELS, MAX_VELOCITY, MIN_VELOCITY
+from ..dynamics import LEVELS
 from ..errors import ParameterError, did_you_mean
-from ..limits import MAX_BPM, MAX_DURATION_S, check_stretch
+from ..limits import MAX_BPM, MAX_DURATION_S, MAX_VELOCITY, MIN_VELOCITY, check_stretch
 from ..program import Anchor
 from . import ast
 from . import fields as f
