@@ -150,11 +150,18 @@ def _assemble(phrases: tuple[Phrase, ...], program: Program) -> Assembly:
 
 
 def stroke_begin(phrase: Phrase) -> float:
-    """Where ``phrase``'s stroke begins, s: its note's start, less t1 when impact-anchored."""
+    """Where ``phrase``'s stroke begins, s: its note's start, less the time of its main
+    hit (the first impact, or the stroke's ``main_hit``) when impact-anchored."""
     note, times = phrase.note, phrase.result.impact_times
     if note.anchor == "impact" and len(times):
-        return note.start - float(times[0])
+        return note.start - float(times[main_hit_index(note, len(times))])
     return note.start
+
+
+def main_hit_index(note, impacts: int) -> int:
+    """Index of the impact ``note`` lands on among its stroke's ``impacts``, counted as
+    played (reversed too); the last one if it has fewer."""
+    return min(getattr(note.spec, "main_hit", 1), impacts) - 1
 
 
 def _items(phrases, rests, rate: int, errors: list[DrumcError]) -> list[_Item]:

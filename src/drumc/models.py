@@ -239,6 +239,7 @@ BOUNCE = register(
             "gravity": ("gravity", _ACCEL),
             "restore": ("restore", f.restore),
             "rest_threshold": ("rest_threshold", f.scalar("speed")),
+            "main_hit": ("main_hit", f.whole),
             **COMMON_FIELDS,
         },
         flags=(
@@ -285,6 +286,7 @@ OSCILLATOR = register(
             "restitution": ("restitution", f.scalar("fraction")),
             "constraint_side": ("constraint_side", f.choice(("upper", "lower"))),
             "rest_threshold": ("rest_threshold", f.scalar("speed")),
+            "main_hit": ("main_hit", f.whole),
             **COMMON_FIELDS,
         },
         flags=(

@@ -96,6 +96,8 @@ def validate(spec: BounceStroke) -> None:
         )
     if spec.rest_threshold <= 0:
         raise ParameterError(f"rest_threshold must be > 0 rad/s, got {spec.rest_threshold:g}")
+    if isinstance(spec.main_hit, bool) or not isinstance(spec.main_hit, int) or spec.main_hit < 1:
+        raise ParameterError(f"main_hit must be an integer >= 1, got {spec.main_hit!r}")
     if spec.restore is not None:
         _validate_restore(spec, spec.restore, floor)
 

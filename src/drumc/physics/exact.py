@@ -32,6 +32,9 @@ def _transit(A: float, E: float, lo: float, hi: float) -> float:
     return value
 
 
+transit = _transit  # public: drumc.fit.design builds flights from it
+
+
 def exact_impacts(
     A: float, theta0: float, omega0: float, floor: float, c: float, count: int
 ) -> tuple[np.ndarray, np.ndarray]:

@@ -25,6 +25,7 @@ from scipy.integrate import DOP853
 from scipy.optimize import brentq
 
 from ..errors import ParameterError
+from ..limits import ANGLE_ROUNDOFF
 
 Rhs = Callable[[float, np.ndarray], np.ndarray]
 RhsFactory = Callable[[float, float], Rhs]  # (segment start, segment end) -> f(t, y)
@@ -180,6 +181,9 @@ class HybridIntegrator:
         if seg_end - self.t <= 1e-13:
             self.t = seg_end
             return None
+        if self._arriving():
+            self._impact(self.t, self.y)
+            return "impact"
         rhs = self.make_rhs(self.t, seg_end)
         solver = DOP853(
             rhs, self.t, self.y, seg_end, rtol=RTOL, atol=ATOL, max_step=self._max_step(rhs)
@@ -211,6 +215,15 @@ class HybridIntegrator:
             self._store(stop, values[0][: len(points) - len(probes)])
         self.t, self.y = solver.t, solver.y.copy()
         return None
+
+    def _arriving(self) -> bool:
+        """On the contact and moving into it: the last segment ended at an impact.
+
+        A flight that lands exactly on a profile breakpoint (a designed grip changes
+        at its impacts) ends its segment on the head, not past it; the next segment's
+        stepper would see the crossing only at its first probe point."""
+        c = self.contact
+        return self.gap(self.y[0]) <= ANGLE_ROUNDOFF and c.side * self.y[1] < 0
 
     def _find_impact(
         self, dense, t_old: float, points: np.ndarray, positions: np.ndarray

@@ -51,6 +51,9 @@ class BounceStroke:
     restore: Restore | None = Restore()
     rest_threshold: float = 0.05  # rad/s: rebounds slower than this end in resting contact
     rate: int = DEFAULT_RATE
+    # The impact a note of this stroke lands on (1: the first); an ornament's main hit
+    # (a flam's second).  Placement, not physics: it does not change the samples.
+    main_hit: int = 1
 
     def __post_init__(self) -> None:
         # A drum the stick cannot reach is an error where the pair is put together.
