@@ -16,7 +16,9 @@ import warnings
 from . import __version__
 from .errors import DrumcError
 
-COMMANDS = ("stroke", "listen_test", "check", "build", "plot", "preview", "tune", "fit", "sweep")
+COMMANDS = (
+    "stroke", "listen_test", "check", "build", "plot", "preview", "tune", "fit", "design", "sweep"
+)
 
 
 class _Parser(argparse.ArgumentParser):

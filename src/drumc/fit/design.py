@@ -56,6 +56,7 @@ ACCEL_SHARE = 0.8  # of the controller's max_accel: headroom for the sampled str
 RESTORE = Restore(target=0.0, duration=0.3)  # after the last hit, as the library's `single`
 TAIL_S = 0.35  # s of stroke after the last hit: the rebound and the restore
 ROOT_XTOL = 1e-13
+MAX_TARGETS = 1000  # hits in one designed stroke (a long buzz has tens)
 
 
 class DesignError(DrumcError):

@@ -237,13 +237,15 @@ class HybridIntegrator:
         j = int(np.flatnonzero(gaps < 0)[0])
         a = points[j - 1] if j > 0 else t_old
         b = points[j]
-        if (gaps[j - 1] if j > 0 else 0.0) <= 0:
+        position = _position_of(dense)
+        # A step that starts just off the head (a flight ending right after a
+        # breakpoint) crosses before its first probe: bracket from its start.
+        if (gaps[j - 1] if j > 0 else self.gap(position(t_old))) <= 0:
             a = self._positive_point(dense, a, b)
             if a is None:
                 # An excursion too small to resolve: a touch, recorded where the stick
                 # is first seen on the head so that time always moves on.
                 return b
-        position = _position_of(dense)
         return brentq(lambda s: self.gap(position(s)), a, b, xtol=ROOT_XTOL, rtol=1e-15)
 
     def _positive_point(self, dense, a: float, b: float) -> float | None:
