@@ -19,16 +19,34 @@ LEVELS = ("pp", "p", "mp", "mf", "f")
 # The library as the thesis and docs/physics.md describe it, written out by
 # hand: orchestra/rdp.orc must resolve to exactly these specs.
 LEVEL_THETA0 = {"pp": -0.20, "p": -0.10, "mp": 0.05, "mf": 0.25, "f": 0.50}
-LOW_TO_HIGH = Curve(((0.0, 10.0), (0.4, 10.0), (0.5, 150.0), (0.9, 150.0), (1.0, 20.0)))
-HIGH_TO_LOW = Curve(((0.0, 150.0), (0.5, 150.0), (0.55, 0.0)))
-FAMILIES = {"gravity": Constant(0.0), "l2h": LOW_TO_HIGH, "h2l": HIGH_TO_LOW}
+# s: where each level's grip changes: later for a louder level, whose bounces last longer.
+LEVEL_CHANGE = {"pp": 0.2, "p": 0.3, "mp": 0.4, "mf": 0.5, "f": 0.6}
+
+
+def _low_to_high(t: float) -> Curve:
+    points = ((0.0, 10.0), (t, 10.0), (t + 0.1, 150.0), (t + 0.5, 150.0), (t + 0.6, 20.0))
+    return Curve(tuple((round(a, 9), b) for a, b in points))
+
+
+def _high_to_low(t: float) -> Curve:
+    return Curve(((0.0, 150.0), (t, 150.0), (round(t + 0.05, 9), 0.0)))
+
+
+FAMILIES = {
+    "gravity": lambda t: Constant(0.0),
+    "l2h": _low_to_high,
+    "h2l": _high_to_low,
+}
+ORNAMENTS = ("flam", "drag", "double", "buzz")  # designed: tests/test_design.py
 EXPECTED = {
     "single": BounceStroke(
         theta0=0.0, length_samples=454, restore=Restore(target=0.0, duration=0.3, after_impacts=1)
     ),
     "prep": SigmoidStroke(start=SNARE.theta_max(MINIBALL), end=0.0, length_samples=5000),
     **{
-        f"{family}_{level}": BounceStroke(theta0=LEVEL_THETA0[level], grip=grip)
+        f"{family}_{level}": BounceStroke(
+            theta0=LEVEL_THETA0[level], grip=grip(LEVEL_CHANGE[level])
+        )
         for family, grip in FAMILIES.items()
         for level in LEVELS
     },
@@ -39,7 +57,7 @@ EXPECTED = {
 
 def test_the_shipped_orchestra_is_the_documented_library():
     strokes = frontend.rdp_strokes()
-    assert list(strokes) == list(EXPECTED)
+    assert list(strokes) == list(EXPECTED) + list(ORNAMENTS)
     for name, spec in EXPECTED.items():
         assert strokes[name] == spec, name
 
@@ -50,9 +68,12 @@ def test_library_names_and_lengths():
         + [f"{fam}_{lv}" for fam in ("gravity", "l2h", "h2l") for lv in LEVELS]
         + ["constant", "pulse"]
     )
-    assert list(frontend.rdp_strokes()) == names
+    assert len(names) == 19  # the thesis's 17, constant and pulse
+    assert list(frontend.rdp_strokes()) == names + list(ORNAMENTS)
     lengths = {name: spec.length_samples for name, spec in frontend.rdp_strokes().items()}
     assert lengths.pop("single") == 454
+    for name in ORNAMENTS:
+        assert lengths.pop(name) < 1000  # an ornament is a short stroke
     assert set(lengths.values()) == {5000}
     assert isinstance(frontend.rdp_strokes()["prep"], SigmoidStroke)
 
@@ -159,3 +180,23 @@ def test_simulation_does_not_load_the_parser():
     )
     done = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True)
     assert done.stdout.strip() == "[]"
+
+
+@pytest.mark.parametrize("family", ["l2h", "h2l"])
+@pytest.mark.parametrize("level", LEVELS)
+def test_every_level_changes_its_grip_while_the_stick_still_bounces(results, family, level):
+    # Fig. 26 (the squeeze packs the bounces) and Fig. 27 (the release lets them fly
+    # longer) at every level: impacts before the change and after it is complete.
+    times = results[f"{family}_{level}"].impact_times
+    change = LEVEL_CHANGE[level]
+    done = change + (0.1 if family == "l2h" else 0.05)
+    assert np.sum(times < change) >= 2
+    assert np.sum(times > done) >= 5
+    flights = np.diff(times)
+    c = SNARE.restitution
+    k = int(np.searchsorted(times, change))  # the flight the change begins in is flights[k-1]
+    across = flights[k] / flights[k - 2]  # the flight after it vs the one before it
+    if family == "l2h":
+        assert across < c * c * 0.9  # packed closer than two free bounces (c² apart)
+    else:
+        assert across > 1.0  # the free flight after the release is longer, not c times shorter
