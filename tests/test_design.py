@@ -5,8 +5,8 @@ import math
 
 import numpy as np
 import pytest
-
 from cli_run import drumc
+
 from drumc import frontend, library
 from drumc.compiler import compile_program_full
 from drumc.errors import DrumcError
@@ -142,8 +142,19 @@ def test_main_hit_must_be_a_whole_number_at_least_one():
 def test_cli_writes_a_stroke_that_parses_and_hits_the_targets(tmp_path):
     orc, png = tmp_path / "f.orc", tmp_path / "f.png"
     out = drumc(
-        "design", "--onsets", "0.2,0.23", "--speeds", "1.5,4.0", "--name", "flam2",
-        "--main-hit", "2", "-o", orc, "--plot", png,
+        "design",
+        "--onsets",
+        "0.2,0.23",
+        "--speeds",
+        "1.5,4.0",
+        "--name",
+        "flam2",
+        "--main-hit",
+        "2",
+        "-o",
+        orc,
+        "--plot",
+        png,
     )
     assert out.returncode == 0, out.stderr
     assert png.stat().st_size > 1000

@@ -68,9 +68,7 @@ def register(subparsers) -> None:
 def run(args: argparse.Namespace) -> int:
     _check_outputs(args)
     targets = _targets(args)
-    setup = DesignSetup(
-        stick=STICK_PRESETS[args.stick], omega0=args.omega0, main_hit=args.main_hit
-    )
+    setup = DesignSetup(stick=STICK_PRESETS[args.stick], omega0=args.omega0, main_hit=args.main_hit)
     d = design(targets, setup)
     command = "drumc design " + shlex.join(_reproduce(args, targets))
     text = report.orchestra(d, args.name, command)

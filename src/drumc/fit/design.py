@@ -138,6 +138,12 @@ class Design:
     result: StrokeResult = field(repr=False)
 
     @property
+    def steps(self) -> tuple[tuple[float, float], ...]:
+        """The grip's steps: (from s, grip m/s²), each held until the next."""
+        assert isinstance(self.spec.grip, Curve)  # a design's grip is always a curve of steps
+        return self.spec.grip.points
+
+    @property
     def worst(self) -> tuple[float, float]:
         """The largest |time error| (s) and |speed error| (relative) over the hits."""
         return (
@@ -190,9 +196,7 @@ def _root(f, lo: float, hi: float) -> float:
 
 
 def _first_time(accel: float, theta0: float, setup: DesignSetup) -> float:
-    times, _ = exact_impacts(
-        accel, theta0, setup.omega0, setup.floor, setup.drum.restitution, 1
-    )
+    times, _ = exact_impacts(accel, theta0, setup.omega0, setup.floor, setup.drum.restitution, 1)
     return float(times[0])
 
 

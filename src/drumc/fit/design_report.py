@@ -25,10 +25,12 @@ def _g(value: float, digits: int) -> str:
 
 def grip_text(d: Design) -> str:
     """The designed grip as an orchestra curve of steps."""
-    points = d.spec.grip.points
+    points = d.steps
     parts = [f"{_g(points[0][0], TIME_DIGITS)}s {_g(points[0][1], GRIP_DIGITS)}"]
     parts += [f"step {_g(t, TIME_DIGITS)}s {_g(g, GRIP_DIGITS)}" for t, g in points[1:]]
-    rows = [", ".join(parts[i : i + POINTS_PER_LINE]) for i in range(0, len(parts), POINTS_PER_LINE)]
+    rows = [
+        ", ".join(parts[i : i + POINTS_PER_LINE]) for i in range(0, len(parts), POINTS_PER_LINE)
+    ]
     return "curve(" + CURVE_BREAK.join(rows) + ")"
 
 
@@ -88,7 +90,7 @@ def text(d: Design, name: str) -> str:
             f"{h.time:10.6f}  {h.speed:11.4f}  {h.time_error * 1e3:+9.5f}  "
             f"{h.speed_error * 100:+7.4f}"
         )
-    steps = ", ".join(f"{g:.1f} from {t:.4f} s" for t, g in s.grip.points)
+    steps = ", ".join(f"{g:.1f} from {t:.4f} s" for t, g in d.steps)
     lines.append(f"  grip (m/s²): {steps}")
     return "\n".join(lines)
 
@@ -100,7 +102,7 @@ def as_json(d: Design, name: str) -> str:
         "main_hit": d.main_hit,
         "theta0_rad": s.theta0,
         "omega0_rad_s": s.omega0,
-        "grip": [{"from_s": t, "grip_m_s2": g} for t, g in s.grip.points],
+        "grip": [{"from_s": t, "grip_m_s2": g} for t, g in d.steps],
         "length_samples": s.length_samples,
         "hits": [
             {
@@ -133,18 +135,38 @@ def plot(d: Design, path: Path, title: str) -> None:
     top.axhline(r.floor, color="0.6", lw=0.8, ls="--", label="drumhead")
     targets = np.array([h.target.time for h in d.hits])
     achieved = np.array([h.time for h in d.hits])
-    top.plot(targets, np.full(len(targets), r.floor), "^", ms=8, color="tab:orange",
-             label="target onsets")
-    top.plot(achieved, np.full(len(achieved), r.floor), "o", ms=5, mfc="none",
-             color="tab:blue", label="achieved impacts")
+    top.plot(
+        targets,
+        np.full(len(targets), r.floor),
+        "^",
+        ms=8,
+        color="tab:orange",
+        label="target onsets",
+    )
+    top.plot(
+        achieved,
+        np.full(len(achieved), r.floor),
+        "o",
+        ms=5,
+        mfc="none",
+        color="tab:blue",
+        label="achieved impacts",
+    )
     top.set_ylabel("angle (rad)")
     top.set_title(title)
     top.legend(loc="upper right", fontsize=8)
     wanted = [(h.target.time, h.target.speed) for h in d.hits if h.target.speed is not None]
     if wanted:
         mid.plot(*zip(*wanted, strict=True), "^", ms=8, color="tab:orange", label="target")
-    mid.plot(achieved, [h.speed for h in d.hits], "o", ms=5, mfc="none", color="tab:blue",
-             label="achieved")
+    mid.plot(
+        achieved,
+        [h.speed for h in d.hits],
+        "o",
+        ms=5,
+        mfc="none",
+        color="tab:blue",
+        label="achieved",
+    )
     mid.set_ylabel("speed (rad/s)")
     mid.legend(loc="upper right", fontsize=8)
     low.plot(t, r.grip, lw=1, color="tab:green", drawstyle="steps-post")
