@@ -232,8 +232,13 @@ def test_compiled_score_onsets_are_heard_where_compiled(score):
     times = np.array([o.time for o in stream.onsets])
     x = render_onsets(times, [o.speed for o in stream.onsets], stream.duration + 1.0)
     found = detect_onsets(x, RATE)
-    # Every detection is a compiled impact, to 2 ms ...
-    assert max(np.min(np.abs(times - t)) for t in found) < 0.002
+    # Every detection is a compiled impact, to 2 ms (to the detector's 10 ms memory
+    # after an impact that follows a louder one within 50 ms: the tail of the louder
+    # one can hold the 6 dB rise back, as in the h2l_p bounces of `seconds`) ...
+    packed = times[np.diff(times, prepend=-1.0) <= 0.05]
+    for t in found:
+        late = t - packed[packed <= t]
+        assert np.min(np.abs(times - t)) < 0.002 or (late.size and np.min(late) < 0.010)
     # ... and every impact 50 ms clear of the one before is detected (the closely
     # packed bounces at the end of a multiple-bounce stroke merge into one rise).
     isolated = times[np.diff(times, prepend=-1.0) > 0.05]

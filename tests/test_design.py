@@ -192,3 +192,11 @@ def test_cli_bad_targets_are_one_error_and_nothing_is_written(tmp_path, args, ne
     assert out.returncode == 2
     assert needle in out.stderr and "Traceback" not in out.stderr
     assert not orc.exists()
+
+
+def test_a_long_sustained_buzz_makes_every_hit_even_where_a_hit_meets_a_grip_step():
+    # 40 hits at 3 rad/s every 10 ms: each grip step sits within ~1e-14 s of an impact,
+    # where the engine once took a second, phantom impact (a rising stick "landing").
+    d = design(_targets([(0.075 + 0.01 * k, 3.0) for k in range(40)]))
+    assert len(d.result.impact_times) == 40
+    assert np.diff(d.result.impact_times) == pytest.approx(0.01, abs=1e-9)

@@ -229,7 +229,9 @@ class HybridIntegrator:
         self, dense, t_old: float, points: np.ndarray, positions: np.ndarray
     ) -> float | None:
         """First crossing into the contact in this step, from positions at ``points``."""
-        gaps = self.gap(positions)
+        # A sample time that float round-off puts just before the step's start (a
+        # segment skipped as shorter than 1e-13 s) is no crossing: the step starts there.
+        gaps = np.where(points > t_old, self.gap(positions), np.abs(self.gap(positions)))
         if gaps.min() >= 0:
             return None
         order = np.argsort(points)
