@@ -197,7 +197,10 @@ def test_every_example_score_places():
 
 def test_alive_uses_every_library_stroke_and_transform():
     p = load_program(SCORES / "alive.drum")
-    assert {n.stroke for n in p.notes} == set(rdp_strokes())
+    # The 19 strokes of the library; its designed ornaments have their own example
+    # (scores/examples/ornaments.drum).
+    ornaments = {"flam", "drag", "double", "buzz"}
+    assert {n.stroke for n in p.notes} == set(rdp_strokes()) - ornaments
     assert any(n.reverse for n in p.notes) and any(n.range for n in p.notes)
     assert any(n.stretch > 1 for n in p.notes) and any(n.stretch < 1 for n in p.notes)
     assert p.rests

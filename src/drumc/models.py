@@ -286,7 +286,6 @@ OSCILLATOR = register(
             "restitution": ("restitution", f.scalar("fraction")),
             "constraint_side": ("constraint_side", f.choice(("upper", "lower"))),
             "rest_threshold": ("rest_threshold", f.scalar("speed")),
-            "main_hit": ("main_hit", f.whole),
             **COMMON_FIELDS,
         },
         flags=(
