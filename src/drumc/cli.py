@@ -25,6 +25,7 @@ COMMANDS = (
     "preview",
     "tune",
     "fit",
+    "design",
     "sweep",
     "play",
     "receive",

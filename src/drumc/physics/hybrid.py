@@ -25,6 +25,7 @@ from scipy.integrate import DOP853
 from scipy.optimize import brentq
 
 from ..errors import ParameterError
+from ..limits import ANGLE_ROUNDOFF
 
 Rhs = Callable[[float, np.ndarray], np.ndarray]
 RhsFactory = Callable[[float, float], Rhs]  # (segment start, segment end) -> f(t, y)
@@ -180,6 +181,9 @@ class HybridIntegrator:
         if seg_end - self.t <= 1e-13:
             self.t = seg_end
             return None
+        if self._arriving():
+            self._impact(self.t, self.y)
+            return "impact"
         rhs = self.make_rhs(self.t, seg_end)
         solver = DOP853(
             rhs, self.t, self.y, seg_end, rtol=RTOL, atol=ATOL, max_step=self._max_step(rhs)
@@ -212,11 +216,22 @@ class HybridIntegrator:
         self.t, self.y = solver.t, solver.y.copy()
         return None
 
+    def _arriving(self) -> bool:
+        """On the contact and moving into it: the last segment ended at an impact.
+
+        A flight that lands exactly on a profile breakpoint (a designed grip changes
+        at its impacts) ends its segment on the head, not past it; the next segment's
+        stepper would see the crossing only at its first probe point."""
+        c = self.contact
+        return self.gap(self.y[0]) <= ANGLE_ROUNDOFF and c.side * self.y[1] < 0
+
     def _find_impact(
         self, dense, t_old: float, points: np.ndarray, positions: np.ndarray
     ) -> float | None:
         """First crossing into the contact in this step, from positions at ``points``."""
-        gaps = self.gap(positions)
+        # A sample time that float round-off puts just before the step's start (a
+        # segment skipped as shorter than 1e-13 s) is no crossing: the step starts there.
+        gaps = np.where(points > t_old, self.gap(positions), np.abs(self.gap(positions)))
         if gaps.min() >= 0:
             return None
         order = np.argsort(points)
@@ -224,13 +239,15 @@ class HybridIntegrator:
         j = int(np.flatnonzero(gaps < 0)[0])
         a = points[j - 1] if j > 0 else t_old
         b = points[j]
-        if (gaps[j - 1] if j > 0 else 0.0) <= 0:
+        position = _position_of(dense)
+        # A step that starts just off the head (a flight ending right after a
+        # breakpoint) crosses before its first probe: bracket from its start.
+        if (gaps[j - 1] if j > 0 else self.gap(position(t_old))) <= 0:
             a = self._positive_point(dense, a, b)
             if a is None:
                 # An excursion too small to resolve: a touch, recorded where the stick
                 # is first seen on the head so that time always moves on.
                 return b
-        position = _position_of(dense)
         return brentq(lambda s: self.gap(position(s)), a, b, xtol=ROOT_XTOL, rtol=1e-15)
 
     def _positive_point(self, dense, a: float, b: float) -> float | None:
