@@ -56,7 +56,7 @@ from .physics.spec import StrokeResult
 from .program import PlacedRest, Program
 from .realize import Phrase
 from .sources import gc_paused
-from .stream import Marker, MotorStream, Onset
+from .stream import Marker, MotorStream, Onsets, PieceSamples
 from .transforms import rebound_speeds, restitution
 
 # What owns a segment's samples: a note, a composed rest, a preparation, or a wait between.
@@ -267,14 +267,15 @@ class _Builder:
         self.program = program
         self.controller = program.controller
         self.rate = self.controller.rate
-        self.pieces: list[np.ndarray] = []
+        # The plan, not the samples: each piece is a held angle or a shared array.
+        self.pieces: list[np.ndarray | float] = []
         self.grip_pieces: list[np.ndarray | None] = []  # None: no thumb force there
         self.segments: list[Segment] = []
-        self.onsets: list[Onset] = []
+        self.onsets = _OnsetColumns()
         self.markers: list[Marker] = []
         self.errors = errors
         # Keyed by id(); the result is stored alongside so the id stays valid.
-        self.impact_lists: dict[int, tuple[StrokeResult, list[tuple[float, float, float]]]] = {}
+        self.impact_lists: dict[int, tuple[StrokeResult, tuple]] = {}
         self.pos = 0
         self.angle = program.rest_angle
         self.free_from = 0  # earliest sample a preparation may start
@@ -361,7 +362,7 @@ class _Builder:
 
     def _hold_until(self, stop: int, angle: float) -> None:
         if stop > self.pos:
-            self._append(np.full(stop - self.pos, angle), "hold", *self.owner)
+            self._append(float(angle), "hold", *self.owner, length=stop - self.pos)
 
     def _emit_prep(self, item: _Item, length: int) -> None:
         self.markers.append(
@@ -395,23 +396,18 @@ class _Builder:
         t0 = item.start / self.rate
         self.markers.append(Marker(t0, note.stroke, "note", note.index, note.span))
         if len(result.impact_times):
-            c = restitution(result)
-            for t, v, up in self._impacts(result):
-                if t >= length / self.rate:
-                    break
-                self.onsets.append(Onset(t0 + t, v, note.index, note.stroke, note.span, up, c))
+            self.onsets.add(t0, length / self.rate, self._impacts(result), note)
         self._append(
             result.angles[:length], "note", note.stroke, note.span, note.index, result.grip[:length]
         )
         self.owner = (note.stroke, note.span)
 
-    def _impacts(self, result) -> list[tuple[float, float, float]]:
-        """(time, speed, rebound) of a phrase's impacts as floats, once per distinct phrase."""
+    def _impacts(self, result) -> tuple[np.ndarray, ...]:
+        """(times, speeds, rebounds, c) of a phrase's impacts, once per distinct phrase."""
         key = id(result)
         if key not in self.impact_lists:
             columns = (result.impact_times, result.impact_speeds, rebound_speeds(result))
-            triples = zip(*(c.tolist() for c in columns), strict=True)
-            self.impact_lists[key] = (result, list(triples))
+            self.impact_lists[key] = (result, (*columns, restitution(result)))
         return self.impact_lists[key][1]
 
     @staticmethod
@@ -420,14 +416,16 @@ class _Builder:
 
     def _append(
         self,
-        samples: np.ndarray,
+        samples: np.ndarray | float,
         kind: SegmentKind,
         label: str,
         span: Span | None,
         note: int | None = None,
         grip: np.ndarray | None = None,
+        length: int | None = None,
     ) -> None:
-        stop = self.pos + len(samples)
+        """A piece: ``samples`` (an array, or a float held for ``length`` samples)."""
+        stop = self.pos + (len(samples) if isinstance(samples, np.ndarray) else length or 0)
         self.pieces.append(samples)
         self.grip_pieces.append(grip)
         self.segments.append(Segment(self.pos, stop, kind, label, span, note))
@@ -435,24 +433,58 @@ class _Builder:
 
     def _finish(self, end: int, floor: float) -> Assembly:
         self._hold_until(end, self.angle)
-        angles = np.concatenate(self.pieces) if self.pieces else np.empty(0)
-        # Float round-off may leave a resting sample a hair below the head: lift it
-        # onto the head, so no written sample, binary or text, lies below it.
-        grazing = (angles < floor) & (angles >= floor - ANGLE_ROUNDOFF)
-        angles[grazing] = floor
-        grip = np.zeros(len(angles))
-        for segment, piece in zip(self.segments, self.grip_pieces, strict=True):
-            if piece is not None:
-                grip[segment.start : segment.stop] = piece
+        # The samples stay a plan (blocks are produced on demand); float round-off that
+        # leaves a resting sample a hair below the head is lifted onto it when read, so
+        # no written sample, binary or text, lies below it.
+        samples = PieceSamples(
+            np.array([s.start for s in self.segments], dtype=np.int64),
+            tuple(self.pieces),
+            tuple(self.grip_pieces),
+            self.pos,
+            floor,
+            ANGLE_ROUNDOFF,
+        )
         stream = MotorStream(
             name=self.program.name,
-            angles=angles,
-            onsets=tuple(self.onsets),
+            angles=samples,
+            onsets=self.onsets.table(),
             markers=tuple(self.markers),
             controller=self.controller,
             tempo_map=self.program.tempo_map,
             source=self.program.source,
-            grip=grip,
             head=floor,
         )
         return Assembly(stream, tuple(self.segments), floor)
+
+
+class _OnsetColumns:
+    """The impacts of the notes laid so far, a few arrays per note (see ``Onsets``)."""
+
+    def __init__(self):
+        self.parts: list[tuple[np.ndarray, ...]] = []
+        self.owners: list[tuple[str, Span | None]] = []
+
+    def add(self, t0: float, end: float, impacts: tuple[np.ndarray, ...], note) -> None:
+        """The impacts of ``note``'s phrase (``_Builder._impacts``) before ``end`` s into it."""
+        times, speeds, rebounds, c = impacts
+        k = int(np.searchsorted(times, end, side="left"))
+        if not k:
+            return
+        owner = len(self.owners)
+        self.owners.append((note.stroke, note.span))
+        self.parts.append(
+            (
+                t0 + times[:k],
+                speeds[:k],
+                rebounds[:k],
+                np.full(k, c),
+                np.full(k, note.index),
+                np.full(k, owner),
+            )
+        )
+
+    def table(self) -> Onsets:
+        if not self.parts:
+            return Onsets([], [], [], [], [], [], ())
+        times, speeds, rebounds, c, notes, owner = (np.concatenate(col) for col in zip(*self.parts))
+        return Onsets(times, speeds, notes, rebounds, c, owner, self.owners)

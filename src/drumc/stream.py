@@ -1,10 +1,22 @@
-"""The compiler's product: the motor-angle stream and what happens in it."""
+"""The compiler's product: the motor-angle stream and what happens in it.
+
+A stream is read in *blocks*: ``MotorStream.blocks()`` yields the samples
+``BLOCK`` at a time, so verifying and rendering a four-hour piece holds a few
+blocks in memory, never the whole array.  The samples behind a stream are a
+:class:`Samples` source: whole arrays (:class:`ArraySamples`, for streams
+built by hand) or the assembler's plan (:class:`PieceSamples`: which phrase,
+preparation curve or held angle fills each stretch of samples), which
+produces any block on demand from the realized phrases it shares.
+``MotorStream.angles`` and ``.grip`` still give whole arrays, for the tools
+that need them (preview, fit, a plot of a window); the build never asks.
+"""
 
 from __future__ import annotations
 
 import math
+from collections.abc import Iterator, Sequence
 from dataclasses import dataclass, field
-from typing import Literal
+from typing import Literal, Protocol, overload
 
 import numpy as np
 
@@ -15,6 +27,7 @@ from .timing import TempoMap
 MarkerKind = Literal["note", "rest", "prep"]
 
 ANGLE_DECIMALS = 9  # rad, in every text output: far below an encoder count and the solver's error
+BLOCK = 1 << 16  # samples per block: 0.5 MB per float channel, whatever the piece's length
 
 
 @dataclass(frozen=True, slots=True)
@@ -46,52 +59,353 @@ class Marker:
     span: Span | None = field(default=None, compare=False)
 
 
-@dataclass(frozen=True, eq=False)
-class MotorStream:
-    """angles: (n,) rad at ``controller.rate`` Hz; sample i is at t = i / rate.
+class Onsets(Sequence[Onset]):
+    """The impacts of a stream as columns, read as a sequence of :class:`Onset`.
 
-    grip: (n,) m/s², the thumb acceleration the strokes were simulated with
-    (zero during holds and preparations), for plots; None if unknown.
-    head: rad, the drumhead angle no sample may go below (−inf if none).
+    A four-hour piece has some 150 000 impacts: as objects they would cost
+    ~25 MB, as columns ~6 MB.  ``times``, ``speeds`` … are the (k,) columns;
+    indexing or iterating builds :class:`Onset` objects on demand.  ``owners``
+    holds one (stroke, span) per note; ``owner`` (k,) indexes it.
     """
 
+    __slots__ = ("times", "speeds", "notes", "rebounds", "restitutions", "owner", "owners")
+
+    def __init__(self, times, speeds, notes, rebounds, restitutions, owner, owners):
+        self.times = np.asarray(times, dtype=float)
+        self.speeds = np.asarray(speeds, dtype=float)
+        self.notes = np.asarray(notes, dtype=np.int64)
+        self.rebounds = np.asarray(rebounds, dtype=float)  # NaN: unknown
+        self.restitutions = np.asarray(restitutions, dtype=float)
+        self.owner = np.asarray(owner, dtype=np.int64)
+        self.owners: tuple[tuple[str, Span | None], ...] = tuple(owners)
+
+    @classmethod
+    def of(cls, onsets: Sequence[Onset]) -> Onsets:
+        """Columns of any sequence of Onset objects (an Onsets is returned as it is)."""
+        if isinstance(onsets, Onsets):
+            return onsets
+        owners: dict[tuple, int] = {}
+        ids = [owners.setdefault((o.stroke, o.span), len(owners)) for o in onsets]
+        return cls(
+            [o.time for o in onsets],
+            [o.speed for o in onsets],
+            [o.note for o in onsets],
+            [math.nan if o.rebound is None else o.rebound for o in onsets],
+            [o.restitution for o in onsets],
+            ids,
+            owners,
+        )
+
+    def __len__(self) -> int:
+        return len(self.times)
+
+    @overload
+    def __getitem__(self, i: int) -> Onset: ...
+    @overload
+    def __getitem__(self, i: slice) -> Onsets: ...
+    def __getitem__(self, i):
+        if isinstance(i, slice):
+            return self.select(np.arange(len(self))[i])
+        stroke, span = self.owners[self.owner[i]]
+        rebound = float(self.rebounds[i])
+        return Onset(
+            float(self.times[i]),
+            float(self.speeds[i]),
+            int(self.notes[i]),
+            stroke,
+            span,
+            None if math.isnan(rebound) else rebound,
+            float(self.restitutions[i]),
+        )
+
+    def __iter__(self) -> Iterator[Onset]:
+        for i in range(len(self)):
+            yield self[i]
+
+    def __eq__(self, other) -> bool:
+        return isinstance(other, Sequence) and list(self) == list(other)
+
+    __hash__ = None  # type: ignore[assignment]
+
+    def __repr__(self) -> str:
+        return f"Onsets({len(self)} impacts)"
+
+    def select(self, index) -> Onsets:
+        """The onsets at ``index`` (a (m,) int array or a boolean mask), as columns."""
+        return Onsets(
+            self.times[index],
+            self.speeds[index],
+            self.notes[index],
+            self.rebounds[index],
+            self.restitutions[index],
+            self.owner[index],
+            self.owners,
+        )
+
+    def strokes(self) -> list[str]:
+        """The stroke name of every onset, in order."""
+        names = [stroke for stroke, _ in self.owners]
+        return [names[i] for i in self.owner.tolist()]
+
+
+class Samples(Protocol):
+    """Where a stream's samples come from: any stretch of them on demand."""
+
+    @property
+    def length(self) -> int: ...
+
+    def angles(self, start: int, stop: int) -> np.ndarray:
+        """(stop − start,) rad, a new array."""
+        ...
+
+    def grip(self, start: int, stop: int) -> np.ndarray | None:
+        """(stop − start,) m/s², a new array; None if the stream carries no grip."""
+        ...
+
+    def take(self, index: np.ndarray) -> np.ndarray:
+        """The angles at the sample indices ``index`` (m,), each in 0..length − 1."""
+        ...
+
+
+@dataclass(frozen=True, eq=False)
+class ArraySamples:
+    """Samples held as whole arrays (a stream built by hand, a stroke)."""
+
+    values: np.ndarray
+    grip_values: np.ndarray | None = None
+
+    @property
+    def length(self) -> int:
+        return len(self.values)
+
+    def angles(self, start: int, stop: int) -> np.ndarray:
+        return np.array(self.values[start:stop], dtype=float)
+
+    def grip(self, start: int, stop: int) -> np.ndarray | None:
+        if self.grip_values is None:
+            return None
+        return np.array(self.grip_values[start:stop], dtype=float)
+
+    def take(self, index: np.ndarray) -> np.ndarray:
+        return np.asarray(self.values, dtype=float)[index]
+
+
+@dataclass(frozen=True, eq=False)
+class PieceSamples:
+    """The assembler's plan: consecutive pieces, each a held angle or a shared sample array.
+
+    starts: (p,) first sample of each piece, increasing from 0; piece i ends
+    where piece i + 1 starts (the last at ``length``).  ``values[i]`` is a
+    float (held) or an array whose first samples fill the piece; ``grips[i]``
+    likewise for the grip (None: no thumb force).  A sample within
+    ``roundoff`` below ``floor`` reads as ``floor`` (float round-off of a
+    stick resting on the head, which no written sample may go below).
+    """
+
+    starts: np.ndarray
+    values: tuple[np.ndarray | float, ...]
+    grips: tuple[np.ndarray | None, ...]
+    length: int
+    floor: float
+    roundoff: float
+
+    def _fill(self, start: int, stop: int, source: tuple) -> np.ndarray:
+        out = np.zeros(stop - start)
+        first = max(0, int(np.searchsorted(self.starts, start, side="right")) - 1)
+        for i in range(first, len(self.starts)):
+            lo = int(self.starts[i])
+            if lo >= stop:
+                break
+            hi = int(self.starts[i + 1]) if i + 1 < len(self.starts) else self.length
+            a, b = max(lo, start), min(hi, stop)
+            if a >= b:
+                continue
+            piece = source[i]
+            if piece is None:
+                continue
+            if isinstance(piece, float):
+                out[a - start : b - start] = piece
+            else:
+                out[a - start : b - start] = piece[a - lo : b - lo]
+        return out
+
+    def angles(self, start: int, stop: int) -> np.ndarray:
+        out = self._fill(start, stop, self.values)
+        if math.isfinite(self.floor):
+            out[(out < self.floor) & (out >= self.floor - self.roundoff)] = self.floor
+        return out
+
+    def grip(self, start: int, stop: int) -> np.ndarray | None:
+        return self._fill(start, stop, self.grips)
+
+    def take(self, index: np.ndarray) -> np.ndarray:
+        index = np.asarray(index, dtype=np.int64)
+        out = np.empty(len(index))
+        piece = np.searchsorted(self.starts, index, side="right") - 1
+        for i in np.unique(piece).tolist():
+            at = piece == i
+            source = self.values[i]
+            if isinstance(source, float):
+                out[at] = source
+            else:
+                out[at] = np.asarray(source)[index[at] - int(self.starts[i])]
+        if math.isfinite(self.floor):
+            out[(out < self.floor) & (out >= self.floor - self.roundoff)] = self.floor
+        return out
+
+
+@dataclass(frozen=True, eq=False, slots=True)
+class Block:
+    """Samples ``start`` .. ``start + len(angles)`` of a stream."""
+
+    start: int
+    angles: np.ndarray  # rad
+    grip: np.ndarray | None  # m/s², or None if the stream has none
+    rate: int
+
+    @property
+    def stop(self) -> int:
+        return self.start + len(self.angles)
+
+    @property
+    def times(self) -> np.ndarray:
+        """(m,) s: sample i at i / rate, the same floats as ``MotorStream.times``."""
+        return np.arange(self.start, self.stop) / self.rate
+
+
+class MotorStream:
+    """The motor-angle stream at ``controller.rate`` Hz; sample i is at t = i / rate.
+
+    ``angles`` is a whole (n,) array, or a :class:`Samples` source (the
+    assembler's plan); ``grip`` (n,) m/s² is the thumb acceleration the
+    strokes were simulated with (zero during holds and preparations), for
+    plots, or None if unknown (with a Samples source, the source carries it).
+    ``head``: rad, the drumhead angle no sample may go below (−inf if none).
+    Immutable, like the dataclasses it travels with.
+    """
+
+    __slots__ = (
+        "name",
+        "samples",
+        "onsets",
+        "markers",
+        "controller",
+        "tempo_map",
+        "source",
+        "head",
+    )
+
+    def __init__(
+        self,
+        name: str,
+        angles: np.ndarray | Samples,
+        onsets: Sequence[Onset] = (),
+        markers: Sequence[Marker] = (),
+        controller: Controller | None = None,
+        tempo_map: TempoMap | None = None,
+        source: str | None = None,
+        grip: np.ndarray | None = None,
+        head: float = -math.inf,
+    ):
+        if isinstance(angles, (ArraySamples, PieceSamples)):
+            samples: Samples = angles
+        else:
+            samples = ArraySamples(np.asarray(angles), None if grip is None else np.asarray(grip))
+        values = {
+            "name": name,
+            "samples": samples,
+            "onsets": Onsets.of(onsets),
+            "markers": tuple(markers),
+            "controller": controller if controller is not None else Controller(),
+            "tempo_map": tempo_map,
+            "source": source,
+            "head": head,
+        }
+        for key, value in values.items():
+            object.__setattr__(self, key, value)
+
+    def __setattr__(self, key, value):
+        raise AttributeError(f"MotorStream is immutable: cannot set {key!r}")
+
     name: str
-    angles: np.ndarray
-    onsets: tuple[Onset, ...]
+    samples: Samples
+    onsets: Onsets
     markers: tuple[Marker, ...]
     controller: Controller
-    tempo_map: TempoMap | None = None
-    source: str | None = None
-    grip: np.ndarray | None = None
-    head: float = -math.inf
+    tempo_map: TempoMap | None
+    source: str | None
+    head: float
 
     @property
     def rate(self) -> int:
         return self.controller.rate
 
     @property
+    def length(self) -> int:
+        """Number of samples."""
+        return self.samples.length
+
+    def __len__(self) -> int:
+        return self.samples.length
+
+    @property
     def envelope(self) -> tuple[float, float]:
         """(lowest, highest) angle any written sample may take, rad."""
         return max(self.head, self.controller.min_angle), self.controller.max_angle
 
-    def written_angles(self, decimals: int = ANGLE_DECIMALS) -> np.ndarray:
-        """The angles rounded to ``decimals`` places, never outside ``envelope``.
+    def blocks(self, size: int = BLOCK) -> Iterator[Block]:
+        """The samples in order, ``size`` at a time (the last block may be shorter)."""
+        for start in range(0, self.length, size):
+            yield self.window(start, start + size)
 
-        The nearest decimal, except where it would cross a limit: there the
-        nearest one on the safe side (a stick resting on the head is written
-        at or above the head, however its angle rounds).
-        """
-        scale = 10.0**decimals
-        low, high = self.envelope
-        return round_inside(self.angles * scale, low * scale, high * scale) / scale
+    def window(self, start: int, stop: int) -> Block:
+        """Samples ``start`` .. ``stop`` (clipped to the stream) as one block."""
+        start, stop = max(0, start), min(self.length, stop)
+        stop = max(start, stop)
+        return Block(
+            start, self.samples.angles(start, stop), self.samples.grip(start, stop), self.rate
+        )
+
+    @property
+    def angles(self) -> np.ndarray:
+        """All angles (n,) rad as one array (a new one for a planned stream)."""
+        if isinstance(self.samples, ArraySamples):
+            return self.samples.values
+        return self.samples.angles(0, self.length)
+
+    @property
+    def grip(self) -> np.ndarray | None:
+        """All grip values (n,) m/s², or None."""
+        if isinstance(self.samples, ArraySamples):
+            return self.samples.grip_values
+        return self.samples.grip(0, self.length)
+
+    def written_angles(self, decimals: int = ANGLE_DECIMALS) -> np.ndarray:
+        """All angles as text outputs write them (see :func:`written`)."""
+        return written(self.angles, self.envelope, decimals)
 
     @property
     def duration(self) -> float:
-        return len(self.angles) / self.rate
+        return self.length / self.rate
 
     @property
     def times(self) -> np.ndarray:
-        return np.arange(len(self.angles)) / self.rate
+        return np.arange(self.length) / self.rate
+
+
+def written(
+    angles: np.ndarray, envelope: tuple[float, float], decimals: int = ANGLE_DECIMALS
+) -> np.ndarray:
+    """``angles`` rounded to ``decimals`` places, never outside ``envelope``.
+
+    The nearest decimal, except where it would cross a limit: there the
+    nearest one on the safe side (a stick resting on the head is written
+    at or above the head, however its angle rounds).  Element-wise, so a
+    block gives the same values as the whole stream.
+    """
+    scale = 10.0**decimals
+    low, high = envelope
+    return round_inside(np.asarray(angles, dtype=float) * scale, low * scale, high * scale) / scale
 
 
 def round_inside(values: np.ndarray, low: float, high: float) -> np.ndarray:
