@@ -486,5 +486,6 @@ class _OnsetColumns:
     def table(self) -> Onsets:
         if not self.parts:
             return Onsets([], [], [], [], [], [], ())
-        times, speeds, rebounds, c, notes, owner = (np.concatenate(col) for col in zip(*self.parts))
+        columns = zip(*self.parts, strict=True)
+        times, speeds, rebounds, c, notes, owner = (np.concatenate(col) for col in columns)
         return Onsets(times, speeds, notes, rebounds, c, owner, self.owners)

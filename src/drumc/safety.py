@@ -46,13 +46,15 @@ import numpy as np
 from .assemble import Assembly, Segment
 from .errors import SafetyError, in_source_order, raise_collected
 from .limits import ANGLE_ROUNDOFF
-from .stream import MotorStream
+from .stream import BLOCK, ArraySamples, MotorStream, Samples
 
 # Ticks: the one-sided secants at an impact reach at least this far, so an impact
 # just after a sample does not divide a rounding error by a tiny time.
 SECANT_GAP = 0.25
 LIMIT_TOLERANCE = 1e-9  # relative slack on speed and acceleration bounds
 MAX_REPORTED = 100  # violations listed in full; the rest are counted
+# The checks of single samples and their differences, in the order they are reported.
+SAMPLE_CHECKS = ("floor", "min_angle", "max_angle", "jump", "speed", "accel")
 
 
 @dataclass(frozen=True, eq=False)
@@ -84,45 +86,78 @@ class Verdict:
         )
 
 
-def check(assembly: Assembly) -> Verdict:
-    """Run every check; never raises for violations (see ``verify``)."""
+def check(assembly: Assembly, block: int = BLOCK) -> Verdict:
+    """Run every check; never raises for violations (see ``verify``).
+
+    The samples are read ``block`` at a time: each block also reads the two
+    samples after it, so every difference and every stencil that straddles a
+    block edge is checked exactly once, and the verdict (figures and errors)
+    is the same for any block size.
+    """
     stream, c = assembly.stream, assembly.stream.controller
-    theta = stream.angles
-    if len(theta) == 0:
+    n = stream.length
+    if n == 0:
         return Verdict(assembly.floor, 0.0, 0.0, 0.0, 0.0, 0.0, c.max_speed, c.max_accel, ())
     starts = np.array([s.start for s in assembly.segments], dtype=int)
-    speed, accel = _finite_differences(theta, c.rate)
-    accel[_near_impacts(stream, len(accel))] = 0.0
-    joins = np.zeros(len(speed), dtype=bool)
-    inner = starts[(starts > 0) & (starts <= len(speed))]
-    joins[inner - 1] = True
     report = _Reporter(assembly, starts)
-    if math.isfinite(assembly.floor):
-        report.low(theta < assembly.floor - ANGLE_ROUNDOFF, theta, "floor", assembly.floor)
-    report.low(theta < c.min_angle - ANGLE_ROUNDOFF, theta, "min_angle", c.min_angle)
-    report.high(theta > c.max_angle + ANGLE_ROUNDOFF, theta, c.max_angle)
-    too_fast = speed > c.max_speed * (1 + LIMIT_TOLERANCE)
-    jumps = np.flatnonzero(too_fast & joins)
-    # A jump is reported once, not again as the acceleration it implies.
-    if len(accel):
-        accel[np.clip(np.concatenate([jumps - 1, jumps]), 0, len(accel) - 1)] = 0.0
-    report.bound(too_fast & joins, speed, 1, "jump", c.max_speed)
-    report.bound(too_fast & ~joins, speed, 1, "speed", c.max_speed)
-    report.bound(accel > c.max_accel * (1 + LIMIT_TOLERANCE), accel, 1, "accel", c.max_accel)
-    impact_speed, impact_accel = _impact_figures(stream)
+    impacts = _ImpactGrid(stream)
+    peaks = _Peaks()
+    for lo in range(0, n, block):
+        _check_block(stream, assembly.floor, lo, min(lo + block, n), starts, impacts, report, peaks)
+    impact_speed, impact_accel = _impact_figures(stream, block)
     report.impacts(impact_speed, "speed", c.max_speed)
     report.impacts(impact_accel, "accel", c.max_accel)
     return Verdict(
         assembly.floor,
-        float(theta.min()),
-        float(theta.max()),
-        max(float(speed.max(initial=0.0)), float(impact_speed.max(initial=0.0))),
-        float(accel.max(initial=0.0)),
+        peaks.lowest,
+        peaks.highest,
+        max(peaks.speed, float(impact_speed.max(initial=0.0))),
+        peaks.accel,
         float(impact_accel.max(initial=0.0)),
         c.max_speed,
         c.max_accel,
         report.collected(),
     )
+
+
+@dataclass
+class _Peaks:
+    """Running extremes over the blocks read so far."""
+
+    lowest: float = math.inf
+    highest: float = -math.inf
+    speed: float = 0.0
+    accel: float = 0.0
+
+
+def _check_block(stream, floor, lo, hi, starts, impacts, report, peaks) -> None:
+    """Samples lo..hi, speeds lo..hi and accelerations lo..hi (each indexed by its first sample)."""
+    c, n = stream.controller, stream.length
+    theta = stream.samples.angles(lo, min(hi + 2, n))
+    own = theta[: hi - lo]
+    speed, accel = _finite_differences(theta, c.rate)
+    # Speeds lo..hi and, for the jump next to it, the one at hi; accelerations lo..hi.
+    speed, accel = speed[: hi - lo + 1], accel[: hi - lo]
+    accel[impacts.near(lo, len(accel))] = 0.0
+    index = np.arange(lo, lo + len(speed))
+    joins = np.isin(index + 1, starts[starts > 0])
+    too_fast = speed > c.max_speed * (1 + LIMIT_TOLERANCE)
+    jumps = np.flatnonzero(too_fast & joins)
+    # A jump is reported once, not again as the acceleration it implies.
+    if len(accel):
+        accel[np.clip(np.concatenate([jumps - 1, jumps]), 0, len(accel) - 1)] = 0.0
+    speed, too_fast, joins = speed[: hi - lo], too_fast[: hi - lo], joins[: hi - lo]
+    if math.isfinite(floor):
+        report.scan("floor", own < floor - ANGLE_ROUNDOFF, own, lo, 0, sign=-1.0)
+    report.scan("min_angle", own < c.min_angle - ANGLE_ROUNDOFF, own, lo, 0, sign=-1.0)
+    report.scan("max_angle", own > c.max_angle + ANGLE_ROUNDOFF, own, lo, 0)
+    report.scan("jump", too_fast & joins, speed, lo, 1)
+    report.scan("speed", too_fast & ~joins, speed, lo, 1)
+    report.scan("accel", accel > c.max_accel * (1 + LIMIT_TOLERANCE), accel, lo, 1)
+    peaks.lowest = min(peaks.lowest, float(own.min()))
+    peaks.highest = max(peaks.highest, float(own.max()))
+    peaks.speed = max(peaks.speed, float(speed.max(initial=0.0)))
+    peaks.accel = max(peaks.accel, float(accel.max(initial=0.0)))
 
 
 def verify(assembly: Assembly) -> Verdict:
@@ -133,7 +168,7 @@ def verify(assembly: Assembly) -> Verdict:
 
 
 def _finite_differences(theta: np.ndarray, rate: int) -> tuple[np.ndarray, np.ndarray]:
-    """|velocity| (n−1,) and |acceleration| (n−2,), computed in place (streams are large)."""
+    """|velocity| (n−1,) and |acceleration| (n−2,), computed in place."""
     velocity = np.diff(theta)
     velocity *= rate
     accel = np.diff(velocity)
@@ -143,47 +178,54 @@ def _finite_differences(theta: np.ndarray, rate: int) -> tuple[np.ndarray, np.nd
     return velocity, accel
 
 
-def _impact_figures(stream: MotorStream) -> tuple[np.ndarray, np.ndarray]:
+def _impact_figures(stream: MotorStream, block: int = BLOCK) -> tuple[np.ndarray, np.ndarray]:
     """Per onset (k,): the exact speed at the head (arriving or leaving, rad/s)
     and the motor's share of the reversal (rad/s², see the module doc)."""
     onsets, head = stream.onsets, stream.head
-    if not onsets or not math.isfinite(head):
+    if not len(onsets) or not math.isfinite(head):
         return np.zeros(len(onsets)), np.zeros(len(onsets))
-    t = np.array([o.time for o in onsets])
-    arrive = np.array([o.speed for o in onsets])
-    leave = np.array([o.rebound or 0.0 for o in onsets])
-    c = np.array([o.restitution for o in onsets])
-    v_before, v_after = impact_velocities(stream.angles, t, head, stream.rate)
-    share = np.abs(v_after + c * v_before) * stream.rate
-    return np.maximum(arrive, leave), share
+    leave = np.nan_to_num(onsets.rebounds, nan=0.0)
+    share = np.empty(len(onsets))
+    # ``block`` onsets at a time, each group with its neighbours (the secants may end there).
+    for lo in range(0, len(onsets), block):
+        hi = min(lo + block, len(onsets))
+        a, b = max(lo - 1, 0), min(hi + 1, len(onsets))
+        v_before, v_after = impact_velocities(stream.samples, onsets.times[a:b], head, stream.rate)
+        keep = slice(lo - a, lo - a + hi - lo)
+        c = onsets.restitutions[lo:hi]
+        share[lo:hi] = np.abs(v_after[keep] + c * v_before[keep]) * stream.rate
+    return np.maximum(onsets.speeds, leave), share
 
 
 def impact_velocities(
-    theta: np.ndarray, times: np.ndarray, head: float, rate: int
+    theta: np.ndarray | Samples, times: np.ndarray, head: float, rate: int
 ) -> tuple[np.ndarray, np.ndarray]:
     """The stream's one-sided velocities (k,) rad/s just before and after each impact.
 
-    ``times`` (k,) s, increasing.  Each is the secant between the impact point
+    ``theta``: the angles (n,), or a stream's ``samples``; ``times`` (k,) s,
+    increasing.  Each is the secant between the impact point
     (t, head) and the nearest knot at least ``SECANT_GAP`` ticks away on its
     side: a sample, or a neighbouring impact (at the head) if that is nearer.
     Before the first sample and after the last the arm is at rest (0).
     """
-    n, dt = len(theta), 1.0 / rate
+    samples = ArraySamples(np.asarray(theta)) if isinstance(theta, np.ndarray) else theta
+    n, dt = samples.length, 1.0 / rate
     prev_hit = np.concatenate([[-np.inf], times[:-1]])
     next_hit = np.concatenate([times[1:], [np.inf]])
     before = np.floor((times - SECANT_GAP * dt) * rate).astype(np.int64)
     after = np.ceil((times + SECANT_GAP * dt) * rate).astype(np.int64)
-    v_before = _secant(theta, times, head, before, prev_hit, dt, valid=before >= 0)
-    v_after = _secant(theta, times, head, after, next_hit, dt, valid=after < n)
+    v_before = _secant(samples, times, head, before, prev_hit, dt, valid=before >= 0)
+    v_after = _secant(samples, times, head, after, next_hit, dt, valid=after < n)
     return v_before, v_after
 
 
-def _secant(theta, times, head, sample, hit, dt, valid) -> np.ndarray:
+def _secant(samples, times, head, sample, hit, dt, valid) -> np.ndarray:
     """(θ_knot − head)/(t_knot − t) per impact, the knot being ``sample`` or ``hit``."""
     t_sample = sample * dt
     use_hit = np.abs(hit - times) < np.abs(t_sample - times)
     knot_t = np.where(use_hit, hit, t_sample)
-    knot_theta = np.where(use_hit, head, theta[np.clip(sample, 0, len(theta) - 1)])
+    at = samples.take(np.clip(sample, 0, samples.length - 1)) if samples.length else sample * 0.0
+    knot_theta = np.where(use_hit, head, at)
     with np.errstate(divide="ignore", invalid="ignore"):
         v = (knot_theta - head) / (knot_t - times)
     return np.where(valid | use_hit, np.nan_to_num(v, nan=0.0, posinf=0.0, neginf=0.0), 0.0)
@@ -194,16 +236,23 @@ def _owner_of(starts: np.ndarray, samples: np.ndarray) -> np.ndarray:
     return np.searchsorted(starts, samples, side="right") - 1
 
 
-def _near_impacts(stream, n_accel: int) -> np.ndarray:
-    """Indices into the (n−2,) accel array whose 3-sample stencil contains an impact."""
-    if not stream.onsets:
-        return np.empty(0, dtype=int)
-    p = np.array([o.time for o in stream.onsets]) * stream.rate
-    centres = np.floor(p)[:, None] + np.arange(-1, 3)[None, :]
-    centres = centres[np.abs(centres - p[:, None]) <= 1 + 1e-9].astype(int)
-    # accel[j] is centred on sample j + 1.
-    j = centres - 1
-    return j[(j >= 0) & (j < n_accel)]
+class _ImpactGrid:
+    """Where impacts fall on the sample grid, for masking the accelerations they kink."""
+
+    def __init__(self, stream: MotorStream):
+        p = stream.onsets.times * stream.rate
+        self.positions = np.sort(p)
+
+    def near(self, lo: int, count: int) -> np.ndarray:
+        """Indices into the block's accelerations (lo..lo + count, each centred on its
+        index + 1) whose 3-sample stencil contains an impact."""
+        p = self.positions
+        p = p[np.searchsorted(p, lo - 2) : np.searchsorted(p, lo + count + 2, side="right")]
+        centres = np.floor(p)[:, None] + np.arange(-1, 3)[None, :]
+        centres = centres[np.abs(centres - p[:, None]) <= 1 + 1e-9].astype(int)
+        # accel[j] is centred on sample j + 1.
+        j = centres - 1 - lo
+        return j[(j >= 0) & (j < count)]
 
 
 class _Reporter:
@@ -212,64 +261,68 @@ class _Reporter:
     def __init__(self, assembly: Assembly, starts: np.ndarray):
         self.segments = assembly.segments
         self.onsets = assembly.stream.onsets
+        self.controller = assembly.stream.controller
+        self.floor = assembly.floor
         self.rate = assembly.stream.rate
         self.starts = starts
-        self.n = len(assembly.stream.angles)
+        self.n = assembly.stream.length
         self.errors: list[SafetyError] = []
+        # Per check, the worst violation so far of each score item: (segment, index, value).
+        self.worst: dict[str, dict[tuple, tuple[Segment, int, float]]] = {
+            check: {} for check in SAMPLE_CHECKS
+        }
 
-    def low(self, mask, theta, what, bound) -> None:
-        where = "below the drumhead" if what == "floor" else "below the joint limit min_angle"
-        for seg, i in self._worst(mask, theta, 0, sign=-1.0):
-            self._add(
-                seg,
-                f"drives the stick to {theta[i]:.4f} rad at {i / self.rate:.3f} s, "
-                f"{where} at {bound:.4f} rad",
-            )
+    def scan(self, check: str, mask, values, start: int, offset: int, sign=1.0) -> None:
+        """Keep each item's worst violation of ``check`` in one block.
 
-    def high(self, mask, theta, bound) -> None:
-        for seg, i in self._worst(mask, theta, 0):
-            self._add(
-                seg,
-                f"drives the stick to {theta[i]:.4f} rad at {i / self.rate:.3f} s, "
-                f"above the joint limit max_angle {bound:.4f} rad",
-            )
-
-    def bound(self, mask, values, offset, what, bound) -> None:
-        for seg, i in self._worst(mask, values, offset):
-            t = (i + offset) / self.rate
-            if what == "jump":
-                text = (
-                    f"jumps by {values[i] / self.rate:.4f} rad between samples at {t:.3f} s "
-                    f"(the pieces before and after it do not meet)"
-                )
-            elif what == "speed":
-                text = (
-                    f"moves at {values[i]:.1f} rad/s at {t:.3f} s, faster than the "
-                    f"controller's max_speed {bound:g} rad/s"
-                )
-            else:
-                text = (
-                    f"accelerates at {values[i]:.0f} rad/s² at {t:.3f} s, beyond the "
-                    f"controller's max_accel {bound:g} rad/s²"
-                )
-            self._add(seg, text)
-
-    def _worst(self, mask, values, offset, sign=1.0):
-        """(segment, index) of the worst violation per responsible item."""
+        mask, values: (m,) over indices start..start + m; ``offset`` 1 for a
+        difference, whose owner is the sample it ends on.  Ties go to the earliest.
+        """
         idx = np.flatnonzero(mask)
         if idx.size == 0:
-            return []
-        seg_ids = _owner_of(self.starts, np.minimum(idx + offset, self.n - 1))
+            return
+        seg_ids = _owner_of(self.starts, np.minimum(idx + start + offset, self.n - 1))
         # Worst first within each segment: one sort, no per-segment scans.
         order = np.lexsort((-sign * values[idx], seg_ids))
         firsts = order[np.unique(seg_ids[order], return_index=True)[1]]
-        worst: dict[tuple, tuple[Segment, int]] = {}
+        worst = self.worst[check]
         for seg_id, i in zip(seg_ids[firsts].tolist(), idx[firsts].tolist(), strict=True):
             seg = self.segments[seg_id]
             key = (seg.note if seg.note is not None else seg.label, seg.span)
-            if key not in worst or sign * values[i] > sign * values[worst[key][1]]:
-                worst[key] = (seg, i)
-        return list(worst.values())
+            value = float(values[i])
+            if key not in worst or sign * value > sign * worst[key][2]:
+                worst[key] = (seg, i + start, value)
+
+    def _sample_errors(self) -> None:
+        """The worst violation of each sample check and item, in check order."""
+        c = self.controller
+        for check in SAMPLE_CHECKS:
+            for seg, i, value in self.worst[check].values():
+                self._add(seg, self._text(check, i, value, c))
+
+    def _text(self, check: str, i: int, value: float, c) -> str:
+        if check in ("floor", "min_angle", "max_angle"):
+            where = {
+                "floor": f"below the drumhead at {self.floor:.4f} rad",
+                "min_angle": f"below the joint limit min_angle at {c.min_angle:.4f} rad",
+                "max_angle": f"above the joint limit max_angle {c.max_angle:.4f} rad",
+            }[check]
+            return f"drives the stick to {value:.4f} rad at {i / self.rate:.3f} s, {where}"
+        t = (i + 1) / self.rate
+        if check == "jump":
+            return (
+                f"jumps by {value / self.rate:.4f} rad between samples at {t:.3f} s "
+                f"(the pieces before and after it do not meet)"
+            )
+        if check == "speed":
+            return (
+                f"moves at {value:.1f} rad/s at {t:.3f} s, faster than the "
+                f"controller's max_speed {c.max_speed:g} rad/s"
+            )
+        return (
+            f"accelerates at {value:.0f} rad/s² at {t:.3f} s, beyond the "
+            f"controller's max_accel {c.max_accel:g} rad/s²"
+        )
 
     def impacts(self, values: np.ndarray, what: str, bound: float) -> None:
         """One error per note for its worst impact beyond ``bound``."""
@@ -295,7 +348,9 @@ class _Reporter:
 
     def collected(self) -> tuple[SafetyError, ...]:
         """The errors, capped at MAX_REPORTED so a broken long score stays readable."""
-        errors = in_source_order(self.errors)
+        impact_errors, self.errors = self.errors, []
+        self._sample_errors()
+        errors = in_source_order(self.errors + impact_errors)
         if len(errors) <= MAX_REPORTED:
             return tuple(errors)
         more = SafetyError(f"... and {len(errors) - MAX_REPORTED} more safety violations not shown")
