@@ -117,11 +117,12 @@ def test_joint_states_match_rosbags_own_serializer():
     # across more than one block of samples.
     store = get_typestore(Stores.ROS2_HUMBLE)
     stream = _stream(n=70000, name="a_longer_joint_name")
-    ch = chm.channels(stream)
+    whole = chm.channels(stream)
     template = ros.joint_state_template(store, "a_longer_joint_name")
     types = store.types
     for start, stop in ((0, 5), (65534, 65540)):
-        messages, stamps = ros.joint_states(template, ch, start, stop, 1000)
+        ch = chm.window_channels(stream, start, stop)
+        messages, stamps = ros.joint_states(template, ch, 1000)
         for i, row in zip(range(start, stop), messages, strict=True):
             message = types["sensor_msgs/msg/JointState"](
                 header=types["std_msgs/msg/Header"](
@@ -132,7 +133,7 @@ def test_joint_states_match_rosbags_own_serializer():
                 ),
                 name=["a_longer_joint_name"],
                 position=np.array([stream.angles[i]]),
-                velocity=np.array([ch.velocity[i]]),
+                velocity=np.array([whole.velocity[i]]),
                 effort=np.zeros(0),
             )
             assert row.tobytes() == bytes(store.serialize_cdr(message, message.__msgtype__))

@@ -140,3 +140,25 @@ def test_onset_columns_read_as_onsets():
     assert list(table) == onsets and table == onsets and len(table) == 2
     assert table[1].rebound is None and table[0].span == span(2)
     assert list(table[1:]) == onsets[1:] and table.times.tolist() == [0.5, 0.7]
+
+
+@pytest.mark.parametrize("size", [1, 2, 3, 7, 1000])
+def test_channel_blocks_are_slices_of_the_whole_channels(size):
+    from drumc.render.channels import channel_blocks, channels
+
+    stream = compile_file_full(ROOT / "scores" / "examples" / "tour.drum").stream
+    stream = MotorStream(
+        "t",
+        stream.angles[:6000],
+        stream.onsets.select(stream.onsets.times < 6.0),
+        [m for m in stream.markers if m.time < 6.0],
+        stream.controller,
+        grip=stream.grip[:6000],
+        head=stream.head,
+    )
+    whole = channels(stream)
+    assert whole.impact.sum() > 20  # many pieces, so many block edges fall next to impacts
+    blocks = list(channel_blocks(stream, size))
+    for name in ("time", "angle", "written", "velocity", "accel", "impact", "note", "grip"):
+        joined = np.concatenate([getattr(b, name) for b in blocks])
+        np.testing.assert_array_equal(joined, getattr(whole, name), err_msg=name)

@@ -17,12 +17,18 @@ its first, after one).  The two ends of the stream are piece ends too.
 
 from __future__ import annotations
 
+from collections.abc import Iterator
 from dataclasses import dataclass
 
 import numpy as np
 
 from ..errors import DrumcError
-from ..stream import Marker, MotorStream
+from ..stream import BLOCK, Marker, MotorStream, written
+
+# Samples read on each side of a block: the 3-point differences at a piece's ends
+# reach two samples along it, so two are enough to give every sample of the block
+# the value it has in the whole stream.
+CONTEXT = 2
 
 NO_NOTE = -1  # note id of samples no note owns
 
@@ -39,6 +45,7 @@ class Channels:
     impact: np.ndarray  # int8: 1 on the first sample at or after each impact
     note: np.ndarray  # int64: the owning note's index, NO_NOTE for none
     grip: np.ndarray  # m/s², the thumb's acceleration; 0 where there is none
+    start: int = 0  # the stream's sample index of the first value (a block's start)
 
 
 def channels(stream: MotorStream) -> Channels:
@@ -57,6 +64,63 @@ def channels(stream: MotorStream) -> Channels:
         note=note_ids(stream.markers, n, rate),
         grip=grip,
     )
+
+
+def channel_blocks(stream: MotorStream, size: int = BLOCK) -> Iterator[Channels]:
+    """The channels of ``stream`` ``size`` samples at a time, equal to slices of ``channels``."""
+    impacts = np.sort(stream.onsets.times)
+    owners = _owner_table(stream.markers, stream.rate)
+    for lo in range(0, stream.length, size):
+        yield window_channels(stream, lo, min(lo + size, stream.length), impacts, owners)
+
+
+def window_channels(
+    stream: MotorStream, lo: int, hi: int, impacts: np.ndarray | None = None, owners=None
+) -> Channels:
+    """Channels of samples lo..hi, from a window CONTEXT samples wider on each side.
+
+    impacts: the onset times (k,) s, sorted; owners: ``_owner_table(markers, rate)``
+    (both worked out here if not given; ``channel_blocks`` gives them once).
+    """
+    rate = stream.rate
+    impacts = np.sort(stream.onsets.times) if impacts is None else impacts
+    owners = _owner_table(stream.markers, rate) if owners is None else owners
+    a, b = max(0, lo - CONTEXT), min(stream.length, hi + CONTEXT)
+    block = stream.window(a, b)
+    angles = block.angles
+    if not np.all(np.isfinite(angles)):
+        bad = a + int(np.flatnonzero(~np.isfinite(angles))[0])
+        raise DrumcError(f"stream {stream.name!r} has a non-finite angle at sample {bad}")
+    times = block.times
+    # Impacts whose first sample at or after lies in the window (earlier ones would
+    # only mark the window's first sample, which is a piece end already).
+    near = impacts[
+        np.searchsorted(impacts, (a - 1) / rate) : np.searchsorted(impacts, times[-1], side="right")
+    ]
+    hits = np.searchsorted(times, near, side="left")
+    keep = slice(lo - a, hi - a)
+    grip = np.zeros(len(angles)) if block.grip is None else block.grip
+    starts, ids = owners
+    return Channels(
+        time=times[keep],
+        angle=angles[keep],
+        written=written(angles[keep], stream.envelope),
+        velocity=velocity(angles, rate, hits)[keep],
+        accel=acceleration(angles, rate, hits)[keep],
+        impact=impact_flags(hits, len(angles))[keep],
+        note=ids[np.searchsorted(starts, np.arange(lo, hi), side="right") - 1],
+        grip=grip[keep],
+        start=lo,
+    )
+
+
+def _owner_table(markers: tuple[Marker, ...], rate: int) -> tuple[np.ndarray, np.ndarray]:
+    """(starts, owners): sample i belongs to owners[j], j the last index with starts[j] ≤ i
+    (as in ``note_ids``: a sentinel NO_NOTE from sample 0, the later marker on a tie)."""
+    starts = np.maximum(marker_samples(markers, rate), 0)
+    owners = np.array([NO_NOTE if m.note is None else m.note for m in markers], dtype=np.int64)
+    order = np.argsort(starts, kind="stable")
+    return np.concatenate([[0], starts[order]]), np.concatenate([[NO_NOTE], owners[order]])
 
 
 def finite_angles(stream: MotorStream) -> np.ndarray:

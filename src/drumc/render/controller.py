@@ -20,16 +20,18 @@ operations, so the same stream gives byte-identical files, quickly.
 
 from __future__ import annotations
 
+from collections.abc import Callable
 from pathlib import Path
 
 import numpy as np
 
 from .. import __version__
 from ..controller import Controller
+from ..errors import DrumcError
 from ..outputs import atomic_path, open_binary
-from ..stream import ANGLE_DECIMALS, MotorStream, round_inside
+from ..stream import ANGLE_DECIMALS, MotorStream, round_inside, written
 from . import register
-from .channels import Channels, channels, finite_angles
+from .channels import Channels, channel_blocks, channels
 from .text import rows
 
 # command stays the 4th column it always was: positional readers keep working.
@@ -71,13 +73,22 @@ def _command_decimals(controller: Controller) -> int:
 
 def write_controller_text(stream: MotorStream, target) -> None:
     """``NAME.controller.txt``: one command per line (to a path, atomically, or a binary file)."""
-    finite_angles(stream)
-    # From the angles as written, so a host recomputing commands from NAME.angles.txt agrees.
-    values = commands(stream.written_angles(), stream.controller, stream.envelope)
     decimals = _command_decimals(stream.controller)
     with open_binary(target) as handle:
-        for start in range(0, len(values), CHUNK_LINES):
-            handle.write(rows([values[start : start + CHUNK_LINES]], [decimals]))
+        for block in stream.blocks(CHUNK_LINES):
+            finite_block(stream, block)
+            # From the angles as written, so a host recomputing commands from
+            # NAME.angles.txt agrees.
+            angles = written(block.angles, stream.envelope)
+            values = commands(angles, stream.controller, stream.envelope)
+            handle.write(rows([values], [decimals]))
+
+
+def finite_block(stream: MotorStream, block) -> None:
+    """A DrumcError naming the first non-finite sample of ``block``, if any."""
+    if not np.all(np.isfinite(block.angles)):
+        bad = block.start + int(np.flatnonzero(~np.isfinite(block.angles))[0])
+        raise DrumcError(f"stream {stream.name!r} has a non-finite angle at sample {bad}")
 
 
 def csv_columns(
@@ -107,31 +118,40 @@ def csv_columns(
     return columns, decimals
 
 
-def loop_columns(options: dict) -> list[tuple[str, np.ndarray, int]]:
-    """(header, (n,) values, decimals) of the closed-loop channels ``drumc build`` was
-    given: the feedforward torque (``options["torque"]``, with a plant) and the
-    gain schedule (``options["gains"]``, (n, 3) kp, ki, kd, with ``--gains``)."""
-    out = []
+def loop_columns(options: dict) -> list[tuple[str, LoopChannel, int]]:
+    """(header, values, decimals) of the closed-loop channels ``drumc build`` was given:
+    the feedforward torque (``options["torque"]``, with a plant) and the gain schedule
+    (``options["gains"]``, (n, 3) kp, ki, kd, with ``--gains``).  Each values is an
+    (n,) array or a function (lo, hi) → its (hi − lo,) samples (``window``)."""
+    out: list[tuple[str, LoopChannel, int]] = []
     if options.get("torque") is not None:
-        out.append(("torque_nm", np.asarray(options["torque"]), LOOP_DECIMALS))
+        out.append(("torque_nm", options["torque"], LOOP_DECIMALS))
     if options.get("gains") is not None:
         gains = np.asarray(options["gains"])
         out += [(name, gains[:, i], LOOP_DECIMALS) for i, name in enumerate(("kp", "ki", "kd"))]
     return out
 
 
+LoopChannel = np.ndarray | Callable[[int, int], np.ndarray]
+
+
+def window(values: LoopChannel, lo: int, hi: int) -> np.ndarray:
+    """Samples lo..hi of a loop channel (an array, or a function producing them)."""
+    return values(lo, hi) if callable(values) else np.asarray(values)[lo:hi]
+
+
 def write_csv(stream: MotorStream, target, options: dict | None = None) -> None:
     """``NAME.csv``: the ``CSV_HEADER`` line (plus any ``loop_columns``), then one row per tick."""
-    columns, decimals = csv_columns(channels(stream), stream.controller, stream.envelope)
     extra = loop_columns(options or {})
     header = ",".join([CSV_HEADER] + [name for name, _, _ in extra])
-    columns += [values for _, values, _ in extra]
-    decimals += [d for _, _, d in extra]
     with open_binary(target) as handle:
         handle.write(header.encode("ascii") + b"\n")
-        for start in range(0, len(columns[0]), CHUNK_LINES):
-            chunk = [c[start : start + CHUNK_LINES] for c in columns]
-            handle.write(rows(chunk, decimals))
+        for ch in channel_blocks(stream, CHUNK_LINES):
+            columns, decimals = csv_columns(ch, stream.controller, stream.envelope)
+            stop = ch.start + len(ch.time)
+            columns += [window(values, ch.start, stop) for _, values, _ in extra]
+            decimals += [d for _, _, d in extra]
+            handle.write(rows(columns, decimals))
 
 
 def _column(values, dtype=float) -> np.ndarray:

@@ -70,7 +70,7 @@ def manifest(stream: MotorStream, outputs: dict[str, Path], sources=()) -> dict:
         "controller": c.name,
         "joint": c.name,
         "rate": c.rate,
-        "samples": len(stream.angles),
+        "samples": stream.length,
         "duration": stream.duration,
         "onsets": len(stream.onsets),
         "units": UNITS,

@@ -23,7 +23,7 @@ from ..errors import DrumcError
 from ..outputs import atomic_path, open_binary
 from ..stream import MotorStream
 from . import register
-from .channels import Channels, channels
+from .channels import Channels, channel_blocks
 from .controller import ACCEL_DECIMALS, ANGLE_DECIMALS, CHUNK_LINES, VELOCITY_DECIMALS
 from .text import lines
 
@@ -63,18 +63,16 @@ def trajectory_header(joint: str, empty: bool = False) -> bytes:
 
 def write_trajectory(stream: MotorStream, target) -> None:
     """``NAME.trajectory.yaml``: the whole stream as one JointTrajectory message in YAML."""
-    ch = channels(stream)
-    n = len(ch.angle)
     with open_binary(target) as handle:
-        handle.write(trajectory_header(stream.controller.name, empty=n == 0))
-        for start in range(0, n, CHUNK_LINES):
-            handle.write(_points(ch, start, min(start + CHUNK_LINES, n), stream.rate))
+        handle.write(trajectory_header(stream.controller.name, empty=stream.length == 0))
+        for ch in channel_blocks(stream, CHUNK_LINES):
+            handle.write(_points(ch, stream.rate))
 
 
-def _points(ch: Channels, start: int, stop: int, rate: int) -> bytes:
-    """The YAML lines of points start..stop, one per sample."""
-    sec, nanosec = time_from_start(np.arange(start, stop), rate)
-    columns = [ch.written[start:stop], ch.velocity[start:stop], ch.accel[start:stop], sec, nanosec]
+def _points(ch: Channels, rate: int) -> bytes:
+    """The YAML lines of the points of a block of channels, one per sample."""
+    sec, nanosec = time_from_start(np.arange(ch.start, ch.start + len(ch.angle)), rate)
+    columns = [ch.written, ch.velocity, ch.accel, sec, nanosec]
     decimals = [ANGLE_DECIMALS, VELOCITY_DECIMALS, ACCEL_DECIMALS, 0, 0]
     return lines(POINT_TEXT, columns, decimals)
 
@@ -117,7 +115,6 @@ def write_rosbag(stream: MotorStream, path) -> None:
     the ``trajectory`` output.
     """
     writer_class, plugin, store = _rosbags()
-    ch = channels(stream)
     with atomic_path(path) as tmp, tempfile.TemporaryDirectory() as scratch:
         # rosbags writes a folder; its MCAP file (which embeds the bag's metadata) is
         # the output. A fixed folder name keeps the file name recorded inside fixed.
@@ -127,9 +124,8 @@ def write_rosbag(stream: MotorStream, path) -> None:
                 JOINT_STATES_TOPIC, "sensor_msgs/msg/JointState", typestore=store
             )
             template = joint_state_template(store, stream.controller.name)
-            for start in range(0, len(ch.angle), CHUNK_LINES):
-                stop = min(start + CHUNK_LINES, len(ch.angle))
-                messages, stamps = joint_states(template, ch, start, stop, stream.rate)
+            for ch in channel_blocks(stream, CHUNK_LINES):
+                messages, stamps = joint_states(template, ch, stream.rate)
                 for stamp, message in zip(stamps.tolist(), messages, strict=True):
                     bag.write(topic, stamp, message.tobytes())
         shutil.move(folder / "drumc.mcap", tmp)
@@ -156,18 +152,17 @@ def joint_state_template(store, joint: str) -> bytes:
     return bytes(store.serialize_cdr(probe, state.__msgtype__))
 
 
-def joint_states(
-    template: bytes, ch: Channels, start: int, stop: int, rate: int
-) -> tuple[np.ndarray, np.ndarray]:
-    """Samples start..stop as JointState CDR bytes (m, w) uint8, and their stamps (m,) ns."""
-    sec, nanosec = time_from_start(np.arange(start, stop), rate)
+def joint_states(template: bytes, ch: Channels, rate: int) -> tuple[np.ndarray, np.ndarray]:
+    """A block of channels as JointState CDR bytes (m, w) uint8, and their stamps (m,) ns."""
+    m = len(ch.angle)
+    sec, nanosec = time_from_start(np.arange(ch.start, ch.start + m), rate)
     fields = (  # (name, CDR type, values)
         ("sec", "<i4", sec),
         ("nanosec", "<u4", nanosec),
-        ("position", "<f8", ch.angle[start:stop]),
-        ("velocity", "<f8", ch.velocity[start:stop]),
+        ("position", "<f8", ch.angle),
+        ("velocity", "<f8", ch.velocity),
     )
-    messages = np.tile(np.frombuffer(template, dtype=np.uint8), (stop - start, 1))
+    messages = np.tile(np.frombuffer(template, dtype=np.uint8), (m, 1))
     for name, cdr, values in fields:
         probe = np.array([_PROBES[name]], dtype=cdr).tobytes()
         at, width = _offset(template, probe, name), len(probe)

@@ -9,7 +9,7 @@ from __future__ import annotations
 
 import csv
 
-from ..stream import MotorStream
+from ..stream import MotorStream, written
 from . import Options, register
 
 ANGLE_BLOCK = 65536  # samples formatted per write: bounded memory, few calls
@@ -18,10 +18,9 @@ ANGLE_BLOCK = 65536  # samples formatted per write: bounded memory, few calls
 @register("angles", ".angles.txt", "the motor-angle stream, rad, one sample per line")
 def write_angles(stream: MotorStream, path: str, options: Options) -> None:
     """The stream in rad, one sample per line, ``%.9f``."""
-    angles = stream.written_angles()
     with open(path, "w", encoding="ascii", newline="\n") as handle:
-        for start in range(0, len(angles), ANGLE_BLOCK):
-            block = angles[start : start + ANGLE_BLOCK].tolist()
+        for samples in stream.blocks(ANGLE_BLOCK):
+            block = written(samples.angles, stream.envelope).tolist()
             # One %-format per block is several times faster than np.savetxt.
             handle.write(("%.9f\n" * len(block)) % tuple(block))
 
@@ -32,6 +31,6 @@ def write_onsets(stream: MotorStream, path: str, options: Options) -> None:
     with open(path, "w", encoding="utf-8", newline="") as handle:
         out = csv.writer(handle, lineterminator="\n")
         out.writerow(["time_s", "speed_rad_s", "note", "stroke", "line", "column"])
-        for o in stream.onsets:
+        for o in stream.onsets:  # built one at a time from the stream's columns
             line, column = (o.span.line, o.span.column) if o.span else ("", "")
             out.writerow([f"{o.time:.9f}", f"{o.speed:.6f}", o.note, o.stroke, line, column])
