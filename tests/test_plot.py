@@ -172,3 +172,16 @@ def test_the_installed_drumc_script_plots_a_stroke_and_a_note_range(tmp_path):
     assert done.returncode == 2 and done.stdout == "" and "did you mean" in done.stderr
     assert "Traceback" not in done.stderr and not (tmp_path / "x.png").exists()
     assert run("--version").stdout.startswith("drumc ")
+
+
+def test_the_whole_stream_envelope_read_in_blocks_is_the_whole_array_envelope():
+    from drumc.render.plot import envelope, stream_envelope
+
+    for n in (3999, 4001, 70001, 200_003):
+        angles = np.sin(np.arange(n) / 300.0) * 0.2 + np.random.default_rng(n).normal(0, 0.01, n)
+        stream = MotorStream("piece", angles, (), (), Controller(), grip=angles * 3)
+        for grip in (False, True):
+            want = envelope(stream.times, stream.grip if grip else stream.angles)
+            got = stream_envelope(stream, grip=grip)
+            np.testing.assert_array_equal(got[0], want[0])
+            np.testing.assert_array_equal(got[1], want[1])

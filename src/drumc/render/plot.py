@@ -16,7 +16,7 @@ import numpy as np
 
 from ..errors import DrumcError, ParameterError
 from ..outputs import atomic_path
-from ..stream import MotorStream
+from ..stream import BLOCK, MotorStream
 from . import register
 
 FORMATS = (".png", ".svg")
@@ -52,7 +52,13 @@ def envelope(t: np.ndarray, y: np.ndarray, max_points: int = MAX_POINTS):
     if n <= max_points:
         return t, y
     bins = max_points // 2
-    size = -(-n // bins)
+    return _extremes(t, y, -(-n // bins), bins)
+
+
+def _extremes(t: np.ndarray, y: np.ndarray, size: int, bins: int):
+    """Min and max of each of ``bins`` bins of ``size`` samples, in time order; the last
+    bins padded with the last sample."""
+    n = len(y)
     pad = bins * size - n
     yy = np.concatenate([y, np.full(pad, y[-1])]).reshape(bins, size)
     tt = np.concatenate([t, np.full(pad, t[-1])]).reshape(bins, size)
@@ -62,6 +68,32 @@ def envelope(t: np.ndarray, y: np.ndarray, max_points: int = MAX_POINTS):
     times = np.stack([tt[rows, first], tt[rows, second]], axis=1).reshape(-1)
     values = np.stack([yy[rows, first], yy[rows, second]], axis=1).reshape(-1)
     return times, values
+
+
+def stream_envelope(stream: MotorStream, grip: bool = False, max_points: int = MAX_POINTS):
+    """``envelope(stream.times, angles or grip)``, read block by block: the same points."""
+    n = stream.length
+    if n <= max_points:
+        block = stream.window(0, n)
+        y = block.grip if grip else block.angles
+        assert y is not None
+        return envelope(block.times, y, max_points)
+    bins = max_points // 2
+    size = -(-n // bins)
+    step = size * max(1, BLOCK // size)  # whole bins per block
+    times, values = [], []
+    for block in stream.blocks(step):
+        y = block.grip if grip else block.angles
+        assert y is not None
+        t, v = _extremes(block.times, y, size, -(-len(y) // size))
+        times.append(t)
+        values.append(v)
+        last = block.times[-1], y[-1]
+    # Bins made only of padding (the last sample repeated), as the whole-array envelope has.
+    spare = 2 * (bins - -(-n // size))
+    times.append(np.full(spare, last[0]))
+    values.append(np.full(spare, last[1]))
+    return np.concatenate(times), np.concatenate(values)
 
 
 def check_suffix(path) -> str:
@@ -89,16 +121,21 @@ def _figure(title: str, with_grip: bool):
     return fig, top, bottom
 
 
-def _draw_angle(ax, t, angles, impact_times, floor: float | None) -> None:
-    ax.plot(*envelope(t, angles), color="tab:blue", linewidth=0.9, label="angle")
+def _draw_angle(
+    ax, t, angles, impact_times, floor: float | None, curve=None, impact_angles=None
+) -> None:
+    """``curve``: the (times, values) to draw if already thinned (``stream_envelope``), and
+    ``impact_angles`` where to mark the impacts when there is no floor."""
+    ax.plot(*(curve or envelope(t, angles)), color="tab:blue", linewidth=0.9, label="angle")
     if floor is not None and np.isfinite(floor):
         ax.axhline(floor, color="0.4", linestyle="--", linewidth=0.8, label="drumhead")
     if len(impact_times):
-        y = (
-            floor
-            if floor is not None and np.isfinite(floor)
-            else np.interp(impact_times, t, angles)
-        )
+        if floor is not None and np.isfinite(floor):
+            y = floor
+        elif impact_angles is not None:
+            y = impact_angles
+        else:
+            y = np.interp(impact_times, t, angles)
         ax.plot(
             impact_times,
             np.broadcast_to(y, np.shape(impact_times)),
@@ -110,9 +147,9 @@ def _draw_angle(ax, t, angles, impact_times, floor: float | None) -> None:
     ax.legend(loc="upper right", fontsize="small")
 
 
-def _draw_lower(ax, t, grip, impact_times, impact_speeds) -> None:
-    if grip is not None:
-        ax.plot(*envelope(t, grip), color="tab:green", linewidth=0.9)
+def _draw_lower(ax, t, grip, impact_times, impact_speeds, curve=None) -> None:
+    if curve is not None or grip is not None:
+        ax.plot(*(curve or envelope(t, grip)), color="tab:green", linewidth=0.9)
     elif len(impact_times):
         ax.vlines(impact_times, 0, impact_speeds, color="tab:red", linewidth=0.8)
         ax.set_ylim(bottom=0)
@@ -204,8 +241,29 @@ def plot_stream(
     return save_figure(fig, path)
 
 
+def plot_whole(stream: MotorStream, path, title: str | None = None) -> Path:
+    """The whole stream as ``plot_stream(stream, path, grip=stream.grip)`` draws it, read
+    block by block (the curves are thinned to MAX_POINTS anyway)."""
+    check_suffix(path)
+    if stream.length < 2:
+        _window(stream, None, None)  # the same error as plot_stream
+    times, speeds = stream.onsets.times, stream.onsets.speeds
+    has_grip = stream.window(0, 1).grip is not None
+    fig, top, bottom = _figure(title or stream.name, with_grip=has_grip)
+    # Impacts are marked on the curve, interpolated between the samples around them.
+    i = np.clip(np.floor(times * stream.rate).astype(np.int64), 0, stream.length - 2)
+    a, b = stream.samples.take(i), stream.samples.take(i + 1)
+    y = a + (b - a) * np.clip(times * stream.rate - i, 0.0, 1.0)
+    last = (stream.length - 1) / stream.rate
+    _draw_angle(top, None, None, times, None, curve=stream_envelope(stream), impact_angles=y)
+    _draw_markers(top, stream, 0.0, last)
+    grip_curve = stream_envelope(stream, grip=True) if has_grip else None
+    _draw_lower(bottom, None, None, times, speeds, curve=grip_curve)
+    return save_figure(fig, path)
+
+
 @register("plot", ".png", "plot of the angle with impacts and note starts (PNG)", extra="plot")
 def write(stream: MotorStream, path, options: dict) -> None:
-    # A MotorStream carries no drumhead angle: impacts are marked on the curve.
-    # Without a grip (a hand-built stream) the lower panel shows impact speeds.
-    plot_stream(stream, path, grip=stream.grip)
+    # Impacts are marked on the curve; without a grip (a hand-built stream) the lower
+    # panel shows impact speeds.
+    plot_whole(stream, path)

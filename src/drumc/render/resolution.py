@@ -23,22 +23,33 @@ def bounce_heights(stream: MotorStream, floor: float) -> np.ndarray:
     the drumhead angle (``Assembly.floor``).  An impact followed by another
     before the next sample has no sample of its own in the air: height 0.
     """
-    angles = np.asarray(stream.angles, dtype=float)
-    n = len(angles)
-    times = np.array([o.time for o in stream.onsets], dtype=float)
+    n = stream.length
+    times = stream.onsets.times
     if n == 0 or len(times) == 0:
         return np.zeros(len(times))
     order = np.argsort(times, kind="stable")
     hits = impact_samples(times[order], n, stream.rate)
     # Stretches between consecutive impacts and markers; each impact starts one.
     bounds = np.unique(np.concatenate([[0], hits, marker_samples(stream.markers, stream.rate)]))
-    bounds = bounds[bounds < n]
-    tops = np.maximum.reduceat(angles, bounds)  # the highest sample of each stretch
+    bounds = bounds[(bounds >= 0) & (bounds < n)]
+    tops = _stretch_tops(stream, bounds)
     own = (hits < n) & np.append(hits[1:] != hits[:-1], True)  # not shared with the next impact
     heights = np.zeros(len(times))
     where = np.searchsorted(bounds, hits[own])
     heights[order[own]] = np.maximum(tops[where] - floor, 0.0)
     return heights
+
+
+def _stretch_tops(stream: MotorStream, bounds: np.ndarray) -> np.ndarray:
+    """The highest sample of each stretch bounds[i]..bounds[i + 1] (the last to the end),
+    read block by block: a stretch across a block edge takes the larger of its parts."""
+    tops = np.full(len(bounds), -np.inf)
+    for block in stream.blocks():
+        inner = bounds[(bounds > block.start) & (bounds < block.stop)]
+        cuts = np.concatenate([[block.start], inner]) - block.start
+        parts = np.maximum.reduceat(block.angles, cuts)
+        np.maximum.at(tops, np.searchsorted(bounds, cuts + block.start, side="right") - 1, parts)
+    return tops
 
 
 def unresolved(stream: MotorStream, floor: float) -> int:
