@@ -139,8 +139,12 @@ def _check_block(stream, floor, lo, hi, starts, impacts, report, peaks) -> None:
     # Speeds lo..hi and, for the jump next to it, the one at hi; accelerations lo..hi.
     speed, accel = speed[: hi - lo + 1], accel[: hi - lo]
     accel[impacts.near(lo, len(accel))] = 0.0
-    index = np.arange(lo, lo + len(speed))
-    joins = np.isin(index + 1, starts[starts > 0])
+    # Speed i is a join when a segment starts at sample i + 1 (starts are increasing).
+    joins = np.zeros(len(speed), dtype=bool)
+    inner = starts[
+        np.searchsorted(starts, lo + 1) : np.searchsorted(starts, lo + len(speed), "right")
+    ]
+    joins[inner - 1 - lo] = True
     too_fast = speed > c.max_speed * (1 + LIMIT_TOLERANCE)
     jumps = np.flatnonzero(too_fast & joins)
     # A jump is reported once, not again as the acceleration it implies.

@@ -242,8 +242,13 @@ class PieceSamples:
         index = np.asarray(index, dtype=np.int64)
         out = np.empty(len(index))
         piece = np.searchsorted(self.starts, index, side="right") - 1
-        for i in np.unique(piece).tolist():
-            at = piece == i
+        # Grouped by piece with one sort, not one scan of ``index`` per piece.
+        order = np.argsort(piece, kind="stable")
+        firsts = np.flatnonzero(np.diff(piece[order], prepend=-1))
+        for at in np.split(order, firsts[1:]):
+            if not len(at):
+                continue
+            i = int(piece[at[0]])
             source = self.values[i]
             if isinstance(source, float):
                 out[at] = source
