@@ -221,3 +221,14 @@ def test_free_time_has_no_bar_lines():
     assert not plot.is_metric(_stream().tempo_map)
     assert not [t for t in fig.axes[0].texts if t.get_text().isdigit()]
     assert len(fig.axes) == 2  # no grip: angle and the first-impact lane
+def test_the_whole_stream_envelope_read_in_blocks_is_the_whole_array_envelope():
+    from drumc.render.plot import envelope, stream_envelope
+
+    for n in (3999, 4001, 70001, 200_003):
+        angles = np.sin(np.arange(n) / 300.0) * 0.2 + np.random.default_rng(n).normal(0, 0.01, n)
+        stream = MotorStream("piece", angles, (), (), Controller(), grip=angles * 3)
+        for grip in (False, True):
+            want = envelope(stream.times, stream.grip if grip else stream.angles)
+            got = stream_envelope(stream, grip=grip)
+            np.testing.assert_array_equal(got[0], want[0])
+            np.testing.assert_array_equal(got[1], want[1])
