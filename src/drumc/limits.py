@@ -79,6 +79,7 @@ KIND_BOUNDS = {  # kind → (bound on |value| in SI, its unit)
 MAX_SEED = 2**63 - 1  # numpy's seed range
 MIN_AUDIO_RATE, MAX_AUDIO_RATE = 8000, 384_000  # Hz: what WAV players and libsndfile take
 MAX_GUESSER_RUNS = 10_000_000  # simulated experiments of the Welch test (50,000 by default)
+MAX_REBUILDS = 1_000_000  # drumc build --watch --max-rebuilds: a test or script hook
 MIN_PULSE_PERIOD_S = 1e-3  # a grip pulse train: one control tick; shorter is below the stream
 
 

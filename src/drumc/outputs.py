@@ -18,7 +18,7 @@ import re
 import shutil
 import signal
 import tempfile
-from collections.abc import Iterator
+from collections.abc import Callable, Iterator
 from pathlib import Path
 from typing import IO
 
@@ -181,13 +181,18 @@ def atomic_path(path: str | os.PathLike) -> Iterator[Path]:
 
 
 @contextlib.contextmanager
-def staged_files(folder: str | os.PathLike) -> Iterator:
+def staged_files(
+    folder: str | os.PathLike, unchanged: Callable[[Path, Path], bool] | None = None
+) -> Iterator:
     """All-or-nothing output of several files into ``folder``.
 
     Yields ``stage(target) -> temporary path``; the caller writes each file to
     its temporary path.  Only when the block succeeds are all of them renamed
     over their targets; on failure every temporary file (and a folder this
     call created) is removed, so earlier outputs stay as they were.
+    ``unchanged(tmp, target)``, if given, is asked first for each file: a file
+    it says is already there byte for byte is dropped rather than renamed, so
+    the target is not rewritten (``drumc build --watch``).
     """
     folder = Path(folder)
     created = not folder.exists()
@@ -203,9 +208,14 @@ def staged_files(folder: str | os.PathLike) -> Iterator:
     with folder_lock(folder):
         try:
             yield stage
+            same = [unchanged is not None and unchanged(Path(t), target) for t, target in staged]
             with _signals_held():
-                for tmp, target in staged:  # in order: a manifest staged last is published last
-                    _publish(tmp, target)
+                # In order: a manifest staged last is published last.
+                for (tmp, target), keep in zip(staged, same, strict=True):
+                    if keep:
+                        os.unlink(tmp)
+                    else:
+                        _publish(tmp, target)
         except BaseException:
             for tmp, _ in staged:
                 with contextlib.suppress(OSError):

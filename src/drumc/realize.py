@@ -14,7 +14,7 @@ import math
 from collections.abc import Callable
 from dataclasses import dataclass
 
-from . import library, transforms
+from . import library, memo, transforms
 from .errors import DrumcError, SourceError, raise_collected
 from .physics.spec import StrokeResult, StrokeSpec
 from .program import PlacedNote, Program
@@ -90,9 +90,14 @@ def _variant(
     key = (spec, note.stretch, note.range, note.reverse)
     if key not in transformed:
         if spec not in simulated:
-            simulated[spec] = simulate(spec)
-        transformed[key] = transform(note, simulated[spec])
+            simulated[spec] = _kept(("stroke", spec), lambda: simulate(spec))
+        transformed[key] = _kept(("variant", key), lambda: transform(note, simulated[spec]))
     return transformed[key]
+
+
+def _kept(key: tuple, make: Callable[[], StrokeResult]) -> StrokeResult:
+    """``make()``, or in a watch session the result an earlier build made for ``key``."""
+    return make() if memo.ACTIVE is None else memo.ACTIVE.get(key, make)
 
 
 def transform(note: PlacedNote, result: StrokeResult) -> StrokeResult:

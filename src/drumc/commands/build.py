@@ -14,7 +14,7 @@ from pathlib import Path
 
 from ..compiler import Compilation, compile_file_full
 from ..errors import ParameterError
-from ..limits import MAX_AUDIO_RATE, MAX_SEED, MIN_AUDIO_RATE, flag
+from ..limits import MAX_AUDIO_RATE, MAX_REBUILDS, MAX_SEED, MIN_AUDIO_RATE, flag
 from ..outputs import writable_folder
 from ..render import Options, load_all
 from ..render.publish import options_help, parse_settings, score_name, select, write_all
@@ -105,6 +105,18 @@ def register(subparsers) -> None:
         default=[],
         help="pass an option to the renderers (repeatable)",
     )
+    parser.add_argument(
+        "--watch",
+        action="store_true",
+        help="stay running and rebuild on every save of FILE or an orchestra it uses, "
+        "recomputing only what changed (needs the 'watch' extra; Ctrl-C stops)",
+    )
+    parser.add_argument(
+        "--max-rebuilds",
+        type=flag(int, 1, MAX_REBUILDS),
+        metavar="N",
+        help="with --watch: stop after N rebuilds (for scripts and tests)",
+    )
     parser.set_defaults(run=run)
 
 
@@ -134,6 +146,12 @@ def run(args) -> int:
             file=sys.stderr,
         )
     options = renderer_options(args)
+    if args.watch:
+        from ..watch import watch  # only a watch session pays for watchfiles
+
+        return watch(args, chosen, options)
+    if args.max_rebuilds is not None:
+        raise ParameterError("--max-rebuilds needs --watch")
     compilation = compile_file_full(args.file)
     if args.timeline:
         print(format_timeline(compilation.program, compilation.stream.onsets))

@@ -18,6 +18,7 @@ from pathlib import Path
 
 import numpy as np
 
+from .. import memo
 from ..controller import Controller
 from ..errors import DrumcError, ParameterError, SourceError, did_you_mean, raise_collected
 from ..models import DEFAULT_MODEL, MODELS, model_of
@@ -76,9 +77,28 @@ def find_orchestra(name: str, relative_to: Path | None) -> Path:
 
 
 def load_orchestra(path: str | Path) -> Orchestra:
-    """Read, parse and resolve the orchestra file at ``path``."""
+    """Read, parse and resolve the orchestra file at ``path``.
+
+    A watch session (``memo.ACTIVE``) keeps each resolved orchestra with the
+    bytes of every file it read, and reuses it while none of them changed.
+    """
     text = read_text(path, "orchestra")
-    return resolve_orchestra(parse_orchestra(text, str(path)))
+    if memo.ACTIVE is None:
+        return resolve_orchestra(parse_orchestra(text, str(path)))
+    key = ("orchestra", str(path), memo.digest(text))
+    kept = memo.ACTIVE.get(key, lambda: None)
+    if kept is not None and all(_file_digest(f) == d for f, d in kept[1]):
+        return kept[0]
+    orchestra = resolve_orchestra(parse_orchestra(text, str(path)))
+    memo.ACTIVE.put(key, (orchestra, tuple((f, _file_digest(f)) for f in orchestra.files)))
+    return orchestra
+
+
+def _file_digest(file: str) -> bytes | None:
+    try:
+        return memo.digest(Path(file).read_bytes())
+    except OSError:
+        return None
 
 
 def resolve_orchestra(tree: ast.OrchestraFile) -> Orchestra:

@@ -15,6 +15,8 @@ reported (ClipWarning), never clipped silently.
 
 from __future__ import annotations
 
+import dataclasses
+import functools
 import math
 import os
 import shutil
@@ -25,6 +27,7 @@ from dataclasses import dataclass
 import numpy as np
 import soundfile as sf
 
+from .. import memo
 from ..errors import DrumcError, ParameterError
 from ..outputs import atomic_path
 from . import register, snare
@@ -47,6 +50,7 @@ WIRE_SPEED = 4.0  # rad/s at which the wires reach half of WIRE_MAX
 SUBTYPES = ("PCM_16", "PCM_24", "FLOAT")
 RATE_RANGE = (8000, 384000)
 BLOCK_SAMPLES = 1 << 18  # about 6 s at 44.1 kHz per write
+MEMO_SAMPLES = 1 << 14  # samples per block a watch session keeps rendered between builds
 
 
 class ClipWarning(UserWarning):
@@ -120,6 +124,33 @@ def _render_block(voice: Voice, plan: _Plan, b0: int, b1: int) -> np.ndarray:
                 burst = voice.wires[plan.wire_variant[i], lo - n0 : hi - n0]
                 out[lo - b0 : hi - b0] += np.multiply(burst, plan.wire_gain[i], out=tmp[: hi - lo])
     return out
+
+
+def _render_memo(voice: Voice, plan: _Plan, b0: int, b1: int) -> np.ndarray:
+    """``_render_block``, in a watch session from blocks kept by the impacts that sound in them.
+
+    A block's samples depend only on the voice and on the plan rows of the
+    impacts that reach into it, so a block whose rows are unchanged is reused.
+    """
+    active = memo.blocks()
+    if active is None:
+        return _render_block(voice, plan, b0, b1)
+    parts = []
+    for c0 in range(b0, b1, MEMO_SAMPLES):
+        c1 = min(c0 + MEMO_SAMPLES, b1)
+        first, last = np.searchsorted(plan.start, [c0 - voice.length + 1, c1])
+        rows = [getattr(plan, f.name)[first:last].tobytes() for f in dataclasses.fields(plan)]
+        key = ("audio", id(voice), c0, c1, memo.digest(*rows))
+        # The voice rides along in the entry so that its id() stays its own.
+        entry: tuple[Voice, np.ndarray] = active.get(
+            key, functools.partial(_kept, voice, plan, c0, c1)
+        )
+        parts.append(entry[1])
+    return np.concatenate(parts)
+
+
+def _kept(voice: Voice, plan: _Plan, b0: int, b1: int) -> tuple[Voice, np.ndarray]:
+    return voice, _render_block(voice, plan, b0, b1)
 
 
 def _check(times, speeds, duration, sample_rate, seed) -> tuple[np.ndarray, np.ndarray, int]:
@@ -251,7 +282,7 @@ def _write_blocks_raw(target, voice, plan, total, rate, subtype, block, progress
     peak, clipped = 0.0, 0
     with sf.SoundFile(target, "w", samplerate=rate, channels=1, subtype=subtype, format="WAV") as f:
         for b0 in range(0, total, block):
-            out = _render_block(voice, plan, b0, min(b0 + block, total))
+            out = _render_memo(voice, plan, b0, min(b0 + block, total))
             level = np.abs(out)
             peak = max(peak, float(level.max()))
             over = int(np.count_nonzero(level > 1))

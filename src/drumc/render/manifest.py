@@ -20,7 +20,7 @@ import math
 import os
 from pathlib import Path
 
-from .. import __version__
+from .. import __version__, memo
 from ..resources import data_dir
 from ..stream import MotorStream
 from . import Options, register
@@ -47,7 +47,11 @@ UNITS = {
 
 
 def sha256(path: str | os.PathLike) -> str:
-    """Hex sha256 of a file's bytes, read in blocks."""
+    """Hex sha256 of a file's bytes, read in blocks (once per file in a watch session)."""
+    return memo.file_sha256(path, _sha256)
+
+
+def _sha256(path: str | os.PathLike) -> str:
     digest = hashlib.sha256()
     with open(path, "rb") as handle:
         while block := handle.read(HASH_BLOCK):

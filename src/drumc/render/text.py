@@ -7,7 +7,13 @@ ROS 2 trajectory of a long piece are written in a fraction of a second.
 
 from __future__ import annotations
 
+import functools
+
 import numpy as np
+
+from .. import memo
+
+MEMO_ROWS = 2048  # rows per block a watch session keeps formatted between builds
 
 
 def fixed(values: np.ndarray, decimals: int) -> np.ndarray:
@@ -42,7 +48,25 @@ def lines(literals: list[bytes], columns: list[np.ndarray], decimals: list[int])
     literals: len(columns) + 1 byte strings (free of NUL bytes), the text around
     the fields, the last one usually ending the line; columns: equal-length (m,)
     arrays, each written with its ``decimals`` as in :func:`fixed`.
+
+    In a watch session (``memo.blocks()``) the rows are formatted in blocks of
+    ``MEMO_ROWS``, each looked up by the bytes of its values: rows format
+    independently, so the joined text is the same.
     """
+    active = memo.blocks()
+    if active is None or len(columns[0]) <= MEMO_ROWS:
+        return _lines(literals, columns, decimals)
+    arrays = [np.ascontiguousarray(c) for c in columns]
+    head = (*literals, *decimals, *(a.dtype.str for a in arrays))
+    blocks = []
+    for b0 in range(0, len(arrays[0]), MEMO_ROWS):
+        block = [a[b0 : b0 + MEMO_ROWS] for a in arrays]
+        key = ("lines", memo.digest(*head, *(a.tobytes() for a in block)))
+        blocks.append(active.get(key, functools.partial(_lines, literals, block, decimals)))
+    return b"".join(blocks)
+
+
+def _lines(literals: list[bytes], columns: list[np.ndarray], decimals: list[int]) -> bytes:
     n = len(columns[0])
     parts = [_literal(literals[0], n)]
     for column, d, literal in zip(columns, decimals, literals[1:], strict=True):
