@@ -73,6 +73,7 @@ class Timer:
     start: float = field(default_factory=time.perf_counter)
     marks: dict[str, float] = field(default_factory=dict)
     at: dict[str, float] = field(default_factory=dict)  # time.time() of each mark
+    renderers: dict[str, float] = field(default_factory=dict)  # seconds in each renderer
 
     def mark(self, stage: str) -> None:
         self.marks[stage] = time.perf_counter()
@@ -164,14 +165,14 @@ class Session:
         first = [r for r in self.chosen if not r.last and r.name not in SLOW_OUTPUTS]
         then = [r for r in self.chosen if r not in first]
         published, hashed = Published(), dict[str, Path]()
-        self._write_set(compilation, first, options, published, hashed)
+        self._write_set(compilation, first, options, published, hashed, timer)
         timer.mark("outputs")
         if then:
-            self._write_set(compilation, then, options, published, hashed)
+            self._write_set(compilation, then, options, published, hashed, timer)
             timer.mark("plot-bag-manifest")
         return published
 
-    def _write_set(self, compilation, renderers, options, published, hashed) -> None:
+    def _write_set(self, compilation, renderers, options, published, hashed, timer) -> None:
         """Stage ``renderers``' files, then rename the changed ones into place.
 
         hashed: file name → path of each output of this build so far, for the
@@ -193,7 +194,9 @@ class Session:
                 target = self.folder / f"{self.name}{r.suffix}"
                 tmp = stage(target)
                 extra = {"staged": dict(hashed), "sources": compilation.program.sources}
+                began = time.perf_counter()
                 r.write(stream, str(tmp), {**options, **extra} if r.last else options)
+                timer.renderers[r.name] = time.perf_counter() - began
                 hashed[target.name] = tmp
                 targets.append(target)
         for target, digest in fresh:  # the renamed file keeps the staged file's hash
@@ -224,7 +227,12 @@ class Session:
         trace = os.environ.get(TRACE_ENV)
         if trace:
             with open(trace, "a", encoding="utf-8") as handle:
-                line = {"split": split, "at": timer.at, "written": len(published.rewritten)}
+                line = {
+                    "split": split,
+                    "at": timer.at,
+                    "renderers": timer.renderers,
+                    "written": [p.name for p in published.rewritten],
+                }
                 handle.write(json.dumps(line) + "\n")
 
     # ------------------------------------------------------------ watching

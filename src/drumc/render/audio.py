@@ -17,6 +17,7 @@ from __future__ import annotations
 
 import dataclasses
 import functools
+import io
 import math
 import os
 import shutil
@@ -126,31 +127,51 @@ def _render_block(voice: Voice, plan: _Plan, b0: int, b1: int) -> np.ndarray:
     return out
 
 
-def _render_memo(voice: Voice, plan: _Plan, b0: int, b1: int) -> np.ndarray:
-    """``_render_block``, in a watch session from blocks kept by the impacts that sound in them.
+Block = tuple[np.ndarray, float, int]  # samples ready to write, peak |x|, samples over 1
+
+
+def _blocks(voice: Voice, plan: _Plan, b0: int, b1: int, subtype: str) -> list[Block]:
+    """Samples [b0, b1) as blocks to write; in a watch session, blocks kept between builds.
 
     A block's samples depend only on the voice and on the plan rows of the
-    impacts that reach into it, so a block whose rows are unchanged is reused.
+    impacts that reach into it, so a block whose rows are unchanged is reused,
+    already encoded as 16-bit PCM for a PCM_16 file (by libsndfile, as if the
+    file were written from floats).
     """
     active = memo.blocks()
     if active is None:
-        return _render_block(voice, plan, b0, b1)
+        return [_block(voice, plan, b0, b1, subtype)]
     parts = []
     for c0 in range(b0, b1, MEMO_SAMPLES):
         c1 = min(c0 + MEMO_SAMPLES, b1)
         first, last = np.searchsorted(plan.start, [c0 - voice.length + 1, c1])
         rows = [getattr(plan, f.name)[first:last].tobytes() for f in dataclasses.fields(plan)]
-        key = ("audio", id(voice), c0, c1, memo.digest(*rows))
-        # The voice rides along in the entry so that its id() stays its own.
-        entry: tuple[Voice, np.ndarray] = active.get(
-            key, functools.partial(_kept, voice, plan, c0, c1)
+        # The template arrays are named by id(); the entry holds the voice, so while
+        # the entry lives no other array can take that id.
+        key = ("audio", id(voice.tone), id(voice.wires), subtype, c0, c1, memo.digest(*rows))
+        entry: tuple[Voice, Block] = active.get(
+            key, functools.partial(_kept, voice, plan, c0, c1, subtype)
         )
         parts.append(entry[1])
-    return np.concatenate(parts)
+    return parts
 
 
-def _kept(voice: Voice, plan: _Plan, b0: int, b1: int) -> tuple[Voice, np.ndarray]:
-    return voice, _render_block(voice, plan, b0, b1)
+def _block(voice: Voice, plan: _Plan, b0: int, b1: int, subtype: str) -> Block:
+    out = _render_block(voice, plan, b0, b1)
+    level = np.abs(out)
+    over = int(np.count_nonzero(level > 1))
+    if over and subtype != "FLOAT":
+        np.clip(out, -1, 1, out=out)
+    return out, float(level.max()) if len(out) else 0.0, over
+
+
+def _kept(voice: Voice, plan: _Plan, b0: int, b1: int, subtype: str) -> tuple[Voice, Block]:
+    out, peak, over = _block(voice, plan, b0, b1, subtype)
+    if subtype == "PCM_16":
+        raw = io.BytesIO()
+        sf.write(raw, out, 8000, subtype="PCM_16", format="RAW", endian="LITTLE")
+        out = np.frombuffer(raw.getvalue(), dtype="<i2")
+    return voice, (out, peak, over)
 
 
 def _check(times, speeds, duration, sample_rate, seed) -> tuple[np.ndarray, np.ndarray, int]:
@@ -282,14 +303,9 @@ def _write_blocks_raw(target, voice, plan, total, rate, subtype, block, progress
     peak, clipped = 0.0, 0
     with sf.SoundFile(target, "w", samplerate=rate, channels=1, subtype=subtype, format="WAV") as f:
         for b0 in range(0, total, block):
-            out = _render_memo(voice, plan, b0, min(b0 + block, total))
-            level = np.abs(out)
-            peak = max(peak, float(level.max()))
-            over = int(np.count_nonzero(level > 1))
-            if over and subtype != "FLOAT":
-                np.clip(out, -1, 1, out=out)
-            clipped += over
-            f.write(out)
+            for out, top, over in _blocks(voice, plan, b0, min(b0 + block, total), subtype):
+                peak, clipped = max(peak, top), clipped + over
+                f.write(out)  # int16 blocks are copied, float32 ones converted by libsndfile
             if progress is not None:
                 progress(min(b0 + block, total) / total)
     return AudioReport(total, rate, peak, clipped)
