@@ -19,7 +19,6 @@ import time
 from pathlib import Path
 
 import pytest
-
 from cli_run import drumc
 
 pytest.importorskip("watchfiles")

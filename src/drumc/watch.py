@@ -166,7 +166,7 @@ class Session:
         then = [r for r in self.chosen if r not in first]
         published, hashed = Published(), dict[str, Path]()
         self._write_set(compilation, first, options, published, hashed, timer)
-        timer.mark("outputs")
+        timer.mark("publish")
         if then:
             self._write_set(compilation, then, options, published, hashed, timer)
             timer.mark("plot-bag-manifest")

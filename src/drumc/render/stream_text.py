@@ -8,9 +8,12 @@ line, rounded toward the safe side at the limits
 from __future__ import annotations
 
 import csv
+import functools
 
+from .. import memo
 from ..stream import MotorStream
 from . import Options, register
+from .text import MEMO_ROWS
 
 ANGLE_BLOCK = 65536  # samples formatted per write: bounded memory, few calls
 
@@ -19,11 +22,23 @@ ANGLE_BLOCK = 65536  # samples formatted per write: bounded memory, few calls
 def write_angles(stream: MotorStream, path: str, options: Options) -> None:
     """The stream in rad, one sample per line, ``%.9f``."""
     angles = stream.written_angles()
+    active = memo.blocks()
+    # A watch session keeps the text of smaller blocks, looked up by their values.
+    size = ANGLE_BLOCK if active is None else MEMO_ROWS
     with open(path, "w", encoding="ascii", newline="\n") as handle:
-        for start in range(0, len(angles), ANGLE_BLOCK):
-            block = angles[start : start + ANGLE_BLOCK].tolist()
-            # One %-format per block is several times faster than np.savetxt.
-            handle.write(("%.9f\n" * len(block)) % tuple(block))
+        for start in range(0, len(angles), size):
+            block = angles[start : start + size]
+            if active is None:
+                handle.write(_angle_text(block))
+            else:
+                key = ("angles", memo.digest(block.tobytes()))
+                handle.write(active.get(key, functools.partial(_angle_text, block)))
+
+
+def _angle_text(block) -> str:
+    values = block.tolist()
+    # One %-format per block is several times faster than np.savetxt.
+    return ("%.9f\n" * len(values)) % tuple(values)
 
 
 @register("onsets", ".onsets.csv", "impact times and speeds with their score lines")
