@@ -12,7 +12,6 @@ Ctrl-C stops at the next chunk and still sends the END frame, marked
 from __future__ import annotations
 
 import contextlib
-import dataclasses
 import errno
 import hashlib
 import socket
@@ -26,7 +25,7 @@ from ..errors import DrumcError
 from ..render.controller import COMMAND_DECIMALS, commands
 from ..render.text import rows
 from ..sources import gc_paused
-from ..stream import MotorStream
+from ..stream import MotorStream, written
 from . import framing
 from .framing import ELEMENT_FLOAT, ELEMENT_INT, KIND_DATA, KIND_END, KIND_HELLO, Frame
 from .pacing import Jitter, Schedule, jitter, realtime, wait_until
@@ -36,10 +35,9 @@ def command_chunks(stream: MotorStream, size: int) -> Iterator[tuple[int, np.nda
     """(first sample, (m,) commands) of ``stream`` in chunks of ``size`` samples, as the
     controller file has them (its angles as written, rounded inside the envelope)."""
     controller, envelope = stream.controller, stream.envelope
-    for first in range(0, len(stream.angles), size):
+    for block in stream.blocks(size):
         # The rounding is element-wise, so a chunk's commands are the file's lines.
-        part = dataclasses.replace(stream, angles=stream.angles[first : first + size])
-        yield first, commands(part.written_angles(), controller, envelope)
+        yield block.start, commands(written(block.angles, envelope), controller, envelope)
 
 
 class Sink(Protocol):

@@ -15,6 +15,9 @@ reported (ClipWarning), never clipped silently.
 
 from __future__ import annotations
 
+import dataclasses
+import functools
+import io
 import math
 import os
 import shutil
@@ -25,6 +28,7 @@ from dataclasses import dataclass
 import numpy as np
 import soundfile as sf
 
+from .. import memo
 from ..errors import DrumcError, ParameterError
 from ..outputs import atomic_path
 from . import register, snare
@@ -48,6 +52,7 @@ WIRE_SPEED = 4.0  # rad/s at which the wires reach half of WIRE_MAX
 SUBTYPES = ("PCM_16", "PCM_24", "FLOAT")
 RATE_RANGE = (8000, 384000)
 BLOCK_SAMPLES = 1 << 18  # about 6 s at 44.1 kHz per write
+MEMO_SAMPLES = 1 << 14  # samples per block a watch session keeps rendered between builds
 
 
 class ClipWarning(UserWarning):
@@ -121,6 +126,53 @@ def _render_block(voice: Voice, plan: _Plan, b0: int, b1: int) -> np.ndarray:
                 burst = voice.wires[plan.wire_variant[i], lo - n0 : hi - n0]
                 out[lo - b0 : hi - b0] += np.multiply(burst, plan.wire_gain[i], out=tmp[: hi - lo])
     return out
+
+
+Block = tuple[np.ndarray, float, int]  # samples ready to write, peak |x|, samples over 1
+
+
+def _blocks(voice: Voice, plan: _Plan, b0: int, b1: int, subtype: str) -> list[Block]:
+    """Samples [b0, b1) as blocks to write; in a watch session, blocks kept between builds.
+
+    A block's samples depend only on the voice and on the plan rows of the
+    impacts that reach into it, so a block whose rows are unchanged is reused,
+    already encoded as 16-bit PCM for a PCM_16 file (by libsndfile, as if the
+    file were written from floats).
+    """
+    active = memo.blocks()
+    if active is None:
+        return [_block(voice, plan, b0, b1, subtype)]
+    parts = []
+    for c0 in range(b0, b1, MEMO_SAMPLES):
+        c1 = min(c0 + MEMO_SAMPLES, b1)
+        first, last = np.searchsorted(plan.start, [c0 - voice.length + 1, c1])
+        rows = [getattr(plan, f.name)[first:last].tobytes() for f in dataclasses.fields(plan)]
+        # The template arrays are named by id(); the entry holds the voice, so while
+        # the entry lives no other array can take that id.
+        key = ("audio", id(voice.tone), id(voice.wires), subtype, c0, c1, memo.digest(*rows))
+        entry: tuple[Voice, Block] = active.get(
+            key, functools.partial(_kept, voice, plan, c0, c1, subtype)
+        )
+        parts.append(entry[1])
+    return parts
+
+
+def _block(voice: Voice, plan: _Plan, b0: int, b1: int, subtype: str) -> Block:
+    out = _render_block(voice, plan, b0, b1)
+    level = np.abs(out)
+    over = int(np.count_nonzero(level > 1))
+    if over and subtype != "FLOAT":
+        np.clip(out, -1, 1, out=out)
+    return out, float(level.max()) if len(out) else 0.0, over
+
+
+def _kept(voice: Voice, plan: _Plan, b0: int, b1: int, subtype: str) -> tuple[Voice, Block]:
+    out, peak, over = _block(voice, plan, b0, b1, subtype)
+    if subtype == "PCM_16":
+        raw = io.BytesIO()
+        sf.write(raw, out, 8000, subtype="PCM_16", format="RAW", endian="LITTLE")
+        out = np.frombuffer(raw.getvalue(), dtype="<i2")
+    return voice, (out, peak, over)
 
 
 def _check(times, speeds, duration, sample_rate, seed) -> tuple[np.ndarray, np.ndarray, int]:
@@ -270,14 +322,9 @@ def _write_blocks_raw(target, voice, plan, total, rate, subtype, block, progress
     peak, clipped = 0.0, 0
     with sf.SoundFile(target, "w", samplerate=rate, channels=1, subtype=subtype, format="WAV") as f:
         for b0 in range(0, total, block):
-            out = _render_block(voice, plan, b0, min(b0 + block, total))
-            level = np.abs(out)
-            peak = max(peak, float(level.max()))
-            over = int(np.count_nonzero(level > 1))
-            if over and subtype != "FLOAT":
-                np.clip(out, -1, 1, out=out)
-            clipped += over
-            f.write(out)
+            for out, top, over in _blocks(voice, plan, b0, min(b0 + block, total), subtype):
+                peak, clipped = max(peak, top), clipped + over
+                f.write(out)  # int16 blocks are copied, float32 ones converted by libsndfile
             if progress is not None:
                 progress(min(b0 + block, total) / total)
     return AudioReport(total, rate, peak, clipped)
