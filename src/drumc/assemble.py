@@ -145,7 +145,10 @@ def _assemble(phrases: tuple[Phrase, ...], program: Program) -> Assembly:
         )
     items, errors = _resolve_overlaps(items, rate)
     errors = early + errors
-    floor = max([program.head] + [p.result.floor for p in phrases])
+    # One arm of a kit strikes drums at several heights: its floor is the lowest head.
+    floor = program.head
+    if program.arm is None:
+        floor = max([program.head] + [p.result.floor for p in phrases])
     return _Builder(program, errors).run(items, floor)
 
 
@@ -396,10 +399,13 @@ class _Builder:
         self.markers.append(Marker(t0, note.stroke, "note", note.index, note.span))
         if len(result.impact_times):
             c = restitution(result)
+            kit_drum = (note.arm, note.drum, result.floor) if note.arm else (None, None, None)
             for t, v, up in self._impacts(result):
                 if t >= length / self.rate:
                     break
-                self.onsets.append(Onset(t0 + t, v, note.index, note.stroke, note.span, up, c))
+                self.onsets.append(
+                    Onset(t0 + t, v, note.index, note.stroke, note.span, up, c, *kit_drum)
+                )
         self._append(
             result.angles[:length], "note", note.stroke, note.span, note.index, result.grip[:length]
         )

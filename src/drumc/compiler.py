@@ -11,6 +11,8 @@ import os
 from dataclasses import dataclass
 
 from .assemble import Assembly, assemble
+from .ensemble import KitCompilation, compile_kit
+from .errors import ParameterError
 from .frontend import load_program
 from .program import Program
 from .realize import Phrase, Simulator, realize
@@ -40,7 +42,23 @@ def compile_program_full(program: Program, simulate: Simulator | None = None) ->
 
 
 def compile_file_full(path: str | os.PathLike) -> Compilation:
-    return compile_program_full(load_program(path))
+    """A single-stick score's compile; a kit score (several arms) is a ParameterError
+    naming the commands that take one (``compile_score`` takes both)."""
+    program = load_program(path)
+    if program.kit is not None:
+        raise ParameterError(
+            f"{path} plays a kit of {len(program.kit.arms)} arms; this command works on "
+            "one stick (drumc build and drumc check take a kit)"
+        )
+    return compile_program_full(program)
+
+
+def compile_score(path: str | os.PathLike) -> Compilation | KitCompilation:
+    """The compile of a score file: one stream, or one per arm for a kit orchestra."""
+    program = load_program(path)
+    if program.kit is not None:
+        return compile_kit(program)
+    return compile_program_full(program)
 
 
 def compile_file(path: str | os.PathLike) -> MotorStream:

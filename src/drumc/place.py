@@ -80,6 +80,8 @@ def place(score: ResolvedScore) -> Program:
         score.home,
         orchestra_head(score),
         sources=(score.source, *score.orchestra.files),
+        kit=score.orchestra.kit,
+        sticking=score.sticking,
     )
 
 
@@ -227,12 +229,14 @@ class _Placer:
             beats=float(self.tm.beats(item.start)),
             span=ev.span,
             anchor=ev.anchor,
+            arm=ev.arm,
+            drum=ev.drum,
         )
 
     def rest(self, item: _Item, ev: RRest) -> PlacedRest:
         angle = self.score.home if ev.angle is None else ev.angle
         beats = float(self.tm.beats(item.start))
-        return PlacedRest(item.start, item.duration, angle, beats, ev.span)
+        return PlacedRest(item.start, item.duration, angle, beats, ev.span, ev.arm)
 
 
 # Resolved event → how it is laid out: layout(placer, event, start) -> items,

@@ -12,11 +12,15 @@ from typing import Literal
 
 from .controller import Controller
 from .errors import Span
+from .kit import Kit
 from .physics.spec import StrokeSpec
 from .timing import TempoMap
 
 # What a note's position is: where its stroke begins, or where its first impact lands.
 Anchor = Literal["start", "impact"]
+# Who picks the arm of a note that names none (a kit): the first arm that reaches
+# its drum ("written"), or drumc, alternating and taking a free hand ("auto").
+Sticking = Literal["written", "auto"]
 
 
 @dataclass(frozen=True, slots=True)
@@ -40,6 +44,11 @@ class PlacedNote:
     beats: float | None = None
     span: Span | None = field(default=None, compare=False)
     anchor: Anchor = "start"
+    # A kit's note: the arm that plays it and the drum it strikes (None: not chosen yet,
+    # or a single-stick orchestra); ``auto``: drumc chose the arm (``sticking auto``).
+    arm: str | None = None
+    drum: str | None = None
+    auto: bool = False
 
     @property
     def duration(self) -> float:
@@ -55,6 +64,7 @@ class PlacedRest:
     angle: float
     beats: float | None = None
     span: Span | None = field(default=None, compare=False)
+    arm: str | None = None  # a kit's rest: the arm that holds, None for every arm
 
 
 @dataclass(frozen=True, eq=False)
@@ -72,3 +82,8 @@ class Program:
     # The files it was compiled from: the score (``source``), then every orchestra
     # file it used, in include order (for the build manifest's sha256 sums).
     sources: tuple[str, ...] = ()
+    # A kit orchestra's arms and drums (None: one stick, the legacy pipeline), how the
+    # score sticks, and — for one arm's program split from a kit — that arm's name.
+    kit: Kit | None = None
+    sticking: Sticking = "written"
+    arm: str | None = None

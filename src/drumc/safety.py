@@ -153,18 +153,20 @@ def _impact_figures(stream: MotorStream) -> tuple[np.ndarray, np.ndarray]:
     arrive = np.array([o.speed for o in onsets])
     leave = np.array([o.rebound or 0.0 for o in onsets])
     c = np.array([o.restitution for o in onsets])
-    v_before, v_after = impact_velocities(stream.angles, t, head, stream.rate)
+    # A kit's arm meets each drum at its own head angle.
+    heads = np.array([head if o.head is None else o.head for o in onsets])
+    v_before, v_after = impact_velocities(stream.angles, t, heads, stream.rate)
     share = np.abs(v_after + c * v_before) * stream.rate
     return np.maximum(arrive, leave), share
 
 
 def impact_velocities(
-    theta: np.ndarray, times: np.ndarray, head: float, rate: int
+    theta: np.ndarray, times: np.ndarray, head: float | np.ndarray, rate: int
 ) -> tuple[np.ndarray, np.ndarray]:
     """The stream's one-sided velocities (k,) rad/s just before and after each impact.
 
     ``times`` (k,) s, increasing.  Each is the secant between the impact point
-    (t, head) and the nearest knot at least ``SECANT_GAP`` ticks away on its
+    (t, head) (``head`` one angle, or (k,) per impact) and the nearest knot at least ``SECANT_GAP`` ticks away on its
     side: a sample, or a neighbouring impact (at the head) if that is nearer.
     Before the first sample and after the last the arm is at rest (0).
     """

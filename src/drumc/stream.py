@@ -33,6 +33,11 @@ class Onset:
     span: Span | None = field(default=None, compare=False)
     rebound: float | None = None  # rad/s, positive
     restitution: float = 1.0
+    # A kit's impact: the arm, the drum and that drum's head angle under the arm
+    # (rad); None for a single-stick stream, whose head is ``MotorStream.head``.
+    arm: str | None = None
+    drum: str | None = None
+    head: float | None = None
 
 
 @dataclass(frozen=True, slots=True)

@@ -34,6 +34,9 @@ def bar_beat(program: Program, beats: float | None) -> str:
 
 def _transforms(note: PlacedNote) -> str:
     parts = []
+    if note.arm is not None:
+        # A kit's note: who plays it and on what; "(auto)" when drumc chose the arm.
+        parts.append(f"arm={note.arm}{' (auto)' if note.auto else ''} on={note.drum}")
     if note.stretch != 1.0:
         parts.append(f"stretch={note.stretch:g}")
     if note.range is not None:

@@ -4,7 +4,8 @@ from __future__ import annotations
 
 import sys
 
-from ..compiler import Compilation, compile_file_full
+from ..compiler import Compilation, compile_score
+from ..ensemble import KitCompilation
 from ..render.resolution import resolution_warning
 from ..timeline import format_timeline
 
@@ -13,7 +14,7 @@ def add_source_argument(parser) -> None:
     parser.add_argument("file", metavar="FILE", help="score file (.drum)")
 
 
-def summary_line(compilation: Compilation) -> str:
+def summary_line(compilation: Compilation | KitCompilation) -> str:
     """``NAME: duration, notes, impacts`` of a compile."""
     stream = compilation.stream
     n_notes, n_impacts = len(compilation.program.notes), len(stream.onsets)
@@ -23,11 +24,20 @@ def summary_line(compilation: Compilation) -> str:
     )
 
 
-def warn_resolution(compilation: Compilation) -> None:
+def warn_resolution(compilation: Compilation | KitCompilation) -> None:
     """One line on stderr when bounces are below the encoder's resolution (not an error)."""
-    warning = resolution_warning(compilation.stream, compilation.assembly.floor)
-    if warning:
-        print(warning, file=sys.stderr)
+    arms = compilation.arms if isinstance(compilation, KitCompilation) else {"": compilation}
+    for name, arm in arms.items():
+        warning = resolution_warning(arm.stream, arm.assembly.floor)
+        if warning:
+            print(f"arm {name}: {warning}" if name else warning, file=sys.stderr)
+
+
+def safety_lines(compilation: Compilation | KitCompilation) -> list[str]:
+    """The verdict's summary; for a kit, one per arm (``arm R: ok: ...``)."""
+    if isinstance(compilation, KitCompilation):
+        return [f"arm {name}: {v.summary()}" for name, v in compilation.verdicts.items()]
+    return [compilation.verdict.summary()]
 
 
 def register(subparsers) -> None:
@@ -49,9 +59,9 @@ def register(subparsers) -> None:
 
 
 def run(args) -> int:
-    compilation = compile_file_full(args.file)
+    compilation = compile_score(args.file)
     if args.timeline:
         print(format_timeline(compilation.program, compilation.stream.onsets))
     warn_resolution(compilation)
-    print(f"OK {summary_line(compilation)}; safety {compilation.verdict.summary()}")
+    print(f"OK {summary_line(compilation)}; safety {'; '.join(safety_lines(compilation))}")
     return 0

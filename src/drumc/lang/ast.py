@@ -93,12 +93,12 @@ Value = Quantity | Name | String | Range | Seq | Call | ListValue | Sum | Carry
 
 
 # ---------------------------------------------------------------- orchestra
-DECLARATIONS = ("stick", "drum", "controller", "stroke")  # the kinds of Decl
+DECLARATIONS = ("stick", "drum", "controller", "stroke", "arm")  # the kinds of Decl
 
 
 @dataclass(frozen=True, slots=True)
 class Decl:
-    """``stick``/``drum``/``controller``/``stroke`` NAME key=value … (``kind`` in DECLARATIONS)"""
+    """``stick``/``drum``/``controller``/``stroke``/``arm`` NAME key=value … (``kind`` in DECLARATIONS)"""
 
     kind: str
     name: str
@@ -254,8 +254,25 @@ class Anchor:
     mode_span: Span | None = _span()
 
 
+@dataclass(frozen=True, slots=True)
+class StickingMode:
+    """``sticking auto|written``: whether drumc chooses the arm of notes that name none."""
+
+    mode: str
+    span: Span | None = _span()
+
+
 ScoreStatement = (
-    UseOrchestra | UseController | Tempo | Meter | Origin | Home | Anchor | Motif | BodyStatement
+    UseOrchestra
+    | UseController
+    | Tempo
+    | Meter
+    | Origin
+    | Home
+    | Anchor
+    | StickingMode
+    | Motif
+    | BodyStatement
 )
 
 

@@ -344,6 +344,9 @@ class _ToAst:
     def anchor(self, meta, mode):
         return ast.Anchor(mode.value, self._span(meta), self._token_span(mode))
 
+    def sticking(self, meta, mode):
+        return ast.StickingMode(mode.value, self._span(meta))
+
     def motif(self, meta, name, body):
         return ast.Motif(name.value, body, self._span(meta))
 

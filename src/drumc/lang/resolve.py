@@ -20,11 +20,12 @@ import numpy as np
 
 from ..controller import Controller
 from ..errors import DrumcError, ParameterError, SourceError, did_you_mean, raise_collected
+from ..kit import Kit
 from ..models import DEFAULT_MODEL, MODELS, model_of
 from ..physics.stick import DRUM_PRESETS, STICK_PRESETS, Drum, Stick
 from ..resources import data_dir
 from ..sources import read_text
-from . import ast
+from . import arms, ast
 from . import fields as f
 from . import strokes as s
 from .parser import parse_orchestra
@@ -42,6 +43,7 @@ class Orchestra:
     controllers: dict = field(default_factory=dict)
     spans: dict = field(default_factory=dict)  # stroke name → declaration span
     files: tuple[str, ...] = ()
+    kit: Kit | None = None  # the arms and drums of a kit orchestra (``arm`` lines), else None
 
     def controller(self, name: str | None = None, node=None) -> Controller:
         """The named controller, the only one declared, or the default Controller()."""
@@ -94,6 +96,7 @@ def resolve_orchestra(tree: ast.OrchestraFile) -> Orchestra:
         resolver.controllers,
         resolver.spans,
         tuple(resolver.files),
+        arms.kit_of(resolver.arms, resolver.ctx.drums, resolver.sounds),
     )
 
 
@@ -106,6 +109,8 @@ class _Resolver:
         self.spans: dict = {}
         self.files: list[str] = []
         self.declared: dict = {}
+        self.arms: dict = {}  # arm name → drumc.kit.Arm, in declaration order
+        self.sounds: dict = {}  # drum name → drumc.kit.Sound
 
     def file(self, tree: ast.OrchestraFile, stack: tuple[str, ...]) -> None:
         key = _file_key(tree.file)
@@ -174,7 +179,14 @@ class _Resolver:
 
     def drum(self, st: ast.Decl) -> None:
         keys = {"height": "length", "restitution": "fraction"}
+        sound_args = tuple(a for a in st.args if a.key in arms.SOUND_KEYS)
+        st = dataclasses.replace(st, args=tuple(a for a in st.args if a not in sound_args))
         self.ctx.drums[st.name] = self._geometry(st, self.ctx.drums, Drum, keys, "drum")
+        self.sounds[st.name] = arms.sound(sound_args, self.sounds.get(_parent(st)), self.ctx)
+
+    def arm(self, st: ast.Decl) -> None:
+        self._declare("arm", st.name, st)
+        self.arms[st.name] = arms.arm(st, _argmap(st.args, self.errors), self.ctx, self.controllers)
 
     def _geometry(self, st, table, cls, keys, kind):
         try:
@@ -325,7 +337,13 @@ DECLARATIONS: dict[str, Callable[[_Resolver, ast.Decl], None]] = {  # ast.Decl.k
     "drum": _Resolver.drum,
     "controller": _Resolver.controller,
     "stroke": _Resolver.stroke_line,
+    "arm": _Resolver.arm,
 }
+
+
+def _parent(st: ast.Decl) -> str | None:
+    """The name a declaration's ``from=`` gives, if any."""
+    return next((a.value.name for a in st.args if a.key == "from" and isinstance(a.value, ast.Name)), None)
 
 
 def _unique(errors: list[DrumcError]) -> list[DrumcError]:

@@ -26,9 +26,9 @@ from ..errors import (
 )
 from ..limits import MAX_NESTING, MAX_NOTES, MAX_ORIGIN_S, MAX_REPEAT
 from ..physics.spec import StrokeSpec
-from ..program import Anchor
+from ..program import Anchor, Sticking
 from ..timing import MeterChange, TempoMap, TempoPoint, check_meter
-from . import ast
+from . import arms, ast
 from . import fields as f
 from . import options as opt
 from . import strokes as s
@@ -37,6 +37,7 @@ from .resolve import Orchestra, find_orchestra, load_orchestra
 from .units import Duration, TimeUnit, integer, time_or_beats
 
 _PLAY_KEYS = ("stretch", "dur", "reverse")
+STICKINGS = ("auto", "written")
 T = TypeVar("T")
 
 
@@ -63,6 +64,8 @@ class RNote:
     reverse: bool = False
     anchor: Anchor = "start"
     span: Span | None = field(default=None, compare=False)
+    arm: str | None = None  # the arm that plays it (a kit): None, drumc chooses
+    drum: str | None = None  # the drum it strikes: None, the arm's first
 
 
 @dataclass(frozen=True, slots=True)
@@ -71,6 +74,7 @@ class RRest:
     duration: Duration
     angle: float | None
     span: Span | None = field(default=None, compare=False)
+    arm: str | None = None  # the arm that holds (a kit): None, every arm
 
 
 @dataclass(frozen=True, slots=True)
@@ -106,6 +110,7 @@ class ResolvedScore:
     events: tuple[Event, ...]
     motifs: dict[str, tuple[Event, ...]]
     note_count: int
+    sticking: Sticking = "written"
 
 
 def resolve_score(
@@ -152,6 +157,7 @@ class _ScoreResolver:
         # The anchor in force where the statement being resolved is written.
         self.anchor: Anchor = "start"
         self.anchor_at: dict[int, Anchor] = {}  # id(top-level statement) → its anchor in force
+        self.sticking: Sticking = "written"
 
     def score(self) -> ResolvedScore:
         file = self.tree.file
@@ -165,6 +171,7 @@ class _ScoreResolver:
             self.events,
             self.motifs,
             self.count,
+            self.sticking,
         )
 
     def _of(self, cls):
@@ -217,6 +224,11 @@ class _ScoreResolver:
         for st in uses[1:]:
             self.errors.append(f.fail("only one controller statement per score", st))
         st = uses[0] if uses else None
+        kit = self.orchestra.kit
+        if kit is not None and st is None:
+            # Each arm has its own; the score's (sample units) is the first arm's.
+            self.controller = next(iter(kit.arms.values())).controller
+            return
         # Without a controller statement, an error (several to choose from) is the
         # orchestra line's, or the score's first line's.
         where = st or next(iter(self._of(ast.UseOrchestra)), None) or self._first_line()
@@ -316,6 +328,20 @@ class _ScoreResolver:
                 mode = self._guard(opt.anchor_mode, node, "anchor") or mode
             self.anchor_at[id(st)] = mode
 
+    def _sticking(self) -> None:
+        """``sticking auto``: drumc chooses the arm of every note that names none."""
+        uses = self._of(ast.StickingMode)
+        for st in uses[1:]:
+            self.errors.append(f.fail("only one sticking statement per score", st))
+        for st in uses[:1]:
+            if st.mode not in STICKINGS:
+                hint = did_you_mean(st.mode, STICKINGS)
+                self.errors.append(f.fail("sticking is auto or written", st, hint))
+            elif self.orchestra.kit is None and st.mode == "auto":
+                self.errors.append(f.fail("sticking auto needs a kit orchestra (arm lines)", st))
+            else:
+                self.sticking = "auto" if st.mode == "auto" else "written"
+
     def _motifs(self) -> None:
         defs = self._of(ast.Motif)
         for st in defs:
@@ -369,17 +395,18 @@ class _ScoreResolver:
         return When(position.kind, unit, value, top)
 
     def note(self, st: ast.Note, top: bool, prev: Carried) -> tuple[RNote, Carried]:
-        stroke, args = opt.carry(st, prev)
+        stroke, carried = opt.carry(st, prev)
+        args, arm, drum = arms.note_arm(st, carried, self.orchestra.kit)
         when = self.when(st.position, top)
         spec = self._spec(stroke, st)
         options = {k: a for k, a in args.items() if k in NOTE_KEYS}
         physics = tuple(a for k, a in args.items() if k not in NOTE_KEYS)
         errors: list = []
         spec = s.override(spec, physics, self.ctx, errors, NOTE_KEYS) if physics else spec
-        note = RNote(when, stroke, spec, anchor=self.anchor, span=st.span)
+        note = RNote(when, stroke, spec, anchor=self.anchor, span=st.span, arm=arm, drum=drum)
         note = self._note_options(note, options, errors)
         self.errors.extend(errors)
-        return note, (stroke, args)
+        return note, (stroke, carried)
 
     def _spec(self, stroke: str, st: ast.Note):
         strokes = self.orchestra.strokes
@@ -406,11 +433,12 @@ class _ScoreResolver:
         when = self._when(st, top)
         duration = opt.duration(st.duration, self.controller.rate, "rest duration")
         angle = None
-        for arg in st.args:
+        args, arm = arms.rest_arm(st.args, self.orchestra.kit)
+        for arg in args:
             if arg.key != "angle":
                 raise f.fail(f"a rest takes angle=, not {arg.key!r}", arg)
             angle = f.quantity(arg.value, "angle", "rest angle", self.ctx)
-        return RRest(when, duration, angle, st.span), prev
+        return RRest(when, duration, angle, st.span, arm), prev
 
     def play(self, st: ast.Play, top: bool, prev: Carried) -> tuple[RPlay, Carried]:
         when = self._when(st, top)
@@ -473,6 +501,7 @@ SETTINGS: dict[type, Callable[[_ScoreResolver], None]] = {
     ast.Tempo: _ScoreResolver._timing,
     ast.Home: _ScoreResolver._home,
     ast.Anchor: _ScoreResolver._anchors,
+    ast.StickingMode: _ScoreResolver._sticking,
     ast.Motif: _ScoreResolver._motifs,
 }
 # Events are resolved in the order written, at the top and in motif and repeat

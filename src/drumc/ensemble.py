@@ -1,0 +1,152 @@
+"""A kit score compiled arm by arm: stick → split → (realize, assemble, verify) per arm.
+
+Each arm is assembled, prepared and verified on its own with the single-arm
+pipeline, against its own controller and heads.  Every arm's stream then
+spans the whole piece: a stream that ends early holds its last angle to the
+end, an arm that plays nothing holds the home angle, so a host starts every
+joint together and they stop together.  Only the impacts are merged, in time
+order, each with its arm and drum, for the kit-wide outputs (onsets, MIDI,
+audio).
+"""
+
+from __future__ import annotations
+
+import dataclasses
+from dataclasses import dataclass
+
+import numpy as np
+
+from .assemble import Assembly, Segment, assemble
+from .errors import DrumcError, SafetyError, in_source_order, raise_collected
+from .limits import ANGLE_ROUNDOFF
+from .program import Program
+from .realize import Phrase, Simulator, default_simulator, realize
+from .safety import Verdict, check
+from .sticking import assign, split
+from .stream import MotorStream
+
+
+@dataclass(frozen=True, eq=False)
+class ArmCompilation:
+    """One arm's compile: its program, phrases, assembly (padded) and verdict."""
+
+    program: Program
+    phrases: tuple[Phrase, ...]
+    assembly: Assembly
+    verdict: Verdict
+
+    @property
+    def stream(self) -> MotorStream:
+        return self.assembly.stream
+
+
+@dataclass(frozen=True, eq=False)
+class KitCompilation:
+    """The whole kit: the stuck program (every note with its arm and drum) and each arm."""
+
+    program: Program
+    arms: dict[str, ArmCompilation]
+    stream: MotorStream  # kit-wide: every arm's impacts; the first arm's angles
+
+    @property
+    def verdicts(self) -> dict[str, Verdict]:
+        return {name: arm.verdict for name, arm in self.arms.items()}
+
+
+def compile_kit(program: Program, simulate: Simulator | None = None) -> KitCompilation:
+    """stick → split → realize, assemble, verify per arm; all arms' errors raised together."""
+    program = assign(program, simulate or default_simulator())
+    programs = split(program)
+    built: dict[str, tuple[tuple[Phrase, ...], Assembly] | None] = {}
+    errors: list[DrumcError] = []
+    for name, arm_program in programs.items():
+        try:
+            built[name] = _assemble_arm(arm_program, simulate)
+        except DrumcError as error:
+            errors.extend(getattr(error, "errors", [error]))
+    raise_collected(in_source_order(errors, program.source))
+    if all(b is None for b in built.values()):
+        assemble((), next(iter(programs.values())))  # raises: nothing to play
+    length = max(len(b[1].stream.angles) for b in built.values() if b is not None)
+    arms = {}
+    for name, arm_program in programs.items():
+        phrases, assembly = built[name] or ((), _idle(arm_program, length))
+        assembly = _padded(assembly, length)
+        arms[name] = ArmCompilation(arm_program, phrases, assembly, _verify(assembly, phrases))
+    errors = [e for arm in arms.values() for e in arm.verdict.errors]
+    raise_collected(in_source_order(errors, program.source))
+    return KitCompilation(program, arms, _merged(program, arms))
+
+
+def _assemble_arm(program: Program, simulate) -> tuple[tuple[Phrase, ...], Assembly] | None:
+    if not program.notes and not program.rests:
+        return None
+    phrases = realize(program, simulate)
+    return phrases, assemble(phrases, program)
+
+
+def _idle(program: Program, length: int) -> Assembly:
+    """An arm that plays nothing: it holds the home angle for the whole piece."""
+    stream = MotorStream(
+        name=program.name,
+        angles=np.full(length, program.rest_angle),
+        onsets=(),
+        markers=(),
+        controller=program.controller,
+        tempo_map=program.tempo_map,
+        source=program.source,
+        grip=np.zeros(length),
+        head=program.head,
+    )
+    return Assembly(stream, (Segment(0, length, "hold", "start", None),), program.head)
+
+
+def _padded(assembly: Assembly, length: int) -> Assembly:
+    """The stream held at its last angle up to ``length`` samples."""
+    stream = assembly.stream
+    extra = length - len(stream.angles)
+    if extra <= 0:
+        return assembly
+    last = assembly.segments[-1]
+    angles = np.concatenate([stream.angles, np.full(extra, stream.angles[-1])])
+    grip = None if stream.grip is None else np.concatenate([stream.grip, np.zeros(extra)])
+    padded = dataclasses.replace(stream, angles=angles, grip=grip)
+    hold = Segment(len(stream.angles), length, "hold", last.label, last.span)
+    return Assembly(padded, (*assembly.segments, hold), assembly.floor)
+
+
+def _verify(assembly: Assembly, phrases: tuple[Phrase, ...]) -> Verdict:
+    """The single-arm verdict (floor = the arm's lowest head), plus each note's own
+    head: no sample of a note below the head of the drum it strikes."""
+    verdict = check(assembly)
+    heads = {p.note.index: p.result.floor for p in phrases}
+    angles, rate = assembly.stream.angles, assembly.stream.rate
+    errors = []
+    for seg in assembly.segments:
+        head = heads.get(seg.note) if seg.kind == "note" and seg.note is not None else None
+        if head is None:
+            continue
+        piece = angles[seg.start : seg.stop]
+        low = int(np.argmin(piece)) if len(piece) else 0
+        if len(piece) and piece[low] < head - ANGLE_ROUNDOFF:
+            errors.append(
+                SafetyError(
+                    f"'{seg.label}' drives the stick to {piece[low]:.4f} rad at "
+                    f"{(seg.start + low) / rate:.3f} s, below the head of its drum at {head:.4f} rad",
+                    seg.span,
+                )
+            )
+    return dataclasses.replace(verdict, errors=(*verdict.errors, *errors))
+
+
+def _merged(program: Program, arms: dict[str, ArmCompilation]) -> MotorStream:
+    """The kit-wide stream of the onset outputs: every impact in time order (ties in
+    arm order), every marker; angles and controller of the first arm."""
+    first = next(iter(arms.values())).stream
+    onsets = sorted(
+        (o for arm in arms.values() for o in arm.stream.onsets), key=lambda o: o.time
+    )
+    markers = sorted((m for arm in arms.values() for m in arm.stream.markers), key=lambda m: m.time)
+    return dataclasses.replace(
+        first, name=program.name, onsets=tuple(onsets), markers=tuple(markers)
+    )
