@@ -12,14 +12,16 @@ import argparse
 import sys
 from pathlib import Path
 
-from ..compiler import Compilation, compile_file_full
+from ..compiler import Compilation, compile_score
+from ..ensemble import ArmCompilation, KitCompilation
 from ..errors import ParameterError
 from ..limits import MAX_AUDIO_RATE, MAX_SEED, MIN_AUDIO_RATE, flag
 from ..outputs import writable_folder
 from ..render import Options, load_all
+from ..render.arms import write_kit_outputs
 from ..render.publish import options_help, parse_settings, score_name, select, write_all
 from ..timeline import format_timeline
-from .check import add_source_argument, summary_line, warn_resolution
+from .check import add_source_argument, safety_lines, summary_line, warn_resolution
 
 
 def register(subparsers) -> None:
@@ -134,21 +136,32 @@ def run(args) -> int:
             file=sys.stderr,
         )
     options = renderer_options(args)
-    compilation = compile_file_full(args.file)
+    compilation = compile_score(args.file)
     if args.timeline:
         print(format_timeline(compilation.program, compilation.stream.onsets))
     warn_resolution(compilation)
-    if any(r.name in LOOP_CHANNEL_OUTPUTS for r in chosen):
-        options.update(loop_channels(args, compilation))
+    loops = any(r.name in LOOP_CHANNEL_OUTPUTS for r in chosen)
     try:
-        written = write_all(
-            compilation.stream,
-            chosen,
-            Path(args.output),
-            score_name(args.file),
-            options,
-            compilation.program.sources,
-        )
+        if isinstance(compilation, KitCompilation):
+            written = write_kit_outputs(
+                compilation,
+                chosen,
+                Path(args.output),
+                score_name(args.file),
+                options,
+                lambda arm: loop_channels(args, arm) if loops else {},
+            )
+        else:
+            if loops:
+                options.update(loop_channels(args, compilation))
+            written = write_all(
+                compilation.stream,
+                chosen,
+                Path(args.output),
+                score_name(args.file),
+                options,
+                compilation.program.sources,
+            )
     except OSError as error:
         raise ParameterError(f"cannot write to {args.output}: {error.strerror or error}") from None
     print_summary(compilation, written)
@@ -158,7 +171,7 @@ def run(args) -> int:
 LOOP_CHANNEL_OUTPUTS = ("csv", "mat")  # the outputs that carry the closed-loop channels
 
 
-def loop_channels(args, compilation: Compilation) -> dict:
+def loop_channels(args, compilation: Compilation | ArmCompilation) -> dict:
     """The closed-loop channels of the CSV and .mat: feedforward torque with a plant
     (``--plant``, or the controller's ``plant=``), the gain schedule with ``--gains``."""
     # Imported here: only builds that have a plant or gains pay for the preview package.
@@ -177,8 +190,9 @@ def loop_channels(args, compilation: Compilation) -> dict:
     return channels
 
 
-def print_summary(compilation: Compilation, written: list[Path]) -> None:
+def print_summary(compilation: Compilation | KitCompilation, written: list[Path]) -> None:
     print(summary_line(compilation))
-    print(f"safety: {compilation.verdict.summary()}")
+    for line in safety_lines(compilation):
+        print(f"safety: {line}")
     for path in written:
         print(f"wrote {path}")

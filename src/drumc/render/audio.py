@@ -15,6 +15,7 @@ reported (ClipWarning), never clipped silently.
 
 from __future__ import annotations
 
+import functools
 import math
 import os
 import shutil
@@ -78,7 +79,14 @@ class _Plan:
     wire_variant: np.ndarray  # (k,) int64 row of Voice.wires
 
 
-def _plan(times: np.ndarray, speeds: np.ndarray, voice: Voice, rate: int, seed: int) -> _Plan:
+def _plan(
+    times: np.ndarray,
+    speeds: np.ndarray,
+    voice: Voice,
+    rate: int,
+    seed: int,
+    noise: float = WIRE_MAX,
+) -> _Plan:
     ticks = np.round(times * rate * PHASES).astype(np.int64)  # in 1/PHASES samples
     start = -(-ticks // PHASES)
     phase = start * PHASES - ticks
@@ -88,7 +96,7 @@ def _plan(times: np.ndarray, speeds: np.ndarray, voice: Voice, rate: int, seed: 
     else:
         bright = speeds / (speeds + BRIGHT_SPEED)
         gains = np.stack([amp * (1 - bright), amp * bright], axis=1)
-    wire_gain = amp * WIRE_MAX * speeds / (speeds + WIRE_SPEED)
+    wire_gain = amp * noise * speeds / (speeds + WIRE_SPEED)
     # Their own random stream, so the choice does not depend on how the noise was drawn.
     variants = np.random.default_rng([seed, 1]).integers(0, WIRE_VARIANTS, len(times))
     order = np.argsort(start, kind="stable")
@@ -222,23 +230,29 @@ def write_wav(
     if not (isinstance(block_samples, int) and block_samples > 0):
         raise ParameterError(f"block_samples must be a positive integer, got {block_samples!r}")
     voice, plan, total = _prepare(times, speeds, duration, sample_rate, seed, snares, sample)
+    render = functools.partial(_render_block, voice, plan)
+    return write_rendered(target, render, total, sample_rate, subtype, block_samples, progress)
+
+
+def write_rendered(target, render, total, sample_rate, subtype, block_samples, progress):
+    """Write ``render(b0, b1)`` → samples [b0, b1) for b0 < ``total``, block by block."""
     if isinstance(target, (str, os.PathLike)):
         with atomic_path(target) as tmp:
             report = _write_blocks(
-                tmp, voice, plan, total, sample_rate, subtype, block_samples, progress
+                tmp, render, total, sample_rate, subtype, block_samples, progress
             )
     else:
         report = _write_blocks(
-            target, voice, plan, total, sample_rate, subtype, block_samples, progress
+            target, render, total, sample_rate, subtype, block_samples, progress
         )
     fate = "kept unclipped in the FLOAT file" if subtype == "FLOAT" else "clipped at +/-1"
     _warn_clipping(report.clipped, report.peak, fate)
     return report
 
 
-def _write_blocks(target, voice, plan, total, rate, subtype, block, progress) -> AudioReport:
+def _write_blocks(target, render, total, rate, subtype, block, progress) -> AudioReport:
     try:
-        return _write_blocks_raw(target, voice, plan, total, rate, subtype, block, progress)
+        return _write_blocks_raw(target, render, total, rate, subtype, block, progress)
     except sf.LibsndfileError as error:
         # libsndfile says only "System error." for a full disk: name the cause we can see.
         free = shutil.disk_usage(os.path.dirname(os.path.abspath(target))).free
@@ -247,11 +261,11 @@ def _write_blocks(target, voice, plan, total, rate, subtype, block, progress) ->
         ) from None
 
 
-def _write_blocks_raw(target, voice, plan, total, rate, subtype, block, progress) -> AudioReport:
+def _write_blocks_raw(target, render, total, rate, subtype, block, progress) -> AudioReport:
     peak, clipped = 0.0, 0
     with sf.SoundFile(target, "w", samplerate=rate, channels=1, subtype=subtype, format="WAV") as f:
         for b0 in range(0, total, block):
-            out = _render_block(voice, plan, b0, min(b0 + block, total))
+            out = render(b0, min(b0 + block, total))
             level = np.abs(out)
             peak = max(peak, float(level.max()))
             over = int(np.count_nonzero(level > 1))
@@ -280,6 +294,10 @@ def _terminal_progress(fraction: float) -> None:
 )
 def write(stream, path, options: dict) -> None:
     """Options: audio_rate (44100), audio_format ("PCM_16"), seed (0), snares (True), sample."""
+    if options.get("kit") is not None:  # a kit: every drum in its own voice
+        from .kit_audio import write_kit
+
+        return write_kit(stream, path, options, options["kit"])
     rate = options.get("audio_rate", 44100)
     times = np.array([o.time for o in stream.onsets], dtype=float)
     speeds = np.array([o.speed for o in stream.onsets], dtype=float)

@@ -92,6 +92,8 @@ class MidiOptions:
     angle_cc: int | None = None
     cc_rate: float = 100.0
     ramp_step: float = 0.125
+    # A kit: (drum, GM note) of every drum; each impact sounds its drum's note.
+    drum_notes: tuple[tuple[str, int], ...] = ()
 
     def __post_init__(self) -> None:
         _in_range("MIDI note", self.note, 0, 127)
@@ -119,7 +121,13 @@ class MidiOptions:
             angle_cc=options.get("midi_cc"),
             cc_rate=options.get("midi_cc_rate", 100.0),
             ramp_step=options.get("midi_ramp_step", 0.125),
+            drum_notes=kit_notes(options.get("kit")),
         )
+
+
+def kit_notes(kit) -> tuple[tuple[str, int], ...]:
+    """(drum, GM note) of every drum of a kit (``drumc.kit.Kit``); () without one."""
+    return tuple((d, kit.sound(d).note) for d in kit.drums) if kit is not None else ()
 
 
 class TickMap:
@@ -244,12 +252,18 @@ def _notes(stream: MotorStream, tick_map: TickMap, options: MidiOptions) -> list
     times = np.array([o.time for o in onsets])
     on = tick_map.to_ticks(times)
     off = tick_map.to_ticks(times + NOTE_SECONDS)
-    off[:-1] = np.minimum(off[:-1], on[1:])
+    by_drum = dict(options.drum_notes)
+    notes = np.array([by_drum.get(o.drum or "", options.note) for o in onsets])
+    # A note is cut short where the next impact on the same GM note comes sooner.
+    for number in np.unique(notes):
+        same = np.flatnonzero(notes == number)
+        off[same[:-1]] = np.minimum(off[same[:-1]], on[same[1:]])
     velocity = options.velocity([o.speed for o in onsets])
-    ch, note = options.channel - 1, options.note
+    ch = options.channel - 1
     events = []
     # Ordering key 2i / 2i + 1 keeps on_i ≤ off_i ≤ on_(i+1) even when they share a tick.
-    for i, (a, b, v) in enumerate(zip(on.tolist(), off.tolist(), velocity.tolist(), strict=True)):
+    rows = zip(on.tolist(), off.tolist(), velocity.tolist(), notes.tolist(), strict=True)
+    for i, (a, b, v, note) in enumerate(rows):
         events.append((a, 2 * i, mido.Message("note_on", channel=ch, note=note, velocity=v)))
         events.append((b, 2 * i + 1, mido.Message("note_off", channel=ch, note=note, velocity=0)))
     return events
@@ -279,7 +293,8 @@ def build_midi(stream: MotorStream, options: MidiOptions | None = None) -> mido.
     tick_map = grid[0]
     midi = mido.MidiFile(type=1, ticks_per_beat=options.ppq)
     midi.tracks.append(_track(_conductor(stream, grid), _text(stream.name)))
-    midi.tracks.append(_track(_notes(stream, tick_map, options), "snare"))
+    drums = "drums" if options.drum_notes else "snare"
+    midi.tracks.append(_track(_notes(stream, tick_map, options), drums))
     if options.angle_cc is not None:
         midi.tracks.append(_track(_angle_cc(stream, tick_map, options), "stick angle"))
     return midi

@@ -93,7 +93,14 @@ def _modes(rate: int, snares: bool) -> tuple[np.ndarray, np.ndarray, np.ndarray]
 def tone_templates(rate: int, snares: bool) -> np.ndarray:
     """Dark and bright modal templates, (2, PHASES, L) float32, each peaking at 1."""
     freqs, taus, gains = _modes(rate, snares)
-    length = int(math.ceil(ring_seconds(snares) * rate))
+    return modal_templates(freqs, taus, gains, int(math.ceil(ring_seconds(snares) * rate)), rate)
+
+
+def modal_templates(
+    freqs: np.ndarray, taus: np.ndarray, gains: np.ndarray, length: int, rate: int
+) -> np.ndarray:
+    """Decaying sines (M,) Hz and 1/e times s, weighted by each row of ``gains`` (R, M):
+    (R, PHASES, length) float32 templates, each peaking at 1, tapered at the end."""
     phase, base = _exponentials(-1 / taus + 2j * np.pi * freqs, length, rate)
     taper = _taper(length).astype(np.float32)
     tones = np.empty((len(gains), PHASES, length), dtype=np.float32)
@@ -113,10 +120,10 @@ def tone_templates(rate: int, snares: bool) -> np.ndarray:
     return tones
 
 
-def _wire_envelope(rate: int) -> np.ndarray:
+def _wire_envelope(rate: int, attack: float = WIRE_ATTACK_S, decay: float = WIRE_DECAY_S):
     """(1 − e^(−t/attack))·e^(−t/decay) on the sample grid, (Ln,), peak 1, tapered."""
-    t = np.arange(int(math.ceil(WIRE_DECAY_S * TAIL_DB / 20 * math.log(10) * rate))) / rate
-    envelope = -np.expm1(-t / WIRE_ATTACK_S) * np.exp(-t / WIRE_DECAY_S) * _taper(len(t))
+    t = np.arange(int(math.ceil(decay * TAIL_DB / 20 * math.log(10) * rate))) / rate
+    envelope = -np.expm1(-t / attack) * np.exp(-t / decay) * _taper(len(t))
     return envelope / envelope.max()
 
 
@@ -127,12 +134,18 @@ def wires(rate: int, seed: int) -> np.ndarray:
     Each row is white noise band-passed circularly (so it stays stationary to
     the end), scaled to unit RMS, under the wire envelope.
     """
-    envelope = _wire_envelope(rate)
+    return noise_bursts(rate, seed, WIRE_BAND_HZ, WIRE_ATTACK_S, WIRE_DECAY_S)
+
+
+def noise_bursts(rate: int, seed: int, band_hz, attack: float, decay: float) -> np.ndarray:
+    """WIRE_VARIANTS seeded bursts of noise band-passed to ``band_hz`` under an
+    attack/decay envelope, (WIRE_VARIANTS, Ln) float32 (see ``wires``)."""
+    envelope = _wire_envelope(rate, attack, decay)
     n = len(envelope)
     rng = np.random.default_rng(seed)
     spectrum = np.fft.rfft(rng.standard_normal((WIRE_VARIANTS, n)), axis=1)
     freqs = np.fft.rfftfreq(n, 1 / rate)
-    lo, hi = WIRE_BAND_HZ
+    lo, hi = band_hz
     # Second-order Butterworth-like skirts on both sides of the band.
     band = 1 / np.sqrt(1 + (lo / np.maximum(freqs, 1e-9)) ** 4) / np.sqrt(1 + (freqs / hi) ** 4)
     noise = np.fft.irfft(spectrum * band, n, axis=1)

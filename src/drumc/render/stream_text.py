@@ -28,10 +28,14 @@ def write_angles(stream: MotorStream, path: str, options: Options) -> None:
 
 @register("onsets", ".onsets.csv", "impact times and speeds with their score lines")
 def write_onsets(stream: MotorStream, path: str, options: Options) -> None:
-    """One row per impact: time, speed, note index, stroke, and the score line/column."""
+    """One row per impact: time, speed, note index, stroke, and the score line/column;
+    a kit's (``options["kit"]``) also the arm and the drum."""
+    kit = options.get("kit") is not None
     with open(path, "w", encoding="utf-8", newline="") as handle:
         out = csv.writer(handle, lineterminator="\n")
-        out.writerow(["time_s", "speed_rad_s", "note", "stroke", "line", "column"])
+        header = ["time_s", "speed_rad_s", "note", "stroke", "line", "column"]
+        out.writerow(header + ["arm", "drum"] if kit else header)
         for o in stream.onsets:
             line, column = (o.span.line, o.span.column) if o.span else ("", "")
-            out.writerow([f"{o.time:.9f}", f"{o.speed:.6f}", o.note, o.stroke, line, column])
+            row = [f"{o.time:.9f}", f"{o.speed:.6f}", o.note, o.stroke, line, column]
+            out.writerow(row + [o.arm, o.drum] if kit else row)

@@ -1,0 +1,49 @@
+"""The kit's audio: every drum's impacts in its own voice, mixed block by block.
+
+One plan per drum (its impacts, sorted, with their gains: louder and brighter
+with speed, as for the snare), one voice per drum (``drumc.render.voices``);
+each block of the file is the sum of every drum's block, so memory stays
+bounded by the block and the templates, whatever the length of the piece.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from ..errors import ParameterError
+from ..kit import Kit
+from ..stream import MotorStream
+from .audio import BLOCK_SAMPLES, SUBTYPES, _check, _plan, _render_block, _terminal_progress, write_rendered
+from .voices import kit_voice, noise_level
+
+
+def write_kit(stream: MotorStream, path, options: dict, kit: Kit) -> None:
+    """The kit-wide WAV of ``stream``'s impacts, each in its drum's voice."""
+    rate = options.get("audio_rate", 44100)
+    seed = options.get("seed", 0)
+    subtype = options.get("audio_format", "PCM_16")
+    if subtype not in SUBTYPES:
+        raise ParameterError(f"audio format must be one of {', '.join(SUBTYPES)}, got {subtype!r}")
+    times = np.array([o.time for o in stream.onsets], dtype=float)
+    speeds = np.array([o.speed for o in stream.onsets], dtype=float)
+    drums = [o.drum or "" for o in stream.onsets]
+    parts = []
+    for drum in dict.fromkeys(drums):
+        name = kit.sound(drum).voice
+        pick = np.array([d == drum for d in drums]) & (speeds > 0)
+        voice = kit_voice(name, int(rate), int(seed))
+        level = noise_level(name)
+        plan = _plan(times[pick], speeds[pick], voice, int(rate), seed, *([level] if level else []))
+        parts.append((voice, plan))
+    ring = max((v.length for v, _ in parts), default=0) / rate
+    duration = max(stream.duration, float(times.max()) + ring if len(times) else 0.0, 1 / rate)
+    _, _, total = _check(times, speeds, duration, rate, seed)
+
+    def render(b0: int, b1: int) -> np.ndarray:
+        out = np.zeros(b1 - b0, dtype=np.float32)
+        for voice, plan in parts:
+            out += _render_block(voice, plan, b0, b1)
+        return out
+
+    progress = _terminal_progress if options.get("progress") and duration > 60 else None
+    write_rendered(path, render, total, rate, subtype, BLOCK_SAMPLES, progress)
