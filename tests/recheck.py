@@ -22,7 +22,7 @@ import bisect
 import csv
 import json
 import math
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from pathlib import Path
 
 GAP = 0.25  # ticks: the secants at an impact reach at least this far
@@ -63,8 +63,16 @@ def read(folder: Path, name: str) -> tuple[list[float], list[tuple[float, float]
     return angles, onsets
 
 
-def problems(angles: list[float], onsets: list[tuple[float, float]], lim: Limits) -> list[str]:
-    """Every broken rule, as text (empty: the stream is safe)."""
+def problems(
+    angles: list[float],
+    onsets: list[tuple[float, float]],
+    lim: Limits,
+    heads: list[tuple[float, float]] | None = None,
+) -> list[str]:
+    """Every broken rule, as text (empty: the stream is safe).
+
+    ``heads``: for one arm of a kit, (head angle, restitution) of each onset's drum;
+    ``lim.head`` is then the arm's lowest head, the floor of every sample."""
     out: list[str] = []
     dt, n = 1.0 / lim.rate, len(angles)
     low = max(lim.head, lim.min_angle)
@@ -86,13 +94,38 @@ def problems(angles: list[float], onsets: list[tuple[float, float]], lim: Limits
         peak = max(peak, a)
         if a > lim.max_accel * (1 + TOL):
             out.append(f"accel {a} at sample {j}")
+    every = lim
     for k, (t, v) in enumerate(onsets):
+        if heads is not None:
+            lim = replace(every, head=heads[k][0], restitution=heads[k][1])
         before = _one_sided(angles, times, k, lim, -1)
         after = _one_sided(angles, times, k, lim, +1)
         share = abs(after + lim.restitution * before) * lim.rate
         if share > lim.max_accel * (1 + TOL):
             out.append(f"impact at {t} s asks the motor for {share} rad/s²")
         out += _meets_head(angles, t, v, lim, peak)
+    return out
+
+
+def arm_problems(folder: Path, name: str) -> dict[str, list[str]]:
+    """Each arm of a kit build re-checked from its own angles file, the kit's onsets
+    (its rows) and the manifest's per-arm limits and per-drum heads."""
+    data = json.loads((folder / f"{name}.manifest.json").read_text())
+    with open(folder / f"{name}.onsets.csv", newline="") as handle:
+        rows = list(csv.DictReader(handle))
+    out = {}
+    for arm, entry in data["arms"].items():
+        lim = entry["limits"]
+        limits = Limits(
+            entry["rate"], entry["head"]["angle"], lim["min_angle"], lim["max_angle"],
+            lim["max_speed"], lim["max_accel"], 1.0,
+        )
+        file = next(f for f in entry["files"] if f.endswith(".angles.txt"))
+        angles = [float(line) for line in (folder / file).read_text().splitlines()]
+        mine = [r for r in rows if r["arm"] == arm]
+        onsets = [(float(r["time_s"]), float(r["speed_rad_s"])) for r in mine]
+        heads = [(entry["heads"][r["drum"]], data["drums"][r["drum"]]["restitution"]) for r in mine]
+        out[arm] = problems(angles, onsets, limits, heads)
     return out
 
 

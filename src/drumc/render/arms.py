@@ -93,7 +93,12 @@ def kit_manifest(
         "name": compilation.program.name,
         "arms": arms,
         "drums": {
-            d: {"voice": kit.sound(d).voice, "note": kit.sound(d).note, "arms": list(kit.reaching(d))}
+            d: {
+                "voice": kit.sound(d).voice,
+                "note": kit.sound(d).note,
+                "restitution": kit.drums[d].restitution,
+                "arms": list(kit.reaching(d)),
+            }
             for d in kit.drums
         },
         "onsets": len(compilation.stream.onsets),
