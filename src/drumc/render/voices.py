@@ -70,7 +70,7 @@ SPECS: dict[str, VoiceSpec] = {
     ),
     "kick": VoiceSpec(
         52.0, MEMBRANE[:4], (1, 0.25, 0.1, 0.05), (1, 0.45, 0.3, 0.2), decay=0.22,
-        exponent=1.0, noise_band=(60.0, 900.0), noise_decay=0.012, noise_level=0.25,
+        exponent=1.0, noise_band=(40.0, 300.0), noise_decay=0.012, noise_level=0.1,
     ),
     "hihat_closed": VoiceSpec(
         3100.0, PLATE[:6], (0.6, 0.5, 0.4, 0.3, 0.2, 0.15), (1, 0.9, 0.8, 0.7, 0.6, 0.5),
