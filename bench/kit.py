@@ -3,7 +3,8 @@
     .venv/bin/python bench/kit.py [--bars 375]
 
 The score (generated: hi-hat eighths by R, sixteenth offbeats on
-snare and tom by L, quarter-note kicks by K: 20 hits per 2 s bar at 120 bpm) is compiled per arm (parse → stick → realize →
+snare and tom by L, quarter-note kicks by K: 20 hits per 2 s bar at 120 bpm)
+is compiled per arm (parse → stick → realize →
 assemble → verify, warm stroke cache) and its kit audio (every drum in its
 own voice, 44.1 kHz) written to a temporary WAV.  Target on the project
 machine: compile + audio ≤ 1.5 s.  Figures are printed, never asserted.
@@ -62,7 +63,9 @@ def main() -> None:
         t1 = time.perf_counter()
         assert isinstance(compilation, KitCompilation)
         audio = load_all()["audio"]
-        audio.write(compilation.stream, str(Path(folder) / "groove.wav"), {"kit": compilation.program.kit})
+        audio.write(
+            compilation.stream, str(Path(folder) / "groove.wav"), {"kit": compilation.program.kit}
+        )
         t2 = time.perf_counter()
     hits, minutes = len(compilation.stream.onsets), compilation.stream.duration / 60
     print(f"kit groove: {minutes:.1f} min, {hits} hits on {len(compilation.arms)} arms")

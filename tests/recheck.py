@@ -117,8 +117,13 @@ def arm_problems(folder: Path, name: str) -> dict[str, list[str]]:
     for arm, entry in data["arms"].items():
         lim = entry["limits"]
         limits = Limits(
-            entry["rate"], entry["head"]["angle"], lim["min_angle"], lim["max_angle"],
-            lim["max_speed"], lim["max_accel"], 1.0,
+            entry["rate"],
+            entry["head"]["angle"],
+            lim["min_angle"],
+            lim["max_angle"],
+            lim["max_speed"],
+            lim["max_accel"],
+            1.0,
         )
         file = next(f for f in entry["files"] if f.endswith(".angles.txt"))
         angles = [float(line) for line in (folder / file).read_text().splitlines()]

@@ -58,7 +58,9 @@ def test_kit_orchestra_declares_hands_and_pedal():
 
 
 def test_notes_name_arm_and_drum():
-    program = program_from_text(HEAD + "i 1s single L on=tom_hi\ni 2s single arm=K\n", "k.drum", KIT)
+    program = program_from_text(
+        HEAD + "i 1s single L on=tom_hi\ni 2s single arm=K\n", "k.drum", KIT
+    )
     (a, b) = program.notes
     assert (a.arm, a.drum) == ("L", "tom_hi")
     assert (b.arm, b.drum) == ("K", None)  # the arm's first drum, decided by sticking
@@ -140,7 +142,16 @@ def test_build_writes_per_arm_files_and_kit_onsets(tmp_path):
     assert not (tmp_path / "kit.angles.txt").exists()
     with open(tmp_path / "kit.onsets.csv", newline="") as handle:
         rows = list(csv.DictReader(handle))
-    assert list(rows[0]) == ["time_s", "speed_rad_s", "note", "stroke", "line", "column", "arm", "drum"]
+    assert list(rows[0]) == [
+        "time_s",
+        "speed_rad_s",
+        "note",
+        "stroke",
+        "line",
+        "column",
+        "arm",
+        "drum",
+    ]
     assert {r["drum"] for r in rows} >= {"hihat", "snare", "kick", "crash"}
     assert {(r["arm"], r["drum"]) for r in rows if r["drum"] == "kick"} == {("K", "kick")}
     manifest = json.loads((tmp_path / "kit.manifest.json").read_text())

@@ -7,6 +7,7 @@ import mido
 import numpy as np
 import pytest
 import soundfile as sf
+from test_audio import detect_onsets
 
 from drumc.controller import Controller
 from drumc.kit import VOICES
@@ -15,7 +16,6 @@ from drumc.render.kit_audio import write_kit
 from drumc.render.midi import MidiOptions, build_midi, kit_notes
 from drumc.render.voices import SPECS
 from drumc.stream import MotorStream, Onset
-from test_audio import detect_onsets
 
 KIT = load_orchestra(find_orchestra("kit", None)).kit
 RATE = 44100
@@ -23,16 +23,16 @@ RATE = 44100
 
 def _stream(hits) -> MotorStream:
     """A kit-wide stream of (time, speed, drum) impacts."""
-    onsets = tuple(
-        Onset(t, v, i, "single", arm="R", drum=d) for i, (t, v, d) in enumerate(hits)
-    )
+    onsets = tuple(Onset(t, v, i, "single", arm="R", drum=d) for i, (t, v, d) in enumerate(hits))
     end = max(t for t, _, _ in hits) + 0.5
     return MotorStream("k", np.zeros(int(end * 1000)), onsets, (), Controller())
 
 
 def _audio(hits, seed=0) -> np.ndarray:
     buffer = io.BytesIO()
-    write_kit(_stream(hits), buffer, {"audio_rate": RATE, "audio_format": "FLOAT", "seed": seed}, KIT)
+    write_kit(
+        _stream(hits), buffer, {"audio_rate": RATE, "audio_format": "FLOAT", "seed": seed}, KIT
+    )
     buffer.seek(0)
     return sf.read(buffer, dtype="float64")[0]
 

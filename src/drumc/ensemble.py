@@ -132,7 +132,8 @@ def _verify(assembly: Assembly, phrases: tuple[Phrase, ...]) -> Verdict:
             errors.append(
                 SafetyError(
                     f"'{seg.label}' drives the stick to {piece[low]:.4f} rad at "
-                    f"{(seg.start + low) / rate:.3f} s, below the head of its drum at {head:.4f} rad",
+                    f"{(seg.start + low) / rate:.3f} s, below the head of its drum "
+                    f"at {head:.4f} rad",
                     seg.span,
                 )
             )
@@ -143,9 +144,7 @@ def _merged(program: Program, arms: dict[str, ArmCompilation]) -> MotorStream:
     """The kit-wide stream of the onset outputs: every impact in time order (ties in
     arm order), every marker; angles and controller of the first arm."""
     first = next(iter(arms.values())).stream
-    onsets = sorted(
-        (o for arm in arms.values() for o in arm.stream.onsets), key=lambda o: o.time
-    )
+    onsets = sorted((o for arm in arms.values() for o in arm.stream.onsets), key=lambda o: o.time)
     markers = sorted((m for arm in arms.values() for m in arm.stream.markers), key=lambda m: m.time)
     return dataclasses.replace(
         first, name=program.name, onsets=tuple(onsets), markers=tuple(markers)

@@ -22,7 +22,7 @@ from dataclasses import dataclass, field, replace
 
 from .controller import Controller
 from .errors import ParameterError
-from .physics.spec import StrokeSpec
+from .physics.spec import BounceStroke, StrokeSpec
 from .physics.stick import Drum, Stick
 
 GM_SNARE = 38  # General MIDI acoustic snare: a drum declared without note=
@@ -114,6 +114,6 @@ def for_arm(spec: StrokeSpec, kit: Kit, arm: str, drum: str) -> StrokeSpec:
     """``spec`` played by ``arm`` on ``drum``: the arm's stick, the drum at its height
     under the arm.  Strokes without a stick (a preparation sigmoid, the oscillator)
     are the same for every arm."""
-    if not hasattr(spec, "stick") or not hasattr(spec, "drum"):
+    if not isinstance(spec, BounceStroke):
         return spec
     return replace(spec, stick=kit.arms[arm].stick, drum=kit.drum_under(arm, drum))

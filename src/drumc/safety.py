@@ -166,7 +166,8 @@ def impact_velocities(
     """The stream's one-sided velocities (k,) rad/s just before and after each impact.
 
     ``times`` (k,) s, increasing.  Each is the secant between the impact point
-    (t, head) (``head`` one angle, or (k,) per impact) and the nearest knot at least ``SECANT_GAP`` ticks away on its
+    (t, head) (``head``: one angle, or (k,) per impact) and the nearest knot at
+    least ``SECANT_GAP`` ticks away on its
     side: a sample, or a neighbouring impact (at the head) if that is nearer.
     Before the first sample and after the last the arm is at rest (0).
     """

@@ -24,9 +24,8 @@ the lowest head among its drums.
 from __future__ import annotations
 
 import math
-from dataclasses import replace
-
 from collections.abc import Callable
+from dataclasses import replace
 
 from .kit import Kit, for_arm
 from .physics.spec import StrokeResult, StrokeSpec

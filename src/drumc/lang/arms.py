@@ -70,7 +70,8 @@ def _named(arg: ast.Arg | None, table: dict, kind: str, default):
 def _only(controllers: dict, st: ast.Decl) -> Controller:
     if len(controllers) > 1:
         raise f.fail(
-            f"the orchestra declares several controllers; give arm {st.name!r} one with controller=",
+            f"the orchestra declares several controllers; "
+            f"give arm {st.name!r} one with controller=",
             st,
         )
     return next(iter(controllers.values()), Controller())
@@ -90,7 +91,9 @@ def _reach(arg: ast.Arg, stick, ctx: f.Context) -> tuple[Reach, ...]:
             raise f.fail(f"unknown drum {name.name!r}", name, did_you_mean(name.name, ctx.drums))
         if any(r.drum == name.name for r in reach):
             raise f.fail(f"drum {name.name!r} is listed twice", name)
-        height = f.quantity(rest[0], "length", "height", ctx) if rest else ctx.drums[name.name].height
+        height = (
+            f.quantity(rest[0], "length", "height", ctx) if rest else ctx.drums[name.name].height
+        )
         try:
             head_angle(stick, height)
         except DrumcError as error:
@@ -104,16 +107,16 @@ def kit_of(arms: dict[str, Arm], drums: dict, sounds: dict[str, Sound]) -> Kit |
     if not arms:
         return None
     used = {d for a in arms.values() for d in a.drums}
-    return Kit(dict(arms), {d: drums[d] for d in used}, {d: s for d, s in sounds.items() if d in used})
+    return Kit(
+        dict(arms), {d: drums[d] for d in used}, {d: s for d, s in sounds.items() if d in used}
+    )
 
 
 # ---------------------------------------------------------------- scores
 NOTE_ARM_KEYS = ("arm", "on")
 
 
-def note_arm(
-    st, args: dict, kit: Kit | None
-) -> tuple[dict, str | None, str | None]:
+def note_arm(st, args: dict, kit: Kit | None) -> tuple[dict, str | None, str | None]:
     """(other args, arm, drum) of a note: ``R``/``L`` (any arm's name as a flag) or
     ``arm=NAME``, and ``on=DRUM``; None where the note leaves it to drumc.
 
@@ -124,13 +127,17 @@ def note_arm(
     if not keys:
         return args, None, None
     if kit is None:
-        raise f.fail("the orchestra declares no arms: arm= and on= need a kit orchestra", args[keys[0]])
+        raise f.fail(
+            "the orchestra declares no arms: arm= and on= need a kit orchestra", args[keys[0]]
+        )
     written = {a.key for a in st.args}
     named = [k for k in flags + ["arm"] if k in args]
     if len(named) > 1:
         named = [k for k in named if k in written] or named
     if len(named) > 1:
-        raise f.fail("a note is played by one arm: give one of " + ", ".join(named), args[named[-1]])
+        raise f.fail(
+            "a note is played by one arm: give one of " + ", ".join(named), args[named[-1]]
+        )
     rest = {k: a for k, a in args.items() if k not in keys}
     arm_name = _arm_of(args[named[0]], kit) if named else None
     drum = _drum_of(args["on"], kit, arm_name) if "on" in args else None
@@ -142,14 +149,18 @@ def _arm_of(arg: ast.Arg, kit: Kit) -> str:
         return str(arg.key)
     name = _name(arg, "arm")
     if name not in kit.arms:
-        raise f.fail(f"unknown arm {name!r}", arg.value, did_you_mean(name, kit.arms, list_all=True))
+        raise f.fail(
+            f"unknown arm {name!r}", arg.value, did_you_mean(name, kit.arms, list_all=True)
+        )
     return name
 
 
 def _drum_of(arg: ast.Arg, kit: Kit, arm_name: str | None) -> str:
     name = _name(arg, "on")
     if name not in kit.drums:
-        raise f.fail(f"unknown drum {name!r}", arg.value, did_you_mean(name, kit.drums, list_all=True))
+        raise f.fail(
+            f"unknown drum {name!r}", arg.value, did_you_mean(name, kit.drums, list_all=True)
+        )
     if arm_name is not None and name not in kit.arms[arm_name].drums:
         reach = ", ".join(kit.arms[arm_name].drums)
         others = " or ".join(kit.reaching(name))

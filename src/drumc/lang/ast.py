@@ -98,7 +98,9 @@ DECLARATIONS = ("stick", "drum", "controller", "stroke", "arm")  # the kinds of 
 
 @dataclass(frozen=True, slots=True)
 class Decl:
-    """``stick``/``drum``/``controller``/``stroke``/``arm`` NAME key=value … (``kind`` in DECLARATIONS)"""
+    """``stick``/``drum``/``controller``/``stroke``/``arm`` NAME key=value …
+
+    ``kind`` is one of DECLARATIONS."""
 
     kind: str
     name: str

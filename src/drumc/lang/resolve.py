@@ -343,7 +343,9 @@ DECLARATIONS: dict[str, Callable[[_Resolver, ast.Decl], None]] = {  # ast.Decl.k
 
 def _parent(st: ast.Decl) -> str | None:
     """The name a declaration's ``from=`` gives, if any."""
-    return next((a.value.name for a in st.args if a.key == "from" and isinstance(a.value, ast.Name)), None)
+    return next(
+        (a.value.name for a in st.args if a.key == "from" and isinstance(a.value, ast.Name)), None
+    )
 
 
 def _unique(errors: list[DrumcError]) -> list[DrumcError]:

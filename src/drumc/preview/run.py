@@ -12,6 +12,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from ..compiler import Compilation
+from ..ensemble import ArmCompilation
 from ..errors import ParameterError
 from ..physics.spec import BounceStroke
 from ..physics.stick import MINIBALL, SNARE, Stick
@@ -52,7 +53,7 @@ class Preview:
         return {"notes": [n.as_dict() for n in self.notes], "summary": self.summary}
 
 
-def stick_of(compilation: Compilation) -> tuple[Stick, float]:
+def stick_of(compilation: Compilation | ArmCompilation) -> tuple[Stick, float]:
     """The stick and the head's restitution of the first bouncing stroke (default: Table 1)."""
     for note in compilation.program.notes:
         if isinstance(note.spec, BounceStroke):

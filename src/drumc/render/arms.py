@@ -67,7 +67,9 @@ def write_kit_outputs(
             if r.last:
                 target = folder / f"{name}{r.suffix}"
                 sources = compilation.program.sources
-                stage(target).write_bytes(to_json(kit_manifest(compilation, staged, files, sources)))
+                stage(target).write_bytes(
+                    to_json(kit_manifest(compilation, staged, files, sources))
+                )
                 targets.append(target)
     return targets
 

@@ -242,9 +242,7 @@ def write_rendered(target, render, total, sample_rate, subtype, block_samples, p
                 tmp, render, total, sample_rate, subtype, block_samples, progress
             )
     else:
-        report = _write_blocks(
-            target, render, total, sample_rate, subtype, block_samples, progress
-        )
+        report = _write_blocks(target, render, total, sample_rate, subtype, block_samples, progress)
     fate = "kept unclipped in the FLOAT file" if subtype == "FLOAT" else "clipped at +/-1"
     _warn_clipping(report.clipped, report.peak, fate)
     return report

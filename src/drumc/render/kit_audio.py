@@ -13,7 +13,15 @@ import numpy as np
 from ..errors import ParameterError
 from ..kit import Kit
 from ..stream import MotorStream
-from .audio import BLOCK_SAMPLES, SUBTYPES, _check, _plan, _render_block, _terminal_progress, write_rendered
+from .audio import (
+    BLOCK_SAMPLES,
+    SUBTYPES,
+    _check,
+    _plan,
+    _render_block,
+    _terminal_progress,
+    write_rendered,
+)
 from .voices import kit_voice, noise_level
 
 

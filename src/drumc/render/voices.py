@@ -61,36 +61,74 @@ PLATE = (1.0, 1.47, 1.98, 2.53, 3.11, 3.73, 4.41, 5.12, 5.86, 6.67)  # inharmoni
 # The table every drum's ``voice=`` names (drumc.kit.VOICES); "snare" is drumc.render.snare.
 SPECS: dict[str, VoiceSpec] = {
     "tom": VoiceSpec(
-        140.0, MEMBRANE, (1, 0.5, 0.3, 0.2, 0.1, 0.08, 0.05, 0.04),
-        (1, 0.7, 0.55, 0.45, 0.35, 0.3, 0.25, 0.2), decay=0.30,
+        140.0,
+        MEMBRANE,
+        (1, 0.5, 0.3, 0.2, 0.1, 0.08, 0.05, 0.04),
+        (1, 0.7, 0.55, 0.45, 0.35, 0.3, 0.25, 0.2),
+        decay=0.30,
     ),
     "floor_tom": VoiceSpec(
-        88.0, MEMBRANE, (1, 0.45, 0.25, 0.15, 0.08, 0.05, 0.04, 0.03),
-        (1, 0.65, 0.5, 0.4, 0.3, 0.25, 0.2, 0.15), decay=0.45,
+        88.0,
+        MEMBRANE,
+        (1, 0.45, 0.25, 0.15, 0.08, 0.05, 0.04, 0.03),
+        (1, 0.65, 0.5, 0.4, 0.3, 0.25, 0.2, 0.15),
+        decay=0.45,
     ),
     "kick": VoiceSpec(
-        52.0, MEMBRANE[:4], (1, 0.25, 0.1, 0.05), (1, 0.45, 0.3, 0.2), decay=0.22,
-        exponent=1.0, noise_band=(40.0, 300.0), noise_decay=0.012, noise_level=0.1,
+        52.0,
+        MEMBRANE[:4],
+        (1, 0.25, 0.1, 0.05),
+        (1, 0.45, 0.3, 0.2),
+        decay=0.22,
+        exponent=1.0,
+        noise_band=(40.0, 300.0),
+        noise_decay=0.012,
+        noise_level=0.1,
     ),
     "hihat_closed": VoiceSpec(
-        3100.0, PLATE[:6], (0.6, 0.5, 0.4, 0.3, 0.2, 0.15), (1, 0.9, 0.8, 0.7, 0.6, 0.5),
-        decay=0.035, exponent=0.2, noise_band=(6000.0, 16000.0), noise_decay=0.03,
+        3100.0,
+        PLATE[:6],
+        (0.6, 0.5, 0.4, 0.3, 0.2, 0.15),
+        (1, 0.9, 0.8, 0.7, 0.6, 0.5),
+        decay=0.035,
+        exponent=0.2,
+        noise_band=(6000.0, 16000.0),
+        noise_decay=0.03,
         noise_level=0.9,
     ),
     "hihat_open": VoiceSpec(
-        3100.0, PLATE[:6], (0.6, 0.5, 0.4, 0.3, 0.2, 0.15), (1, 0.9, 0.8, 0.7, 0.6, 0.5),
-        decay=0.35, exponent=0.2, noise_band=(5000.0, 16000.0), noise_decay=0.3,
+        3100.0,
+        PLATE[:6],
+        (0.6, 0.5, 0.4, 0.3, 0.2, 0.15),
+        (1, 0.9, 0.8, 0.7, 0.6, 0.5),
+        decay=0.35,
+        exponent=0.2,
+        noise_band=(5000.0, 16000.0),
+        noise_decay=0.3,
         noise_level=0.8,
     ),
     "ride": VoiceSpec(
-        430.0, PLATE, (1, 0.6, 0.45, 0.35, 0.3, 0.25, 0.2, 0.15, 0.12, 0.1),
-        (1, 0.8, 0.7, 0.6, 0.55, 0.5, 0.45, 0.4, 0.35, 0.3), decay=0.9, exponent=0.3,
-        noise_band=(4000.0, 12000.0), noise_decay=0.5, noise_level=0.15,
+        430.0,
+        PLATE,
+        (1, 0.6, 0.45, 0.35, 0.3, 0.25, 0.2, 0.15, 0.12, 0.1),
+        (1, 0.8, 0.7, 0.6, 0.55, 0.5, 0.45, 0.4, 0.35, 0.3),
+        decay=0.9,
+        exponent=0.3,
+        noise_band=(4000.0, 12000.0),
+        noise_decay=0.5,
+        noise_level=0.15,
     ),
     "crash": VoiceSpec(
-        320.0, PLATE, (0.8, 0.7, 0.6, 0.55, 0.5, 0.45, 0.4, 0.35, 0.3, 0.25),
-        (1, 1, 0.9, 0.85, 0.8, 0.75, 0.7, 0.65, 0.6, 0.55), decay=0.7, exponent=0.4,
-        noise_band=(2500.0, 14000.0), noise_attack=0.002, noise_decay=0.6, noise_level=0.7,
+        320.0,
+        PLATE,
+        (0.8, 0.7, 0.6, 0.55, 0.5, 0.45, 0.4, 0.35, 0.3, 0.25),
+        (1, 1, 0.9, 0.85, 0.8, 0.75, 0.7, 0.65, 0.6, 0.55),
+        decay=0.7,
+        exponent=0.4,
+        noise_band=(2500.0, 14000.0),
+        noise_attack=0.002,
+        noise_decay=0.6,
+        noise_level=0.7,
     ),
 }
 
@@ -120,5 +158,5 @@ def kit_voice(name: str, rate: int, seed: int) -> Voice:
         hi = min(spec.noise_band[1], 0.45 * rate)
         band = (min(spec.noise_band[0], hi / 2), hi)
         noise = snare.noise_bursts(rate, seed, band, spec.noise_attack, spec.noise_decay)
-        noise = noise[:, : length]
+        noise = noise[:, :length]
     return Voice(tone, noise)
