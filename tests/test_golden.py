@@ -22,9 +22,10 @@ from drumc.render.publish import write_all
 
 ROOT = Path(__file__).resolve().parent.parent
 GOLDEN = Path(__file__).resolve().parent / "golden"
-SCORES = sorted((ROOT / "scores" / "examples").glob("*.drum")) + sorted(
-    (ROOT / "scores").glob("alive.drum")
-)
+# Single-stick scores; a kit score (kit.drum) writes per-arm files: tests/test_kit.py.
+SCORES = sorted(
+    p for p in (ROOT / "scores" / "examples").glob("*.drum") if p.stem != "kit"
+) + sorted((ROOT / "scores").glob("alive.drum"))
 OPTIONS = {"seed": 0, "audio_rate": 44100, "audio_format": "PCM_16", "snares": True}
 KINDS = ("controller", "onsets", "midi", "audio")
 
