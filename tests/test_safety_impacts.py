@@ -14,13 +14,14 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+from cli_run import drumc
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
-from recheck import Limits, limits_from_manifest, problems, read
+from recheck import Limits, arm_problems, limits_from_manifest, problems, read
 
 from drumc.compiler import compile_file_full
 from drumc.errors import DrumcError
-from drumc.frontend import load_orchestra
+from drumc.frontend import load_orchestra, load_program
 from drumc.render import load_all
 from drumc.render.publish import write_all
 from drumc.resources import data_dir
@@ -204,6 +205,12 @@ def test_the_shipped_controller_is_what_the_docs_say(tmp_path):
 
 @pytest.mark.parametrize("path", SCORES, ids=lambda p: p.stem)
 def test_every_shipped_score_passes_the_independent_recheck(tmp_path, path):
+    if load_program(path).kit is not None:  # a kit: every arm from its own files
+        run = drumc("build", path, "-o", tmp_path, "--only", "angles,onsets,manifest")
+        assert run.returncode == 0, run.stderr
+        problems_by_arm = arm_problems(tmp_path, path.stem)
+        assert problems_by_arm and all(found == [] for found in problems_by_arm.values())
+        return
     compilation, (angles, onsets) = built(path, tmp_path)
     assert problems(angles, onsets, limits_of(compilation, tmp_path)) == []
 
