@@ -221,6 +221,8 @@ def test_free_time_has_no_bar_lines():
     assert not plot.is_metric(_stream().tempo_map)
     assert not [t for t in fig.axes[0].texts if t.get_text().isdigit()]
     assert len(fig.axes) == 2  # no grip: angle and the first-impact lane
+
+
 def test_the_whole_stream_envelope_read_in_blocks_is_the_whole_array_envelope():
     from drumc.render.plot import envelope, stream_envelope
 

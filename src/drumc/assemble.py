@@ -56,7 +56,7 @@ from .physics.spec import StrokeResult
 from .program import PlacedRest, Program
 from .realize import Phrase
 from .sources import gc_paused
-from .stream import Marker, MotorStream, Onsets, PieceSamples
+from .stream import Marker, MotorStream, Onsets, Owner, PieceSamples
 from .transforms import rebound_speeds, restitution
 
 # What owns a segment's samples: a note, a composed rest, a preparation, or a wait between.
@@ -145,7 +145,10 @@ def _assemble(phrases: tuple[Phrase, ...], program: Program) -> Assembly:
         )
     items, errors = _resolve_overlaps(items, rate)
     errors = early + errors
-    floor = max([program.head] + [p.result.floor for p in phrases])
+    # One arm of a kit strikes drums at several heights: its floor is the lowest head.
+    floor = program.head
+    if program.arm is None:
+        floor = max([program.head] + [p.result.floor for p in phrases])
     return _Builder(program, errors).run(items, floor)
 
 
@@ -403,7 +406,8 @@ class _Builder:
         t0 = item.start / self.rate
         self.markers.append(Marker(t0, note.stroke, "note", note.index, note.span))
         if len(result.impact_times):
-            self.onsets.add(t0, length / self.rate, self._impacts(result), note)
+            kit_drum = (note.arm, note.drum, result.floor) if note.arm else (None, None, None)
+            self.onsets.add(t0, length / self.rate, self._impacts(result), note, kit_drum)
         self._append(
             result.angles[:length], "note", note.stroke, note.span, note.index, result.grip[:length]
         )
@@ -469,16 +473,17 @@ class _OnsetColumns:
 
     def __init__(self):
         self.parts: list[tuple[np.ndarray, ...]] = []
-        self.owners: list[tuple[str, Span | None]] = []
+        self.owners: list[Owner] = []
 
-    def add(self, t0: float, end: float, impacts: tuple[np.ndarray, ...], note) -> None:
-        """The impacts of ``note``'s phrase (``_Builder._impacts``) before ``end`` s into it."""
+    def add(self, t0: float, end: float, impacts: tuple[np.ndarray, ...], note, kit_drum) -> None:
+        """The impacts of ``note``'s phrase (``_Builder._impacts``) before ``end`` s into it;
+        ``kit_drum``: (arm, drum, head angle) on a kit, else (None, None, None)."""
         times, speeds, rebounds, c = impacts
         k = int(np.searchsorted(times, end, side="left"))
         if not k:
             return
         owner = len(self.owners)
-        self.owners.append((note.stroke, note.span))
+        self.owners.append((note.stroke, note.span, *kit_drum))
         self.parts.append(
             (
                 t0 + times[:k],

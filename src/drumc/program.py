@@ -13,11 +13,15 @@ from typing import Literal
 from .controller import Controller
 from .dynamics import DynamicMark, NoteDynamic
 from .errors import Span
+from .kit import Kit
 from .physics.spec import StrokeSpec
 from .timing import TempoMap
 
 # What a note's position is: where its stroke begins, or where its first impact lands.
 Anchor = Literal["start", "impact"]
+# Who picks the arm of a note that names none (a kit): the first arm that reaches
+# its drum ("written"), or drumc, alternating and taking a free hand ("auto").
+Sticking = Literal["written", "auto"]
 
 
 @dataclass(frozen=True, slots=True)
@@ -42,6 +46,11 @@ class PlacedNote:
     span: Span | None = field(default=None, compare=False)
     anchor: Anchor = "start"
     dynamic: NoteDynamic | None = None  # its own dyn=/vel=/accent (drumc.solve)
+    # A kit's note: the arm that plays it and the drum it strikes (None: not chosen yet,
+    # or a single-stick orchestra); ``auto``: drumc chose the arm (``sticking auto``).
+    arm: str | None = None
+    drum: str | None = None
+    auto: bool = False
 
     @property
     def duration(self) -> float:
@@ -57,6 +66,7 @@ class PlacedRest:
     angle: float
     beats: float | None = None
     span: Span | None = field(default=None, compare=False)
+    arm: str | None = None  # a kit's rest: the arm that holds, None for every arm
 
 
 @dataclass(frozen=True, eq=False)
@@ -76,3 +86,8 @@ class Program:
     sources: tuple[str, ...] = ()
     # The score's dynamics marks and hairpins (drumc.solve turns them into strokes).
     dynamics: tuple[DynamicMark, ...] = ()
+    # A kit orchestra's arms and drums (None: one stick, the legacy pipeline), how the
+    # score sticks, and — for one arm's program split from a kit — that arm's name.
+    kit: Kit | None = None
+    sticking: Sticking = "written"
+    arm: str | None = None

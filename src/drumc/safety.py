@@ -189,12 +189,16 @@ def _impact_figures(stream: MotorStream, block: int = BLOCK) -> tuple[np.ndarray
     if not len(onsets) or not math.isfinite(head):
         return np.zeros(len(onsets)), np.zeros(len(onsets))
     leave = np.nan_to_num(onsets.rebounds, nan=0.0)
+    # A kit's arm meets each drum at its own head angle.
+    heads = onsets.heads(head)
     share = np.empty(len(onsets))
     # ``block`` onsets at a time, each group with its neighbours (the secants may end there).
     for lo in range(0, len(onsets), block):
         hi = min(lo + block, len(onsets))
         a, b = max(lo - 1, 0), min(hi + 1, len(onsets))
-        v_before, v_after = impact_velocities(stream.samples, onsets.times[a:b], head, stream.rate)
+        v_before, v_after = impact_velocities(
+            stream.samples, onsets.times[a:b], heads[a:b], stream.rate
+        )
         keep = slice(lo - a, lo - a + hi - lo)
         c = onsets.restitutions[lo:hi]
         share[lo:hi] = np.abs(v_after[keep] + c * v_before[keep]) * stream.rate
@@ -202,14 +206,15 @@ def _impact_figures(stream: MotorStream, block: int = BLOCK) -> tuple[np.ndarray
 
 
 def impact_velocities(
-    theta: np.ndarray | Samples, times: np.ndarray, head: float, rate: int
+    theta: np.ndarray | Samples, times: np.ndarray, head: float | np.ndarray, rate: int
 ) -> tuple[np.ndarray, np.ndarray]:
     """The stream's one-sided velocities (k,) rad/s just before and after each impact.
 
     ``theta``: the angles (n,), or a stream's ``samples``; ``times`` (k,) s,
     increasing.  Each is the secant between the impact point
-    (t, head) and the nearest knot at least ``SECANT_GAP`` ticks away on its
-    side: a sample, or a neighbouring impact (at the head) if that is nearer.
+    (t, head) (``head``: one angle, or (k,) per impact) and the nearest knot
+    at least ``SECANT_GAP`` ticks away on its side: a sample, or a neighbouring
+    impact (at the head) if that is nearer.
     Before the first sample and after the last the arm is at rest (0).
     """
     samples = ArraySamples(np.asarray(theta)) if isinstance(theta, np.ndarray) else theta

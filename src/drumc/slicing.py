@@ -110,6 +110,8 @@ def compile_slice(
     program = load_program(path)
     if start is None and stop is None:
         return compile_program_full(program)
+    if program.kit is not None:
+        raise ParameterError("--from/--to take a one-stick score; a kit score is built whole")
     return slice_program(program, window(program, start, stop))
 
 

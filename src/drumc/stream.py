@@ -16,7 +16,7 @@ from __future__ import annotations
 import math
 from collections.abc import Iterator, Sequence
 from dataclasses import dataclass, field
-from typing import Literal, Protocol, overload
+from typing import Any, Literal, Protocol, overload
 
 import numpy as np
 
@@ -46,6 +46,11 @@ class Onset:
     span: Span | None = field(default=None, compare=False)
     rebound: float | None = None  # rad/s, positive
     restitution: float = 1.0
+    # A kit's impact: the arm, the drum and that drum's head angle under the arm
+    # (rad); None for a single-stick stream, whose head is ``MotorStream.head``.
+    arm: str | None = None
+    drum: str | None = None
+    head: float | None = None
 
 
 @dataclass(frozen=True, slots=True)
@@ -59,13 +64,17 @@ class Marker:
     span: Span | None = field(default=None, compare=False)
 
 
+# Who made an impact: (stroke, span, arm, drum, head), one per note.
+Owner = tuple[str, "Span | None", "str | None", "str | None", "float | None"]
+
+
 class Onsets(Sequence[Onset]):
     """The impacts of a stream as columns, read as a sequence of :class:`Onset`.
 
     A four-hour piece has some 150 000 impacts: as objects they would cost
     ~25 MB, as columns ~6 MB.  ``times``, ``speeds`` … are the (k,) columns;
     indexing or iterating builds :class:`Onset` objects on demand.  ``owners``
-    holds one (stroke, span) per note; ``owner`` (k,) indexes it.
+    holds one (stroke, span, arm, drum, head) per note; ``owner`` (k,) indexes it.
     """
 
     __slots__ = ("times", "speeds", "notes", "rebounds", "restitutions", "owner", "owners")
@@ -77,7 +86,7 @@ class Onsets(Sequence[Onset]):
         self.rebounds = np.asarray(rebounds, dtype=float)  # NaN: unknown
         self.restitutions = np.asarray(restitutions, dtype=float)
         self.owner = np.asarray(owner, dtype=np.int64)
-        self.owners: tuple[tuple[str, Span | None], ...] = tuple(owners)
+        self.owners: tuple[Owner, ...] = tuple(owners)
 
     @classmethod
     def of(cls, onsets: Sequence[Onset]) -> Onsets:
@@ -85,7 +94,10 @@ class Onsets(Sequence[Onset]):
         if isinstance(onsets, Onsets):
             return onsets
         owners: dict[tuple, int] = {}
-        ids = [owners.setdefault((o.stroke, o.span), len(owners)) for o in onsets]
+        ids = [
+            owners.setdefault((o.stroke, o.span, o.arm, o.drum, o.head), len(owners))
+            for o in onsets
+        ]
         return cls(
             [o.time for o in onsets],
             [o.speed for o in onsets],
@@ -106,7 +118,7 @@ class Onsets(Sequence[Onset]):
     def __getitem__(self, i):
         if isinstance(i, slice):
             return self.select(np.arange(len(self))[i])
-        stroke, span = self.owners[self.owner[i]]
+        stroke, span, arm, drum, head = self.owners[self.owner[i]]
         rebound = float(self.rebounds[i])
         return Onset(
             float(self.times[i]),
@@ -116,6 +128,9 @@ class Onsets(Sequence[Onset]):
             span,
             None if math.isnan(rebound) else rebound,
             float(self.restitutions[i]),
+            arm,
+            drum,
+            head,
         )
 
     def __iter__(self) -> Iterator[Onset]:
@@ -144,8 +159,13 @@ class Onsets(Sequence[Onset]):
 
     def strokes(self) -> list[str]:
         """The stroke name of every onset, in order."""
-        names = [stroke for stroke, _ in self.owners]
+        names = [owner[0] for owner in self.owners]
         return [names[i] for i in self.owner.tolist()]
+
+    def heads(self, default: float) -> np.ndarray:
+        """(k,) rad: each impact's head angle (a kit's drum), ``default`` where it has none."""
+        per_owner = np.array([default if o[4] is None else o[4] for o in self.owners] or [0.0])
+        return per_owner[self.owner] if len(self) else np.zeros(0)
 
 
 class Samples(Protocol):
@@ -331,6 +351,21 @@ class MotorStream:
 
     def __setattr__(self, key, value):
         raise AttributeError(f"MotorStream is immutable: cannot set {key!r}")
+
+    def replace(self, **changes) -> MotorStream:
+        """A copy with ``changes`` (constructor arguments).  New ``angles`` replace the
+        samples, and with them the grip: give ``grip=`` too to keep one."""
+        values: dict[str, Any] = {
+            "name": self.name,
+            "angles": self.samples,
+            "onsets": self.onsets,
+            "markers": self.markers,
+            "controller": self.controller,
+            "tempo_map": self.tempo_map,
+            "source": self.source,
+            "head": self.head,
+        }
+        return MotorStream(**(values | changes))
 
     name: str
     samples: Samples

@@ -5,7 +5,8 @@ from __future__ import annotations
 import argparse
 import sys
 
-from ..compiler import Compilation
+from ..compiler import Compilation, compile_score
+from ..ensemble import KitCompilation
 from ..errors import ParameterError
 from ..render.resolution import resolution_warning
 from ..slicing import Position, compile_slice, parse_position
@@ -42,12 +43,14 @@ def add_slice_arguments(parser) -> None:
     )
 
 
-def compile_args(args) -> Compilation:
+def compile_args(args) -> Compilation | KitCompilation:
     """The score of ``args.file``, or the passage ``--from``/``--to`` pick out of it."""
+    if args.start is None and args.stop is None:
+        return compile_score(args.file)
     return compile_slice(args.file, args.start, args.stop)
 
 
-def summary_line(compilation: Compilation) -> str:
+def summary_line(compilation: Compilation | KitCompilation) -> str:
     """``NAME: duration, notes, impacts`` of a compile."""
     stream = compilation.stream
     n_notes, n_impacts = len(compilation.program.notes), len(stream.onsets)
@@ -57,11 +60,20 @@ def summary_line(compilation: Compilation) -> str:
     )
 
 
-def warn_resolution(compilation: Compilation) -> None:
+def warn_resolution(compilation: Compilation | KitCompilation) -> None:
     """One line on stderr when bounces are below the encoder's resolution (not an error)."""
-    warning = resolution_warning(compilation.stream, compilation.assembly.floor)
-    if warning:
-        print(warning, file=sys.stderr)
+    arms = compilation.arms if isinstance(compilation, KitCompilation) else {"": compilation}
+    for name, arm in arms.items():
+        warning = resolution_warning(arm.stream, arm.assembly.floor)
+        if warning:
+            print(f"arm {name}: {warning}" if name else warning, file=sys.stderr)
+
+
+def safety_lines(compilation: Compilation | KitCompilation) -> list[str]:
+    """The verdict's summary; for a kit, one per arm (``arm R: ok: ...``)."""
+    if isinstance(compilation, KitCompilation):
+        return [f"arm {name}: {v.summary()}" for name, v in compilation.verdicts.items()]
+    return [compilation.verdict.summary()]
 
 
 def register(subparsers) -> None:
@@ -88,5 +100,5 @@ def run(args) -> int:
     if args.timeline:
         print(format_timeline(compilation.program, compilation.stream.onsets))
     warn_resolution(compilation)
-    print(f"OK {summary_line(compilation)}; safety {compilation.verdict.summary()}")
+    print(f"OK {summary_line(compilation)}; safety {'; '.join(safety_lines(compilation))}")
     return 0

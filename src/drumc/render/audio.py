@@ -84,7 +84,14 @@ class _Plan:
     wire_variant: np.ndarray  # (k,) int64 row of Voice.wires
 
 
-def _plan(times: np.ndarray, speeds: np.ndarray, voice: Voice, rate: int, seed: int) -> _Plan:
+def _plan(
+    times: np.ndarray,
+    speeds: np.ndarray,
+    voice: Voice,
+    rate: int,
+    seed: int,
+    noise: float = WIRE_MAX,
+) -> _Plan:
     ticks = np.round(times * rate * PHASES).astype(np.int64)  # in 1/PHASES samples
     start = -(-ticks // PHASES)
     phase = start * PHASES - ticks
@@ -94,7 +101,7 @@ def _plan(times: np.ndarray, speeds: np.ndarray, voice: Voice, rate: int, seed: 
     else:
         bright = speeds / (speeds + BRIGHT_SPEED)
         gains = np.stack([amp * (1 - bright), amp * bright], axis=1)
-    wire_gain = amp * WIRE_MAX * speeds / (speeds + WIRE_SPEED)
+    wire_gain = amp * noise * speeds / (speeds + WIRE_SPEED)
     # Their own random stream, so the choice does not depend on how the noise was drawn.
     variants = np.random.default_rng([seed, 1]).integers(0, WIRE_VARIANTS, len(times))
     order = np.argsort(start, kind="stable")
@@ -158,7 +165,11 @@ def _blocks(voice: Voice, plan: _Plan, b0: int, b1: int, subtype: str) -> list[B
 
 
 def _block(voice: Voice, plan: _Plan, b0: int, b1: int, subtype: str) -> Block:
-    out = _render_block(voice, plan, b0, b1)
+    return _clipped(_render_block(voice, plan, b0, b1), subtype)
+
+
+def _clipped(out: np.ndarray, subtype: str) -> Block:
+    """``out`` ready to write (clipped at ±1 unless FLOAT), its peak and samples over 1."""
     level = np.abs(out)
     over = int(np.count_nonzero(level > 1))
     if over and subtype != "FLOAT":
@@ -293,23 +304,36 @@ def write_wav(
     if not (isinstance(block_samples, int) and block_samples > 0):
         raise ParameterError(f"block_samples must be a positive integer, got {block_samples!r}")
     voice, plan, total = _prepare(times, speeds, duration, sample_rate, seed, snares, sample)
+    blocks = functools.partial(_blocks, voice, plan, subtype=subtype)
+    return _write_target(target, blocks, total, sample_rate, subtype, block_samples, progress)
+
+
+def write_rendered(target, render, total, sample_rate, subtype, block_samples, progress):
+    """Write ``render(b0, b1)`` → samples [b0, b1) for b0 < ``total``, block by block."""
+
+    def blocks(b0: int, b1: int) -> list[Block]:
+        return [_clipped(render(b0, b1), subtype)]
+
+    return _write_target(target, blocks, total, sample_rate, subtype, block_samples, progress)
+
+
+def _write_target(target, render, total, sample_rate, subtype, block_samples, progress):
+    """``render(b0, b1)`` → the Blocks of samples [b0, b1), written to a path or file."""
     if isinstance(target, (str, os.PathLike)):
         with atomic_path(target) as tmp:
             report = _write_blocks(
-                tmp, voice, plan, total, sample_rate, subtype, block_samples, progress
+                tmp, render, total, sample_rate, subtype, block_samples, progress
             )
     else:
-        report = _write_blocks(
-            target, voice, plan, total, sample_rate, subtype, block_samples, progress
-        )
+        report = _write_blocks(target, render, total, sample_rate, subtype, block_samples, progress)
     fate = "kept unclipped in the FLOAT file" if subtype == "FLOAT" else "clipped at +/-1"
     _warn_clipping(report.clipped, report.peak, fate)
     return report
 
 
-def _write_blocks(target, voice, plan, total, rate, subtype, block, progress) -> AudioReport:
+def _write_blocks(target, render, total, rate, subtype, block, progress) -> AudioReport:
     try:
-        return _write_blocks_raw(target, voice, plan, total, rate, subtype, block, progress)
+        return _write_blocks_raw(target, render, total, rate, subtype, block, progress)
     except sf.LibsndfileError as error:
         # libsndfile says only "System error." for a full disk: name the cause we can see.
         free = shutil.disk_usage(os.path.dirname(os.path.abspath(target))).free
@@ -318,11 +342,11 @@ def _write_blocks(target, voice, plan, total, rate, subtype, block, progress) ->
         ) from None
 
 
-def _write_blocks_raw(target, voice, plan, total, rate, subtype, block, progress) -> AudioReport:
+def _write_blocks_raw(target, render, total, rate, subtype, block, progress) -> AudioReport:
     peak, clipped = 0.0, 0
     with sf.SoundFile(target, "w", samplerate=rate, channels=1, subtype=subtype, format="WAV") as f:
         for b0 in range(0, total, block):
-            for out, top, over in _blocks(voice, plan, b0, min(b0 + block, total), subtype):
+            for out, top, over in render(b0, min(b0 + block, total)):
                 peak, clipped = max(peak, top), clipped + over
                 f.write(out)  # int16 blocks are copied, float32 ones converted by libsndfile
             if progress is not None:
@@ -357,6 +381,10 @@ def stream_onsets(stream, options: dict) -> tuple[np.ndarray, np.ndarray, float]
 )
 def write(stream, path, options: dict) -> None:
     """Options: audio_rate (44100), audio_format ("PCM_16"), seed (0), snares (True), sample."""
+    if options.get("kit") is not None:  # a kit: every drum in its own voice
+        from .kit_audio import write_kit
+
+        return write_kit(stream, path, options, options["kit"])
     rate = options.get("audio_rate", 44100)
     times, speeds, duration = stream_onsets(stream, options)
     write_wav(
