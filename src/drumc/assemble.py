@@ -1,62 +1,60 @@
-"""Assemble: realized phrases, rests and preparations → one MotorStream.
+"""Assemble: realized phrases, rests and moves → one MotorStream.
 
 Time grid
-    A note placed at ``start`` seconds begins at sample ``round(start · rate)``
-    (numpy's round-half-to-even) and lasts as many samples as its realized
-    phrase.  Its onsets are at ``start_sample / rate + t_impact``: the impact
-    times keep their sub-sample precision relative to the samples the arm
-    actually plays.  When rounding alone makes a note begin one sample before
-    the previous one ends, the earlier phrase loses that sample; a real overlap
-    (more than half a sample) is an error at the later note.
+    A note's samples begin at sample ``round(begin · rate)`` (numpy's
+    round-half-to-even), ``begin`` its position (or, anchored at its impact,
+    its position less its first impact time t1), and last as many samples as
+    its realized phrase unless the next note cuts them short.  Its onsets are
+    at ``begin_sample / rate + t_impact``: impact times keep their sub-sample
+    precision relative to the samples the arm actually plays.
 
 Anchors
-    A note anchored at its impact (``anchor impact``) has ``start`` = where
-    its first impact should land: its stroke begins at ``start − t1``, t1 the
-    realized phrase's first impact time (after stretch, range and reverse;
-    a phrase without impacts begins at ``start``).  The same rounding then
-    applies to that begin, so the first onset lands within half a sample of
-    ``start``.  A stroke that would begin before t = 0 is an error at its note.
+    A note anchored at its impact (``anchor=impact``, and the default in bars
+    and beats) has its position where its anchor impact lands (``anchor_impact``:
+    the first): its stroke begins at ``position − t1``, t1 that impact's time in
+    the realized phrase (after stretch, range and reverse; a phrase without
+    impacts begins at its position).  So the hit lands within half a sample of
+    the written time.  A stroke that would begin before t = 0 is an error.
 
-Between notes
-    The stick waits at the previous phrase's last angle.  When the next note
-    starts at another angle, a preparation is inserted at the end of the gap,
-    ending exactly where the note begins.  Before the first note the stick
-    waits at the program's ``rest_angle`` (the arm's home position).
+Notes in order, tails that give way
+    Notes and rests are taken in the order of their positions.  Between two
+    notes the stick needs a move from where the first leaves it to where the
+    second begins (``drumc.tails``: a quintic matching angle, velocity and
+    acceleration at both ends).  When the first note's samples are over in
+    time, the stick waits at its last angle and the move takes
+    ``PREP_PREFERRED_S`` (or the shortest that fits, if longer, or the whole
+    gap, if shorter but enough), ending where the next stroke begins.  When
+    they are not — bounces or a restore still going — the first stroke is cut
+    at the latest sample from which a move can still bring the stick to the
+    next stroke's start within the controller's limits, mid-flight or resting
+    on the head, but never before its anchor impact.  A note with ``ring``
+    (or every note under ``tails ring``) is never cut.  Only when no cut
+    works is it an error, at the later note, saying how many ms it is short.
 
 Rests
     A rest holds the stick at its angle.  The move into a rest starts when the
-    rest starts and must end within it; the move out of a rest may use the
-    rest's remaining time.  So ``r +`` right after a note still works: the
-    rest's own time carries the preparations.
-
-Preparations
-    The minimum-jerk curve ``s(u) = 10u³ − 15u⁴ + 6u⁵``: zero velocity *and*
-    acceleration at both ends, so joins are smooth.  Its peak speed is
-    1.875·D/T and its peak acceleration (10/√3)·D/T² for a move of D rad in T
-    s, which gives the shortest feasible T under the controller's max_speed
-    and max_accel.  A preparation takes ``PREP_PREFERRED_S``, or the shortest
-    feasible time if that is longer, or the whole gap if that is shorter but
-    still feasible; a gap shorter than feasible is an error at the later note.
+    rest starts (a note still sounding there is cut, the same way) and must
+    end within it; the move out of a rest may use the rest's remaining time.
+    Before the first note the stick waits at the program's ``rest_angle``.
 """
 
 from __future__ import annotations
 
-import functools
 import math
 from dataclasses import dataclass
 from typing import Literal
 
 import numpy as np
 
-from .controller import Controller
 from .errors import DrumcError, SourceError, Span, in_source_order, raise_collected
 from .limits import ANGLE_ROUNDOFF, MAX_DURATION_S
-from .physics.restore import MIN_JERK_PEAK_ACCEL, MIN_JERK_PEAK_SPEED, smoothstep
 from .physics.spec import StrokeResult
 from .program import PlacedRest, Program
 from .realize import Phrase
+from .shortfall import rest_cuts_in, rest_too_short, short_of_time
 from .sources import gc_paused
 from .stream import Marker, MotorStream, Onset
+from .tails import Envelope, cut_point, cut_to_hold, join, shortest_join
 from .transforms import rebound_speeds, restitution
 
 # What owns a segment's samples: a note, a composed rest, a preparation, or a wait between.
@@ -94,37 +92,37 @@ class Assembly:
 
 @dataclass(slots=True)
 class _Item:
+    """A note or rest on the sample grid: samples [start, stop), its written position."""
+
     start: int
     stop: int
-    first: float
-    last: float
+    position: float  # s: where the score put it (a note's anchor impact, or its start)
     exact_start: float
-    exact_end: float
     label: str
     span: Span | None
     phrase: Phrase | None = None
     rest: PlacedRest | None = None
+    keep: int = 0  # samples of a note that no cut may take (up to its anchor impact)
+
+    @property
+    def angles(self) -> np.ndarray:
+        if self.phrase is not None:
+            return self.phrase.result.angles
+        assert self.rest is not None
+        return np.full(3, self.rest.angle)
+
+    @property
+    def first(self) -> float:
+        return float(self.angles[0])
+
+    @property
+    def ring(self) -> bool:
+        return self.phrase is not None and self.phrase.note.ring
 
 
-def min_prep_seconds(distance: float, controller: Controller) -> float:
-    """Shortest minimum-jerk move of ``distance`` rad within the controller's limits."""
-    d = abs(distance)
-    return max(
-        MIN_JERK_PEAK_SPEED * d / controller.max_speed,
-        math.sqrt(MIN_JERK_PEAK_ACCEL * d / controller.max_accel),
-    )
-
-
-@functools.lru_cache(maxsize=1024)
-def prep_curve(a: float, b: float, length: int) -> np.ndarray:
-    """(length,) samples of a minimum-jerk move from ``a`` (just before) to ``b`` (last).
-
-    Cached, since scores repeat the same moves; the array is read-only.
-    """
-    u = np.arange(1, length + 1) / length
-    curve = a + (b - a) * smoothstep(u)
-    curve.flags.writeable = False
-    return curve
+def anchor_impact(result: StrokeResult) -> int | None:
+    """Index of the impact a note is anchored on (its first), None without impacts."""
+    return 0 if len(result.impact_times) else None
 
 
 def assemble(phrases: tuple[Phrase, ...], program: Program) -> Assembly:
@@ -135,30 +133,31 @@ def assemble(phrases: tuple[Phrase, ...], program: Program) -> Assembly:
 
 def _assemble(phrases: tuple[Phrase, ...], program: Program) -> Assembly:
     rate = program.controller.rate
-    early: list[DrumcError] = []
-    items = _items(phrases, program.rests, rate, early)
-    if not items and not early:
+    errors: list[DrumcError] = []
+    items = _items(phrases, program, errors)
+    if not items and not errors:
         raise SourceError(
             "the score has no notes or rests: there is nothing to play",
             Span(program.source, 1, 1),
             hint="add a note, e.g. `i 0s single`",
         )
-    items, errors = _resolve_overlaps(items, rate)
-    errors = early + errors
     floor = max([program.head] + [p.result.floor for p in phrases])
-    return _Builder(program, errors).run(items, floor)
+    return _Builder(program, errors, Envelope.of(program.controller, floor)).run(items, floor, rate)
 
 
 def stroke_begin(phrase: Phrase) -> float:
-    """Where ``phrase``'s stroke begins, s: its note's start, less t1 when impact-anchored."""
-    note, times = phrase.note, phrase.result.impact_times
-    if note.anchor == "impact" and len(times):
-        return note.start - float(times[0])
+    """Where ``phrase``'s stroke begins, s: its position, less t1 when impact-anchored."""
+    note, result = phrase.note, phrase.result
+    k = anchor_impact(result)
+    if note.anchor == "impact" and k is not None:
+        return note.start - float(result.impact_times[k])
     return note.start
 
 
-def _items(phrases, rests, rate: int, errors: list[DrumcError]) -> list[_Item]:
-    """Notes and rests on the sample grid; a stroke beginning before t = 0 goes to ``errors``."""
+def _items(phrases, program: Program, errors: list[DrumcError]) -> list[_Item]:
+    """Notes and rests on the sample grid, in the order of their written positions;
+    a stroke beginning before t = 0 goes to ``errors``."""
+    rate = program.controller.rate
     items = []
     for ph in phrases:
         if ph.result.rate != rate:
@@ -168,105 +167,45 @@ def _items(phrases, rests, rate: int, errors: list[DrumcError]) -> list[_Item]:
             )
         begin = stroke_begin(ph)
         if begin < -EARLY_TOLERANCE_S:
-            errors.append(_early_error(ph, begin))
+            errors.append(_early_error(ph, begin, program))
             continue
         start = max(0, int(round(begin * rate)))
-        angles = ph.result.angles
+        k = anchor_impact(ph.result)
+        keep = 1 if k is None else math.ceil(float(ph.result.impact_times[k]) * rate)
+        stop = start + len(ph.result.angles)
         items.append(
-            _Item(
-                start,
-                start + len(angles),
-                float(angles[0]),
-                float(angles[-1]),
-                begin,
-                begin + len(angles) / rate,
-                ph.note.stroke,
-                ph.note.span,
-                phrase=ph,
-            )
+            _Item(start, stop, ph.note.start, begin, ph.note.stroke, ph.note.span, ph, keep=keep)
         )
-    for rest in rests:
+    for rest in program.rests:
         start, stop = int(round(rest.start * rate)), int(round((rest.start + rest.duration) * rate))
-        items.append(
-            _Item(
-                start,
-                stop,
-                rest.angle,
-                rest.angle,
-                rest.start,
-                rest.start + rest.duration,
-                "rest",
-                rest.span,
-                rest=rest,
-            )
-        )
-    items.sort(key=lambda it: (it.start, it.rest is not None))
+        items.append(_Item(start, stop, rest.start, rest.start, "rest", rest.span, rest=rest))
+    items.sort(key=lambda it: (it.position, it.rest is not None, it.start))
     return items
 
 
-def _early_error(phrase: Phrase, begin: float) -> SourceError:
+def _early_error(phrase: Phrase, begin: float, program: Program) -> SourceError:
     note = phrase.note
     return SourceError(
-        f"'{note.stroke}' is anchored at its impact at {note.start:.4f} s, but its drop "
-        f"would start {-begin:.4f} s before the score",
+        f"'{note.stroke}' at {program.time_text(note.start)} hits {note.start - begin:.4f} s "
+        f"after its drop begins, so its drop would start {-begin:.4f} s before the score",
         note.span,
-        hint=f"place it at {note.start - begin:.4f} s or later, or give it anchor=start",
-    )
-
-
-def _resolve_overlaps(items: list[_Item], rate: int) -> tuple[list[_Item], list[DrumcError]]:
-    """Trim one-sample rounding overlaps; leave out (and report) real ones.
-
-    An item is checked against the one just before it and against the last
-    item kept; leaving out an overlapping item lets the rest of the score be
-    assembled, so its too-short gaps are reported in the same run.
-    """
-    errors: list[DrumcError] = []
-    kept = items[:1]
-    for prev, item in zip(items, items[1:], strict=False):
-        for other in (prev, kept[-1]):
-            if item.start < other.stop and not _trim_rounding(other, item, rate):
-                errors.append(_overlap_error(item, other))
-                break
-        else:
-            kept.append(item)
-    return kept, errors
-
-
-def _trim_rounding(prev: _Item, item: _Item, rate: int) -> bool:
-    """Absorb an overlap made by rounding alone by shortening ``prev``'s phrase."""
-    if item.exact_start < prev.exact_end - 0.5 / rate or prev.phrase is None:
-        return False
-    prev.stop = item.start
-    prev.last = float(prev.phrase.result.angles[prev.stop - prev.start - 1])
-    return True
-
-
-def _lead(item: _Item) -> float:
-    """How long before its position an item's samples begin (t1 for an impact-anchored note)."""
-    return item.phrase.note.start - item.exact_start if item.phrase is not None else 0.0
-
-
-def _overlap_error(item: _Item, prev: _Item) -> SourceError:
-    lead = _lead(item)
-    where = f"at {item.exact_start:.4f} s"
-    if lead:
-        where = f"(its stroke begins {where}, {lead:.4f} s before its impact)"
-    return SourceError(
-        f"'{item.label}' {where} overlaps '{prev.label}', which "
-        f"lasts until {prev.exact_end:.4f} s: one stick plays one stroke at a time",
-        item.span,
-        hint=f"start it at {prev.exact_end + lead:.4f} s or later" + ("" if lead else " ('+')"),
+        hint=f"start bar 1 later (origin {math.ceil(-begin * 10) / 10:g}s or more), place it at "
+        f"{program.time_text(note.start - begin)} or later, or give it anchor=start",
     )
 
 
 class _Builder:
-    """Walks the sorted items once, appending sample pieces and segments."""
+    """Walks the sorted items once, appending sample pieces and segments.
 
-    def __init__(self, program: Program, errors: list[DrumcError]):
+    A note's samples are written when the item after it is placed (or at the
+    end): only then is it known whether its tail must give way, and where.
+    """
+
+    def __init__(self, program: Program, errors: list[DrumcError], env: Envelope):
         self.program = program
         self.controller = program.controller
         self.rate = self.controller.rate
+        self.env = env
         self.pieces: list[np.ndarray] = []
         self.grip_pieces: list[np.ndarray | None] = []  # None: no thumb force there
         self.segments: list[Segment] = []
@@ -279,91 +218,184 @@ class _Builder:
         self.angle = program.rest_angle
         self.free_from = 0  # earliest sample a preparation may start
         self.owner: tuple[str, Span | None] = ("start", None)
+        self.pending: _Item | None = None  # the note sounding now, its samples not yet written
+        self.rest: _Item | None = None  # the rest the stick holds, if it holds one
+        self.moves: dict[tuple, object] = {}  # cuts and move lengths, per distinct situation
+        self.preferred = int(round(PREP_PREFERRED_S * self.rate))
 
-    def run(self, items: list[_Item], floor: float) -> Assembly:
-        limit = int(MAX_DURATION_S * self.rate)
+    def run(self, items: list[_Item], floor: float, rate: int) -> Assembly:
+        limit = int(MAX_DURATION_S * rate)
         for item in items:
             if item.stop > limit:
                 self.errors.append(
                     SourceError(
-                        f"'{item.label}' ends at {item.exact_end:.1f} s, beyond the "
-                        f"{MAX_DURATION_S / 3600:g}-hour limit of a stream",
+                        f"'{item.label}' ends {item.stop / rate:.1f} s into the stream, beyond "
+                        f"the {MAX_DURATION_S / 3600:g}-hour limit of a stream",
                         item.span,
                     )
                 )
                 break
             self._place(item)
+        if self.pending is not None:
+            self._emit_note(self.pending, len(self.pending.angles))
         raise_collected(in_source_order(self.errors))
         return self._finish(max((it.stop for it in items), default=0), floor)
 
     def _place(self, item: _Item) -> None:
         if self.owner[0] == "start":
             self.owner = (item.label, item.span)
-        needs_move = abs(item.first - self.angle) > SAME_ANGLE
         if item.rest is not None:
-            moved = self._prep_into_rest(item) if needs_move else 0
-            self._hold_until(item.start, self.angle)
-            self._emit_rest(item)
-            self.free_from = item.start + moved
+            self._into_rest(item)
+            self.rest = item
         else:
-            if needs_move:
-                self._prep_into_note(item)
+            if not self._into_note(item):
+                self._give_way_anyhow(item)
             self._hold_until(item.start, self.angle)
-            self._emit_note(item)
-            self.free_from = item.stop
-        self.angle = item.last
+            self.pending, self.rest = item, None
 
-    def _prep_length(self, item: _Item, window_start: int, window_end: int) -> int | None:
-        available = window_end - window_start
-        need = math.ceil(min_prep_seconds(item.first - self.angle, self.controller) * self.rate)
-        if need > available:
-            ms, c = 1000 / self.rate, self.controller
-            self.errors.append(
-                SourceError(
-                    f"not enough time to prepare '{item.label}': moving the stick from "
-                    f"{self.angle:.4f} to {item.first:.4f} rad needs at least {need * ms:g} ms "
-                    f"within the controller's limits (max_speed {c.max_speed:g} rad/s, "
-                    f"max_accel {c.max_accel:g} rad/s²), but only "
-                    f"{max(available, 0) * ms:g} ms are free",
-                    item.span,
-                    hint=self._gap_hint(item, (window_start + need) / self.rate),
-                )
-            )
+    # ------------------------------------------------------------ into a note
+    def _into_note(self, item: _Item) -> bool:
+        """Write what comes before ``item``: the note before it (cut if need be) and the move."""
+        prev = self.pending
+        if prev is None:
+            return self._from_hold(item, max(self.free_from, self.pos))
+        last = float(prev.angles[-1])
+        if prev.stop <= item.start and self._hold_path(item, prev.stop, last) is not None:
+            self._emit_note(prev, len(prev.angles))
+            return self._from_hold(item, prev.stop)
+        if prev.ring:
+            return False
+        cut = self._cut(prev, item)
+        if cut is None:
+            return False
+        j, path = cut
+        self._emit_note(prev, j)
+        self._emit_prep(item, path)
+        return True
+
+    def _from_hold(self, item: _Item, window_start: int) -> bool:
+        """The move from the stick waiting at ``self.angle`` to ``item``'s start."""
+        path = self._hold_path(item, window_start, self.angle)
+        if path is None:
+            return False
+        self._hold_until(item.start - len(path), self.angle)
+        self._emit_prep(item, path)
+        return True
+
+    def _hold_path(self, item: _Item, window_start: int, angle: float) -> np.ndarray | None:
+        """The move from a stick at rest at ``angle`` that ends where ``item`` begins and
+        starts no earlier than ``window_start``: unhurried if the gap allows."""
+        after = item.angles[:3]
+        if abs(float(after[0]) - angle) <= SAME_ANGLE:
+            return np.empty(0)
+        need = self._shortest(angle, after)
+        window = item.start - window_start
+        if need is None or need - 1 > window:
             return None
-        return max(need, min(available, int(round(PREP_PREFERRED_S * self.rate))))
+        steps = max(need, min(window, self.preferred) + 1)
+        key = ("path", angle, after.tobytes(), steps)
+        if key not in self.moves:
+            rest = np.full(3, angle)
+            path = join(rest, after, steps, self.env)
+            self.moves[key] = path if path is not None else join(rest, after, need, self.env)
+        return self.moves[key]  # type: ignore[return-value]
 
-    @staticmethod
-    def _gap_hint(item: _Item, earliest: float) -> str:
-        if item.rest is not None:
-            return f"make the rest last until {earliest:.3f} s or later"
-        return (
-            f"start it at {earliest + _lead(item):.3f} s or later, shorten the note before it, "
-            "or compose a rest"
-        )
+    def _shortest(self, angle: float, after: np.ndarray) -> int | None:
+        key = ("need", angle, after.tobytes())
+        if key not in self.moves:
+            self.moves[key] = shortest_join(np.full(3, angle), after, self.env)
+        return self.moves[key]  # type: ignore[return-value]
 
-    def _prep_into_note(self, item: _Item) -> None:
-        length = self._prep_length(item, max(self.free_from, self.pos), item.start)
-        if length is None:
-            self.angle = item.first  # report once, not again at every later note
-            return
-        self._hold_until(item.start - length, self.angle)
-        self._emit_prep(item, length)
+    def _cut(self, prev: _Item, item: _Item) -> tuple[int, np.ndarray] | None:
+        """Where ``prev`` gives way to ``item`` and the move from there (see ``drumc.tails``)."""
+        assert prev.phrase is not None
+        result = prev.phrase.result
+        after = item.angles[:3]
+        key = ("cut", id(result), prev.keep, item.start - prev.start, after.tobytes())
+        if key not in self.moves:
+            impacts = result.impact_times * self.rate
+            stop = item.start - prev.start
+            self.moves[key] = cut_point(result.angles, impacts, prev.keep, stop, after, self.env)
+        return self.moves[key]  # type: ignore[return-value]
 
-    def _prep_into_rest(self, item: _Item) -> int:
+    def _give_way_anyhow(self, item: _Item) -> None:
+        """Report why ``item`` cannot be reached, then write on as if it could (so the
+        later notes are still checked)."""
+        self.errors.append(short_of_time(self, item))
+        prev = self.pending
+        if prev is not None:
+            self._emit_note(prev, max(0, min(len(prev.angles), item.start - prev.start)))
+        self.pending = None
+        self.angle = item.first
+
+    # ------------------------------------------------------------ into a rest
+    def _into_rest(self, item: _Item) -> None:
+        assert item.rest is not None
+        prev, angle = self.pending, item.rest.angle
+        moved = False
+        if prev is not None:
+            if prev.stop <= item.start:
+                self._emit_note(prev, len(prev.angles))
+            else:
+                moved = self._cut_into_rest(prev, item)
+        if not moved and abs(angle - self.angle) > SAME_ANGLE:
+            self._prep_into_rest(item)
+        self._hold_until(item.start, self.angle)
+        self.markers.append(Marker(item.start / self.rate, "rest", "rest", None, item.span))
+        self.owner = (item.label, item.span)
+        self.free_from = max(self.pos, item.start)
+        self.angle = angle
+
+    def _cut_into_rest(self, prev: _Item, item: _Item) -> bool:
+        """Cut ``prev`` where the rest begins (or just before) and move into the rest."""
+        assert prev.phrase is not None and item.rest is not None
+        result = prev.phrase.result
+        cut = None
+        if not prev.ring:
+            impacts = result.impact_times * self.rate
+            latest, limit = item.start - prev.start, item.stop - prev.start
+            cut = cut_to_hold(
+                result.angles, impacts, prev.keep, latest, limit, item.rest.angle, self.env
+            )
+        if cut is None:
+            self.errors.append(rest_cuts_in(self, prev, item))
+            self._emit_note(prev, max(0, min(len(prev.angles), item.start - prev.start)))
+            self.angle = item.rest.angle
+            return True
+        j, path = cut
+        self._emit_note(prev, j)
+        self._emit_prep(item, path)
+        self.angle = item.rest.angle
+        return True
+
+    def _prep_into_rest(self, item: _Item) -> None:
+        assert item.rest is not None
         start = max(self.pos, item.start)
-        length = self._prep_length(item, start, item.stop)
-        if length is None:
-            self.angle = item.first
-            return 0
+        hold = item.angles[:3]
+        need = self._shortest(self.angle, hold)
+        room = item.stop - start
+        if need is None or need - 1 > room:
+            self.errors.append(rest_too_short(self, item, need))
+            self.angle = item.rest.angle
+            return
+        steps = max(need, min(room, self.preferred) + 1)
+        rest = np.full(3, self.angle)
+        path = join(rest, hold, steps, self.env)
+        if path is None:
+            path = join(rest, hold, need, self.env)
+        assert path is not None  # the shortest move fits
         self._hold_until(start, self.angle)
-        self._emit_prep(item, length)
-        return self.pos - item.start
+        self._emit_prep(item, path)
+        self.angle = item.rest.angle
 
+    # ------------------------------------------------------------ writing
     def _hold_until(self, stop: int, angle: float) -> None:
         if stop > self.pos:
             self._append(np.full(stop - self.pos, angle), "hold", *self.owner)
 
-    def _emit_prep(self, item: _Item, length: int) -> None:
+    def _emit_prep(self, item: _Item, path: np.ndarray) -> None:
+        if not len(path):
+            return
         self.markers.append(
             Marker(
                 self.pos / self.rate,
@@ -373,25 +405,15 @@ class _Builder:
                 item.span,
             )
         )
-        self._append(
-            prep_curve(self.angle, item.first, length),
-            "prep",
-            item.label,
-            item.span,
-            self._note_index(item),
-        )
+        self._append(path, "prep", item.label, item.span, self._note_index(item))
         self.angle = item.first
 
-    def _emit_rest(self, item: _Item) -> None:
-        # The hold itself is laid down lazily: the next preparation may use its tail.
-        self.markers.append(Marker(item.start / self.rate, "rest", "rest", None, item.span))
-        self.owner = (item.label, item.span)
-
-    def _emit_note(self, item: _Item) -> None:
+    def _emit_note(self, item: _Item, length: int) -> None:
+        """Write the first ``length`` samples of ``item``'s phrase (all, unless cut)."""
         assert item.phrase is not None  # an item is a rest or a note, and _place saw no rest
+        self.pending = None
         note = item.phrase.note
         result = item.phrase.result
-        length = item.stop - item.start
         t0 = item.start / self.rate
         self.markers.append(Marker(t0, note.stroke, "note", note.index, note.span))
         if len(result.impact_times):
@@ -400,10 +422,18 @@ class _Builder:
                 if t >= length / self.rate:
                     break
                 self.onsets.append(Onset(t0 + t, v, note.index, note.stroke, note.span, up, c))
-        self._append(
-            result.angles[:length], "note", note.stroke, note.span, note.index, result.grip[:length]
-        )
+        if length:
+            self._append(
+                result.angles[:length],
+                "note",
+                note.stroke,
+                note.span,
+                note.index,
+                result.grip[:length],
+            )
+            self.angle = float(result.angles[length - 1])
         self.owner = (note.stroke, note.span)
+        self.free_from = self.pos
 
     def _impacts(self, result) -> list[tuple[float, float, float]]:
         """(time, speed, rebound) of a phrase's impacts as floats, once per distinct phrase."""

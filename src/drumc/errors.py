@@ -10,6 +10,7 @@ from __future__ import annotations
 import difflib
 import functools
 import re
+import warnings
 from collections.abc import Iterable, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -110,6 +111,16 @@ def _excerpt(line: str, span: Span) -> list[str]:
     right = "…" if start + EXCERPT_WIDTH < len(line) else ""
     caret = " " * (len(left) + len(before)) + "^" * max(1, min(len(marked), EXCERPT_WIDTH))
     return [f"    {left}{printable(cut)}{right}", f"    {caret}"]
+
+
+class SourceWarning(UserWarning):
+    """A soft problem at a place in a source file: the build goes on."""
+
+
+def warn_at(message: str, span: Span | None, hint: str | None = None) -> None:
+    """Warn with the error's layout (``file:line:col: message``, the line, a caret)."""
+    text = DrumcError(message, span, hint).format().replace(": error: ", ": ", 1)
+    warnings.warn(text.removeprefix("error: "), SourceWarning, stacklevel=2)
 
 
 class SourceError(DrumcError):

@@ -13,6 +13,18 @@ phrase length L, and each note is itself reversed; ``dur=D`` is the stretch
 that makes the phrase last D.  A repeat lays out its
 body ``count`` times, each pass starting where the last one ended (or every
 ``every=`` after the previous pass's start).
+
+Clocks and anchors
+    Each event counts on a clock: bars and beats when its position is written
+    so (``3:2``, ``1b``, ``+1/2b``), seconds when written in s, ms or smp (or a
+    bare number); ``+``, ``^+`` and a bare ``0`` count on the clock of the
+    event before them in their block, and a motif or repeat body starts on the
+    clock of the line that places it (the top level starts in seconds).  A
+    note left at the default anchor (``auto``) is anchored at its first impact
+    on the metric clock — it hits where it is written — and at its start in
+    seconds, as in the thesis.  A reversed note (a retrograde stroke has no
+    drop to land: its bounces grow out of the head) is anchored at its start
+    unless it says ``anchor=impact``.
 """
 
 from __future__ import annotations
@@ -32,7 +44,7 @@ from .errors import (
 from .lang.score import Event, ResolvedScore, RNote, RPlay, RRepeat, RRest, When
 from .limits import MAX_DURATION_S, MAX_STRETCH, MIN_STRETCH, check_stretch
 from .models import drumhead
-from .program import PlacedNote, PlacedRest, Program
+from .program import Anchor, PlacedNote, PlacedRest, Program
 
 
 @dataclass(slots=True)
@@ -44,14 +56,16 @@ class _Item:
     event: RNote | RRest
     stretch: float = 1.0
     reverse: bool = False
+    metric: bool = False  # placed on the bar-and-beat clock (resolves the ``auto`` anchor)
 
 
 class _Cursor:
-    def __init__(self, start: float, beat0: float):
+    def __init__(self, start: float, beat0: float, metric: bool = False):
         self.origin = start  # block start, s
         self.beat0 = beat0  # beats that absolute beat offsets count from
         self.prev_start = start
         self.prev_end = start
+        self.metric = metric  # the clock of the previous event (or of the block's line)
 
 
 def place(score: ResolvedScore) -> Program:
@@ -80,6 +94,7 @@ def place(score: ResolvedScore) -> Program:
         score.home,
         orchestra_head(score),
         sources=(score.source, *score.orchestra.files),
+        metric=score.metric,
     )
 
 
@@ -144,36 +159,37 @@ class _Placer:
                     ev.span,
                 )
                 continue
-            new = self.event(ev, start)
+            cur.metric = cur.metric if ev.when.inherits else ev.when.unit == "b"
+            new = self.event(ev, start, cur.metric)
             items.extend(new)
             cur.prev_start = start
             cur.prev_end = max([start] + [it.start + it.duration for it in new])
         return items
 
-    def event(self, ev: Event, start: float) -> list[_Item]:
-        """The items ``ev`` lays out from ``start``, through ``LAYOUTS``."""
+    def event(self, ev: Event, start: float, metric: bool) -> list[_Item]:
+        """The items ``ev`` lays out from ``start`` on its clock, through ``LAYOUTS``."""
         layout = LAYOUTS.get(type(ev))
         if layout is None:
             raise SourceError(f"cannot place a {type(ev).__name__}", getattr(ev, "span", None))
-        return layout(self, ev, start)
+        return layout(self, ev, start, metric)
 
-    def note_items(self, ev: RNote, start: float) -> list[_Item]:
+    def note_items(self, ev: RNote, start: float, metric: bool) -> list[_Item]:
         stretch = ev.stretch
         natural = ev.spec.length_samples / ev.spec.rate
         if ev.dur is not None:
             stretch = self.length(start, ev.dur) / natural
             if not self.stretch_ok(stretch, ev.span):
                 return []
-        return [_Item(start, natural * stretch, ev, stretch, ev.reverse)]
+        return [_Item(start, natural * stretch, ev, stretch, ev.reverse, metric)]
 
-    def rest_items(self, ev: RRest, start: float) -> list[_Item]:
+    def rest_items(self, ev: RRest, start: float, metric: bool) -> list[_Item]:
         return [_Item(start, self.length(start, ev.duration), ev)]
 
-    def _sub(self, body: Iterable[Event], start: float) -> list[_Item]:
-        return self.block(body, _Cursor(start, float(self.tm.beats(start))))
+    def _sub(self, body: Iterable[Event], start: float, metric: bool) -> list[_Item]:
+        return self.block(body, _Cursor(start, float(self.tm.beats(start)), metric))
 
-    def play(self, ev: RPlay, start: float) -> list[_Item]:
-        items = self._sub(self.score.motifs[ev.motif], start)
+    def play(self, ev: RPlay, start: float, metric: bool) -> list[_Item]:
+        items = self._sub(self.score.motifs[ev.motif], start, metric)
         k = ev.stretch
         if ev.dur is not None:
             length = max((it.start + it.duration for it in items), default=start) - start
@@ -191,12 +207,12 @@ class _Placer:
                 it.reverse = not it.reverse
         return items
 
-    def repeat(self, ev: RRepeat, start: float) -> list[_Item]:
+    def repeat(self, ev: RRepeat, start: float, metric: bool) -> list[_Item]:
         items: list[_Item] = []
         origin = start
         for _ in range(ev.count):
             reported = len(self.errors)
-            new = self._sub(ev.body, origin)
+            new = self._sub(ev.body, origin, metric)
             if len(self.errors) > reported:
                 break  # the body's own error says it; later passes would repeat it
             items.extend(new)
@@ -226,7 +242,8 @@ class _Placer:
             reverse=item.reverse,
             beats=float(self.tm.beats(item.start)),
             span=ev.span,
-            anchor=ev.anchor,
+            anchor=_anchor(ev, item.metric and not item.reverse),
+            ring=ev.ring,
         )
 
     def rest(self, item: _Item, ev: RRest) -> PlacedRest:
@@ -235,7 +252,14 @@ class _Placer:
         return PlacedRest(item.start, item.duration, angle, beats, ev.span)
 
 
-# Resolved event → how it is laid out: layout(placer, event, start) -> items,
+def _anchor(ev: RNote, on_impact: bool) -> Anchor:
+    """The note's anchor, ``auto`` resolved by its clock and direction (see the module doc)."""
+    if ev.anchor != "auto":
+        return ev.anchor
+    return "impact" if on_impact else "start"
+
+
+# Resolved event → how it is laid out: layout(placer, event, start, metric) -> items,
 # each layout taking its own event type.
 LAYOUTS: dict[type, Callable[..., list[_Item]]] = {
     RNote: _Placer.note_items,

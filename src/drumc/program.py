@@ -15,8 +15,9 @@ from .errors import Span
 from .physics.spec import StrokeSpec
 from .timing import TempoMap
 
-# What a note's position is: where its stroke begins, or where its first impact lands.
-Anchor = Literal["start", "impact"]
+# What a note's position is: where its stroke begins, or where its first impact lands;
+# "auto" (the default, resolved by placement): "impact" in bars and beats, "start" in seconds.
+Anchor = Literal["start", "impact", "auto"]
 
 
 @dataclass(frozen=True, slots=True)
@@ -27,7 +28,8 @@ class PlacedNote:
     range: (lo, hi) rad for changeRange, or None to keep the stroke's own;
     beats: position in quarter-note beats when the note was placed metrically;
     anchor: what ``start`` is — "start", where the stroke begins, or "impact",
-    where its first impact lands (the stroke then begins that much earlier).
+    where its first impact lands (the stroke then begins that much earlier);
+    ring: the stroke may not be cut short by the next note (see ``drumc.tails``).
     """
 
     index: int
@@ -40,6 +42,7 @@ class PlacedNote:
     beats: float | None = None
     span: Span | None = field(default=None, compare=False)
     anchor: Anchor = "start"
+    ring: bool = False
 
     @property
     def duration(self) -> float:
@@ -72,3 +75,16 @@ class Program:
     # The files it was compiled from: the score (``source``), then every orchestra
     # file it used, in include order (for the build manifest's sha256 sums).
     sources: tuple[str, ...] = ()
+    # Whether the score counts in bars and beats (a tempo, meter or bar:beat in it):
+    # then messages give times as bar:beat from bar 1 on.
+    metric: bool = False
+
+    def time_text(self, seconds: float) -> str:
+        """``12:3.5`` where the score is metric (from bar 1 on), else ``1.234 s``."""
+        tm = self.tempo_map
+        if self.metric and tm is not None:
+            beats = float(tm.beats(seconds))
+            if beats >= -1e-9:
+                bar, beat = tm.beats_to_bar_beat(max(beats, 0.0))
+                return f"{bar}:{beat:.2f}".rstrip("0").rstrip(".")
+        return f"{seconds:.3f} s"

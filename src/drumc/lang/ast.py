@@ -254,8 +254,26 @@ class Anchor:
     mode_span: Span | None = _span()
 
 
+@dataclass(frozen=True, slots=True)
+class Tails:
+    """``tails ring|cut``: whether the next note may cut a stroke's tail short."""
+
+    mode: str
+    span: Span | None = _span()
+    mode_span: Span | None = _span()
+
+
 ScoreStatement = (
-    UseOrchestra | UseController | Tempo | Meter | Origin | Home | Anchor | Motif | BodyStatement
+    UseOrchestra
+    | UseController
+    | Tempo
+    | Meter
+    | Origin
+    | Home
+    | Anchor
+    | Tails
+    | Motif
+    | BodyStatement
 )
 
 

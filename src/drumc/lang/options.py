@@ -1,4 +1,4 @@
-"""Note options (stretch, dur, range, reverse, anchor), durations and carry.
+"""Note options (stretch, dur, range, reverse, anchor, ring), durations and carry.
 
 Small named converters from a note's arguments to placement values; each
 error names the option and its valid range.
@@ -13,8 +13,10 @@ from . import ast
 from . import fields as f
 from .units import Duration, convert, time_or_beats
 
-NOTE_KEYS = ("stretch", "dur", "range", "reverse", "anchor")
-ANCHORS: tuple[Anchor, ...] = ("start", "impact")  # where a note's stroke begins / first hits
+NOTE_KEYS = ("stretch", "dur", "range", "reverse", "anchor", "ring")
+# Where a note's stroke begins / first hits / the default: impact in bars and beats.
+ANCHORS: tuple[Anchor, ...] = ("start", "impact", "auto")
+TAILS = {"ring": True, "cut": False}  # ``tails ring|cut``: may the next note cut a stroke short?
 # What a note may carry from (``.``): the previous note's stroke and arguments.
 Carried = tuple[str, dict[str | None, ast.Arg]] | None
 _YES = {"yes": True, "true": True, "on": True, "no": False, "false": False, "off": False}
@@ -83,7 +85,22 @@ def anchor_mode(value: ast.Value, what: str) -> Anchor:
         if name == anchor:
             return anchor
     hint = did_you_mean(name, ANCHORS) if name else None
-    raise f.fail(f"{what} must be start or impact", value, hint)
+    raise f.fail(f"{what} must be start, impact or auto", value, hint)
+
+
+def tails_mode(value: ast.Name) -> bool:
+    """``tails ring`` (True: strokes ring out) or ``tails cut`` (False, the default)."""
+    if value.name in TAILS:
+        return TAILS[value.name]
+    raise f.fail("tails must be ring or cut", value, did_you_mean(value.name, TAILS))
+
+
+def _ring(arg: ast.Arg, rate: float) -> bool:
+    if arg.value is None:
+        return True
+    if isinstance(arg.value, ast.Name) and arg.value.name in _YES:
+        return _YES[arg.value.name]
+    raise f.fail("ring is a flag: ring, ring=yes or ring=no", arg)
 
 
 def _anchor(arg: ast.Arg, rate: float) -> Anchor:
@@ -98,6 +115,7 @@ OPTIONS = {
     "range": _range,
     "reverse": _reverse,
     "anchor": _anchor,
+    "ring": _ring,
 }
 
 

@@ -344,6 +344,9 @@ class _ToAst:
     def anchor(self, meta, mode):
         return ast.Anchor(mode.value, self._span(meta), self._token_span(mode))
 
+    def tails(self, meta, mode):
+        return ast.Tails(mode.value, self._span(meta), self._token_span(mode))
+
     def motif(self, meta, name, body):
         return ast.Motif(name.value, body, self._span(meta))
 

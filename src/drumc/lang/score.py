@@ -23,6 +23,7 @@ from ..errors import (
     did_you_mean,
     in_source_order,
     raise_collected,
+    warn_at,
 )
 from ..limits import MAX_NESTING, MAX_NOTES, MAX_ORIGIN_S, MAX_REPEAT
 from ..physics.spec import StrokeSpec
@@ -44,12 +45,15 @@ T = TypeVar("T")
 class When:
     """A start: ``kind`` abs | after_end | after_start, ``value`` in ``unit`` s or b.
 
-    ``top``: an absolute beat counted from bar 1 (not from the enclosing block)."""
+    ``top``: an absolute beat counted from bar 1 (not from the enclosing block).
+    ``inherits``: the position has no unit of its own (``+``, ``^+``, a bare 0),
+    so it counts on the clock of the event before it (see ``drumc.place``)."""
 
     kind: Literal["abs", "after_end", "after_start"]
     unit: TimeUnit = "s"
     value: float = 0.0
     top: bool = False
+    inherits: bool = False
 
 
 @dataclass(frozen=True, slots=True)
@@ -61,7 +65,8 @@ class RNote:
     dur: Duration | None = None
     range: tuple[float, float] | None = None
     reverse: bool = False
-    anchor: Anchor = "start"
+    anchor: Anchor = "auto"
+    ring: bool = False
     span: Span | None = field(default=None, compare=False)
 
 
@@ -106,6 +111,7 @@ class ResolvedScore:
     events: tuple[Event, ...]
     motifs: dict[str, tuple[Event, ...]]
     note_count: int
+    metric: bool = False  # the score counts in bars and beats (see _ScoreResolver._timing)
 
 
 def resolve_score(
@@ -149,9 +155,12 @@ class _ScoreResolver:
         self.events: tuple = ()
         self.count = 0
         self.placeable = False
-        # The anchor in force where the statement being resolved is written.
-        self.anchor: Anchor = "start"
+        # The anchor and tails in force where the statement being resolved is written.
+        self.anchor: Anchor = "auto"
         self.anchor_at: dict[int, Anchor] = {}  # id(top-level statement) → its anchor in force
+        self.ring = False
+        self.ring_at: dict[int, bool] = {}  # id(top-level statement) → ``tails ring`` in force
+        self.metric = False
 
     def score(self) -> ResolvedScore:
         file = self.tree.file
@@ -165,6 +174,7 @@ class _ScoreResolver:
             self.events,
             self.motifs,
             self.count,
+            self.metric,
         )
 
     def _of(self, cls):
@@ -233,6 +243,11 @@ class _ScoreResolver:
         before = len(self.errors)
         self.tempo_map = self._tempo_map()
         self.timing_ok = len(self.errors) == before
+        # Metric: a tempo or meter line, or a note placed at a bar:beat.
+        positions = (getattr(st, "position", None) for st in self.tree.statements)
+        self.metric = bool(self._of(ast.Tempo) or self._of(ast.Meter)) or any(
+            p is not None and p.kind == "barbeat" for p in positions
+        )
         for st in self._of(ast.Origin)[1:]:
             self.errors.append(f.fail("only one origin and one home statement per score", st))
 
@@ -308,13 +323,19 @@ class _ScoreResolver:
         return TempoPoint(beat, bpm, opt.bpm(st.ramp_to), until)
 
     def _anchors(self) -> None:
-        """Like tempo state, ``anchor`` holds for the statements written after it."""
-        mode: Anchor = "start"
+        """Like tempo state, ``anchor`` and ``tails`` hold for the statements written after."""
+        mode: Anchor = "auto"
+        ring = False
         for st in self.tree.statements:
             if isinstance(st, ast.Anchor):
                 node = ast.Name(st.mode, st.mode_span or st.span)
                 mode = self._guard(opt.anchor_mode, node, "anchor") or mode
+            if isinstance(st, ast.Tails):
+                node = ast.Name(st.mode, st.mode_span or st.span)
+                found = self._guard(opt.tails_mode, node)
+                ring = ring if found is None else found
             self.anchor_at[id(st)] = mode
+            self.ring_at[id(st)] = ring
 
     def _motifs(self) -> None:
         defs = self._of(ast.Motif)
@@ -324,7 +345,8 @@ class _ScoreResolver:
             self.motifs[st.name] = ()
         for st in defs:
             # A motif's notes keep the anchor in force where the motif is written.
-            self.anchor = self.anchor_at.get(id(st), "start")
+            self.anchor = self.anchor_at.get(id(st), "auto")
+            self.ring = self.ring_at.get(id(st), False)
             self.motifs[st.name] = self.block(st.body, top=False, prev=None)
 
     # ------------------------------------------------------------ events
@@ -336,6 +358,7 @@ class _ScoreResolver:
         for st in statements:
             if top:
                 self.anchor = self.anchor_at.get(id(st), self.anchor)
+                self.ring = self.ring_at.get(id(st), self.ring)
             resolved = self._guard(self.event, st, top, prev)
             if resolved is not None:
                 event, prev = resolved
@@ -362,11 +385,23 @@ class _ScoreResolver:
                 )
             return When("abs", "b", self._beat_of(position, "a note"), True)
         if position.offset is None:
-            return When(position.kind)
+            return When(position.kind, inherits=True)
+        self.unitless(position.offset, "position")
         unit, value = time_or_beats(position.offset, self.controller.rate)
         if value < 0:
             raise f.fail("a start position cannot be negative", position)
-        return When(position.kind, unit, value, top)
+        bare_zero = not position.offset.unit and value == 0
+        return When(position.kind, unit, value, top, bare_zero)
+
+    def unitless(self, q: ast.Value | None, what: str) -> None:
+        """Warn at a bare number in a metric score: it is seconds, not beats."""
+        if not self.metric or not isinstance(q, ast.Quantity) or q.unit or q.value == 0:
+            return
+        warn_at(
+            f"a bare number is seconds: this {what} is {q.value:g} s, not {q.value:g} beats",
+            q.span,
+            hint=f"write {q.text}s to keep seconds, or {q.text}b for beats",
+        )
 
     def note(self, st: ast.Note, top: bool, prev: Carried) -> tuple[RNote, Carried]:
         stroke, args = opt.carry(st, prev)
@@ -376,7 +411,7 @@ class _ScoreResolver:
         physics = tuple(a for k, a in args.items() if k not in NOTE_KEYS)
         errors: list = []
         spec = s.override(spec, physics, self.ctx, errors, NOTE_KEYS) if physics else spec
-        note = RNote(when, stroke, spec, anchor=self.anchor, span=st.span)
+        note = RNote(when, stroke, spec, anchor=self.anchor, ring=self.ring, span=st.span)
         note = self._note_options(note, options, errors)
         self.errors.extend(errors)
         return note, (stroke, args)
@@ -394,6 +429,8 @@ class _ScoreResolver:
     def _note_options(self, note: RNote, options: dict, errors: list) -> RNote:
         values: dict[str, Any] = {}  # RNote fields by name: each option's own type
         for key, arg in options.items():
+            if key == "dur":
+                self.unitless(arg.value, "dur=")
             try:
                 values[key] = OPTIONS[key](arg, self.controller.rate)
             except DrumcError as error:
@@ -404,6 +441,7 @@ class _ScoreResolver:
 
     def rest(self, st: ast.Rest, top: bool, prev: Carried) -> tuple[RRest, Carried]:
         when = self._when(st, top)
+        self.unitless(st.duration, "rest duration")
         duration = opt.duration(st.duration, self.controller.rate, "rest duration")
         angle = None
         for arg in st.args:
@@ -473,6 +511,7 @@ SETTINGS: dict[type, Callable[[_ScoreResolver], None]] = {
     ast.Tempo: _ScoreResolver._timing,
     ast.Home: _ScoreResolver._home,
     ast.Anchor: _ScoreResolver._anchors,
+    ast.Tails: _ScoreResolver._anchors,
     ast.Motif: _ScoreResolver._motifs,
 }
 # Events are resolved in the order written, at the top and in motif and repeat
