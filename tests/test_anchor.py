@@ -77,16 +77,29 @@ def test_the_stroke_begins_one_first_impact_time_early_after_stretch_and_reverse
     assert len(leads) >= 3
 
 
-def test_without_the_statement_nothing_moves_and_anchor_start_is_the_default():
+def test_in_bars_and_beats_the_default_is_the_impact_and_anchor_start_is_the_thesis():
     plain = METRIC.replace("anchor impact\n", "")
-    explicit = METRIC.replace("anchor impact", "anchor start")
-    a, b = _compile(plain), _compile(explicit)
-    np.testing.assert_array_equal(a.stream.angles, b.stream.angles)
-    assert [o.time for o in a.stream.onsets] == [o.time for o in b.stream.onsets]
-    begins = _note_begins(a.assembly)
+    a = _compile(plain)
+    b = _compile(METRIC)
+    # The default (auto) anchors metric notes at their impact, like `anchor impact`,
+    # except the reversed one, which begins on its beat.
+    firsts = _first_hits(a.stream)
+    for index, beat in enumerate(BEATS[:-1]):
+        assert abs(firsts[index] - beat * BEAT_S) <= 0.5e-3
+    assert [n.anchor for n in a.program.notes] == ["impact"] * 7 + ["start"]
+    assert [n.anchor for n in b.program.notes] == ["impact"] * 8
+    thesis = _compile("origin 1s\n" + METRIC.replace("anchor impact", "anchor start"))
+    begins = _note_begins(thesis.assembly)
     for index, beat in enumerate(BEATS):
-        assert begins[index] == round(beat * BEAT_S * RATE)
-        assert a.program.notes[index].anchor == "start"
+        assert begins[index] == round((1 + beat * BEAT_S) * RATE)
+        assert thesis.program.notes[index].anchor == "start"
+
+
+def test_in_seconds_the_default_is_the_start():
+    comp = _compile("i 0.5s single\ni +0.2s single\ni + single\n")
+    assert [n.anchor for n in comp.program.notes] == ["start"] * 3
+    begins = _note_begins(comp.assembly)
+    assert begins[0] == 500
 
 
 def test_a_note_option_overrides_the_statement_both_ways():
@@ -136,22 +149,22 @@ def test_a_stroke_that_would_begin_before_zero_is_an_error_at_its_note():
     assert (error.span.line, error.span.column) == (3, 1)
     match = re.search(r"its drop would start (\d+\.\d+) s before the score", error.message)
     assert match and float(match[1]) == pytest.approx(t1 - 0.05, abs=1e-4)
-    assert f"{t1:.4f}" in error.hint
+    assert f"{t1:.3f} s or later" in error.hint and "origin" in error.hint
     assert "t.drum:3:1: error:" in error.format()
     # At the hint's position (rounded up to 1 ms) the drop begins within the score.
     late = _compile(f"anchor impact\ni {math.ceil(t1 * 1000)}ms single\n")
     assert _note_begins(late.assembly)[0] >= 0
 
 
-def test_anchoring_can_make_an_overlap_reported_at_the_later_note():
+def test_anchoring_cuts_the_tail_of_the_note_before():
     # A single lasts 0.454 s: from 0.5 s it ends at 0.954 s. Anchored at its
-    # impact, the note at 1.0 s begins about 0.114 s early, inside it.
-    text = "i 0.5s single\ni 1.0s single{}\n"
-    _compile(text.format(""))
-    (error,) = _errors(text.format(" anchor=impact"))
-    assert error.span.line == 2
-    assert "overlaps 'single'" in error.message and "before its impact" in error.message
-    assert "start it at 1.068" in error.hint
+    # impact, the note at 1.0 s begins about 0.114 s early, inside it: the tail gives way.
+    comp = _compile("i 0.5s single\ni 1.0s single anchor=impact\n")
+    first = [s for s in comp.assembly.segments if s.kind == "note" and s.note == 0][0]
+    assert first.stop < 954
+    assert abs(_first_hits(comp.stream)[1] - 1.0) <= 0.5e-3
+    (error,) = _errors("i 0.5s single\ni 0.55s single anchor=impact\n")
+    assert error.span.line == 2 and "which must hit first" in error.message
 
 
 def test_unknown_anchor_values_are_source_errors_with_a_did_you_mean():
@@ -159,7 +172,7 @@ def test_unknown_anchor_values_are_source_errors_with_a_did_you_mean():
     assert [(e.span.line, e.span.column) for e in errors] == [(1, 8), (2, 20), (3, 13)]
     assert errors[0].hint == "did you mean 'impact'?"
     assert errors[1].hint == "did you mean 'start'?"
-    assert "anchor must be start or impact" in errors[0].message
+    assert "anchor must be start, impact or auto" in errors[0].message
 
 
 def test_midi_puts_each_anchored_notes_first_note_on_on_its_beat_tick():

@@ -1,4 +1,5 @@
 import math
+import re
 
 import numpy as np
 import pytest
@@ -6,19 +7,14 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 from synthetic import FLOOR, bounce, ramp
 
-from drumc.assemble import (
-    MIN_JERK_PEAK_ACCEL,
-    MIN_JERK_PEAK_SPEED,
-    PREP_PREFERRED_S,
-    assemble,
-    min_prep_seconds,
-    prep_curve,
-)
+from drumc.assemble import PREP_PREFERRED_S, assemble
 from drumc.controller import Controller
 from drumc.errors import ErrorList, SourceError, Span
 from drumc.physics.spec import BounceStroke, SigmoidStroke
+from drumc.physics.restore import MIN_JERK_PEAK_ACCEL, MIN_JERK_PEAK_SPEED
 from drumc.program import PlacedNote, PlacedRest, Program
 from drumc.realize import realize
+from drumc.tails import State, move
 
 HIT = BounceStroke(theta0=0.3, length_samples=1000)
 DEFAULT = Controller()
@@ -50,19 +46,11 @@ def test_min_jerk_constants_match_the_curve():
     assert np.abs(dds).max() == pytest.approx(MIN_JERK_PEAK_ACCEL, rel=1e-6)
 
 
-def test_prep_curve_is_smooth_and_ends_on_target():
-    c = prep_curve(0.0, 1.0, 100)
-    assert c[-1] == 1.0 and c[0] > 0.0
-    assert np.all(np.diff(c) >= 0)
-    # Zero velocity at both ends: first and last steps are tiny.
-    assert c[0] < 1e-4 and 1.0 - c[-2] < 1e-4
-
-
-def test_min_prep_time_by_hand():
-    c = Controller(max_speed=10.0, max_accel=100.0)
-    # speed bound 1.875·0.5/10 = 0.09375 s; accel bound sqrt(5.7735·0.5/100) = 0.16990 s
-    assert min_prep_seconds(0.5, c) == pytest.approx(math.sqrt(10 / math.sqrt(3) * 0.005))
-    assert min_prep_seconds(-0.5, c) == min_prep_seconds(0.5, c)
+def test_a_move_from_rest_to_rest_is_the_minimum_jerk_curve():
+    # Both ends at rest: the quintic is 10u³ − 15u⁴ + 6u⁵, sampled strictly inside.
+    path = move(State(0.0, 0.0, 0.0), State(1.0, 0.0, 0.0), 100, 1000)
+    u = np.arange(1, 100) / 100
+    np.testing.assert_allclose(path, 10 * u**3 - 15 * u**4 + 6 * u**5, atol=1e-12)
 
 
 def test_notes_land_on_rounded_samples_with_subsample_onsets():
@@ -84,7 +72,8 @@ def test_preparation_inserted_at_end_of_gap_with_preferred_length():
     prep = preps[0]
     assert prep.stop == 2000 and prep.stop - prep.start == round(PREP_PREFERRED_S * 1000)
     np.testing.assert_array_equal(a.stream.angles[1000 : prep.start], FLOOR)
-    assert a.stream.angles[prep.stop - 1] == pytest.approx(0.3)
+    # The move's last sample is one tick before the note's first, at 0.3 rad.
+    assert a.stream.angles[prep.stop - 1] == pytest.approx(0.3, abs=1e-4)
 
 
 def test_short_gap_uses_whole_gap_when_feasible():
@@ -93,27 +82,52 @@ def test_short_gap_uses_whole_gap_when_feasible():
     assert (prep.start, prep.stop) == (1000, 1100)
 
 
-def test_too_short_gap_is_an_error_at_the_later_note():
+def test_too_short_gap_is_an_error_at_the_later_note_naming_the_shortfall():
     slow = Controller(max_speed=2.0, max_accel=50.0)  # 0.56 rad needs > 0.5 s
     with pytest.raises(SourceError) as info:
-        compile_([note(0, 0.0, line=3), note(1, 1.05, line=4)], controller=slow)
+        compile_([note(0, 0.0, line=3), note(1, 0.3, line=4)], controller=slow)
     assert info.value.span.line == 4
-    assert "not enough time to prepare 'hit'" in info.value.message
-    assert "50 ms are free" in info.value.message
-    # 0.56 rad at 2 rad/s: 1.875 · 0.56 / 2 = 0.525 s after the first note ends at 1 s.
-    assert info.value.hint.startswith("start it at 1.525 s or later")
+    message = info.value.message
+    # 1.875 · 0.56 rad / (0.98 · 2 rad/s) = 0.536 s from the head after the hit.
+    need = int(re.search(r"needs (\d+) ms to rise from the head", message)[1])
+    assert 530 <= need <= 560
+    assert "'hit' at 0.000 s (line 3), which must hit first" in message
+    free = int(re.search(r"leaves (\d+) ms", message)[1])
+    short = int(re.search(r"(\d+) ms short", message)[1])
+    assert short >= need - free  # free is clipped at 0 in the message
+    assert info.value.hint.startswith("place it at ")
 
 
-def test_overlap_is_an_error_at_the_later_note():
+def test_a_note_inside_a_ringing_tail_cuts_it_and_the_stream_stays_smooth():
+    a = compile_([note(0, 0.0, line=3), note(1, 0.5, line=4)])
+    segs = [(seg.kind, seg.note, seg.start, seg.stop) for seg in a.segments]
+    first = [seg for seg in segs if seg[0] == "note" and seg[1] == 0][0]
+    prep = [seg for seg in segs if seg[0] == "prep" and seg[1] == 1][0]
+    assert first[3] == prep[2] and prep[3] == 500  # the tail gives way to the move
+    theta = a.stream.angles
+    speed = np.abs(np.diff(theta)) * 1000
+    accel = np.abs(np.diff(theta, 2)) * 1e6
+    cut_at = prep[2]
+    assert speed[cut_at - 3 : 500].max() <= DEFAULT.max_speed
+    assert accel[cut_at - 3 : 499].max() <= DEFAULT.max_accel
+    # The impacts after the cut are gone from the onsets; those before stay.
+    kept = [o.time for o in a.stream.onsets if o.note == 0]
+    assert kept and max(kept) < cut_at / 1000
+    assert min(o.time for o in a.stream.onsets if o.note == 1) >= 0.5
+
+
+def test_a_note_before_the_previous_hit_is_an_error_not_a_cut():
     with pytest.raises(SourceError) as info:
-        compile_([note(0, 0.0, line=3), note(1, 0.5, line=4)])
-    assert info.value.span.line == 4 and "overlaps 'hit'" in info.value.message
+        compile_([note(0, 0.0, line=3), note(1, 0.1, line=4)])
+    assert info.value.span.line == 4 and "which must hit first" in info.value.message
 
 
-def test_all_overlaps_reported_together():
-    with pytest.raises(ErrorList) as info:
-        compile_([note(0, 0.0, line=3), note(1, 0.5, line=4), note(2, 1.0, line=5)])
-    assert [e.span.line for e in info.value.errors] == [4, 5]
+def test_a_ringing_note_is_not_cut():
+    ringing = PlacedNote(0, 0.0, "hit", HIT, span=Span("t.drum", 3, 1), ring=True)
+    with pytest.raises(SourceError) as info:
+        compile_([ringing, note(1, 0.5, line=4)])
+    assert "which rings until 1.000 s" in info.value.message
+    assert "drop its ring" in info.value.hint
 
 
 def test_rounding_overlap_of_one_sample_trims_the_earlier_phrase():
@@ -143,7 +157,7 @@ def test_first_note_is_prepared_from_the_rest_angle():
 
 
 def test_first_note_at_zero_far_from_rest_angle_is_an_error():
-    with pytest.raises(SourceError, match="not enough time to prepare 'lift'"):
+    with pytest.raises(SourceError, match="'lift' at 0.000 s needs .* the start of the stream"):
         compile_([note(0, 0.0, spec=LIFT, line=2)], rest_angle=0.3)
 
 
@@ -224,16 +238,18 @@ def test_random_layouts_are_continuous_and_keep_every_phrase(gaps, kinds):
     try:
         a = compile_(notes, rests, rest_angle=0.3)
     except (SourceError, ErrorList) as error:
-        assert all(
-            "not enough time to prepare" in e.message for e in getattr(error, "errors", [error])
-        )
+        assert all(" short" in e.message for e in getattr(error, "errors", [error]))
         return
     s = a.stream
-    # Every phrase is played sample for sample from its rounded start.
+    # Every phrase is played sample for sample from its rounded start until the
+    # next item cuts it, and never cut before its first impact.
     for n in notes:
         start = round(n.start * 1000)
-        played = RESULTS[n.spec].angles
-        np.testing.assert_array_equal(s.angles[start : start + len(played)], played)
+        (seg,) = [g for g in a.segments if g.kind == "note" and g.note == n.index]
+        played = RESULTS[n.spec].angles[: seg.stop - start]
+        np.testing.assert_array_equal(s.angles[start : seg.stop], played)
+        hits = RESULTS[n.spec].impact_times
+        assert not len(hits) or seg.stop - start > hits[0] * 1000
     # Segments tile the stream; onsets are sorted; preparations respect the limits.
     assert [seg.start for seg in a.segments[1:]] == [seg.stop for seg in a.segments[:-1]]
     assert a.segments[-1].stop == len(s.angles)
@@ -268,32 +284,26 @@ def test_stream_grip_follows_the_notes_and_is_zero_elsewhere():
     assert not stream.grip[:1000].any() and not stream.grip[2000:3000].any()
 
 
-def test_overlaps_and_too_short_gaps_are_reported_in_one_run():
+def test_too_soon_notes_are_reported_in_one_run():
     slow = Controller(max_speed=2.0, max_accel=50.0)
     notes = [
         note(0, 0.0, line=3),
-        note(1, 0.2, line=4),  # inside the first note
-        note(2, 0.9, line=5),  # inside the second one as written
-        note(3, 3.0, line=6),
-        note(4, 4.05, line=7),  # 50 ms after line 6 ends: too short a gap at these limits
-        note(5, 9.0, line=8),  # inside nothing once lines 4 and 5 are left out
+        note(1, 0.05, line=4),  # before the first note's hit
+        note(2, 3.0, line=5),
+        note(3, 3.3, line=6),  # 130 ms after line 5's hit: too short at these limits
     ]
     with pytest.raises(ErrorList) as info:
         compile_(notes, controller=slow)
-    found = [(e.span.line, e.message.split(":")[0]) for e in info.value.errors]
-    assert found == [
-        (4, "'hit' at 0.2000 s overlaps 'hit', which lasts until 1.0000 s"),
-        (5, "'hit' at 0.9000 s overlaps 'hit', which lasts until 1.2000 s"),
-        (7, "not enough time to prepare 'hit'"),
-    ]
+    assert [e.span.line for e in info.value.errors] == [4, 6]
+    assert all(" ms short" in e.message for e in info.value.errors)
 
 
-def test_a_note_inside_a_long_note_after_a_left_out_one_is_still_an_overlap():
+def test_a_note_inside_a_long_note_without_impacts_cuts_it():
     long = PlacedNote(0, 0.0, "flat", FLAT, stretch=3.0, span=Span("t.drum", 3, 1))
-    with pytest.raises(ErrorList) as info:
-        compile_([long, note(1, 0.5, line=4), note(2, 1.6, line=5)])
-    assert [e.span.line for e in info.value.errors] == [4, 5]
-    assert "lasts until 3.0000 s" in info.value.errors[1].message
+    a = compile_([long, note(1, 0.5, line=4), note(2, 1.6, line=5)])
+    assert [seg.kind for seg in a.segments if seg.note == 0] == ["note"]
+    (first,) = [seg for seg in a.segments if seg.note == 0]
+    assert first.stop <= 500
 
 
 def test_round_off_between_phrases_needs_no_preparation():

@@ -41,11 +41,14 @@ def _limits(b: _Builder) -> str:
 
 
 def _before(b: _Builder, item: _Item) -> tuple[np.ndarray, int, str, str]:
-    """(the samples the move would start after, samples free, whence, fix) for ``item``."""
+    """(the samples the move would start after, samples free, whence, fix) for ``item``:
+    from the earliest cut of the note before, or from its end if no move leaves its flight."""
     t, prev, rest = b.program.time_text, b.pending, b.rest
     if prev is not None and prev.phrase is not None and not prev.ring:
         result = prev.phrase.result
         j = earliest_cut(result.impact_times * b.rate, prev.keep, len(result.angles))
+        if shortest_join(result.angles[max(0, j - 3) : j], item.angles[:3], b.env) is None:
+            j = len(result.angles)
         whence = f"'{prev.label}' at {t(prev.position)}{_line(prev)}, which must hit first,"
         fix = f", play '{prev.label}' that much earlier"
         return result.angles[max(0, j - 3) : j], item.start - (prev.start + j), whence, fix

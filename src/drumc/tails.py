@@ -2,10 +2,12 @@
 
 A move joins the stick's state where one piece of the stream stops to the
 state where the next begins.  It is the quintic that matches angle, velocity
-and acceleration at both ends (the minimum-jerk move between two moving
-states): from a stick at rest to a stroke dropped from rest it is the
-classic ``10u³ − 15u⁴ + 6u⁵`` curve, and from a stick cut mid-bounce it
-carries the stick's own velocity on, so the stream has no kink at the cut.
+and acceleration where it leaves and angle and velocity where it arrives
+(arriving with no acceleration: the next stroke's own gravity and grip take
+over from its first sample): from a stick at rest to a stroke dropped from
+rest it is the classic ``10u³ − 15u⁴ + 6u⁵`` curve, and from a stick cut
+mid-bounce it carries the stick's own velocity on, so the stream has no kink
+at the cut.
 
 Both ends are read from the samples themselves, by one-sided differences at
 the controller rate, because the safety check (``drumc.safety``) measures the
@@ -104,7 +106,11 @@ def fits(before: np.ndarray, path: np.ndarray, after: np.ndarray, env: Envelope)
 def join(before: np.ndarray, after: np.ndarray, steps: int, env: Envelope) -> np.ndarray | None:
     """The move of ``steps`` − 1 samples from the end of ``before`` to the start of
     ``after``, or None if it does not fit."""
-    path = move(leaving(before, env.rate), arriving(after, env.rate), steps, env.rate)
+    end = arriving(after, env.rate)
+    # The next stroke's own acceleration (gravity, the grip) starts at its first
+    # sample: the move arrives with none, or a slow controller could never match it.
+    end = State(end.angle, end.speed, 0.0)
+    path = move(leaving(before, env.rate), end, steps, env.rate)
     return path if fits(before, path, after, env) else None
 
 
