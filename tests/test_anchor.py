@@ -5,7 +5,6 @@ import math
 import re
 
 import mido
-import numpy as np
 import pytest
 
 from drumc.compiler import compile_program_full

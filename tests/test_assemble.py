@@ -10,8 +10,8 @@ from synthetic import FLOOR, bounce, ramp
 from drumc.assemble import PREP_PREFERRED_S, assemble
 from drumc.controller import Controller
 from drumc.errors import ErrorList, SourceError, Span
-from drumc.physics.spec import BounceStroke, SigmoidStroke
 from drumc.physics.restore import MIN_JERK_PEAK_ACCEL, MIN_JERK_PEAK_SPEED
+from drumc.physics.spec import BounceStroke, SigmoidStroke
 from drumc.program import PlacedNote, PlacedRest, Program
 from drumc.realize import realize
 from drumc.tails import State, move
