@@ -76,7 +76,9 @@ def test_angle_and_velocity_are_continuous_at_every_cut():
 def test_cut_streams_pass_the_independent_recheck(tmp_path):
     score = tmp_path / "cut.drum"
     score.write_text(SIXTEENTHS + "i 6:1 gravity_f\ni 6:1.5 single\ni 6:2 single\n")
-    result = drumc("build", str(score), "-o", str(tmp_path / "out"), "--only", "angles,onsets,manifest")
+    result = drumc(
+        "build", str(score), "-o", str(tmp_path / "out"), "--only", "angles,onsets,manifest"
+    )
     assert result.returncode == 0, result.stderr
     folder = tmp_path / "out"
     angles, onsets = read(folder, "cut")
