@@ -34,7 +34,7 @@ orchestra "rdp"
 home 0rad
 i 0.5s   single
 i +      gravity_mf
-i 3s     gravity_p
+i 1s     gravity_p
 """
 
 TYPO = """\
@@ -115,7 +115,7 @@ def test_two_builds_are_byte_identical(score, tmp_path):
 def test_source_error_exit_code_stderr_and_caret(score, tmp_path):
     result = drumc("check", score(OVERLAP))
     assert result.returncode == 2 and result.stdout == ""
-    assert "piece.drum:5:" in result.stderr and "overlaps 'gravity_mf'" in result.stderr
+    assert "piece.drum:5:" in result.stderr and "which must hit first" in result.stderr
     assert "^" in result.stderr and "Traceback" not in result.stderr
 
 
