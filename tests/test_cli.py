@@ -252,11 +252,13 @@ BAD_INPUTS = [
     ("meter 3/4\ni 1:4 single\n", "2:3", "beat must be in [1, 4)"),
     ('orchestra "a.orc"\ni 1s single\n', "1:1", "include cycle: a.orc -> b.orc -> a.orc"),
     (
-        "rest 1s 0.5s angle=1.2rad\ni + single\ni +0.002s single range=head..0.6rad\n",
-        "3:1",
-        "not enough time to prepare",
+        # The first single gives way 1/4 beat on, but no cut after its hit leaves
+        # the stick time to rise to 0.6 rad: an error in bars and beats.
+        "tempo 120\nrest 1:1 1b angle=1.2rad\ni + single\ni 1:2.25 single range=head..0.6rad\n",
+        "4:1",
+        "'single' at 1:2.25 needs 30 ms to rise from -0.252 rad to its start at 0.600 rad",
     ),
-    ("i 1s gravity_f\ni 1.1s single\n", "2:1", "overlaps 'gravity_f'"),
+    ("i 1s gravity_f\ni 1.1s single\n", "2:1", "'gravity_f' at 1.000 s (line 1), which must hit"),
     ("repeat 1000000 0s every=1s {\n  i 0 single\n}\n", "1:8", "repeat count must be in"),
     ("tempo 60\ni 9000:1 single\n", "2:1", "beyond the 4 h limit"),
     ("i 1s gravity_f gravity=-1e5m/s²\n", "1:24", "gravity values must be in"),

@@ -254,17 +254,28 @@ def test_compiled_score_reads_back_on_its_beats():
     times = np.sort([o.time for o in stream.onsets])
     assert len(back) == len(times)
     assert np.all(np.abs(back - times) <= _tick_seconds(file, times) * 1.0001)
-    # Note starts (markers) sit on the notes' beats in the file's grid; a start is
-    # rounded to a control tick (1 ms), so allow that plus one MIDI tick.
+    # Bar 1 is at the score's origin, the end of the file's pickup bar (its first
+    # tempo lasts exactly that long).  A metric note is anchored on its first impact,
+    # so that impact's note_on sits on the note's beat after the pickup, within the
+    # half control tick (0.5 ms) a hit may land from its beat, plus one MIDI tick.
+    origin = compilation.program.tempo_map.origin
+    assert origin == 0.5
+    pickup_us = next(m.tempo for m in file.tracks[0] if m.type == "set_tempo")
+    origin_tick = origin * 1e6 / pickup_us * midi.PPQ
+    assert origin_tick == pytest.approx(round(origin_tick), abs=1e-6)
     notes = {n.index: n for n in compilation.program.notes}
-    ticks = [t for t, _ in _track_ticks(file.tracks[0], "marker")]
-    tick_ms = _tick_seconds(file, [m.time for m in stream.markers]) * 1000
+    onsets = sorted(stream.onsets, key=lambda o: o.time)
+    ticks = [t for t, _ in _track_ticks(file.tracks[1], "note_on")]
+    tick_ms = _tick_seconds(file, [o.time for o in onsets]) * 1000
+    first_hit = set()
     checked = 0
-    for tick, marker, ms in zip(ticks, stream.markers, tick_ms, strict=True):
-        note = notes.get(marker.note) if marker.kind == "note" else None
-        if note is None or note.beats is None:
+    for tick, onset, ms in zip(ticks, onsets, tick_ms, strict=True):
+        note = notes[onset.note]
+        if onset.note in first_hit or note.beats is None:
             continue
-        assert abs(tick - note.beats * midi.PPQ) <= 1 + 0.5 / ms
+        first_hit.add(onset.note)
+        assert note.anchor == "impact"
+        assert abs(tick - (origin_tick + note.beats * midi.PPQ)) <= 1 + 0.5 / ms
         checked += 1
     assert checked >= 10
 

@@ -50,9 +50,12 @@ def test_a_real_bounce_is_safe_although_impacts_kink_the_path():
 
 def test_below_the_head_is_reported_at_the_note():
     hit = PlacedNote(0, 0.0, "hit", HIT, span=span(2))
-    dip_spec = SigmoidStroke(start=0.0, end=0.4, length_samples=500)
+    # Ranged onto -0.3..0.2 rad, the falling ramp starts above the head (where a
+    # move can take the stick) and sinks through it and the joint limit.
+    dip_spec = SigmoidStroke(start=0.4, end=0.0, length_samples=500)
     dip = PlacedNote(1, 2.0, "dip", dip_spec, range=(-0.3, 0.2), span=span(3))
-    a = compile_([hit, dip], {HIT: bounce(), dip_spec: ramp(0.0, 0.4)})
+    a = compile_([hit, dip], {HIT: bounce(), dip_spec: ramp(0.4, 0.0)})
+    assert a.stream.angles[2000] == pytest.approx(0.2) and a.stream.angles.min() == -0.3
     errors = check(a).errors
     assert {e.span.line for e in errors} == {3}
     messages = " | ".join(e.message for e in errors)
@@ -103,11 +106,13 @@ def test_all_violations_collected_and_raised_together():
 
 
 def test_many_violations_are_listed_in_line_order_and_capped():
-    spec = SigmoidStroke(length_samples=5, end=0.4)
-    notes = [PlacedNote(i, 1.0 + i, "fast", spec, span=span(300 - i)) for i in range(150)]
-    result = ramp(0.0, 0.4, n=5)
-    # Each note returns to 0 through a preparation, then jumps to 100 rad/s again.
-    errors = check(compile_(notes, {spec: result}, rest_angle=0.0)).errors
+    up, down = SigmoidStroke(length_samples=5, end=0.4), SigmoidStroke(length_samples=5, start=0.4)
+    specs = [up if i % 2 == 0 else down for i in range(150)]
+    notes = [PlacedNote(i, 1.0 + i, "fast", s, span=span(300 - i)) for i, s in enumerate(specs)]
+    results = {up: ramp(0.0, 0.4, n=5), down: ramp(0.4, 0.0, n=5)}
+    # Each note starts where the one before left the stick (no move could arrive at
+    # 100 rad/s), then jumps to 100 rad/s: one speed and one acceleration error each.
+    errors = check(compile_(notes, results, rest_angle=0.0)).errors
     assert len(errors) == MAX_REPORTED + 1
     lines = [e.span.line for e in errors[:-1]]
     assert lines == sorted(lines) and lines[0] == 151

@@ -167,10 +167,23 @@ def test_the_library_plays_at_2_khz(tmp_path):
 
 
 def test_the_floor_is_the_drums_even_without_a_striking_stroke(tmp_path):
+    # The preparation sigmoid never strikes (no floor of its own); reversed and
+    # ranged it starts at 0 rad, which a move can reach, then sinks to -0.6 rad
+    # through the head: the verdict holds it to the orchestra's drum.
+    orchestra(tmp_path, min_angle="-1rad")
+    path = score(tmp_path, "i 0.5s prep reverse range=-0.6rad..0rad\n")
+    (message,) = errors_of(path)
+    assert message.startswith("'prep' drives the stick to -0.6000 rad")
+    assert f"below the drumhead at {HEAD:.4f} rad" in message
+
+
+def test_a_rest_below_the_head_is_refused_in_the_safety_checks_words(tmp_path):
+    # No move may end below the head, so the assembler refuses the rest itself.
     orchestra(tmp_path, min_angle="-1rad")
     path = score(tmp_path, "rest 0 1s angle=-0.6rad\nrest + 1s angle=0rad\n")
-    messages = errors_of(path)
-    assert messages and all(f"below the drumhead at {HEAD:.4f} rad" in m for m in messages)
+    (message,) = errors_of(path)
+    assert "the rest at 0.000 s holds the stick at -0.600 rad" in message
+    assert f"below the drumhead at {HEAD:.4f} rad" in message
 
 
 def test_the_verdict_names_the_head_of_a_score_of_rests(tmp_path):

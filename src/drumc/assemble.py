@@ -3,18 +3,10 @@
 Time grid
     A note's samples begin at sample ``round(begin · rate)`` (numpy's
     round-half-to-even), ``begin`` its position (or, anchored at its impact,
-    its position less its first impact time t1), and last as many samples as
+    its position less its first impact time t1: see ``drumc.items``), and last as many samples as
     its realized phrase unless the next note cuts them short.  Its onsets are
     at ``begin_sample / rate + t_impact``: impact times keep their sub-sample
     precision relative to the samples the arm actually plays.
-
-Anchors
-    A note anchored at its impact (``anchor=impact``, and the default in bars
-    and beats) has its position where its anchor impact lands (``anchor_impact``:
-    the first): its stroke begins at ``position − t1``, t1 that impact's time in
-    the realized phrase (after stretch, range and reverse; a phrase without
-    impacts begins at its position).  So the hit lands within half a sample of
-    the written time.  A stroke that would begin before t = 0 is an error.
 
 Notes in order, tails that give way
     Notes and rests are taken in the order of their positions.  Between two
@@ -40,16 +32,16 @@ Rests
 
 from __future__ import annotations
 
-import math
 from dataclasses import dataclass
 from typing import Literal
 
 import numpy as np
 
 from .errors import DrumcError, SourceError, Span, in_source_order, raise_collected
+from .items import Item, items_of
 from .limits import ANGLE_ROUNDOFF, MAX_DURATION_S
 from .physics.spec import StrokeResult
-from .program import PlacedRest, Program
+from .program import Program
 from .realize import Phrase
 from .shortfall import rest_cuts_in, rest_too_short, short_of_time
 from .sources import gc_paused
@@ -62,7 +54,6 @@ SegmentKind = Literal["note", "rest", "prep", "hold"]
 
 PREP_PREFERRED_S = 0.25  # an unhurried preparation, when the gap allows it
 SAME_ANGLE = 1e-6  # rad: closer angles need no preparation (an encoder count is ~1.5e-3)
-EARLY_TOLERANCE_S = 1e-9  # an anchored begin this close to 0 is float round-off, not early
 
 
 @dataclass(frozen=True, slots=True)
@@ -90,41 +81,6 @@ class Assembly:
     floor: float
 
 
-@dataclass(slots=True)
-class _Item:
-    """A note or rest on the sample grid: samples [start, stop), its written position."""
-
-    start: int
-    stop: int
-    position: float  # s: where the score put it (a note's anchor impact, or its start)
-    exact_start: float
-    label: str
-    span: Span | None
-    phrase: Phrase | None = None
-    rest: PlacedRest | None = None
-    keep: int = 0  # samples of a note that no cut may take (up to its anchor impact)
-
-    @property
-    def angles(self) -> np.ndarray:
-        if self.phrase is not None:
-            return self.phrase.result.angles
-        assert self.rest is not None
-        return np.full(3, self.rest.angle)
-
-    @property
-    def first(self) -> float:
-        return float(self.angles[0])
-
-    @property
-    def ring(self) -> bool:
-        return self.phrase is not None and self.phrase.note.ring
-
-
-def anchor_impact(result: StrokeResult) -> int | None:
-    """Index of the impact a note is anchored on (its first), None without impacts."""
-    return 0 if len(result.impact_times) else None
-
-
 def assemble(phrases: tuple[Phrase, ...], program: Program) -> Assembly:
     """Lay out ``phrases`` and ``program.rests`` on the sample grid (see module doc)."""
     with gc_paused():
@@ -134,7 +90,7 @@ def assemble(phrases: tuple[Phrase, ...], program: Program) -> Assembly:
 def _assemble(phrases: tuple[Phrase, ...], program: Program) -> Assembly:
     rate = program.controller.rate
     errors: list[DrumcError] = []
-    items = _items(phrases, program, errors)
+    items = items_of(phrases, program, errors)
     if not items and not errors:
         raise SourceError(
             "the score has no notes or rests: there is nothing to play",
@@ -143,55 +99,6 @@ def _assemble(phrases: tuple[Phrase, ...], program: Program) -> Assembly:
         )
     floor = max([program.head] + [p.result.floor for p in phrases])
     return _Builder(program, errors, Envelope.of(program.controller, floor)).run(items, floor, rate)
-
-
-def stroke_begin(phrase: Phrase) -> float:
-    """Where ``phrase``'s stroke begins, s: its position, less t1 when impact-anchored."""
-    note, result = phrase.note, phrase.result
-    k = anchor_impact(result)
-    if note.anchor == "impact" and k is not None:
-        return note.start - float(result.impact_times[k])
-    return note.start
-
-
-def _items(phrases, program: Program, errors: list[DrumcError]) -> list[_Item]:
-    """Notes and rests on the sample grid, in the order of their written positions;
-    a stroke beginning before t = 0 goes to ``errors``."""
-    rate = program.controller.rate
-    items = []
-    for ph in phrases:
-        if ph.result.rate != rate:
-            raise DrumcError(
-                f"'{ph.note.stroke}' was realized at {ph.result.rate} Hz for a "
-                f"{rate} Hz stream (realize samples every stroke at the controller rate)"
-            )
-        begin = stroke_begin(ph)
-        if begin < -EARLY_TOLERANCE_S:
-            errors.append(_early_error(ph, begin, program))
-            continue
-        start = max(0, int(round(begin * rate)))
-        k = anchor_impact(ph.result)
-        keep = 1 if k is None else math.ceil(float(ph.result.impact_times[k]) * rate)
-        stop = start + len(ph.result.angles)
-        items.append(
-            _Item(start, stop, ph.note.start, begin, ph.note.stroke, ph.note.span, ph, keep=keep)
-        )
-    for rest in program.rests:
-        start, stop = int(round(rest.start * rate)), int(round((rest.start + rest.duration) * rate))
-        items.append(_Item(start, stop, rest.start, rest.start, "rest", rest.span, rest=rest))
-    items.sort(key=lambda it: (it.position, it.rest is not None, it.start))
-    return items
-
-
-def _early_error(phrase: Phrase, begin: float, program: Program) -> SourceError:
-    note = phrase.note
-    return SourceError(
-        f"'{note.stroke}' at {program.time_text(note.start)} hits {note.start - begin:.4f} s "
-        f"after its drop begins, so its drop would start {-begin:.4f} s before the score",
-        note.span,
-        hint=f"start bar 1 later (origin {math.ceil(-begin * 10) / 10:g}s or more), place it at "
-        f"{program.time_text(note.start - begin)} or later, or give it anchor=start",
-    )
 
 
 class _Builder:
@@ -218,12 +125,12 @@ class _Builder:
         self.angle = program.rest_angle
         self.free_from = 0  # earliest sample a preparation may start
         self.owner: tuple[str, Span | None] = ("start", None)
-        self.pending: _Item | None = None  # the note sounding now, its samples not yet written
-        self.rest: _Item | None = None  # the rest the stick holds, if it holds one
+        self.pending: Item | None = None  # the note sounding now, its samples not yet written
+        self.rest: Item | None = None  # the rest the stick holds, if it holds one
         self.moves: dict[tuple, object] = {}  # cuts and move lengths, per distinct situation
         self.preferred = int(round(PREP_PREFERRED_S * self.rate))
 
-    def run(self, items: list[_Item], floor: float, rate: int) -> Assembly:
+    def run(self, items: list[Item], floor: float, rate: int) -> Assembly:
         limit = int(MAX_DURATION_S * rate)
         for item in items:
             if item.stop > limit:
@@ -241,7 +148,7 @@ class _Builder:
         raise_collected(in_source_order(self.errors))
         return self._finish(max((it.stop for it in items), default=0), floor)
 
-    def _place(self, item: _Item) -> None:
+    def _place(self, item: Item) -> None:
         if self.owner[0] == "start":
             self.owner = (item.label, item.span)
         if item.rest is not None:
@@ -254,7 +161,7 @@ class _Builder:
             self.pending, self.rest = item, None
 
     # ------------------------------------------------------------ into a note
-    def _into_note(self, item: _Item) -> bool:
+    def _into_note(self, item: Item) -> bool:
         """Write what comes before ``item``: the note before it (cut if need be) and the move."""
         prev = self.pending
         if prev is None:
@@ -273,7 +180,7 @@ class _Builder:
         self._emit_prep(item, path)
         return True
 
-    def _from_hold(self, item: _Item, window_start: int) -> bool:
+    def _from_hold(self, item: Item, window_start: int) -> bool:
         """The move from the stick waiting at ``self.angle`` to ``item``'s start."""
         path = self._hold_path(item, window_start, self.angle)
         if path is None:
@@ -282,7 +189,7 @@ class _Builder:
         self._emit_prep(item, path)
         return True
 
-    def _hold_path(self, item: _Item, window_start: int, angle: float) -> np.ndarray | None:
+    def _hold_path(self, item: Item, window_start: int, angle: float) -> np.ndarray | None:
         """The move from a stick at rest at ``angle`` that ends where ``item`` begins and
         starts no earlier than ``window_start``: unhurried if the gap allows."""
         after = item.angles[:3]
@@ -306,7 +213,7 @@ class _Builder:
             self.moves[key] = shortest_join(np.full(3, angle), after, self.env)
         return self.moves[key]  # type: ignore[return-value]
 
-    def _cut(self, prev: _Item, item: _Item) -> tuple[int, np.ndarray] | None:
+    def _cut(self, prev: Item, item: Item) -> tuple[int, np.ndarray] | None:
         """Where ``prev`` gives way to ``item`` and the move from there (see ``drumc.tails``)."""
         assert prev.phrase is not None
         result = prev.phrase.result
@@ -318,7 +225,7 @@ class _Builder:
             self.moves[key] = cut_point(result.angles, impacts, prev.keep, stop, after, self.env)
         return self.moves[key]  # type: ignore[return-value]
 
-    def _give_way_anyhow(self, item: _Item) -> None:
+    def _give_way_anyhow(self, item: Item) -> None:
         """Report why ``item`` cannot be reached, then write on as if it could (so the
         later notes are still checked)."""
         self.errors.append(short_of_time(self, item))
@@ -329,7 +236,7 @@ class _Builder:
         self.angle = item.first
 
     # ------------------------------------------------------------ into a rest
-    def _into_rest(self, item: _Item) -> None:
+    def _into_rest(self, item: Item) -> None:
         assert item.rest is not None
         prev, angle = self.pending, item.rest.angle
         moved = False
@@ -344,9 +251,11 @@ class _Builder:
         self.markers.append(Marker(item.start / self.rate, "rest", "rest", None, item.span))
         self.owner = (item.label, item.span)
         self.free_from = max(self.pos, item.start)
-        self.angle = angle
+        # A rest beyond the envelope was refused; the next move is judged from where
+        # the stick could be, so the refusal is not reported again at the next item.
+        self.angle = min(max(angle, self.env.low), self.env.high)
 
-    def _cut_into_rest(self, prev: _Item, item: _Item) -> bool:
+    def _cut_into_rest(self, prev: Item, item: Item) -> bool:
         """Cut ``prev`` where the rest begins (or just before) and move into the rest."""
         assert prev.phrase is not None and item.rest is not None
         result = prev.phrase.result
@@ -368,7 +277,7 @@ class _Builder:
         self.angle = item.rest.angle
         return True
 
-    def _prep_into_rest(self, item: _Item) -> None:
+    def _prep_into_rest(self, item: Item) -> None:
         assert item.rest is not None
         start = max(self.pos, item.start)
         hold = item.angles[:3]
@@ -393,7 +302,7 @@ class _Builder:
         if stop > self.pos:
             self._append(np.full(stop - self.pos, angle), "hold", *self.owner)
 
-    def _emit_prep(self, item: _Item, path: np.ndarray) -> None:
+    def _emit_prep(self, item: Item, path: np.ndarray) -> None:
         if not len(path):
             return
         self.markers.append(
@@ -408,7 +317,7 @@ class _Builder:
         self._append(path, "prep", item.label, item.span, self._note_index(item))
         self.angle = item.first
 
-    def _emit_note(self, item: _Item, length: int) -> None:
+    def _emit_note(self, item: Item, length: int) -> None:
         """Write the first ``length`` samples of ``item``'s phrase (all, unless cut)."""
         assert item.phrase is not None  # an item is a rest or a note, and _place saw no rest
         self.pending = None
@@ -445,7 +354,7 @@ class _Builder:
         return self.impact_lists[key][1]
 
     @staticmethod
-    def _note_index(item: _Item) -> int | None:
+    def _note_index(item: Item) -> int | None:
         return item.phrase.note.index if item.phrase is not None else None
 
     def _append(

@@ -15,15 +15,17 @@ from typing import TYPE_CHECKING
 import numpy as np
 
 from .errors import SourceError
+from .limits import ANGLE_ROUNDOFF
 from .tails import MAX_MOVE_S, earliest_cut, shortest_join
 
 if TYPE_CHECKING:
-    from .assemble import _Builder, _Item
+    from .assemble import _Builder
+    from .items import Item
 
 HEAD_NEAR = 1e-3  # rad: a stick this close to the drumhead is "on the head" in a message
 
 
-def _line(item: _Item) -> str:
+def _line(item: Item) -> str:
     return f" (line {item.span.line})" if item.span is not None else ""
 
 
@@ -40,7 +42,19 @@ def _limits(b: _Builder) -> str:
     return f"max_speed {c.max_speed:g} rad/s, max_accel {c.max_accel:g} rad/s²"
 
 
-def _before(b: _Builder, item: _Item) -> tuple[np.ndarray, int, str, str]:
+def _beyond(b: _Builder, angle: float) -> str | None:
+    """Why no move can end at ``angle``, if it lies outside the envelope (the safety
+    check's words), else None."""
+    low, c = b.env.low, b.controller
+    if angle < low - ANGLE_ROUNDOFF:
+        what = "the joint limit min_angle" if low == c.min_angle else "the drumhead"
+        return f"below {what} at {low:.4f} rad"
+    if angle > b.env.high + ANGLE_ROUNDOFF:
+        return f"above the joint limit max_angle {b.env.high:.4f} rad"
+    return None
+
+
+def _before(b: _Builder, item: Item) -> tuple[np.ndarray, int, str, str]:
     """(the samples the move would start after, samples free, whence, fix) for ``item``:
     from the earliest cut of the note before, or from its end if no move leaves its flight."""
     t, prev, rest = b.program.time_text, b.pending, b.rest
@@ -64,9 +78,17 @@ def _before(b: _Builder, item: _Item) -> tuple[np.ndarray, int, str, str]:
     return np.full(3, b.angle), free, "the start of the stream", ""
 
 
-def short_of_time(b: _Builder, item: _Item) -> SourceError:
+def short_of_time(b: _Builder, item: Item) -> SourceError:
     """The note ``item`` cannot be prepared in time: by how much, and what to change."""
     t = b.program.time_text
+    beyond = _beyond(b, item.first)
+    if beyond is not None:
+        return SourceError(
+            f"'{item.label}' at {t(item.position)} starts at {item.first:.3f} rad, {beyond}: "
+            "no move can take the stick there",
+            item.span,
+            hint="start it within the drumhead and the joint limits (theta0=, range=)",
+        )
     before, free, whence, fix = _before(b, item)
     after = item.angles[:3]
     steps = shortest_join(before, after, b.env)
@@ -91,7 +113,7 @@ def short_of_time(b: _Builder, item: _Item) -> SourceError:
     )
 
 
-def rest_cuts_in(b: _Builder, prev: _Item, item: _Item) -> SourceError:
+def rest_cuts_in(b: _Builder, prev: Item, item: Item) -> SourceError:
     """A rest begins where the note before it may not give way."""
     t = b.program.time_text
     note = f"'{prev.label}' at {t(prev.position)}{_line(prev)}"
@@ -118,9 +140,16 @@ def rest_cuts_in(b: _Builder, prev: _Item, item: _Item) -> SourceError:
     )
 
 
-def rest_too_short(b: _Builder, item: _Item, need: int | None) -> SourceError:
+def rest_too_short(b: _Builder, item: Item, need: int | None) -> SourceError:
     """The move into a rest does not fit in it."""
     t = b.program.time_text
+    beyond = _beyond(b, item.first)
+    if beyond is not None:
+        return SourceError(
+            f"the rest at {t(item.position)} holds the stick at {item.first:.3f} rad, {beyond}",
+            item.span,
+            hint="give it an angle within the drumhead and the joint limits",
+        )
     start = max(b.pos, item.start)
     room = item.stop - start
     took = "cannot be made" if need is None else f"takes {_ms(b, need - 1)}"

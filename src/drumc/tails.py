@@ -9,9 +9,10 @@ rest it is the classic ``10u³ − 15u⁴ + 6u⁵`` curve, and from a stick cut
 mid-bounce it carries the stick's own velocity on, so the stream has no kink
 at the cut.
 
-Both ends are read from the samples themselves, by one-sided differences at
-the controller rate, because the safety check (``drumc.safety``) measures the
-stream the same way: a move that fits here passes there.  A move fits when
+Both ends are read from the samples themselves (one-sided differences at
+the controller rate; second order for the arriving velocity, see
+``arriving``), and a move is accepted on the differences the safety check
+(``drumc.safety``) measures: a move that fits here passes there.  A move fits when
 every sample it adds stays in the envelope (above the drumhead, inside the
 joint limits) and every first and second difference touching it stays within
 ``max_speed`` and ``max_accel`` (less ``LIMIT_MARGIN``).
@@ -74,9 +75,16 @@ def leaving(samples: np.ndarray, rate: int) -> State:
 
 
 def arriving(samples: np.ndarray, rate: int) -> State:
-    """The state at the first of ``samples`` (≥ 1), by forward differences."""
+    """The state at the first of ``samples`` (≥ 1), by forward differences.
+
+    The velocity is the second-order difference, exact for a stroke dropped
+    from rest: the first-order one reads such a stroke as already falling, and
+    a move arriving with that velocity would swing above its start (beyond
+    ``max_angle`` when the stroke starts there).
+    """
     x = np.concatenate([samples, np.full(3, samples[-1])])[:3]
-    return State(float(x[0]), (x[1] - x[0]) * rate, (x[2] - 2 * x[1] + x[0]) * rate * rate)
+    speed = (4 * x[1] - 3 * x[0] - x[2]) * rate / 2
+    return State(float(x[0]), speed, (x[2] - 2 * x[1] + x[0]) * rate * rate)
 
 
 def move(a: State, b: State, steps: int, rate: int) -> np.ndarray:

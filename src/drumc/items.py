@@ -1,0 +1,108 @@
+"""Notes and rests on the sample grid, in the order the assembler takes them.
+
+Anchors
+    A note anchored at its impact (``anchor=impact``, and the default in bars
+    and beats) has its position where its anchor impact lands (``anchor_impact``:
+    the first): its stroke begins at ``position − t1``, t1 that impact's time in
+    the realized phrase (after stretch, range and reverse; a phrase without
+    impacts begins at its position).  So the hit lands within half a sample of
+    the written time.  A stroke that would begin before t = 0 is an error.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+
+from .errors import DrumcError, SourceError, Span
+from .physics.spec import StrokeResult
+from .program import PlacedRest, Program
+from .realize import Phrase
+
+EARLY_TOLERANCE_S = 1e-9  # an anchored begin this close to 0 is float round-off, not early
+
+
+@dataclass(slots=True)
+class Item:
+    """A note or rest on the sample grid: samples [start, stop), its written position."""
+
+    start: int
+    stop: int
+    position: float  # s: where the score put it (a note's anchor impact, or its start)
+    exact_start: float
+    label: str
+    span: Span | None
+    phrase: Phrase | None = None
+    rest: PlacedRest | None = None
+    keep: int = 0  # samples of a note that no cut may take (up to its anchor impact)
+
+    @property
+    def angles(self) -> np.ndarray:
+        if self.phrase is not None:
+            return self.phrase.result.angles
+        assert self.rest is not None
+        return np.full(3, self.rest.angle)
+
+    @property
+    def first(self) -> float:
+        return float(self.angles[0])
+
+    @property
+    def ring(self) -> bool:
+        return self.phrase is not None and self.phrase.note.ring
+
+
+def anchor_impact(result: StrokeResult) -> int | None:
+    """Index of the impact a note is anchored on (its first), None without impacts."""
+    return 0 if len(result.impact_times) else None
+
+
+def stroke_begin(phrase: Phrase) -> float:
+    """Where ``phrase``'s stroke begins, s: its position, less t1 when impact-anchored."""
+    note, result = phrase.note, phrase.result
+    k = anchor_impact(result)
+    if note.anchor == "impact" and k is not None:
+        return note.start - float(result.impact_times[k])
+    return note.start
+
+
+def items_of(phrases, program: Program, errors: list[DrumcError]) -> list[Item]:
+    """Notes and rests on the sample grid, in the order of their written positions;
+    a stroke beginning before t = 0 goes to ``errors``."""
+    rate = program.controller.rate
+    items = []
+    for ph in phrases:
+        if ph.result.rate != rate:
+            raise DrumcError(
+                f"'{ph.note.stroke}' was realized at {ph.result.rate} Hz for a "
+                f"{rate} Hz stream (realize samples every stroke at the controller rate)"
+            )
+        begin = stroke_begin(ph)
+        if begin < -EARLY_TOLERANCE_S:
+            errors.append(_early_error(ph, begin, program))
+            continue
+        start = max(0, int(round(begin * rate)))
+        k = anchor_impact(ph.result)
+        keep = 1 if k is None else math.ceil(float(ph.result.impact_times[k]) * rate)
+        stop = start + len(ph.result.angles)
+        items.append(
+            Item(start, stop, ph.note.start, begin, ph.note.stroke, ph.note.span, ph, keep=keep)
+        )
+    for rest in program.rests:
+        start, stop = int(round(rest.start * rate)), int(round((rest.start + rest.duration) * rate))
+        items.append(Item(start, stop, rest.start, rest.start, "rest", rest.span, rest=rest))
+    items.sort(key=lambda it: (it.position, it.rest is not None, it.start))
+    return items
+
+
+def _early_error(phrase: Phrase, begin: float, program: Program) -> SourceError:
+    note = phrase.note
+    return SourceError(
+        f"'{note.stroke}' at {program.time_text(note.start)} hits {note.start - begin:.4f} s "
+        f"after its drop begins, so its drop would start {-begin:.4f} s before the score",
+        note.span,
+        hint=f"start bar 1 later (origin {math.ceil(-begin * 10) / 10:g}s or more), place it at "
+        f"{program.time_text(note.start - begin)} or later, or give it anchor=start",
+    )
