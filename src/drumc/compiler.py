@@ -14,6 +14,7 @@ from .assemble import Assembly, assemble
 from .ensemble import KitCompilation, compile_kit
 from .errors import ParameterError
 from .frontend import load_program
+from .preroll import pre_roll
 from .program import Program
 from .realize import Phrase, Simulator, realize
 from .safety import Verdict, verify
@@ -36,7 +37,7 @@ class Compilation:
 
 def compile_program_full(program: Program, simulate: Simulator | None = None) -> Compilation:
     """realize → assemble → verify; raises the collected errors of the first failing stage."""
-    phrases = realize(program, simulate)
+    program, phrases = pre_roll(program, realize(program, simulate))
     assembly = assemble(phrases, program)
     return Compilation(program, phrases, assembly, verify(assembly))
 

@@ -19,6 +19,7 @@ import numpy as np
 from .assemble import Assembly, Segment, assemble
 from .errors import DrumcError, SafetyError, in_source_order, raise_collected
 from .limits import ANGLE_ROUNDOFF
+from .preroll import moved_later, pre_roll_seconds
 from .program import Program
 from .realize import Phrase, Simulator, default_simulator, realize
 from .safety import Verdict, check
@@ -57,11 +58,16 @@ def compile_kit(program: Program, simulate: Simulator | None = None) -> KitCompi
     """stick → split → realize, assemble, verify per arm; all arms' errors raised together."""
     program = assign(program, simulate or default_simulator())
     programs = split(program)
+    realized = {name: realize(p, simulate) for name, p in programs.items()}
+    # Every arm moves by the pre-roll the earliest of them needs: they share bar 1.
+    shift = max(pre_roll_seconds(programs[n], ph) for n, ph in realized.items())
+    for name, phrases in realized.items():
+        programs[name], realized[name] = moved_later(programs[name], phrases, shift)
     built: dict[str, tuple[tuple[Phrase, ...], Assembly] | None] = {}
     errors: list[DrumcError] = []
     for name, arm_program in programs.items():
         try:
-            built[name] = _assemble_arm(arm_program, simulate)
+            built[name] = _assemble_arm(arm_program, realized[name])
         except DrumcError as error:
             errors.extend(getattr(error, "errors", [error]))
     raise_collected(in_source_order(errors, program.source))
@@ -78,10 +84,11 @@ def compile_kit(program: Program, simulate: Simulator | None = None) -> KitCompi
     return KitCompilation(program, arms, _merged(program, arms))
 
 
-def _assemble_arm(program: Program, simulate) -> tuple[tuple[Phrase, ...], Assembly] | None:
+def _assemble_arm(
+    program: Program, phrases: tuple[Phrase, ...]
+) -> tuple[tuple[Phrase, ...], Assembly] | None:
     if not program.notes and not program.rests:
         return None
-    phrases = realize(program, simulate)
     return phrases, assemble(phrases, program)
 
 

@@ -17,11 +17,12 @@ from .kit import Kit
 from .physics.spec import StrokeSpec
 from .timing import TempoMap
 
-# What a note's position is: where its stroke begins, or where its first impact lands.
-Anchor = Literal["start", "impact"]
 # Who picks the arm of a note that names none (a kit): the first arm that reaches
 # its drum ("written"), or drumc, alternating and taking a free hand ("auto").
 Sticking = Literal["written", "auto"]
+# What a note's position is: where its stroke begins, or where its first impact lands;
+# "auto" (the default, resolved by placement): "impact" in bars and beats, "start" in seconds.
+Anchor = Literal["start", "impact", "auto"]
 
 
 @dataclass(frozen=True, slots=True)
@@ -32,7 +33,8 @@ class PlacedNote:
     range: (lo, hi) rad for changeRange, or None to keep the stroke's own;
     beats: position in quarter-note beats when the note was placed metrically;
     anchor: what ``start`` is — "start", where the stroke begins, or "impact",
-    where its first impact lands (the stroke then begins that much earlier).
+    where its first impact lands (the stroke then begins that much earlier);
+    ring: the stroke may not be cut short by the next note (see ``drumc.tails``).
     """
 
     index: int
@@ -51,6 +53,7 @@ class PlacedNote:
     arm: str | None = None
     drum: str | None = None
     auto: bool = False
+    ring: bool = False
 
     @property
     def duration(self) -> float:
@@ -91,3 +94,19 @@ class Program:
     kit: Kit | None = None
     sticking: Sticking = "written"
     arm: str | None = None
+    # Whether the score counts in bars and beats (a tempo, meter or bar:beat in it):
+    # then messages give times as bar:beat from bar 1 on.
+    metric: bool = False
+    # A metric score without an origin line: bar 1 moves later by the room its first
+    # drops need (drumc.preroll), instead of their starting before the stream.
+    pre_roll: bool = False
+
+    def time_text(self, seconds: float) -> str:
+        """``12:3.5`` where the score is metric (from bar 1 on), else ``1.234 s``."""
+        tm = self.tempo_map
+        if self.metric and tm is not None:
+            beats = float(tm.beats(seconds))
+            if beats >= -1e-9:
+                bar, beat = tm.beats_to_bar_beat(max(beats, 0.0))
+                return f"{bar}:{beat:.2f}".rstrip("0").rstrip(".")
+        return f"{seconds:.3f} s"

@@ -357,6 +357,9 @@ class _ToAst:
     def sticking(self, meta, mode):
         return ast.StickingMode(mode.value, self._span(meta))
 
+    def tails(self, meta, mode):
+        return ast.Tails(mode.value, self._span(meta), self._token_span(mode))
+
     def motif(self, meta, name, body):
         return ast.Motif(name.value, body, self._span(meta))
 
