@@ -26,7 +26,8 @@ class _Parser(argparse.ArgumentParser):
         self.exit(2, f"{self.prog}: error: {message} (see {self.prog} --help)\n")
 
 
-def build_parser() -> argparse.ArgumentParser:
+def build_parser(argv: list[str] | None = None) -> argparse.ArgumentParser:
+    """The command line's parser: with ``argv``, only as much of it as ``argv`` needs."""
     parser = _Parser(
         prog="drumc",
         description="Compile drum scores into the 1 kHz motor-angle stream of a robotic drummer.",
@@ -34,9 +35,25 @@ def build_parser() -> argparse.ArgumentParser:
     parser.add_argument("--version", action="version", version=f"drumc {__version__}")
     sub = parser.add_subparsers(dest="command", metavar="COMMAND")
     sub.required = True
-    for name in COMMANDS:
+    for name in _needed(argv):
         importlib.import_module(f"drumc.commands.{name}").register(sub)
     return parser
+
+
+def _needed(argv: list[str] | None) -> tuple[str, ...]:
+    """The command modules a parse of ``argv`` needs (all of them when ``argv`` is None).
+
+    Each module imports its own libraries (scipy, matplotlib, the preview's
+    plant…), so a command imports only its own: ``drumc check`` starts without
+    the fit's or the tuner's.  ``--help`` and a mistyped command get every one,
+    so the usage lists them all; ``--version`` needs none.
+    """
+    if argv is None:
+        return COMMANDS
+    typed = next((arg for arg in argv if not arg.startswith("-")), None)
+    if typed is not None and typed.replace("-", "_") in COMMANDS:
+        return (typed.replace("-", "_"),)
+    return () if argv == ["--version"] else COMMANDS
 
 
 def _show_warning(message, category, filename, lineno, file=None, line=None) -> None:
@@ -57,7 +74,8 @@ def main(argv: list[str] | None = None) -> int:
     for name in ("SIGTERM", "SIGHUP"):
         if hasattr(signal, name):
             signal.signal(getattr(signal, name), _terminated)
-    parser = build_parser()
+    argv = sys.argv[1:] if argv is None else argv
+    parser = build_parser(argv)
     args = parser.parse_args(argv)
     try:
         return int(args.run(args) or 0)

@@ -21,8 +21,6 @@ from collections.abc import Callable
 from dataclasses import dataclass
 
 import numpy as np
-from scipy.integrate import DOP853
-from scipy.optimize import brentq
 
 from ..errors import ParameterError
 
@@ -180,6 +178,8 @@ class HybridIntegrator:
         if seg_end - self.t <= 1e-13:
             self.t = seg_end
             return None
+        from scipy.integrate import DOP853  # here: a compile from the cache never needs scipy
+
         rhs = self.make_rhs(self.t, seg_end)
         solver = DOP853(
             rhs, self.t, self.y, seg_end, rtol=RTOL, atol=ATOL, max_step=self._max_step(rhs)
@@ -231,7 +231,7 @@ class HybridIntegrator:
                 # is first seen on the head so that time always moves on.
                 return b
         position = _position_of(dense)
-        return brentq(lambda s: self.gap(position(s)), a, b, xtol=ROOT_XTOL, rtol=1e-15)
+        return _brentq(lambda s: self.gap(position(s)), a, b, xtol=ROOT_XTOL, rtol=1e-15)
 
     def _positive_point(self, dense, a: float, b: float) -> float | None:
         """A point strictly off the contact before the first crossing in (a, b)."""
@@ -289,7 +289,7 @@ class HybridIntegrator:
             k = up[0]
             if k == 0:
                 return lo
-            return brentq(q, ts[k - 1], ts[k], xtol=ROOT_XTOL)
+            return _brentq(q, ts[k - 1], ts[k], xtol=ROOT_XTOL)
         return None
 
 
@@ -317,7 +317,15 @@ def _first_root(
         y = dense(s)
         return float(condition(s, float(y[0]), float(y[1])))
 
-    return brentq(f, a, ts[j], xtol=ROOT_XTOL) if f(a) < 0 else a
+    return _brentq(f, a, ts[j], xtol=ROOT_XTOL) if f(a) < 0 else a
+
+
+def _brentq(f, a: float, b: float, **options) -> float:
+    # Imported on first use: start-up of a command that simulates nothing stays
+    # free of scipy (half a second of imports).
+    from scipy.optimize import brentq
+
+    return brentq(f, a, b, **options)
 
 
 def _position_of(dense) -> Callable[[float], float]:
