@@ -158,7 +158,7 @@ def test_span_equality_is_ignored():
         ("i 1:1\n", 1, 6, "expected"),
         ("i 1:1 single stretch=(", 1, 22, "unexpected '('"),
         ("i 1s sin#gle", 1, 9, "unexpected character '#'"),
-        ("motif a {\n i 0 x\n", 2, 7, "unexpected end of file"),
+        ("motif a {\n i 0 x\n", 1, 9, "this '{' is never closed"),
         ("tempo 5:1 72 -> 96\n", 1, 19, "'until'"),
         ("orchestra rdp\n", 1, 11, 'a "string"'),
         ("i 1:1 single\n\nbogus 3\n", 3, 1, "unknown statement 'bogus'"),
@@ -172,6 +172,50 @@ def test_syntax_errors_are_source_errors_with_position(text, line, column, fragm
     assert (error.span.line, error.span.column) == (line, column)
     assert fragment in error.message
     assert error.format().startswith(f"bad.drum:{line}:{column}: error:")
+
+
+@pytest.mark.parametrize(
+    "text, line, column",
+    [
+        ("motif a {\n  i 0 x\n\ni 1s x\n", 1, 9),
+        # The inner block is closed; the outer one, opened at 3:10, is not.
+        ("motif a {\n}\nrepeat 2 {\n  repeat 2 {\n    i 0 x\n  }\n", 3, 10),
+        ("motif a { i 0 x\n", 1, 9),
+        # Braces in comments and strings open nothing.
+        ('/* { */ ; {\norchestra "{"\nmotif a { // {\n i 0 x\n', 3, 9),
+    ],
+)
+def test_an_unclosed_brace_is_reported_at_the_brace_not_at_the_end(text, line, column):
+    with pytest.raises(SourceError) as info:
+        parse_score(text, "open.drum")
+    error = info.value
+    assert (error.span.line, error.span.column) == (line, column)
+    assert "'{' is never closed" in error.message
+    assert error.format().splitlines()[2].index("^") == column + 3  # 4-space excerpt indent
+
+
+def test_a_statement_that_cannot_stand_in_a_block_points_at_the_open_brace():
+    with pytest.raises(SourceError) as info:
+        parse_score("motif a {\n  i 0 x\nmotif b {\n  i 0 x\n}\n", "open.drum")
+    assert (info.value.span.line, info.value.span.column) == (3, 1)
+    assert "'{' at 1:9 is still open" in info.value.hint
+
+
+@pytest.mark.parametrize(
+    "text",
+    ["tempo 60 -\n", "tempo 1:1 60 ->\n", "i 0 x range=0..\n", "family a pp.. \n", "i 0 x a=[1,\n"],
+)
+def test_no_message_names_a_terminal_by_larks_internal_name(text):
+    with pytest.raises(SourceError) as info:
+        parse_score(text, "t.drum")
+    message = info.value.format()
+    assert "anon" not in message.lower() and "__" not in message
+
+
+def test_anonymous_terminals_are_named_by_their_text():
+    with pytest.raises(SourceError) as info:
+        parse_score("tempo 60 -\n", "t.drum")
+    assert "'->'" in info.value.message and "'..'" in info.value.message
 
 
 def test_syntax_error_lists_what_was_expected():

@@ -93,13 +93,22 @@ def _parse(text: str, file: str, start: str) -> list:
     try:
         tree = _lark().parse(text + "\n", start=start)
     except UnexpectedInput as error:
-        raise _unknown_statement(error, file, text, start) or _syntax_error(
-            error, file, text
+        raise (
+            _unclosed_block(error, file, text)
+            or _unknown_statement(error, file, text, start)
+            or _syntax_error(error, file, text)
         ) from None
     return _ToAst(file, text)._convert(tree).children
 
 
-_BLOCK_TOKENS = re.compile(r'[{}]|"[^"\n]*"?|;[^\n]*|//[^\n]*')
+# Braces, and what may hold a brace without opening a block: strings and comments.
+_BLOCK_TOKENS = re.compile(r'[{}]|"[^"\n]*"?|;[^\n]*|//[^\n]*|/\*.*?(?:\*/|\Z)', re.S)
+
+
+def _place(text: str, offset: int) -> tuple[int, int]:
+    """1-based (line, column) of a character offset."""
+    line = text.count("\n", 0, offset) + 1
+    return line, offset - (text.rfind("\n", 0, offset) + 1) + 1
 
 
 def _check_nesting(text: str, file: str) -> None:
@@ -111,8 +120,7 @@ def _check_nesting(text: str, file: str) -> None:
         token = match.group()
         depth += {"{": 1, "}": -1}.get(token, 0)
         if depth > MAX_NESTING:
-            line = text.count("\n", 0, match.start()) + 1
-            column = match.start() - (text.rfind("\n", 0, match.start()) + 1) + 1
+            line, column = _place(text, match.start())
             raise SourceError(
                 f"blocks nest more than {MAX_NESTING} deep here",
                 Span(file, line, column, text=text),
@@ -120,11 +128,67 @@ def _check_nesting(text: str, file: str) -> None:
             )
 
 
+def _open_braces(text: str, end: int) -> list[int]:
+    """Offsets of the ``{`` still open at offset ``end``, outermost first."""
+    stack: list[int] = []
+    for match in _BLOCK_TOKENS.finditer(text, 0, end):
+        if match.group() == "{":
+            stack.append(match.start())
+        elif match.group() == "}" and stack:
+            stack.pop()
+    return stack
+
+
+def _unclosed_block(error: UnexpectedInput, file: str, text: str) -> SourceError | None:
+    """The file ends inside a block: the error is at the ``{`` left open, not at the end."""
+    if not (isinstance(error, UnexpectedToken) and error.token.type == "$END"):
+        return None
+    if "RBRACE" not in _expected(error):
+        return None
+    stack = _open_braces(text, len(text))
+    if not stack:
+        return None
+    line, column = _place(text, stack[-1])
+    span = Span(file, line, column, line, column + 1, text=text)
+    return SourceError(
+        "this '{' is never closed: '}' is missing",
+        span,
+        hint="end the block with '}' on a line of its own after its last statement",
+    )
+
+
+def _open_block_hint(error: UnexpectedToken, text: str) -> str | None:
+    """Inside a block a statement that cannot stand there often means a missing '}'."""
+    start = getattr(error.token, "start_pos", None)
+    if "RBRACE" not in _expected(error) or start is None:
+        return None
+    stack = _open_braces(text, start)
+    if not stack:
+        return None
+    line, column = _place(text, stack[-1])
+    return f"the block opened by '{{' at {line}:{column} is still open: is its '}}' missing?"
+
+
+def _terminal_name(name: str) -> str:
+    """How a terminal is named in a message: never lark's internal ``__ANON_0``."""
+    if name in _TERMINAL_NAMES:
+        return _TERMINAL_NAMES[name]
+    try:
+        pattern = _lark().get_terminal(name).pattern
+    except KeyError:
+        return name.strip("_").lower().replace("_", " ")
+    if pattern.type == "str":
+        return repr(pattern.value)
+    if name.startswith("__"):  # an anonymous /regex/ written inline in the grammar
+        return f"text matching /{pattern.value}/"
+    return name.lower().replace("_", " ")
+
+
 def _syntax_error(error: UnexpectedInput, file: str, text: str) -> SourceError:
     line = max(1, getattr(error, "line", 1) or 1)
     column = max(1, getattr(error, "column", 1) or 1)
     span = Span(file, line, column, line, column + 1, text=text)
-    expected = sorted({_TERMINAL_NAMES.get(t, repr(t.lower())) for t in _expected(error)})
+    expected = sorted({_terminal_name(t) for t in _expected(error)})
     wanted = f"; expected {_join(expected)}" if expected else ""
     if isinstance(error, UnexpectedCharacters):
         pos = error.pos_in_stream or 0  # typed Optional; always set for UnexpectedCharacters
@@ -141,7 +205,9 @@ def _syntax_error(error: UnexpectedInput, file: str, text: str) -> SourceError:
             return SourceError(f"unexpected end of line{wanted}", span)
         width = len(token.value) or 1
         span = Span(file, line, column, line, column + width, text=text)
-        return SourceError(f"unexpected {token.value!r}{wanted}", span)
+        return SourceError(
+            f"unexpected {token.value!r}{wanted}", span, hint=_open_block_hint(error, text)
+        )
     return SourceError(f"syntax error{wanted}", span)
 
 
