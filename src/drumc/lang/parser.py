@@ -40,6 +40,9 @@ _TERMINAL_NAMES = {
     "DOT": "'.'",
 }
 
+# A number without a fraction or an exponent, short enough that its digits
+# cannot exceed MAX_DIGITS: what most QUANTITY tokens are (see _ToAst._quantity).
+_PLAIN_QUANTITY = re.compile(r"(-?\d+(?:\.\d+)?)([^/eE\d.]*)", re.S)
 _QUANTITY = re.compile(r"(-?\d+(?:\.\d+)?)(?:/(\d+))?([eE][+-]?\d+)?(.*)", re.S)
 _BARBEAT = re.compile(r"(\d+):(\d+(?:\.\d+)?)(?:([+-])(\d+)/(\d+))?")
 
@@ -328,12 +331,13 @@ class _ToAst:
         children: list[object] = []  # converted subtrees, value tokens, None for an absent [x]
         first, last = None, None
         append = children.append
+        walk = self._walk
         for child in tree.children:
             if child is None:  # an absent [optional]
                 append(None)
                 continue
-            if isinstance(child, Tree):
-                value, head, tail = self._walk(child)
+            if type(child) is Tree:  # exact type: isinstance is the walk's hottest call
+                value, head, tail = walk(child)
                 append(value)
                 if head is None:
                     continue
@@ -343,7 +347,7 @@ class _ToAst:
                     continue
                 head = tail = child
                 if kind == "QUANTITY":
-                    append(parse_quantity_text(child.value, self._token_span(child)))
+                    append(self._quantity(child))
                 elif kind in _VALUE_TOKENS:
                     append(child)
             if first is None:
@@ -359,6 +363,15 @@ class _ToAst:
         if getattr(meta, "empty", True):
             return None
         return Span(self.file, meta.line, meta.column, meta.end_line, meta.end_column, self.text)
+
+    def _quantity(self, token: Token) -> ast.Quantity:
+        """A QUANTITY token's value; the common plain forms (``0.02s``, ``5000smp``) directly."""
+        text = token.value
+        match = _PLAIN_QUANTITY.fullmatch(text)
+        span = self._token_span(token)
+        if match is None or len(text) > MAX_DIGITS:
+            return parse_quantity_text(text, span)
+        return ast.Quantity(float(match[1]), match[2], text, span)
 
     def _token_span(self, token: Token) -> Span:
         # lark types a token's position Optional; the parser always sets it.
@@ -453,8 +466,9 @@ class _ToAst:
     def pos_after_end(self, meta, token=None):
         if token is None or token.value == "+":
             return ast.Position("after_end", None, span=self._span(meta))
-        offset = parse_quantity_text(token.value[1:], self._token_span(token))
-        return ast.Position("after_end", offset, span=self._token_span(token))
+        span = self._token_span(token)
+        offset = parse_quantity_text(token.value[1:], span)
+        return ast.Position("after_end", offset, span=span)
 
     def pos_after_start(self, meta, token):
         offset = parse_quantity_text(token.value[2:], self._token_span(token))

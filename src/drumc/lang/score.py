@@ -9,7 +9,7 @@ from __future__ import annotations
 
 import re
 from collections.abc import Callable, Iterable
-from dataclasses import dataclass, field, replace
+from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any, Literal, TypeVar
 
@@ -152,6 +152,7 @@ class _ScoreResolver:
         # The anchor in force where the statement being resolved is written.
         self.anchor: Anchor = "start"
         self.anchor_at: dict[int, Anchor] = {}  # id(top-level statement) → its anchor in force
+        self._by_type: dict[type, list] | None = None
 
     def score(self) -> ResolvedScore:
         file = self.tree.file
@@ -167,8 +168,13 @@ class _ScoreResolver:
             self.count,
         )
 
-    def _of(self, cls):
-        return [st for st in self.tree.statements if isinstance(st, cls)]
+    def _of(self, cls) -> list:
+        """The top-level statements of node class ``cls``, in file order."""
+        if self._by_type is None:  # one pass over the file, not one per setting
+            self._by_type = {}
+            for st in self.tree.statements:
+                self._by_type.setdefault(type(st), []).append(st)
+        return list(self._by_type.get(cls, ()))
 
     def _guard(self, fn: Callable[..., T], *args: Any) -> T | None:
         try:
@@ -376,8 +382,10 @@ class _ScoreResolver:
         physics = tuple(a for k, a in args.items() if k not in NOTE_KEYS)
         errors: list = []
         spec = s.override(spec, physics, self.ctx, errors, NOTE_KEYS) if physics else spec
-        note = RNote(when, stroke, spec, anchor=self.anchor, span=st.span)
-        note = self._note_options(note, options, errors)
+        # Built once with its options (a dataclasses.replace per note cost a fifth
+        # of resolving a large score).
+        values = {"anchor": self.anchor, **self._note_options(options, errors)}
+        note = RNote(when, stroke, spec, span=st.span, **values)
         self.errors.extend(errors)
         return note, (stroke, args)
 
@@ -391,8 +399,9 @@ class _ScoreResolver:
             raise SourceError(f"unknown stroke {stroke!r}", where, hint)
         return strokes[stroke]
 
-    def _note_options(self, note: RNote, options: dict, errors: list) -> RNote:
-        values: dict[str, Any] = {}  # RNote fields by name: each option's own type
+    def _note_options(self, options: dict, errors: list) -> dict[str, Any]:
+        """The RNote fields the options set, by name (each option's own type)."""
+        values: dict[str, Any] = {}
         for key, arg in options.items():
             try:
                 values[key] = OPTIONS[key](arg, self.controller.rate)
@@ -400,7 +409,7 @@ class _ScoreResolver:
                 errors.append(f.at(arg, error))
         if "stretch" in values and "dur" in values:
             errors.append(f.fail("give stretch= or dur=, not both", options["dur"]))
-        return replace(note, **values)
+        return values
 
     def rest(self, st: ast.Rest, top: bool, prev: Carried) -> tuple[RRest, Carried]:
         when = self._when(st, top)
