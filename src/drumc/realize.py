@@ -49,9 +49,12 @@ def realize(program: Program, simulate: Simulator | None = None) -> tuple[Phrase
     All notes' errors (bad stretch, bad range, failed simulation) are
     collected and raised together, each at its note's span.
     """
-    simulate = simulate or default_simulator()
     rate = program.controller.rate
     simulated: dict[StrokeSpec, StrokeResult] = {}
+    if simulate is None:  # the cached engine: what the cache lacks is simulated on every core
+        distinct = {id(note.spec): note.spec for note in program.notes}.values()
+        simulated = library.simulate_missing(at_rate(spec, rate) for spec in distinct)
+    simulate = simulate or default_simulator()
     transformed: dict[tuple, StrokeResult] = {}
     # Hashing a spec walks its profiles; notes of one stroke share the spec
     # object, so look it up by identity first (the spec is kept alive here).

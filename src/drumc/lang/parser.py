@@ -336,7 +336,7 @@ class _ToAst:
             if child is None:  # an absent [optional]
                 append(None)
                 continue
-            if type(child) is Tree:  # exact type: isinstance is the walk's hottest call
+            if isinstance(child, Tree):
                 value, head, tail = walk(child)
                 append(value)
                 if head is None:

@@ -18,3 +18,13 @@ def simulate(spec: StrokeSpec) -> StrokeResult:
     model = model_of(spec)
     model.validate(spec)
     return model.simulate(spec)
+
+
+def load_solvers() -> None:
+    """Import what the models simulate with (scipy, half a second) before forking workers.
+
+    The models import it on first use, so a compile from the cache never pays
+    for it; workers forked after this call share it instead of each importing it.
+    """
+    import scipy.integrate  # noqa: F401
+    import scipy.optimize  # noqa: F401

@@ -10,12 +10,14 @@ failed build leaves earlier outputs byte-identical.
 from __future__ import annotations
 
 import contextlib
+import functools
 import importlib.util
 import sys
 import textwrap
 from collections.abc import Iterable
 from pathlib import Path
 
+from .. import forks
 from ..errors import ParameterError, did_you_mean
 from ..outputs import staged_files
 from ..stream import MotorStream
@@ -103,6 +105,18 @@ def score_name(path: str) -> str:
     return name[: -len(".drum")] if name.endswith(".drum") else Path(name).stem
 
 
+# Streams up to this many samples (10 minutes at 1 kHz) render their outputs in
+# parallel (drumc.forks); longer ones one after another, so that a long build's
+# memory is one output's, not the sum of several.
+PARALLEL_MAX_SAMPLES = 600_000
+
+
+def _render(r: Renderer, stream: MotorStream, path: str, options: Options) -> None:
+    if options.get("progress"):
+        print(f"drumc: rendering {r.name} ...", file=sys.stderr)
+    r.write(stream, path, options)
+
+
 def write_all(
     stream: MotorStream,
     renderers: list[Renderer],
@@ -120,13 +134,16 @@ def write_all(
     targets = []
     staged: dict[str, Path] = {}
     with staged_files(folder) as stage:
+        jobs = []
         for r in [r for r in renderers if not r.last]:
-            if options.get("progress"):
-                print(f"drumc: rendering {r.name} ...", file=sys.stderr)
             target = folder / f"{name}{r.suffix}"
             staged[target.name] = stage(target)
-            r.write(stream, str(staged[target.name]), options)
+            jobs.append(functools.partial(_render, r, stream, str(staged[target.name]), options))
             targets.append(target)
+        # A short piece's outputs are mostly fixed costs (matplotlib's import, the
+        # bag's per-message writes): render them side by side.  A long one stays
+        # in order, one output in memory at a time.
+        forks.run(jobs, None if len(stream.angles) <= PARALLEL_MAX_SAMPLES else 1)
         for r in [r for r in renderers if r.last]:
             target = folder / f"{name}{r.suffix}"
             r.write(stream, str(stage(target)), {**options, "staged": staged, "sources": sources})
