@@ -138,12 +138,17 @@ def write_all(
         for r in [r for r in renderers if not r.last]:
             target = folder / f"{name}{r.suffix}"
             staged[target.name] = stage(target)
-            jobs.append(functools.partial(_render, r, stream, str(staged[target.name]), options))
+            job = functools.partial(_render, r, stream, str(staged[target.name]), options)
+            jobs.append((r.extra is None, job))
             targets.append(target)
         # A short piece's outputs are mostly fixed costs (matplotlib's import, the
         # bag's per-message writes): render them side by side.  A long one stays
         # in order, one output in memory at a time.
-        forks.run(jobs, None if len(stream.angles) <= PARALLEL_MAX_SAMPLES else 1)
+        # The outputs that need an extra (matplotlib, rosbags) are the slow ones:
+        # started first, the small ones fill the other core around them.
+        in_turn = len(stream.angles) > PARALLEL_MAX_SAMPLES
+        ordered = [job for _, job in (jobs if in_turn else sorted(jobs, key=lambda j: j[0]))]
+        forks.run(ordered, 1 if in_turn else None)
         for r in [r for r in renderers if r.last]:
             target = folder / f"{name}{r.suffix}"
             r.write(stream, str(stage(target)), {**options, "staged": staged, "sources": sources})
