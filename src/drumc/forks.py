@@ -81,6 +81,7 @@ def _start(job: Callable[[], Any], path: str) -> int:
     if pid:
         return pid
     status = 1
+    signal.signal(signal.SIGTERM, _unwind)  # stopped by the parent: quietly, cleaning up
     try:  # the child: never returns into the parent's code (no finally, no atexit)
         try:
             outcome: tuple[bool, Any] = (True, job())
@@ -93,6 +94,12 @@ def _start(job: Callable[[], Any], path: str) -> int:
         sys.stdout.flush()
         sys.stderr.flush()
         os._exit(status)
+
+
+def _unwind(signum: int, frame) -> None:
+    # The parent reports the interruption; a child only unwinds, so that its
+    # temporary files are removed on the way out.
+    raise SystemExit(128 + signum)
 
 
 def _portable(error: BaseException) -> BaseException:

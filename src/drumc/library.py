@@ -50,7 +50,8 @@ def simulate_missing(specs: Iterable[StrokeSpec]) -> dict[StrokeSpec, StrokeResu
     if missing:
         engine.load_solvers()  # imported once here, not once in every child
     batches = _batches(missing, forks.cores())
-    for batch, results in zip(batches, forks.run([_job(b) for b in batches]), strict=True):
+    jobs = [functools.partial(_simulate_batch, batch) for batch in batches]
+    for batch, results in zip(batches, forks.run(jobs), strict=True):
         found.update(zip(batch, results, strict=True))
     return {spec: result for spec, result in found.items() if result is not None}
 
@@ -64,10 +65,6 @@ def _batches(specs: list[StrokeSpec], n: int) -> list[list[StrokeSpec]]:
         batches[lightest].append(spec)
         loads[lightest] += spec.length_samples
     return batches
-
-
-def _job(batch: list[StrokeSpec]):
-    return functools.partial(_simulate_batch, batch)
 
 
 def _simulate_batch(specs: list[StrokeSpec]) -> list[StrokeResult | None]:
