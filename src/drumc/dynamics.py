@@ -22,9 +22,10 @@ import bisect
 import math
 from dataclasses import dataclass, field
 
+import numpy as np
+
 from .errors import ParameterError, Span
 from .limits import MAX_ACCENT, MIN_ACCENT, MIN_VELOCITY
-from .render.midi import VelocityCurve
 from .timing import TempoMap
 
 LEVELS = ("ppp", "pp", "p", "mp", "mf", "f", "ff", "fff")
@@ -69,6 +70,35 @@ class DynamicsTable:
 
     def speed(self, level: str) -> float:
         return self.speeds[LEVELS.index(level)]
+
+
+@dataclass(frozen=True)
+class VelocityCurve:
+    """Impact speed (rad/s) → MIDI velocity, logarithmic between two speeds.
+
+    velocity = 1 + 126 · ln(v / soft) / ln(loud / soft), rounded and clipped
+    to 1..127: ``soft`` rad/s and slower → 1, ``loud`` and faster → 127.  Equal
+    speed ratios give equal velocity steps, as loudness follows the log of the
+    impact energy.
+    """
+
+    soft: float = 0.3
+    loud: float = 30.0
+
+    def __post_init__(self) -> None:
+        for name, value in (("soft", self.soft), ("loud", self.loud)):
+            if isinstance(value, bool) or not isinstance(value, (int, float)):
+                raise ParameterError(f"MIDI velocity {name} speed must be a number, got {value!r}")
+        if not (0 < self.soft < self.loud and math.isfinite(self.loud)):
+            raise ParameterError(
+                f"velocity curve needs 0 < soft < loud rad/s, got soft={self.soft!r}, "
+                f"loud={self.loud!r}"
+            )
+
+    def __call__(self, speeds) -> np.ndarray:
+        v = np.maximum(np.asarray(speeds, dtype=float), 1e-12)
+        x = 1 + 126 * np.log(v / self.soft) / math.log(self.loud / self.soft)
+        return np.clip(np.rint(x), 1, 127).astype(int)
 
 
 MIDI_CURVE = VelocityCurve()  # the MIDI preview's default curve

@@ -173,6 +173,7 @@ class _ScoreResolver:
         self.ring_at: dict[int, bool] = {}  # id(top-level statement) → ``tails ring`` in force
         self.metric = False
         self.pre_roll = False
+        self._by_type: dict[type, list] | None = None
 
     def score(self) -> ResolvedScore:
         file = self.tree.file
@@ -192,8 +193,13 @@ class _ScoreResolver:
             self.pre_roll,
         )
 
-    def _of(self, cls):
-        return [st for st in self.tree.statements if isinstance(st, cls)]
+    def _of(self, cls) -> list:
+        """The top-level statements of node class ``cls``, in file order."""
+        if self._by_type is None:  # one pass over the file, not one per setting
+            self._by_type = {}
+            for st in self.tree.statements:
+                self._by_type.setdefault(type(st), []).append(st)
+        return list(self._by_type.get(cls, ()))
 
     def _guard(self, fn: Callable[..., T], *args: Any) -> T | None:
         try:
@@ -486,10 +492,10 @@ class _ScoreResolver:
         physics = tuple(a for k, a in args.items() if k not in NOTE_KEYS)
         errors: list = []
         spec = s.override(spec, physics, self.ctx, errors, NOTE_KEYS) if physics else spec
-        note = RNote(
-            when, stroke, spec, anchor=self.anchor, ring=self.ring, span=st.span, arm=arm, drum=drum
-        )
-        note = self._note_options(note, options, errors)
+        # Built once with its options (a dataclasses.replace per note cost a fifth
+        # of resolving a large score).
+        values = {"anchor": self.anchor, "ring": self.ring, **self._note_options(options, errors)}
+        note = RNote(when, stroke, spec, span=st.span, arm=arm, drum=drum, **values)
         self.errors.extend(errors)
         return note, (stroke, carried)
 
@@ -503,8 +509,9 @@ class _ScoreResolver:
             raise SourceError(f"unknown stroke {stroke!r}", where, hint)
         return strokes[stroke]
 
-    def _note_options(self, note: RNote, options: dict, errors: list) -> RNote:
-        values: dict[str, Any] = {}  # RNote fields by name: each option's own type
+    def _note_options(self, options: dict, errors: list) -> dict[str, Any]:
+        """The RNote fields the options set, by name (each option's own type)."""
+        values: dict[str, Any] = {}
         for key, arg in options.items():
             if key == "dur":
                 self.unitless(arg.value, "dur=")
@@ -517,7 +524,8 @@ class _ScoreResolver:
         given = {k: values.pop(k) for k in DYNAMIC_KEYS if k in values}
         if "dyn" in given and "vel" in given:
             errors.append(f.fail("give dyn= or vel=, not both", options["vel"]))
-        return replace(note, dynamic=self._note_dynamic(given), **values)
+        values["dynamic"] = self._note_dynamic(given)
+        return values
 
     def _note_dynamic(self, given: dict) -> NoteDynamic | None:
         """A note's dyn=/vel= as a target speed, and its accent as the table's factor."""
