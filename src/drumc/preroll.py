@@ -53,7 +53,7 @@ def pre_roll_seconds(program: Program, phrases: tuple[Phrase, ...]) -> float:
     if early <= EARLY_TOLERANCE_S:
         return 0.0
     steps = math.ceil(early / PRE_ROLL_STEP_S - 1e-9)
-    return steps * PRE_ROLL_STEP_S
+    return round(steps * PRE_ROLL_STEP_S, 9)  # 0.15, not 0.15000000000000002
 
 
 def _later(tempo_map: TempoMap | None, shift: float) -> TempoMap | None:
