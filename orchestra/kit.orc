@@ -40,3 +40,9 @@ arm K  stick=beater controller=pedal joint=kick_pedal drums=[kick 9cm]
 ; A quick tap for eighth-note hi-hat and ride patterns: the single hit dropped
 ; from level, restored faster (about 0.25 s in all; `single` takes 0.45 s).
 stroke tap  from=single length=250smp restore=restore(target=0rad duration=0.12s after=1)
+
+; A hard, quick stroke for imported drum tracks (drumc import): the thumb
+; drives the stick down at 300 m/s² from any start, and the restore brings it
+; back level within 0.1 s of the hit, so one stroke spans about 0.2 s and,
+; squeezed, reaches MIDI velocity 127.
+stroke hit  from=single length=200smp grip=300m/s² restore=restore(target=0rad duration=0.1s after=1)

@@ -29,6 +29,7 @@ COMMANDS = (
     "sweep",
     "play",
     "receive",
+    "import_midi",
 )
 
 

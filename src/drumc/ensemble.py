@@ -22,6 +22,7 @@ from .limits import ANGLE_ROUNDOFF
 from .program import Program
 from .realize import Phrase, Simulator, default_simulator, realize
 from .safety import Verdict, check
+from .solve import solve
 from .sticking import assign, split
 from .stream import MotorStream
 
@@ -54,13 +55,16 @@ class KitCompilation:
 
 
 def compile_kit(program: Program, simulate: Simulator | None = None) -> KitCompilation:
-    """stick → split → realize, assemble, verify per arm; all arms' errors raised together."""
+    """stick → split → solve, realize, assemble, verify per arm; all arms' errors raised together."""
     program = assign(program, simulate or default_simulator())
     programs = split(program)
     built: dict[str, tuple[tuple[Phrase, ...], Assembly] | None] = {}
     errors: list[DrumcError] = []
     for name, arm_program in programs.items():
         try:
+            # Dynamics are solved here, on the arm's stick and the drum at its height
+            # under the arm: the speed a start gives depends on both.
+            programs[name] = arm_program = solve(arm_program)
             built[name] = _assemble_arm(arm_program, simulate)
         except DrumcError as error:
             errors.extend(getattr(error, "errors", [error]))

@@ -71,7 +71,10 @@ def program_from_text(
         if score is not None:
             try:
                 program = place(score)
-                program = solve(program) if not errors else program
+                # A kit's notes are solved arm by arm, on the drum each strikes
+                # (drumc.ensemble): the arm and drum are chosen only then.
+                solvable = not errors and program.kit is None
+                program = solve(program) if solvable else program
             except DrumcError as error:
                 errors = in_source_order(errors + getattr(error, "errors", [error]), file)
         raise_collected(errors)

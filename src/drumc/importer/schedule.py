@@ -1,0 +1,180 @@
+"""Sticking for imported hits: which arm plays each hit, and how squeezed its stroke is.
+
+Every hit is one impact-anchored ``hit`` stroke (``orchestra/kit.orc``) with a
+time stretch s.  On an arm, the stroke of a hit at t occupies, as played,
+at most [t − s·L, t + s·(D − 0)] with D the stroke's length and L its longest
+lead (the first impact from the highest start, dropped from rest); between
+two strokes the arm needs a preparation of at most P (the minimum-jerk move
+from the restore's level angle to the highest start, within the arm's
+controller limits).  Two hits g apart on one arm therefore fit when both
+stretches are at most (g − P)/(D + L), and a hit can be struck at all by an
+arm whose previous hit is at least g_min = S_MIN·(D + L) + P before it.
+The stroke's reach sets a second bound: squeezed by s it hits 1/s times
+faster, so a hit of target speed v needs s ≤ REACH_SHARE·v_top/v.
+
+Arms are chosen hit by hit in time order (at equal times the drums fewest
+arms reach first): of the arms that reach the drum and are free, one that
+can play it unsqueezed, preferring the arm that struck this drum last (hands
+stay on their drums), else the arm idle longest.  A hit no arm can play is
+reported with its position and why.  Stretches come from a short ladder so
+that hits share their solved strokes.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Sequence
+from dataclasses import dataclass, replace
+
+from ..assemble import min_prep_seconds
+from ..dynamics import velocity_speed
+from ..errors import DrumcError, raise_collected
+from ..kit import Kit, for_arm
+from ..physics.spec import BounceStroke
+from ..solve import THETA_CEILING, first_impact
+
+S_MIN = 0.45  # the most a stroke is squeezed: its accelerations grow as 1/s² (safety)
+LADDER = tuple(round(1.0 - 0.05 * k, 2) for k in range(12))  # 1.0, 0.95, …, 0.45
+REACH_SHARE = 0.95  # of the top start's speed: margin for the solver's grid
+PREP_MARGIN_S = 0.003  # sample rounding of the begins and ends, and of the anchor
+
+
+@dataclass(frozen=True, slots=True)
+class Placed:
+    """An imported hit to schedule: when, on what, how hard; ``where`` names it in errors."""
+
+    time: float  # s, the exact time of the MIDI note_on
+    drum: str
+    velocity: int
+    where: str
+
+
+@dataclass(frozen=True, slots=True)
+class Stuck:
+    arm: str
+    stretch: float
+
+
+@dataclass(frozen=True, slots=True)
+class _Reach:
+    lead: float  # s, L: the longest lead of an unstretched stroke
+    top: float  # rad/s: first-impact speed from the highest start, unstretched
+    prep: float  # s, P
+
+
+class Scheduler:
+    def __init__(self, kit: Kit, stroke: BounceStroke):
+        self.kit, self.stroke = kit, stroke
+        self.length = stroke.length_samples / stroke.rate
+        self.reach: dict[tuple[str, str], _Reach] = {}
+
+    def _reach(self, arm: str, drum: str) -> _Reach:
+        if (arm, drum) not in self.reach:
+            controller = self.kit.arms[arm].controller
+            top = min(controller.max_angle, THETA_CEILING)
+            spec = replace(for_arm(self.stroke, self.kit, arm, drum), theta0=top, omega0=0.0)
+            hit = first_impact(spec)
+            if hit is None:
+                raise DrumcError(f"the import stroke never reaches {drum!r} on arm {arm}")
+            head = self.kit.head(arm, drum)
+            prep = min_prep_seconds(max(abs(top), abs(head)), controller) + PREP_MARGIN_S
+            self.reach[arm, drum] = _Reach(hit[0], min(hit[1], controller.max_speed), prep)
+        return self.reach[arm, drum]
+
+    def _arm(self, arm: str) -> tuple[float, float]:
+        """(L, P) of ``arm``: the longest lead and preparation over the drums it reaches."""
+        reach = [self._reach(arm, d) for d in self.kit.arms[arm].drums]
+        return max(r.lead for r in reach), max(r.prep for r in reach)
+
+    def min_gap(self, arm: str) -> float:
+        lead, prep = self._arm(arm)
+        return S_MIN * (self.length + lead) + prep
+
+    def full_gap(self, arm: str) -> float:
+        """The gap after which the arm plays a hit unsqueezed."""
+        lead, prep = self._arm(arm)
+        return self.length + lead + prep
+
+    def most_stretch(self, arm: str, drum: str, velocity: int) -> float:
+        """The largest stretch at which the stroke reaches ``velocity`` on ``drum``."""
+        return REACH_SHARE * self._reach(arm, drum).top / velocity_speed(velocity)
+
+    def stick(self, hits: Sequence[Placed]) -> list[Stuck]:
+        """Each hit's arm and stretch, in the order of ``hits``; unplayable hits are raised."""
+        order = sorted(
+            range(len(hits)),
+            key=lambda i: (hits[i].time, len(self.kit.reaching(hits[i].drum)), hits[i].drum),
+        )
+        last: dict[str, tuple[float, str]] = {}  # arm → (time, drum) of its last hit
+        arms: list[str] = [""] * len(hits)
+        errors: list[DrumcError] = []
+        for i in order:
+            arm = self._choose(hits[i], last)
+            if isinstance(arm, DrumcError):
+                errors.append(arm)
+                continue
+            arms[i] = arm
+            last[arm] = (hits[i].time, hits[i].drum)
+        raise_collected(errors)
+        return self._stretches(hits, arms)
+
+    def _choose(self, hit: Placed, last: dict[str, tuple[float, str]]) -> str | DrumcError:
+        candidates = self.kit.reaching(hit.drum)
+        strong = [a for a in candidates if self.most_stretch(a, hit.drum, hit.velocity) >= S_MIN]
+        if not strong:
+            return self._too_loud(hit, candidates)
+        free = [a for a in strong if self._gap(a, hit, last) >= self.min_gap(a)]
+        if not free:
+            return self._busy(hit, strong, last)
+        relaxed = [a for a in free if self._gap(a, hit, last) >= self.full_gap(a)]
+        same = [a for a in relaxed if last.get(a, (0.0, ""))[1] == hit.drum]
+        pool = same or relaxed or free
+        return max(pool, key=lambda a: self._gap(a, hit, last))  # max keeps declaration order
+
+    @staticmethod
+    def _gap(arm: str, hit: Placed, last: dict[str, tuple[float, str]]) -> float:
+        return hit.time - last[arm][0] if arm in last else math.inf
+
+    def _too_loud(self, hit: Placed, candidates: tuple[str, ...]) -> DrumcError:
+        best = max(candidates, key=lambda a: self._reach(a, hit.drum).top)
+        fastest = self._reach(best, hit.drum).top * REACH_SHARE / S_MIN
+        return DrumcError(
+            f"{hit.where}: velocity {hit.velocity} on {hit.drum!r} asks for a first impact at "
+            f"{velocity_speed(hit.velocity):.3g} rad/s, faster than any arm strikes it "
+            f"(arm {best}: {fastest:.3g} rad/s at the shortest stroke)"
+        )
+
+    def _busy(self, hit: Placed, arms: list[str], last: dict[str, tuple[float, str]]) -> DrumcError:
+        parts = []
+        for a in arms:
+            t, drum = last[a]
+            parts.append(f"{a} struck {drum!r} {1000 * (hit.time - t):.0f} ms before")
+        need = ", ".join(f"{a} {1000 * self.min_gap(a):.0f} ms" for a in arms)
+        return DrumcError(
+            f"{hit.where}: no arm reaches {hit.drum!r} in time: {'; '.join(parts)}, and an arm "
+            f"needs at least this long between two hits ({need})",
+            hint="the arms that reach this drum are all still playing; give the drum to another "
+            "arm in the orchestra, or move or leave out one of the hits",
+        )
+
+    def _stretches(self, hits: Sequence[Placed], arms: list[str]) -> list[Stuck]:
+        by_arm: dict[str, list[int]] = {}
+        for i in sorted(range(len(hits)), key=lambda i: hits[i].time):
+            by_arm.setdefault(arms[i], []).append(i)
+        stretch = [1.0] * len(hits)
+        for arm, seq in by_arm.items():
+            lead, prep = self._arm(arm)
+            for k, i in enumerate(seq):
+                hit = hits[i]
+                bound = min(1.0, self.most_stretch(arm, hit.drum, hit.velocity))
+                for j in (seq[k - 1] if k else None, seq[k + 1] if k + 1 < len(seq) else None):
+                    if j is not None:
+                        gap = abs(hit.time - hits[j].time) - prep
+                        bound = min(bound, gap / (self.length + lead))
+                stretch[i] = _floor(bound)
+        return [Stuck(a, s) for a, s in zip(arms, stretch, strict=True)]
+
+
+def _floor(bound: float) -> float:
+    """The largest ladder stretch at most ``bound`` (the chooser guarantees >= S_MIN)."""
+    return next((s for s in LADDER if s <= bound + 1e-12), LADDER[-1])
