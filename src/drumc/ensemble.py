@@ -55,7 +55,7 @@ class KitCompilation:
 
 
 def compile_kit(program: Program, simulate: Simulator | None = None) -> KitCompilation:
-    """stick → split → solve, realize, assemble, verify per arm; all arms' errors raised together."""
+    """stick → split → solve, realize, assemble, verify per arm; all errors raised together."""
     program = assign(program, simulate or default_simulator())
     programs = split(program)
     built: dict[str, tuple[tuple[Phrase, ...], Assembly] | None] = {}

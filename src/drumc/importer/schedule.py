@@ -36,6 +36,7 @@ from ..solve import THETA_CEILING, first_impact
 S_MIN = 0.45  # the most a stroke is squeezed: its accelerations grow as 1/s² (safety)
 LADDER = tuple(round(1.0 - 0.05 * k, 2) for k in range(12))  # 1.0, 0.95, …, 0.45
 REACH_SHARE = 0.95  # of the top start's speed: margin for the solver's grid
+BISECTIONS = 30  # of the highest start that lands in time
 PREP_MARGIN_S = 0.003  # sample rounding of the begins and ends, and of the anchor
 
 
@@ -72,11 +73,9 @@ class Scheduler:
         if (arm, drum) not in self.reach:
             controller = self.kit.arms[arm].controller
             top = min(controller.max_angle, THETA_CEILING)
-            spec = replace(for_arm(self.stroke, self.kit, arm, drum), theta0=top, omega0=0.0)
-            hit = first_impact(spec)
-            if hit is None:
-                raise DrumcError(f"the import stroke never reaches {drum!r} on arm {arm}")
+            spec = for_arm(self.stroke, self.kit, arm, drum)
             head = self.kit.head(arm, drum)
+            hit = _highest_landing(spec, head, top)
             prep = min_prep_seconds(max(abs(top), abs(head)), controller) + PREP_MARGIN_S
             self.reach[arm, drum] = _Reach(hit[0], min(hit[1], controller.max_speed), prep)
         return self.reach[arm, drum]
@@ -173,6 +172,28 @@ class Scheduler:
                         bound = min(bound, gap / (self.length + lead))
                 stretch[i] = _floor(bound)
         return [Stuck(a, s) for a, s in zip(arms, stretch, strict=True)]
+
+
+def _highest_landing(spec: BounceStroke, head: float, top: float) -> tuple[float, float]:
+    """(time, speed) of the first impact from the highest start at rest whose impact comes
+    before the stroke's restore may begin (the solver's reachable range ends there)."""
+    r = spec.restore
+    latest = (spec.length_samples - 1) / spec.rate - (r.duration if r is not None else 0.0)
+    hit = first_impact(replace(spec, theta0=top, omega0=0.0))
+    if hit is not None and hit[0] <= latest:
+        return hit
+    good, bad = head + 1e-3, top  # a start just above the head lands at once
+    best = first_impact(replace(spec, theta0=good, omega0=0.0))
+    for _ in range(BISECTIONS):
+        mid = (good + bad) / 2
+        hit = first_impact(replace(spec, theta0=mid, omega0=0.0))
+        if hit is not None and hit[0] <= latest:
+            good, best = mid, hit
+        else:
+            bad = mid
+    if best is None:
+        raise DrumcError("the import stroke never lands on the head")
+    return best
 
 
 def _floor(bound: float) -> float:

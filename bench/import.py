@@ -1,0 +1,101 @@
+"""Import benchmark: a 5-minute, 4-voice MIDI groove (about 3,000 hits) imported and built.
+
+    .venv/bin/python bench/import.py [--bars 150]
+
+The groove (generated, seeded: closed hi-hat eighths, snare backbeats with a
+ghost note, kick on 1, 3 and the "and" of 3, a ride on the last eighth of
+every other bar; each hit a few ticks off the grid, velocities humanized;
+125 bpm with a tempo change half way) is written as a type-1 MIDI file, then
+``drumc import`` and ``drumc build`` run in fresh processes, as a user runs
+them ("cold": a new interpreter, an empty stroke cache in a temporary folder).
+Target on the project machine: import + build <= 5 s.  Figures are printed,
+never asserted.
+"""
+
+from __future__ import annotations
+
+import argparse
+import os
+import random
+import subprocess
+import sys
+import tempfile
+import time
+from pathlib import Path
+
+import mido
+
+TARGET_S = 5.0
+PPQ = 480
+
+
+def groove(bars: int, seed: int = 7) -> list[tuple[int, int, int]]:
+    rng = random.Random(seed)
+    hits = []
+    for bar in range(bars):
+        base = bar * 4 * PPQ
+        for e in range(8):
+            hits.append((base + e * PPQ // 2, 42, rng.randint(55, 95)))
+        for beat in (1, 3):
+            hits.append((base + beat * PPQ, 38, rng.randint(100, 120)))
+        hits.append((base + 3 * PPQ + 3 * PPQ // 4, 38, rng.randint(25, 40)))  # a ghost note
+        for tick in (0, 2 * PPQ, 5 * PPQ // 2):
+            hits.append((base + tick, 36, rng.randint(90, 115)))
+        if bar % 2:
+            hits.append((base + 7 * PPQ // 2 + PPQ // 4, 51, rng.randint(60, 90)))
+    return [(max(0, t + rng.randint(-6, 6)), n, v) for t, n, v in hits]
+
+
+def write_midi(path: Path, bars: int) -> int:
+    midi = mido.MidiFile(type=1, ticks_per_beat=PPQ)
+    half = bars // 2 * 4 * PPQ
+    conductor = [
+        (0, mido.MetaMessage("set_tempo", tempo=480_000)),
+        (0, mido.MetaMessage("time_signature", numerator=4, denominator=4)),
+        (half, mido.MetaMessage("set_tempo", tempo=500_000)),
+    ]
+    hits = groove(bars)
+    notes = []
+    for tick, note, vel in hits:
+        notes.append((tick, mido.Message("note_on", channel=9, note=note, velocity=vel)))
+        notes.append((tick + 10, mido.Message("note_off", channel=9, note=note)))
+    for events in (conductor, notes):
+        track, now = mido.MidiTrack(), 0
+        for tick, msg in sorted(events, key=lambda e: (e[0], e[1].type != "note_off")):
+            track.append(msg.copy(time=tick - now))
+            now = tick
+        midi.tracks.append(track)
+    midi.save(path)
+    return len(hits)
+
+
+def timed(*args: str, env: dict) -> float:
+    t0 = time.perf_counter()
+    subprocess.run(
+        [sys.executable, "-m", "drumc.cli", *args], check=True, env=env, stdout=subprocess.DEVNULL
+    )
+    return time.perf_counter() - t0
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--bars", type=int, default=150)
+    args = parser.parse_args()
+    with tempfile.TemporaryDirectory() as folder:
+        root = Path(folder)
+        n = write_midi(root / "groove.mid", args.bars)
+        env = {**os.environ, "DRUMC_CACHE_DIR": str(root / "cache")}
+        t_import = timed(
+            "import", str(root / "groove.mid"), "-o", str(root / "groove.drum"), env=env
+        )
+        t_build = timed("build", str(root / "groove.drum"), "-o", str(root / "out"), env=env)
+        t_warm = timed("import", str(root / "groove.mid"), "-o", str(root / "groove.drum"), env=env)
+    print(f"groove: {args.bars} bars, {n} hits, 4 voices")
+    print(f"drumc import (cold process, empty cache): {t_import:.2f} s")
+    print(f"drumc build of the imported score: {t_build:.2f} s")
+    print(f"import + build: {t_import + t_build:.2f} s (target <= {TARGET_S} s)")
+    print(f"drumc import again (warm cache): {t_warm:.2f} s")
+
+
+if __name__ == "__main__":
+    main()
