@@ -3,9 +3,9 @@
     .venv/bin/python bench/import.py [--bars 150]
 
 The groove (generated, seeded: closed hi-hat eighths, snare backbeats with a
-ghost note, kick on 1, 3 and the "and" of 3, a ride on the last eighth of
-every other bar; each hit a few ticks off the grid, velocities humanized;
-125 bpm with a tempo change half way) is written as a type-1 MIDI file, then
+ghost note, kick on every eighth but 2 and 4, the floor tom on the "e" of 1
+and 3: 19 hits a bar; each a few ticks off the grid, velocities humanized; 128 bpm,
+125 bpm from half way) is written as a type-1 MIDI file, then
 ``drumc import`` and ``drumc build`` run in fresh processes, as a user runs
 them ("cold": a new interpreter, an empty stroke cache in a temporary folder).
 Target on the project machine: import + build <= 5 s.  Figures are printed,
@@ -31,6 +31,7 @@ PPQ = 480
 
 def groove(bars: int, seed: int = 7) -> list[tuple[int, int, int]]:
     rng = random.Random(seed)
+    sixteenth = PPQ // 4
     hits = []
     for bar in range(bars):
         base = bar * 4 * PPQ
@@ -38,11 +39,18 @@ def groove(bars: int, seed: int = 7) -> list[tuple[int, int, int]]:
             hits.append((base + e * PPQ // 2, 42, rng.randint(55, 95)))
         for beat in (1, 3):
             hits.append((base + beat * PPQ, 38, rng.randint(100, 120)))
-        hits.append((base + 3 * PPQ + 3 * PPQ // 4, 38, rng.randint(25, 40)))  # a ghost note
-        for tick in (0, 2 * PPQ, 5 * PPQ // 2):
+        hits.append((base + 15 * sixteenth, 38, rng.randint(25, 40)))  # a ghost note
+        for tick in (
+            0,
+            2 * sixteenth,
+            6 * sixteenth,
+            8 * sixteenth,
+            10 * sixteenth,
+            14 * sixteenth,
+        ):
             hits.append((base + tick, 36, rng.randint(90, 115)))
-        if bar % 2:
-            hits.append((base + 7 * PPQ // 2 + PPQ // 4, 51, rng.randint(60, 90)))
+        for k in (1, 9):  # the floor tom on the "e" of beats 1 and 3
+            hits.append((base + k * sixteenth, 43, rng.randint(60, 90)))
     return [(max(0, t + rng.randint(-6, 6)), n, v) for t, n, v in hits]
 
 
@@ -50,9 +58,9 @@ def write_midi(path: Path, bars: int) -> int:
     midi = mido.MidiFile(type=1, ticks_per_beat=PPQ)
     half = bars // 2 * 4 * PPQ
     conductor = [
-        (0, mido.MetaMessage("set_tempo", tempo=480_000)),
+        (0, mido.MetaMessage("set_tempo", tempo=468_750)),
         (0, mido.MetaMessage("time_signature", numerator=4, denominator=4)),
-        (half, mido.MetaMessage("set_tempo", tempo=500_000)),
+        (half, mido.MetaMessage("set_tempo", tempo=480_000)),
     ]
     hits = groove(bars)
     notes = []
@@ -79,7 +87,7 @@ def timed(*args: str, env: dict) -> float:
 
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("--bars", type=int, default=150)
+    parser.add_argument("--bars", type=int, default=160)
     args = parser.parse_args()
     with tempfile.TemporaryDirectory() as folder:
         root = Path(folder)

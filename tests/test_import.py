@@ -35,7 +35,9 @@ def make_midi(path, hits, tempos=((0, 500_000),), meters=((0, 4, 4),), ppq=480, 
     ]
     notes = []
     for tick, note, velocity in hits:
-        notes.append((tick, 1, mido.Message("note_on", channel=channel, note=note, velocity=velocity)))
+        notes.append(
+            (tick, 1, mido.Message("note_on", channel=channel, note=note, velocity=velocity))
+        )
         notes.append((tick + 5, 0, mido.Message("note_off", channel=channel, note=note)))
     for events in (conductor, notes):
         track, now = mido.MidiTrack(), 0
@@ -70,19 +72,19 @@ def round_trip(tmp_path, source):
 def assert_same_hits(original, back):
     assert len(back) == len(original)
     shifted = sorted((t - ORIGIN_S, n, v) for t, n, v in back)
-    for (t0, n0, v0), (t1, n1, v1) in zip(original, shifted, strict=True):
+    for (t0, n0, _), (t1, n1, _) in zip(original, shifted, strict=True):
         assert n1 == n0
         assert abs(t1 - t0) < TOLERANCE_S
     # The same velocity order: a louder note in the file is never softer in the preview.
     pairs = list(zip(original, shifted, strict=True))
-    for (a, b) in pairs:
-        for (c, d) in pairs:
+    for a, b in pairs:
+        for c, d in pairs:
             if a[2] < c[2]:
                 assert b[2] <= d[2]
 
 
 GROOVE = [
-    *[(bar * 1920 + e * 240 + ((-1) ** e) * 7, 42, 60 + 5 * e) for bar in range(2) for e in range(8)],
+    *[(bar * 1920 + e * 240 + (-1) ** e * 7, 42, 60 + 5 * e) for bar in (0, 1) for e in range(8)],
     *[(bar * 1920 + b * 480 + 3, 38, 110) for bar in range(2) for b in (1, 3)],
     *[(bar * 1920 + b * 480, 36, 100) for bar in range(2) for b in (0, 2)],
 ]
@@ -136,8 +138,11 @@ def test_seconds_are_the_exact_tempo_integral(tmp_path):
 )
 @given(
     voices=st.lists(st.sampled_from(sorted(NOTE_OF)), min_size=1, max_size=3, unique=True),
-    slots=st.lists(st.tuples(st.integers(0, 15), st.integers(-20, 20), st.integers(1, 127)),
-                   min_size=1, max_size=8),
+    slots=st.lists(
+        st.tuples(st.integers(0, 15), st.integers(-20, 20), st.integers(1, 127)),
+        min_size=1,
+        max_size=8,
+    ),
     bpm=st.sampled_from([90, 120, 140]),
     change=st.sampled_from([None, 100, 75]),
 )

@@ -10,6 +10,7 @@ line of the map.
 
 from __future__ import annotations
 
+import os
 import re
 from dataclasses import dataclass
 from pathlib import Path
@@ -29,7 +30,7 @@ class DrumMap:
     notes: dict[int, str]
 
 
-def load(path: str | Path | None, kit: Kit) -> DrumMap:
+def load(path: str | os.PathLike | None, kit: Kit) -> DrumMap:
     """The map at ``path`` (None: the shipped GM map), checked against ``kit``."""
     file = str(path or DEFAULT_MAP)
     text = read_text(Path(file), "drum map")

@@ -9,6 +9,7 @@ one a sequencer plays.  Errors name the file and the MIDI track and tick.
 from __future__ import annotations
 
 import math
+import os
 import struct
 from dataclasses import dataclass
 from fractions import Fraction
@@ -75,7 +76,7 @@ def where(file: str, track: int, tick: int) -> str:
     return f"{file}: track {track}, tick {tick}"
 
 
-def read(path: str | Path, channel: int) -> DrumTrack:
+def read(path: str | os.PathLike, channel: int) -> DrumTrack:
     """The hits on 0-based ``channel``, the tempos and meters of the MIDI file ``path``."""
     file = str(path)
     midi = _load(Path(path))

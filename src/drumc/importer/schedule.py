@@ -74,6 +74,7 @@ class Scheduler:
             controller = self.kit.arms[arm].controller
             top = min(controller.max_angle, THETA_CEILING)
             spec = for_arm(self.stroke, self.kit, arm, drum)
+            assert isinstance(spec, BounceStroke)  # for_arm keeps the model
             head = self.kit.head(arm, drum)
             hit = _highest_landing(spec, head, top)
             prep = min_prep_seconds(max(abs(top), abs(head)), controller) + PREP_MARGIN_S
