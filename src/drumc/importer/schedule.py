@@ -26,12 +26,12 @@ import math
 from collections.abc import Sequence
 from dataclasses import dataclass, replace
 
-from ..assemble import min_prep_seconds
 from ..dynamics import velocity_speed
 from ..errors import DrumcError, raise_collected
 from ..kit import Kit, for_arm
 from ..physics.spec import BounceStroke
 from ..solve import THETA_CEILING, first_impact
+from ..tails import rest_to_rest_seconds
 
 S_MIN = 0.45  # the most a stroke is squeezed: its accelerations grow as 1/s² (safety)
 LADDER = tuple(round(1.0 - 0.05 * k, 2) for k in range(12))  # 1.0, 0.95, …, 0.45
@@ -77,7 +77,7 @@ class Scheduler:
             assert isinstance(spec, BounceStroke)  # for_arm keeps the model
             head = self.kit.head(arm, drum)
             hit = _highest_landing(spec, head, top)
-            prep = min_prep_seconds(max(abs(top), abs(head)), controller) + PREP_MARGIN_S
+            prep = rest_to_rest_seconds(max(abs(top), abs(head)), controller) + PREP_MARGIN_S
             self.reach[arm, drum] = _Reach(hit[0], min(hit[1], controller.max_speed), prep)
         return self.reach[arm, drum]
 
