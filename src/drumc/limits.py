@@ -44,6 +44,7 @@ MAX_REPEAT = 100_000  # passes of one repeat
 
 MIN_BPM, MAX_BPM = 1.0, 1000.0  # quarter notes per minute
 MIN_VELOCITY, MAX_VELOCITY = 1, 127  # a note's vel=, as in MIDI
+MAX_SHIFT_S = 1.0  # a note's shift=: a grace note or a push/drag of the beat, not a position
 MIN_ACCENT, MAX_ACCENT = 1.0, 4.0  # the dynamics table's accent: past 4x (+12 dB) it is a level
 MAX_NUMERATOR = 64  # beats in a bar
 

@@ -79,7 +79,7 @@ def place(score: ResolvedScore) -> Program:
         score.tempo_map,
         score.home,
         orchestra_head(score),
-        sources=(score.source, *score.orchestra.files),
+        sources=(score.source, *score.includes, *score.orchestra.files),
         dynamics=score.dynamics,
         kit=score.orchestra.kit,
         sticking=score.sticking,
@@ -167,7 +167,8 @@ class _Placer:
             stretch = self.length(start, ev.dur) / natural
             if not self.stretch_ok(stretch, ev.span):
                 return []
-        return [_Item(start, natural * stretch, ev, stretch, ev.reverse)]
+        # shift= moves the note in clock time, off the grid its position is on.
+        return [_Item(start + ev.shift, natural * stretch, ev, stretch, ev.reverse)]
 
     def rest_items(self, ev: RRest, start: float) -> list[_Item]:
         return [_Item(start, self.length(start, ev.duration), ev)]

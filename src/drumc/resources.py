@@ -9,7 +9,7 @@ _CHECKOUT = _PACKAGE.parent.parent  # src/drumc -> repository root
 
 
 def data_dir(name: str) -> Path:
-    """Folder ``lang`` or ``orchestra``: inside the wheel, else the repository's."""
+    """Folder ``lang``, ``orchestra`` or ``scores``: inside the wheel, else the repository's."""
     installed = _PACKAGE / "_data" / name
     if installed.is_dir():
         return installed

@@ -293,6 +293,7 @@ ScoreStatement = (
     | Anchor
     | Dynamics
     | StickingMode
+    | Include
     | Motif
     | BodyStatement
 )

@@ -1,4 +1,4 @@
-"""Note options (stretch, dur, range, reverse, anchor, dyn, vel, accent), durations and carry.
+"""Note options (stretch, dur, range, reverse, anchor, dyn, vel, accent, shift), durations, carry.
 
 Small named converters from a note's arguments to placement values; each
 error names the option and its valid range.
@@ -8,13 +8,20 @@ from __future__ import annotations
 
 from ..dynamics import LEVELS
 from ..errors import ParameterError, did_you_mean
-from ..limits import MAX_BPM, MAX_DURATION_S, MAX_VELOCITY, MIN_VELOCITY, check_stretch
+from ..limits import (
+    MAX_BPM,
+    MAX_DURATION_S,
+    MAX_SHIFT_S,
+    MAX_VELOCITY,
+    MIN_VELOCITY,
+    check_stretch,
+)
 from ..program import Anchor
 from . import ast
 from . import fields as f
 from .units import Duration, convert, time_or_beats
 
-NOTE_KEYS = ("stretch", "dur", "range", "reverse", "anchor", "dyn", "vel", "accent")
+NOTE_KEYS = ("stretch", "dur", "range", "reverse", "anchor", "dyn", "vel", "accent", "shift")
 DYNAMIC_KEYS = ("dyn", "vel", "accent")  # options that make a NoteDynamic, not RNote fields
 ANCHORS: tuple[Anchor, ...] = ("start", "impact")  # where a note's stroke begins / first hits
 # What a note may carry from (``.``): the previous note's stroke and arguments.
@@ -125,6 +132,17 @@ def _anchor(arg: ast.Arg, rate: float) -> Anchor:
     return anchor_mode(arg.value, "anchor")
 
 
+def _shift(arg: ast.Arg, rate: float) -> float:
+    """A clock-time displacement from the written position (a grace note's lead)."""
+    value = arg.value
+    if not isinstance(value, ast.Quantity) or time_or_beats(value, rate, "shift")[0] != "s":
+        raise f.fail("shift is a time in s, ms or smp, e.g. shift=-25ms", arg)
+    seconds = convert(value, "time", rate, "shift")
+    if not -MAX_SHIFT_S <= seconds <= MAX_SHIFT_S:
+        raise f.fail(f"shift must be within ±{MAX_SHIFT_S * 1000:g} ms, got {value.text}", arg)
+    return seconds
+
+
 OPTIONS = {
     "stretch": _stretch,
     "dur": _dur,
@@ -134,6 +152,7 @@ OPTIONS = {
     "dyn": _dyn,
     "vel": _vel,
     "accent": _accent,
+    "shift": _shift,
 }
 
 

@@ -33,6 +33,7 @@ from . import arms, ast
 from . import fields as f
 from . import options as opt
 from . import strokes as s
+from .includes import read_library
 from .options import DYNAMIC_KEYS, NOTE_KEYS, OPTIONS, Carried
 from .resolve import Orchestra, find_orchestra, load_orchestra
 from .units import Duration, TimeUnit, integer, time_or_beats
@@ -68,6 +69,7 @@ class RNote:
     dynamic: NoteDynamic | None = None
     arm: str | None = None  # the arm that plays it (a kit): None, drumc chooses
     drum: str | None = None  # the drum it strikes: None, the arm's first
+    shift: float = 0.0  # s from its written position (shift=): a grace note's lead
 
 
 @dataclass(frozen=True, slots=True)
@@ -114,6 +116,7 @@ class ResolvedScore:
     note_count: int
     dynamics: tuple[DynamicMark, ...] = ()  # the score's dynamics marks and hairpins
     sticking: Sticking = "written"
+    includes: tuple[str, ...] = ()  # the score files it includes (motif libraries)
 
 
 def resolve_score(
@@ -162,6 +165,8 @@ class _ScoreResolver:
         self.anchor: Anchor = "start"
         self.anchor_at: dict[int, Anchor] = {}  # id(top-level statement) → its anchor in force
         self.sticking: Sticking = "written"
+        self.library_motifs: list[ast.Motif] = []  # the motifs of included files
+        self.includes: tuple[str, ...] = ()
 
     def score(self) -> ResolvedScore:
         file = self.tree.file
@@ -177,6 +182,7 @@ class _ScoreResolver:
             self.count,
             self.dynamics,
             self.sticking,
+            self.includes,
         )
 
     def _of(self, cls):
@@ -385,8 +391,15 @@ class _ScoreResolver:
             else:
                 self.sticking = "auto" if st.mode == "auto" else "written"
 
+    def _includes(self) -> None:
+        """``include "FILE"``: the motifs of score files (libraries), with their anchors."""
+        library = read_library(self.tree, self.base_dir, self.errors)
+        self.library_motifs = library.motifs
+        self.anchor_at.update(library.anchors)
+        self.includes = tuple(library.files)
+
     def _motifs(self) -> None:
-        defs = self._of(ast.Motif)
+        defs = self.library_motifs + self._of(ast.Motif)
         for st in defs:
             if st.name in self.motifs:
                 self.errors.append(f.fail(f"motif {st.name!r} is defined twice", st))
@@ -559,6 +572,7 @@ SETTINGS: dict[type, Callable[[_ScoreResolver], None]] = {
     ast.Home: _ScoreResolver._home,
     ast.Anchor: _ScoreResolver._anchors,
     ast.StickingMode: _ScoreResolver._sticking,
+    ast.Include: _ScoreResolver._includes,
     ast.Motif: _ScoreResolver._motifs,
 }
 # Events are resolved in the order written, at the top and in motif and repeat
