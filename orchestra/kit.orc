@@ -40,3 +40,10 @@ arm K  stick=beater controller=pedal joint=kick_pedal drums=[kick 9cm]
 ; A quick tap for eighth-note hi-hat and ride patterns: the single hit dropped
 ; from level, restored faster (about 0.25 s in all; `single` takes 0.45 s).
 stroke tap  from=single length=250smp restore=restore(target=0rad duration=0.12s after=1)
+
+; The two grace notes of a drag played by one hand while the other plays the
+; main note (the PAS drag rudiments, scores/rudiments/): the library's `drag`
+; up to its second grace, restored right after it — two soft bounces 30 ms
+; apart (1.2 rad/s, then what the bounce leaves), 150 ms in all.
+stroke drag_grace from=drag length=150smp main_hit=1 \
+       restore=restore(target=0rad duration=0.08s after=2)

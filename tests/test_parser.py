@@ -246,8 +246,7 @@ def test_pure_python_lark_and_the_accelerator_build_the_same_tree(monkeypatch):
     [
         ("tmpo 120\n", parse_score, "tmpo", "did you mean 'tempo'?"),
         ("i 1s single\n  motiff a {\n}\n", parse_score, "motiff", "did you mean 'motif'?"),
-        # lark alone said "unexpected 'nclude'": `i` is the note keyword
-        ('include "x.orc"\n', parse_score, "include", "belongs in an orchestra (.orc) file"),
+        ("stick thin length=0.3m\n", parse_score, "stick", "belongs in an orchestra (.orc) file"),
         ("strke a\n", parse_orchestra, "strke", "did you mean 'stroke' or 'stick'?"),
         ("tempo 60\n", parse_orchestra, "tempo", "belongs in a score (.drum) file"),
     ],

@@ -90,7 +90,10 @@ class _Reader:
         except FileNotFoundError:
             where = f"next to {str(folder)!r} and " if folder is not None else ""
             message = f"cannot find score file {st.path!r} (looked {where}in the shipped scores)"
-            self.errors.append(f.fail(message, st))
+            hint = None
+            if st.path.endswith(".orc"):
+                hint = 'a score includes score files; it chooses its orchestra with `orchestra "NAME"`'
+            self.errors.append(f.fail(message, st, hint))
             return
         key = str(path)
         if key in stack:
