@@ -22,9 +22,10 @@ from drumc.render.publish import write_all
 
 ROOT = Path(__file__).resolve().parent.parent
 GOLDEN = Path(__file__).resolve().parent / "golden"
-# Single-stick scores; a kit score (kit.drum) writes per-arm files: tests/test_kit.py.
+# Single-stick scores; the kit scores write per-arm files: tests/test_kit.py (kit.drum)
+# and tests/test_rudiments.py (rudiments.drum).
 SCORES = sorted(
-    p for p in (ROOT / "scores" / "examples").glob("*.drum") if p.stem != "kit"
+    p for p in (ROOT / "scores" / "examples").glob("*.drum") if p.stem not in ("kit", "rudiments")
 ) + sorted((ROOT / "scores").glob("alive.drum"))
 OPTIONS = {"seed": 0, "audio_rate": 44100, "audio_format": "PCM_16", "snares": True}
 KINDS = ("controller", "onsets", "midi", "audio")

@@ -188,7 +188,8 @@ SCORES = Path(__file__).resolve().parent.parent / "scores"
 
 
 def test_every_example_score_places():
-    paths = sorted(SCORES.rglob("*.drum"))
+    # scores/rudiments/ holds motif libraries (no notes of their own): scores include them.
+    paths = sorted(p for p in SCORES.rglob("*.drum") if p.parent.name != "rudiments")
     assert len(paths) >= 10  # the examples, alive and the listening-test score
     for path in paths:
         p = load_program(path)

@@ -27,7 +27,8 @@ from drumc.render.publish import write_all
 from drumc.resources import data_dir
 
 ROOT = Path(__file__).resolve().parent.parent
-SCORES = sorted((ROOT / "scores").rglob("*.drum"))
+# Not the motif libraries of scores/rudiments/, which play nothing until included.
+SCORES = sorted(p for p in (ROOT / "scores").rglob("*.drum") if p.parent.name != "rudiments")
 C = 0.86  # the RDP snare's restitution
 HEAD = -math.asin(0.07 / 0.27)
 
