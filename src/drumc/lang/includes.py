@@ -92,7 +92,7 @@ class _Reader:
             message = f"cannot find score file {st.path!r} (looked {where}in the shipped scores)"
             hint = None
             if st.path.endswith(".orc"):
-                hint = 'a score includes score files; it chooses its orchestra with `orchestra "NAME"`'
+                hint = 'a score includes score files; it picks its orchestra: orchestra "NAME"'
             self.errors.append(f.fail(message, st, hint))
             return
         key = str(path)
