@@ -46,3 +46,9 @@ stroke tap  from=single length=250smp restore=restore(target=0rad duration=0.12s
 ; back level within 0.1 s of the hit, so one stroke spans about 0.2 s and,
 ; squeezed, reaches MIDI velocity 127.
 stroke hit  from=single length=200smp grip=300m/s² restore=restore(target=0rad duration=0.1s after=1)
+; The two grace notes of a drag played by one hand while the other plays the
+; main note (the PAS drag rudiments, scores/rudiments/): the library's `drag`
+; up to its second grace, restored right after it — two soft bounces 30 ms
+; apart (1.2 rad/s, then what the bounce leaves), 150 ms in all.
+stroke drag_grace from=drag length=150smp main_hit=1 \
+       restore=restore(target=0rad duration=0.08s after=2)

@@ -303,6 +303,7 @@ ScoreStatement = (
     | Dynamics
     | StickingMode
     | Tails
+    | Include
     | Motif
     | BodyStatement
 )
