@@ -33,6 +33,7 @@ from .errors import ParameterError
 from .frontend import load_program
 from .items import stroke_begin
 from .limits import MAX_DURATION_S, check_number
+from .preroll import pre_roll_seconds
 from .program import PlacedRest, Program
 from .realize import Phrase, realize
 from .safety import verify
@@ -146,8 +147,8 @@ def lead_in(program: Program) -> float:
 
 def _shift(program: Program, phrases: tuple[Phrase, ...], win: Window) -> float:
     """Score time of the slice's sample 0 (a whole number of samples)."""
-    if win.start is None:
-        return 0.0
+    if win.start is None:  # the piece's own start: its pre-roll, as a whole build has
+        return -pre_roll_seconds(program, phrases)
     rate = program.controller.rate
     early = max((win.start - stroke_begin(p) for p in phrases), default=0.0)
     lead = math.ceil((lead_in(program) + max(early, 0.0)) * rate - 1e-9)
