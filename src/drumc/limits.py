@@ -44,6 +44,9 @@ MAX_REPEAT = 100_000  # passes of one repeat
 
 MIN_BPM, MAX_BPM = 1.0, 1000.0  # quarter notes per minute
 MIN_VELOCITY, MAX_VELOCITY = 1, 127  # a note's vel=, as in MIDI
+# An ornament's bounces= (the hits from its main one on): a press roll has tens; each
+# is one root find and one engine check in the design.
+MAX_BOUNCES = 200
 MIN_ACCENT, MAX_ACCENT = 1.0, 4.0  # the dynamics table's accent: past 4x (+12 dB) it is a level
 MAX_NUMERATOR = 64  # beats in a bar
 

@@ -231,6 +231,7 @@ class _Placer:
             span=ev.span,
             anchor=ev.anchor,
             dynamic=ev.dynamic,
+            ornament=ev.ornament,
             arm=ev.arm,
             drum=ev.drum,
         )

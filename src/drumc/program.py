@@ -25,6 +25,20 @@ Sticking = Literal["written", "auto"]
 
 
 @dataclass(frozen=True, slots=True)
+class Ornament:
+    """What a note asks of an ornament's design (``drumc.ornament``), each None where not
+    asked: ``spacing`` between consecutive hits and ``over`` (the length the hits from
+    the main one on fill) as durations ("s" or "b", value), ``grace`` the graces' speed
+    as played (rad/s), ``bounces`` the hits from the main one on; ``text`` as written."""
+
+    spacing: tuple[str, float] | None = None
+    grace: float | None = None
+    bounces: int | None = None
+    over: tuple[str, float] | None = None
+    text: str = ""
+
+
+@dataclass(frozen=True, slots=True)
 class PlacedNote:
     """One note: a stroke at ``start`` seconds, with the thesis's transforms.
 
@@ -46,6 +60,7 @@ class PlacedNote:
     span: Span | None = field(default=None, compare=False)
     anchor: Anchor = "start"
     dynamic: NoteDynamic | None = None  # its own dyn=/vel=/accent (drumc.solve)
+    ornament: Ornament | None = None  # its ornament targets (drumc.ornament)
     # A kit's note: the arm that plays it and the drum it strikes (None: not chosen yet,
     # or a single-stick orchestra); ``auto``: drumc chose the arm (``sticking auto``).
     arm: str | None = None

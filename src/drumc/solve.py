@@ -29,6 +29,16 @@ within ``ACCURACY`` of the unrounded target, and is cached on disk like the
 strokes (keyed by the engine's fingerprint and the spec's repr).  The solved
 note is just another note: its new stroke is realized, transformed and
 anchored the usual way.
+
+An ornament (a stroke ``drumc design`` made: flam, drag, double, buzz) is not
+solved by its start, which would move every hit of it: a note of one with a
+level, or with targets of its own (``spacing=``, ``grace=``, ``bounces=``,
+``over=``), has its stroke designed again with the level as its main hit's
+target (:mod:`drumc.ornament`).
+
+On a kit the arms are chosen first (``drumc.sticking.assign``), and each note
+is solved for the stick of the arm that plays it and the drum at its height
+under that arm (``drumc.kit.for_arm``), within that arm's controller.
 """
 
 from __future__ import annotations
@@ -42,10 +52,13 @@ from dataclasses import dataclass
 import numpy as np
 from scipy.optimize import brentq
 
-from . import library
+from . import library, ornament
 from .cache import cache_dir, engine_fingerprint
+from .controller import Controller
 from .dynamics import DynamicsMap, Target
-from .errors import DrumcError, SourceError, raise_collected
+from .errors import DrumcError, ParameterError, SourceError, raise_collected
+from .fit.design import DesignError
+from .kit import for_arm
 from .outputs import atomic_write
 from .physics import engine
 from .physics.bounce import make_rhs_factory
@@ -53,9 +66,10 @@ from .physics.engine import ENGINE_VERSION
 from .physics.hybrid import Contact, HybridIntegrator
 from .physics.scalar import segment_edges
 from .physics.spec import BounceStroke, StrokeSpec
-from .program import PlacedNote, Program
+from .program import Ornament, PlacedNote, Program
 from .realize import at_rate
 from .render.midi import VelocityCurve
+from .sticking import assign
 
 SOLVE_VERSION = "1"
 STEPS_PER_DECADE = 1000  # target rounding: 10^(1/1000) = 1.0023 per step
@@ -82,8 +96,10 @@ def solve(program: Program) -> Program:
 
     All unreachable targets are reported together, each at its note.
     """
-    if not program.dynamics and not any(n.dynamic for n in program.notes):
+    if not program.dynamics and not any(n.dynamic or n.ornament for n in program.notes):
         return program
+    if program.kit is not None:
+        program = assign(program, library.simulate)
     solver = _Solver(program)
     notes, errors = [], []
     for note in program.notes:
@@ -137,8 +153,9 @@ def rounded(speed: float) -> int:
 class _Solver:
     def __init__(self, program: Program):
         self.program = program
-        self.controller = program.controller
         self.dmap = DynamicsMap(program.dynamics, program.tempo_map)
+        self.designer = ornament.Designer()
+        self.on_arm: dict[tuple, StrokeSpec] = {}  # (id(spec), arm, drum) → the arm's spec
         self.keys: dict[int, tuple[StrokeSpec, str]] = {}  # id(spec) → (spec, repr hash)
         self.solved: dict[tuple, StrokeSpec] = {}  # (id(spec), target step, stretch) → solved
         self.scans: dict[tuple, list[tuple[float, float]]] = {}
@@ -151,9 +168,13 @@ class _Solver:
         target = target or self.dmap.at(note.start, note.beats)
         if dyn is None or dyn.accent == 1.0:
             return target
-        if target is None:  # an accent on the stroke's own speed
+        if target is None:  # an accent on the stroke's own speed (an ornament's main hit)
             spec = self._bounce(note)
-            natural = self._speed_or_none(spec, spec.theta0, spec.omega0)
+            if ornament.designed(spec):
+                own = self.designer.own(spec)
+                natural: float | None = own.speeds[own.main - 1]
+            else:
+                natural = self._speed_or_none(spec, spec.theta0, spec.omega0)
             if natural is None:
                 raise SourceError(f"'{note.stroke}' never reaches the head: it has no accent")
             target = Target(natural / note.stretch, "its own speed")
@@ -162,17 +183,88 @@ class _Solver:
     def note(self, note: PlacedNote) -> PlacedNote:
         """``note`` playing its solved stroke; the score's marks pass over a note they cannot
         be solved for (a preparation, a range= or a reversed note), its own dynamic cannot."""
+        note = self._played(note)
+        if note.ornament is not None or ornament.designed(note.spec):
+            return self._ornament(note)
         if note.dynamic is None and not self._solvable(note):
             return note
         target = self.target(note)
         if target is None:
             return note
         spec = self._bounce(note)
-        self._check_transforms(note, target)
+        self._check_transforms(note, target.reason)
         key = (id(spec), rounded(target.speed * note.stretch), note.stretch)
         if key not in self.solved:
-            self.solved[key] = self._solve(note, spec, target, self._bounds(spec, note.stretch))
+            self.solved[key] = self._solve(note, spec, target, self._bounds(spec, note))
         return dataclasses.replace(note, spec=self.solved[key])
+
+    def _played(self, note: PlacedNote) -> PlacedNote:
+        """A kit's note with the stroke its arm plays on its drum (one spec object per
+        stroke, arm and drum, so the caches keyed by id see each once)."""
+        kit = self.program.kit
+        if kit is None or note.arm is None or note.drum is None:
+            return note
+        key = (id(note.spec), note.arm, note.drum)
+        if key not in self.on_arm:
+            self.on_arm[key] = for_arm(note.spec, kit, note.arm, note.drum)
+        return dataclasses.replace(note, spec=self.on_arm[key])
+
+    def controller(self, note: PlacedNote) -> Controller:
+        """The controller that plays ``note``: its arm's on a kit."""
+        kit = self.program.kit
+        if kit is None or note.arm is None:
+            return self.program.controller
+        return kit.arms[note.arm].controller
+
+    def _ornament(self, note: PlacedNote) -> PlacedNote:
+        """An ornament's note with its stroke designed again for its targets and level."""
+        asked = note.ornament
+        if asked is not None and not ornament.designed(note.spec):
+            raise SourceError(
+                f"'{note.stroke}' is not an ornament made by drumc design (a bounce stroke "
+                f"whose stepped grip is restored after its hits), so it takes no {asked.text}",
+                note.span,
+                hint="play flam, drag, double or buzz, or design the stroke with drumc design",
+            )
+        if asked is None and note.dynamic is None and not self._solvable(note):
+            return note
+        target = self.target(note)
+        if asked is None and target is None:
+            return note
+        reasons = [r for r in (asked and asked.text, target and target.reason) if r]
+        self._check_transforms(note, " and ".join(reasons))
+        assert isinstance(note.spec, BounceStroke)  # designed() holds
+        try:
+            spec = self.designer.stroke(
+                note.spec,
+                asked or Ornament(),
+                None if target is None else target.speed,
+                note.stretch,
+                self.controller(note),
+                self._seconds(note),
+            )
+        except (DesignError, ParameterError) as error:
+            stretch = f" at stretch {note.stretch:.3g}" if note.stretch != 1.0 else ""
+            raise SourceError(
+                f"'{note.stroke}'{stretch} with {' and '.join(reasons)} cannot be designed: "
+                f"{error.message}",
+                note.span,
+                hint=error.hint,
+            ) from None
+        return dataclasses.replace(note, spec=spec)
+
+    def _seconds(self, note: PlacedNote):
+        """A duration (s, or beats at the tempo where the note is) in seconds."""
+        tm = self.dmap.tm
+
+        def seconds(duration: tuple[str, float]) -> float:
+            unit, value = duration
+            if unit != "b":
+                return value
+            here = float(tm.beats(note.start)) if note.beats is None else note.beats
+            return float(tm.seconds(here + value)) - float(tm.seconds(here))
+
+        return seconds
 
     @staticmethod
     def _solvable(note: PlacedNote) -> bool:
@@ -190,24 +282,24 @@ class _Solver:
         return spec
 
     @staticmethod
-    def _check_transforms(note: PlacedNote, target: Target) -> None:
+    def _check_transforms(note: PlacedNote, reason: str) -> None:
         if note.range is not None:
             raise SourceError(
-                f"{target.reason} and range= both set how '{note.stroke}' hits: range= rescales "
+                f"{reason} and range= both set how '{note.stroke}' hits: range= rescales "
                 "the solved stroke, so its first impact would miss the target",
                 note.span,
                 hint="leave out range= (the dynamic chooses the height), or the dynamic",
             )
         if note.reverse:
             raise SourceError(
-                f"a reversed '{note.stroke}' cannot take {target.reason}: played backwards its "
+                f"a reversed '{note.stroke}' cannot take {reason}: played backwards its "
                 "first impact is the stroke's last bounce, which its start does not control",
                 note.span,
                 hint="give the dynamic to a forward stroke",
             )
 
-    def _bounds(self, spec: BounceStroke, stretch: float) -> Bounds:
-        c = self.controller
+    def _bounds(self, spec: BounceStroke, note: PlacedNote) -> Bounds:
+        c, stretch = self.controller(note), note.stretch
         head = spec.drum.theta_max(spec.stick)
         lo = max(head, c.min_angle) + HEAD_GAP
         throw = THROW_SHARE * min(c.max_speed, c.max_accel / c.rate)
@@ -229,7 +321,7 @@ class _Solver:
         """(θ0, ω0) whose first impact has speed ``u`` (unstretched), or the unreachable error."""
         scan = self._scan(spec, b)
         low = scan[0][1] if scan else math.inf
-        cap = self.controller.max_speed * note.stretch  # an impact faster is unsafe as played
+        cap = self.controller(note).max_speed * note.stretch  # an impact faster is unsafe as played
         if u > cap:
             high = min(cap, max(self._speed(spec, scan[-1][0], -b.omega_max), scan[-1][1]))
             raise _unreachable(note, target, low / note.stretch, high / note.stretch, b)
@@ -291,7 +383,7 @@ class _Solver:
 
     def _verify(self, note: PlacedNote, solved: BounceStroke, target: Target) -> None:
         """The full stroke, as realize will play it, hits within ACCURACY of the target."""
-        result = library.simulate(at_rate(solved, self.controller.rate))
+        result = library.simulate(at_rate(solved, self.controller(note).rate))
         played = result.impact_speeds[0] / note.stretch if len(result.impact_speeds) else 0.0
         if abs(played - target.speed) > ACCURACY * target.speed:
             raise SourceError(

@@ -168,7 +168,7 @@ def design(targets: list[Target], setup: DesignSetup | None = None) -> Design:
         steps += levels
         planned.append((targets[k].time, speed))
     steps.append((targets[-1].time, 0.0))  # grip off after the last hit, for the restore
-    spec = _spec(theta0, steps, len(targets), setup)
+    spec = build_spec(theta0, steps, len(targets), setup)
     return _checked(spec, targets, planned, setup)
 
 
@@ -217,21 +217,41 @@ def _drop(target: Target, setup: DesignSetup) -> tuple[float, float, list[tuple[
     v = target.speed
     if v <= abs(w0) and w0 < 0:
         raise DesignError(f"hit 1 at {v:g} rad/s is slower than the start's {-w0:g} rad/s down")
-    height = (v * v - (w0 * w0 if w0 < 0 else 0.0)) / 2  # A·(sin top − sin θ_max) must exceed
 
     def theta0_of(accel: float) -> float:
-        return math.asin(sin_floor + (v * v - w0 * w0) / (2 * accel))
+        return _drop_start(v, accel, setup)
 
-    a_lo, a_hi = setup.accel_range
-    a_lo = max(a_lo, height / (setup.top - sin_floor) * (1 + 1e-9))
-    if a_lo >= a_hi:
-        raise DesignError(f"hit 1 at {v:g} rad/s needs a start above the joint limit")
+    a_lo, a_hi = _drop_accels(v, setup)
     early = _first_time(a_hi, theta0_of(a_hi), setup)
     late = _first_time(a_lo, theta0_of(a_lo), setup)
     context = f"after the stroke's start at {v:g} rad/s"
     _in_range(target.time, early, late, "hit 1 at", context)
     accel = _root(lambda a: _first_time(a, theta0_of(a), setup) - target.time, a_lo, a_hi)
     return theta0_of(accel), accel, [(target.time, v)]
+
+
+def _drop_accels(v: float, setup: DesignSetup) -> tuple[float, float]:
+    """The drop accelerations A that can make hit 1 at ``v`` rad/s from a start in reach."""
+    w0, sin_floor = setup.omega0, math.sin(setup.floor)
+    height = (v * v - (w0 * w0 if w0 < 0 else 0.0)) / 2  # A·(sin top − sin θ_max) must exceed
+    a_lo, a_hi = setup.accel_range
+    a_lo = max(a_lo, height / (setup.top - sin_floor) * (1 + 1e-9))
+    if a_lo >= a_hi:
+        raise DesignError(f"hit 1 at {v:g} rad/s needs a start above the joint limit")
+    return a_lo, a_hi
+
+
+def drop_window(speed: float, setup: DesignSetup) -> tuple[float, float]:
+    """(earliest, latest) s after the start that hit 1 can land at ``speed`` rad/s."""
+    a_lo, a_hi = _drop_accels(speed, setup)
+    early, late = (_first_time(a, _drop_start(speed, a, setup), setup) for a in (a_hi, a_lo))
+    return early, late
+
+
+def _drop_start(v: float, accel: float, setup: DesignSetup) -> float:
+    """θ0 from which a drop under A = ``accel`` hits at ``v`` rad/s (the energy integral)."""
+    w0 = setup.omega0
+    return math.asin(math.sin(setup.floor) + (v * v - w0 * w0) / (2 * accel))
 
 
 def _flight_times(u: float, rise: float, fall: float, setup: DesignSetup) -> tuple[float, float]:
@@ -300,7 +320,9 @@ def _in_range(value: float, lo: float, hi: float, subject: str, context: str, fm
     )
 
 
-def _spec(theta0: float, steps, hits: int, setup: DesignSetup) -> BounceStroke:
+def build_spec(theta0: float, steps, hits: int, setup: DesignSetup) -> BounceStroke:
+    """The stroke of a design: drop from ``theta0``, the grip's ``steps`` [(s, m/s²)], restored
+    after ``hits`` impacts (a cached design is rebuilt from these)."""
     points = tuple((float(t), float(g)) for t, g in steps)
     rate = setup.controller.rate or DEFAULT_RATE
     length = int(math.ceil((points[-1][0] + TAIL_S) * rate))

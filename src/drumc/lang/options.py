@@ -1,4 +1,5 @@
-"""Note options (stretch, dur, range, reverse, anchor, dyn, vel, accent), durations and carry.
+"""Note options (stretch, dur, range, reverse, anchor, dyn, vel, accent, and an ornament's
+spacing, grace, bounces, over), durations and carry.
 
 Small named converters from a note's arguments to placement values; each
 error names the option and its valid range.
@@ -8,14 +9,22 @@ from __future__ import annotations
 
 from ..dynamics import LEVELS
 from ..errors import ParameterError, did_you_mean
-from ..limits import MAX_BPM, MAX_DURATION_S, MAX_VELOCITY, MIN_VELOCITY, check_stretch
+from ..limits import (
+    MAX_BOUNCES,
+    MAX_BPM,
+    MAX_DURATION_S,
+    MAX_VELOCITY,
+    MIN_VELOCITY,
+    check_stretch,
+)
 from ..program import Anchor
 from . import ast
 from . import fields as f
 from .units import Duration, convert, time_or_beats
 
-NOTE_KEYS = ("stretch", "dur", "range", "reverse", "anchor", "dyn", "vel", "accent")
+ORNAMENT_KEYS = ("spacing", "grace", "bounces", "over")  # options that make an Ornament
 DYNAMIC_KEYS = ("dyn", "vel", "accent")  # options that make a NoteDynamic, not RNote fields
+NOTE_KEYS = ("stretch", "dur", "range", "reverse", "anchor", *DYNAMIC_KEYS, *ORNAMENT_KEYS)
 ANCHORS: tuple[Anchor, ...] = ("start", "impact")  # where a note's stroke begins / first hits
 # What a note may carry from (``.``): the previous note's stroke and arguments.
 Carried = tuple[str, dict[str | None, ast.Arg]] | None
@@ -125,6 +134,26 @@ def _anchor(arg: ast.Arg, rate: float) -> Anchor:
     return anchor_mode(arg.value, "anchor")
 
 
+def _spacing(arg: ast.Arg, rate: float) -> Duration:
+    return duration(arg.value, rate, "spacing")
+
+
+def _over(arg: ast.Arg, rate: float) -> Duration:
+    return duration(arg.value, rate, "over")
+
+
+def _grace(arg: ast.Arg, rate: float) -> str:
+    return level(arg.value if arg.value is not None else arg, "grace")
+
+
+def _bounces(arg: ast.Arg, rate: float) -> int:
+    value = arg.value
+    number = value.value if isinstance(value, ast.Quantity) and not value.unit else None
+    if number is None or number != int(number) or not 1 <= number <= MAX_BOUNCES:
+        raise f.fail(f"bounces is a whole number of hits in 1..{MAX_BOUNCES}", arg)
+    return int(number)
+
+
 OPTIONS = {
     "stretch": _stretch,
     "dur": _dur,
@@ -134,6 +163,10 @@ OPTIONS = {
     "dyn": _dyn,
     "vel": _vel,
     "accent": _accent,
+    "spacing": _spacing,
+    "grace": _grace,
+    "bounces": _bounces,
+    "over": _over,
 }
 
 

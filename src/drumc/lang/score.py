@@ -27,13 +27,13 @@ from ..errors import (
 )
 from ..limits import MAX_NESTING, MAX_NOTES, MAX_ORIGIN_S, MAX_REPEAT
 from ..physics.spec import StrokeSpec
-from ..program import Anchor, Sticking
+from ..program import Anchor, Ornament, Sticking
 from ..timing import MeterChange, TempoMap, TempoPoint, check_meter
 from . import arms, ast
 from . import fields as f
 from . import options as opt
 from . import strokes as s
-from .options import DYNAMIC_KEYS, NOTE_KEYS, OPTIONS, Carried
+from .options import DYNAMIC_KEYS, NOTE_KEYS, OPTIONS, ORNAMENT_KEYS, Carried
 from .resolve import Orchestra, find_orchestra, load_orchestra
 from .units import Duration, TimeUnit, integer, time_or_beats
 
@@ -66,6 +66,7 @@ class RNote:
     anchor: Anchor = "start"
     span: Span | None = field(default=None, compare=False)
     dynamic: NoteDynamic | None = None
+    ornament: Ornament | None = None  # spacing=, grace=, bounces=, over= (drumc.ornament)
     arm: str | None = None  # the arm that plays it (a kit): None, drumc chooses
     drum: str | None = None  # the drum it strikes: None, the arm's first
 
@@ -473,7 +474,23 @@ class _ScoreResolver:
         given = {k: values.pop(k) for k in DYNAMIC_KEYS if k in values}
         if "dyn" in given and "vel" in given:
             errors.append(f.fail("give dyn= or vel=, not both", options["vel"]))
-        return replace(note, dynamic=self._note_dynamic(given), **values)
+        asks = {k: values.pop(k) for k in ORNAMENT_KEYS if k in values}
+        if "spacing" in asks and "over" in asks:
+            errors.append(f.fail("give spacing= or over=, not both", options["over"]))
+        ornament = self._ornament(asks, options) if asks else None
+        return replace(note, dynamic=self._note_dynamic(given), ornament=ornament, **values)
+
+    def _ornament(self, asks: dict, options: dict) -> Ornament:
+        """A note's ornament targets; ``grace=`` through the orchestra's dynamics table."""
+        grace = asks.get("grace")
+        text = " ".join(_written(options[k]) for k in asks)
+        return Ornament(
+            spacing=asks.get("spacing"),
+            grace=None if grace is None else self.orchestra.dynamics.speed(grace),
+            bounces=asks.get("bounces"),
+            over=asks.get("over"),
+            text=text,
+        )
 
     def _note_dynamic(self, given: dict) -> NoteDynamic | None:
         """A note's dyn=/vel= as a target speed, and its accent as the table's factor."""
@@ -544,6 +561,12 @@ class _ScoreResolver:
             if total > MAX_NOTES:
                 raise f.fail(f"the score expands to more than {MAX_NOTES} notes", ev)
         return total
+
+
+def _written(arg: ast.Arg) -> str:
+    """``key=value`` as the score wrote it, for messages."""
+    value = arg.value
+    return f"{arg.key}={getattr(value, 'text', '') or getattr(value, 'name', '')}"
 
 
 # Settings hold for the whole score wherever they are written, and one may need
