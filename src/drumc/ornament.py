@@ -49,7 +49,8 @@ import numpy as np
 from . import library
 from .cache import cache_dir, engine_fingerprint
 from .controller import Controller
-from .errors import ParameterError
+from .dynamics import Target as DynTarget
+from .errors import ParameterError, SourceError
 from .fit.design import (
     RESTORE,
     SPEED_TOLERANCE,
@@ -65,7 +66,8 @@ from .outputs import atomic_write
 from .physics.engine import ENGINE_VERSION
 from .physics.profiles import Constant, Curve
 from .physics.spec import BounceStroke, StrokeSpec
-from .program import Ornament
+from .program import Ornament, PlacedNote
+from .timing import TempoMap
 
 ORNAMENT_VERSION = "1"
 STEP_TOL = 1e-5  # s: a grip step this far inside a flight marks a target speed
@@ -171,6 +173,38 @@ class Designer:
         self.shapes: dict[int, tuple[StrokeSpec, Shape]] = {}
         self.done: dict[str, BounceStroke] = {}
 
+    def for_note(
+        self,
+        note: PlacedNote,
+        written: StrokeSpec,
+        main: DynTarget | None,
+        controller: Controller,
+        tm: TempoMap,
+    ) -> BounceStroke:
+        """The stroke ``note`` plays: its ornament (``written`` in the orchestra, ``note.spec``
+        on the note's arm and drum) designed again for the note's targets and ``main``
+        level; out of reach, a SourceError at the note naming the range it can have."""
+        asked = note.ornament or Ornament()
+        assert isinstance(note.spec, BounceStroke) and isinstance(written, BounceStroke)
+        try:
+            return self.stroke(
+                note.spec,
+                self.own(written),
+                asked,
+                None if main is None else main.speed,
+                note.stretch,
+                controller,
+                _seconds_at(note, tm),
+            )
+        except (DesignError, ParameterError) as error:
+            stretch = f" at stretch {note.stretch:.3g}" if note.stretch != 1.0 else ""
+            asks = " and ".join(r for r in (asked.text, main and main.reason) if r)
+            raise SourceError(
+                f"'{note.stroke}'{stretch} with {asks} cannot be designed: {error.message}",
+                note.span,
+                hint=error.hint,
+            ) from None
+
     def own(self, spec: BounceStroke) -> Shape:
         known = self.shapes.get(id(spec))
         if known is None or known[0] is not spec:
@@ -180,15 +214,15 @@ class Designer:
     def stroke(
         self,
         spec: BounceStroke,
+        own: Shape,
         ask: Ornament,
         main_speed: float | None,
         stretch: float,
         controller: Controller,
         seconds: Seconds,
     ) -> BounceStroke:
-        """``spec`` designed again for the targets (speeds as played; DesignError if out
-        of reach, naming the range)."""
-        own = self.own(spec)
+        """``spec`` designed again for the targets, from its ``own`` hits where none is asked
+        (speeds as played; a DesignError out of reach, naming the range)."""
         unstretched = None if main_speed is None else main_speed * stretch
         gaps, speeds = plan(own, ask, unstretched, stretch, seconds)
         assert isinstance(spec.gravity, Constant)  # designed() holds
@@ -261,6 +295,19 @@ class Designer:
                 json.dump(data, handle)
         except OSError:
             return  # an unwritable cache is only slower
+
+
+def _seconds_at(note: PlacedNote, tm: TempoMap) -> Seconds:
+    """A duration (s, or beats at the tempo where ``note`` is) in seconds."""
+
+    def seconds(duration: tuple[str, float]) -> float:
+        unit, value = duration
+        if unit != "b":
+            return value
+        here = float(tm.beats(note.start)) if note.beats is None else note.beats
+        return float(tm.seconds(here + value)) - float(tm.seconds(here))
+
+    return seconds
 
 
 def _first_time(own: float, speed: float | None, setup: DesignSetup) -> float:

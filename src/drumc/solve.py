@@ -56,8 +56,7 @@ from . import library, ornament
 from .cache import cache_dir, engine_fingerprint
 from .controller import Controller
 from .dynamics import DynamicsMap, Target
-from .errors import DrumcError, ParameterError, SourceError, raise_collected
-from .fit.design import DesignError
+from .errors import DrumcError, SourceError, raise_collected
 from .kit import for_arm
 from .outputs import atomic_write
 from .physics import engine
@@ -66,7 +65,7 @@ from .physics.engine import ENGINE_VERSION
 from .physics.hybrid import Contact, HybridIntegrator
 from .physics.scalar import segment_edges
 from .physics.spec import BounceStroke, StrokeSpec
-from .program import Ornament, PlacedNote, Program
+from .program import PlacedNote, Program
 from .realize import at_rate
 from .render.midi import VelocityCurve
 from .sticking import assign
@@ -156,6 +155,7 @@ class _Solver:
         self.dmap = DynamicsMap(program.dynamics, program.tempo_map)
         self.designer = ornament.Designer()
         self.on_arm: dict[tuple, StrokeSpec] = {}  # (id(spec), arm, drum) → the arm's spec
+        self.written: dict[int, StrokeSpec] = {}  # id(an arm's spec) → the orchestra's
         self.keys: dict[int, tuple[StrokeSpec, str]] = {}  # id(spec) → (spec, repr hash)
         self.solved: dict[tuple, StrokeSpec] = {}  # (id(spec), target step, stretch) → solved
         self.scans: dict[tuple, list[tuple[float, float]]] = {}
@@ -171,7 +171,9 @@ class _Solver:
         if target is None:  # an accent on the stroke's own speed (an ornament's main hit)
             spec = self._bounce(note)
             if ornament.designed(spec):
-                own = self.designer.own(spec)
+                written = self.written.get(id(spec), spec)
+                assert isinstance(written, BounceStroke)  # for_arm keeps the model
+                own = self.designer.own(written)
                 natural: float | None = own.speeds[own.main - 1]
             else:
                 natural = self._speed_or_none(spec, spec.theta0, spec.omega0)
@@ -207,6 +209,7 @@ class _Solver:
         key = (id(note.spec), note.arm, note.drum)
         if key not in self.on_arm:
             self.on_arm[key] = for_arm(note.spec, kit, note.arm, note.drum)
+            self.written[id(self.on_arm[key])] = note.spec
         return dataclasses.replace(note, spec=self.on_arm[key])
 
     def controller(self, note: PlacedNote) -> Controller:
@@ -233,38 +236,9 @@ class _Solver:
             return note
         reasons = [r for r in (asked and asked.text, target and target.reason) if r]
         self._check_transforms(note, " and ".join(reasons))
-        assert isinstance(note.spec, BounceStroke)  # designed() holds
-        try:
-            spec = self.designer.stroke(
-                note.spec,
-                asked or Ornament(),
-                None if target is None else target.speed,
-                note.stretch,
-                self.controller(note),
-                self._seconds(note),
-            )
-        except (DesignError, ParameterError) as error:
-            stretch = f" at stretch {note.stretch:.3g}" if note.stretch != 1.0 else ""
-            raise SourceError(
-                f"'{note.stroke}'{stretch} with {' and '.join(reasons)} cannot be designed: "
-                f"{error.message}",
-                note.span,
-                hint=error.hint,
-            ) from None
+        written = self.written.get(id(note.spec), note.spec)
+        spec = self.designer.for_note(note, written, target, self.controller(note), self.dmap.tm)
         return dataclasses.replace(note, spec=spec)
-
-    def _seconds(self, note: PlacedNote):
-        """A duration (s, or beats at the tempo where the note is) in seconds."""
-        tm = self.dmap.tm
-
-        def seconds(duration: tuple[str, float]) -> float:
-            unit, value = duration
-            if unit != "b":
-                return value
-            here = float(tm.beats(note.start)) if note.beats is None else note.beats
-            return float(tm.seconds(here + value)) - float(tm.seconds(here))
-
-        return seconds
 
     @staticmethod
     def _solvable(note: PlacedNote) -> bool:
