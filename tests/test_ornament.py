@@ -200,3 +200,10 @@ def _range_ms(message: str) -> tuple[str, str]:
     found = re.search(r"can come ([\d.]+) ms to ([\d.]+) ms", message)
     assert found, message
     return found.group(1), found.group(2)
+
+
+def test_solving_a_kit_keeps_drumcs_choice_of_arm(tmp_path):
+    score = tmp_path / "auto.drum"
+    score.write_text(KIT + "i 1:1 single on=snare dyn=f\ni 1:1.5 single on=snare dyn=p\n")
+    c = compile_score(score)
+    assert [(n.arm, n.auto) for n in c.program.notes] == [("R", True), ("L", True)]

@@ -171,7 +171,9 @@ class Designer:
     def __init__(self) -> None:
         self.digests: dict[int, tuple[StrokeSpec, str]] = {}
         self.shapes: dict[int, tuple[StrokeSpec, Shape]] = {}
-        self.done: dict[str, BounceStroke] = {}
+        # (id(spec), gaps, speeds, stretch, controller) → the design: self.digests keeps
+        # every spec alive, so an id is never reused while it is a key
+        self.asked: dict[tuple, BounceStroke] = {}
 
     def for_note(
         self,
@@ -225,6 +227,12 @@ class Designer:
         (speeds as played; a DesignError out of reach, naming the range)."""
         unstretched = None if main_speed is None else main_speed * stretch
         gaps, speeds = plan(own, ask, unstretched, stretch, seconds)
+        asked = (id(spec), tuple(gaps), tuple(speeds), stretch, controller)
+        if asked not in self.asked:  # a hairpin's notes share their (rounded) levels
+            self.asked[asked] = self._designed(spec, own, gaps, speeds, stretch, controller)
+        return self.asked[asked]
+
+    def _designed(self, spec: BounceStroke, own: Shape, gaps, speeds, stretch, controller):
         assert isinstance(spec.gravity, Constant)  # designed() holds
         setup = DesignSetup(
             stick=spec.stick,
@@ -238,11 +246,8 @@ class Designer:
         targets = [Target(float(t), v) for t, v in zip(times, speeds, strict=True)]
         length = self._length(spec, targets[-1].time, controller.rate)
         key = self._key(spec, targets, setup, length)
-        if key not in self.done:
-            self.done[key] = self._load(key, len(targets), setup, length) or self._design(
-                key, targets, setup, length
-            )
-        return self.done[key]
+        cached = self._load(key, len(targets), setup, length)
+        return cached or self._design(key, targets, setup, length)
 
     @staticmethod
     def _length(spec: BounceStroke, last: float, rate: int) -> int | None:

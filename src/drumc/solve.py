@@ -237,6 +237,8 @@ class _Solver:
         reasons = [r for r in (asked and asked.text, target and target.reason) if r]
         self._check_transforms(note, " and ".join(reasons))
         written = self.written.get(id(note.spec), note.spec)
+        if target is not None:  # on the solver's grid, so a hairpin's notes share designs
+            target = Target(10 ** (rounded(target.speed) / STEPS_PER_DECADE), target.reason)
         spec = self.designer.for_note(note, written, target, self.controller(note), self.dmap.tm)
         return dataclasses.replace(note, spec=spec)
 

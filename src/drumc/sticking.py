@@ -48,7 +48,8 @@ def assign(program: Program, simulate: Simulator) -> Program:
     notes = []
     for note in sorted(program.notes, key=lambda n: (n.start, n.index)):
         if note.arm is not None:
-            arm, drum, auto = note.arm, note.drum or kit.arms[note.arm].drums[0], False
+            # A note stuck before (drumc.solve sticks a kit to solve it) keeps its verdict.
+            arm, drum, auto = note.arm, note.drum or kit.arms[note.arm].drums[0], note.auto
         else:
             drum = note.drum or default_drum
             arm, auto = _choose(kit, drum, note, program.sticking, busy, used, span)
