@@ -40,7 +40,6 @@ import dataclasses
 import hashlib
 import json
 import math
-from collections.abc import Callable
 from dataclasses import dataclass
 from itertools import pairwise
 
@@ -74,7 +73,15 @@ STEP_TOL = 1e-5  # s: a grip step this far inside a flight marks a target speed
 FIT_MARGIN = 0.01  # s left after the last hit's restore when the note keeps its length
 WINDOW_SHARE = 0.02  # a clipped first hit stays this share of its window inside it
 
-Seconds = Callable[[tuple[str, float]], float]  # a duration (s or b) at the note, in s
+
+@dataclass(frozen=True, slots=True)
+class Asked:
+    """A note's :class:`~drumc.program.Ornament` with its durations in seconds at the note."""
+
+    spacing: float | None
+    grace: float | None
+    bounces: int | None
+    over: float | None
 
 
 @dataclass(frozen=True, slots=True)
@@ -122,7 +129,7 @@ def shape(spec: BounceStroke) -> Shape:
 
 
 def plan(
-    own: Shape, ask: Ornament, main_speed: float | None, stretch: float, seconds: Seconds
+    own: Shape, ask: Asked, main_speed: float | None, stretch: float
 ) -> tuple[list[float], list[float | None]]:
     """(gaps between consecutive hits s, speeds rad/s or None for free), unstretched."""
     m = own.main
@@ -142,11 +149,11 @@ def plan(
         ratio.append(ratio[-1] if len(ratio) > m else None)
     gaps, ratio = gaps[: m - 1 + after], ratio[: m + after]
     if ask.spacing is not None:
-        gaps = [seconds(ask.spacing) / stretch] * len(gaps)
+        gaps = [ask.spacing / stretch] * len(gaps)
     if ask.over is not None:
         if after == 0:
             raise ParameterError("over= spreads the hits from the main one on: give bounces= > 1")
-        gaps[m - 1 :] = [seconds(ask.over) / stretch / (after + 1)] * after
+        gaps[m - 1 :] = [ask.over / stretch / (after + 1)] * after
     main = own.speeds[m - 1] if main_speed is None else main_speed
     graces = [
         ask.grace * stretch if ask.grace is not None else None if own.free[i] else own.speeds[i]
@@ -171,8 +178,8 @@ class Designer:
     def __init__(self) -> None:
         self.digests: dict[int, tuple[StrokeSpec, str]] = {}
         self.shapes: dict[int, tuple[StrokeSpec, Shape]] = {}
-        # (id(spec), gaps, speeds, stretch, controller) → the design: self.digests keeps
-        # every spec alive, so an id is never reused while it is a key
+        # (id(spec), id(written), asks, speed, stretch, controller) → the design; keyed by
+        # id, as the notes' specs outlive the solve that owns this designer
         self.asked: dict[tuple, BounceStroke] = {}
 
     def for_note(
@@ -186,21 +193,26 @@ class Designer:
         """The stroke ``note`` plays: its ornament (``written`` in the orchestra, ``note.spec``
         on the note's arm and drum) designed again for the note's targets and ``main``
         level; out of reach, a SourceError at the note naming the range it can have."""
-        asked = note.ornament or Ornament()
+        ornament = note.ornament or Ornament()
         assert isinstance(note.spec, BounceStroke) and isinstance(written, BounceStroke)
+        seconds = _seconds_at(note, tm)
+        asked = Asked(
+            None if ornament.spacing is None else seconds(ornament.spacing),
+            ornament.grace,
+            ornament.bounces,
+            None if ornament.over is None else seconds(ornament.over),
+        )
+        speed = None if main is None else main.speed
+        key = (id(note.spec), id(written), asked, speed, note.stretch, controller)
         try:
-            return self.stroke(
-                note.spec,
-                self.own(written),
-                asked,
-                None if main is None else main.speed,
-                note.stretch,
-                controller,
-                _seconds_at(note, tm),
-            )
+            if key not in self.asked:  # a hairpin's notes share their (rounded) levels
+                self.asked[key] = self.stroke(
+                    note.spec, self.own(written), asked, speed, note.stretch, controller
+                )
+            return self.asked[key]
         except (DesignError, ParameterError) as error:
             stretch = f" at stretch {note.stretch:.3g}" if note.stretch != 1.0 else ""
-            asks = " and ".join(r for r in (asked.text, main and main.reason) if r)
+            asks = " and ".join(r for r in (ornament.text, main and main.reason) if r)
             raise SourceError(
                 f"'{note.stroke}'{stretch} with {asks} cannot be designed: {error.message}",
                 note.span,
@@ -217,22 +229,15 @@ class Designer:
         self,
         spec: BounceStroke,
         own: Shape,
-        ask: Ornament,
+        ask: Asked,
         main_speed: float | None,
         stretch: float,
         controller: Controller,
-        seconds: Seconds,
     ) -> BounceStroke:
         """``spec`` designed again for the targets, from its ``own`` hits where none is asked
         (speeds as played; a DesignError out of reach, naming the range)."""
         unstretched = None if main_speed is None else main_speed * stretch
-        gaps, speeds = plan(own, ask, unstretched, stretch, seconds)
-        asked = (id(spec), tuple(gaps), tuple(speeds), stretch, controller)
-        if asked not in self.asked:  # a hairpin's notes share their (rounded) levels
-            self.asked[asked] = self._designed(spec, own, gaps, speeds, stretch, controller)
-        return self.asked[asked]
-
-    def _designed(self, spec: BounceStroke, own: Shape, gaps, speeds, stretch, controller):
+        gaps, speeds = plan(own, ask, unstretched, stretch)
         assert isinstance(spec.gravity, Constant)  # designed() holds
         setup = DesignSetup(
             stick=spec.stick,
@@ -302,7 +307,7 @@ class Designer:
             return  # an unwritable cache is only slower
 
 
-def _seconds_at(note: PlacedNote, tm: TempoMap) -> Seconds:
+def _seconds_at(note: PlacedNote, tm: TempoMap):
     """A duration (s, or beats at the tempo where ``note`` is) in seconds."""
 
     def seconds(duration: tuple[str, float]) -> float:
