@@ -1,14 +1,15 @@
 """Ornaments: a note's targets → its stroke designed again by ``drumc design``.
 
 A stroke is an *ornament* when it has the shape ``drumc design`` gives it
-(``drumc.fit.design``): a bounce stroke dropped from rest under constant
-gravity, its grip a curve of steps, restored after its N ≥ 2 hits — the
-library's flam, drag, double and buzz.  Its hits are read back from the
-engine (times and speeds), and so is how each was designed: a flight under
-one grip level comes back at its rebound speed (a free hit), one whose grip
-steps at the top of the flight had a target speed.
+(``drumc.fit.design``): a bounce stroke under constant gravity (dropped from
+rest, or from the ``--omega0`` it was designed with), its grip a curve of
+steps, restored after its N ≥ 2 hits — the library's flam, drag, double and
+buzz.  Its hits are read back from the engine (times and speeds), and so is
+how each was designed: a flight under one grip level comes back at its
+rebound speed (a free hit), one whose grip steps at the top of the flight
+had a target speed.
 
-A note of an ornament may ask (lang/REFERENCE.md §4.12), each optionally:
+A note of an ornament may ask (lang/REFERENCE.md §5.10), each optionally:
 
 - ``spacing=``: every gap between two consecutive hits;
 - ``over=``: the hits from the main one on share this length evenly, as a
@@ -104,7 +105,6 @@ def designed(spec: StrokeSpec) -> bool:
         isinstance(grip, Curve)
         and set(grip.shapes) == {"step"}
         and isinstance(spec.gravity, Constant)
-        and spec.omega0 == 0.0
         and r is not None
         and r.after_impacts is not None
         and r.after_impacts >= 2
@@ -243,6 +243,7 @@ class Designer:
             stick=spec.stick,
             drum=spec.drum,
             gravity=spec.gravity.value,
+            omega0=spec.omega0,
             controller=scaled(controller, stretch),
             main_hit=own.main,
         )
