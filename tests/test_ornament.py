@@ -207,3 +207,16 @@ def test_solving_a_kit_keeps_drumcs_choice_of_arm(tmp_path):
     score.write_text(KIT + "i 1:1 single on=snare dyn=f\ni 1:1.5 single on=snare dyn=p\n")
     c = compile_score(score)
     assert [(n.arm, n.auto) for n in c.program.notes] == [("R", True), ("L", True)]
+
+
+def test_the_library_ornaments_read_back_from_the_engine():
+    strokes = rdp_strokes()
+    buzz = ornament.shape(strokes["buzz"])
+    assert buzz.main == 1 and buzz.free == (False,) + (True,) * 7
+    assert buzz.times == pytest.approx([0.075 + 0.02 * k for k in range(8)], abs=1e-6)
+    flam = ornament.shape(strokes["flam"])
+    assert (flam.main, flam.free) == (2, (False, False))
+    assert flam.speeds == pytest.approx([1.2, 4.6], rel=1e-6)
+    assert ornament.shape(strokes["double"]).free == (False, False)
+    assert all(ornament.designed(strokes[n]) for n in ("flam", "drag", "double", "buzz"))
+    assert not any(ornament.designed(strokes[n]) for n in ("single", "prep", "h2l_f", "pulse"))
