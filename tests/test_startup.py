@@ -17,7 +17,9 @@ from drumc import cli
 
 ROOT = Path(__file__).resolve().parent.parent
 ALIVE = ROOT / "scores" / "alive.drum"
-HEAVY = ("scipy", "matplotlib", "mido", "soundfile", "rosbags", "drumc.fit", "drumc.preview")
+# drumc.fit is not here: its designer is the ornament stage of every compile
+# (drumc.ornament), and it imports scipy only when it designs.
+HEAVY = ("scipy", "matplotlib", "mido", "soundfile", "rosbags", "drumc.preview")
 
 
 def _modules_after(*argv: str) -> set[str]:

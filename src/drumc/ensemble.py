@@ -23,7 +23,6 @@ from .preroll import moved_later, pre_roll_seconds
 from .program import Program
 from .realize import Phrase, Simulator, default_simulator, realize
 from .safety import Verdict, check
-from .solve import solve
 from .sticking import assign, split
 from .stream import MotorStream
 
@@ -56,18 +55,11 @@ class KitCompilation:
 
 
 def compile_kit(program: Program, simulate: Simulator | None = None) -> KitCompilation:
-    """stick → split → solve, realize, assemble, verify per arm; all errors raised together."""
+    """stick → split → realize, assemble, verify per arm; all errors raised together (the
+    notes come solved for their arms and drums: ``drumc.solve`` chose the arms first)."""
     program = assign(program, simulate or default_simulator())
     programs = split(program)
     errors: list[DrumcError] = []
-    for name, arm_program in programs.items():
-        try:
-            # Dynamics are solved here, on the arm's stick and the drum at its height
-            # under the arm: the speed a start gives depends on both.
-            programs[name] = solve(arm_program)
-        except DrumcError as error:
-            errors.extend(getattr(error, "errors", [error]))
-    raise_collected(in_source_order(errors, program.source))
     realized = {name: realize(p, simulate) for name, p in programs.items()}
     # Every arm moves by the pre-roll the earliest of them needs: they share bar 1.
     shift = max(pre_roll_seconds(programs[n], ph) for n, ph in realized.items())

@@ -248,6 +248,7 @@ class _Placer:
             beats=float(self.tm.beats(item.start)),
             span=ev.span,
             dynamic=ev.dynamic,
+            ornament=ev.ornament,
             arm=ev.arm,
             drum=ev.drum,
             anchor=_anchor(ev, item.metric and not item.reverse),

@@ -22,7 +22,6 @@ import math
 from dataclasses import dataclass
 
 import numpy as np
-from scipy.optimize import linear_sum_assignment
 
 from ..errors import ParameterError
 from ..physics.engine import simulate
@@ -208,6 +207,8 @@ def pair(measured: np.ndarray, model: np.ndarray) -> tuple[np.ndarray, np.ndarra
     unpaired = float(gate[near].max()) * 1.001 + 1e-12
     cost[forbidden] = 1e6
     full = np.hstack([cost, np.full((len(measured), len(measured)), unpaired)])
+    from scipy.optimize import linear_sum_assignment  # here: designs import this module
+
     rows, cols = linear_sum_assignment(full)
     ok = cols < len(near)
     ok[ok] &= ~forbidden[rows[ok], cols[ok]]

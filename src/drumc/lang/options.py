@@ -1,5 +1,5 @@
-"""Note options (stretch, dur, range, reverse, anchor, ring, dyn, vel, accent, shift),
-durations and carry.
+"""Note options (stretch, dur, range, reverse, anchor, ring, dyn, vel, accent, shift, and an
+ornament's spacing, grace, bounces, over), durations and carry.
 
 Small named converters from a note's arguments to placement values; each
 error names the option and its valid range.
@@ -10,6 +10,7 @@ from __future__ import annotations
 from ..dynamics import LEVELS
 from ..errors import ParameterError, did_you_mean
 from ..limits import (
+    MAX_BOUNCES,
     MAX_BPM,
     MAX_DURATION_S,
     MAX_SHIFT_S,
@@ -22,6 +23,8 @@ from . import ast
 from . import fields as f
 from .units import Duration, convert, time_or_beats
 
+ORNAMENT_KEYS = ("spacing", "grace", "bounces", "over")  # options that make an Ornament
+DYNAMIC_KEYS = ("dyn", "vel", "accent")  # options that make a NoteDynamic, not RNote fields
 NOTE_KEYS = (
     "stretch",
     "dur",
@@ -29,12 +32,10 @@ NOTE_KEYS = (
     "reverse",
     "anchor",
     "ring",
-    "dyn",
-    "vel",
-    "accent",
     "shift",
+    *DYNAMIC_KEYS,
+    *ORNAMENT_KEYS,
 )
-DYNAMIC_KEYS = ("dyn", "vel", "accent")  # options that make a NoteDynamic, not RNote fields
 # Where a note's stroke begins / first hits / the default: impact in bars and beats.
 ANCHORS: tuple[Anchor, ...] = ("start", "impact", "auto")
 TAILS = {"ring": True, "cut": False}  # ``tails ring|cut``: may the next note cut a stroke short?
@@ -172,6 +173,26 @@ def _shift(arg: ast.Arg, rate: float) -> float:
     return seconds
 
 
+def _spacing(arg: ast.Arg, rate: float) -> Duration:
+    return duration(arg.value, rate, "spacing")
+
+
+def _over(arg: ast.Arg, rate: float) -> Duration:
+    return duration(arg.value, rate, "over")
+
+
+def _grace(arg: ast.Arg, rate: float) -> str:
+    return level(arg.value if arg.value is not None else arg, "grace")
+
+
+def _bounces(arg: ast.Arg, rate: float) -> int:
+    value = arg.value
+    number = value.value if isinstance(value, ast.Quantity) and not value.unit else None
+    if number is None or number != int(number) or not 1 <= number <= MAX_BOUNCES:
+        raise f.fail(f"bounces is a whole number of hits in 1..{MAX_BOUNCES}", arg)
+    return int(number)
+
+
 OPTIONS = {
     "stretch": _stretch,
     "dur": _dur,
@@ -183,6 +204,10 @@ OPTIONS = {
     "vel": _vel,
     "accent": _accent,
     "shift": _shift,
+    "spacing": _spacing,
+    "grace": _grace,
+    "bounces": _bounces,
+    "over": _over,
 }
 
 

@@ -13,7 +13,6 @@ from __future__ import annotations
 import math
 
 import numpy as np
-from scipy.integrate import quad
 
 
 def _transit(A: float, E: float, lo: float, hi: float) -> float:
@@ -27,6 +26,8 @@ def _transit(A: float, E: float, lo: float, hi: float) -> float:
     def integrand(s: float) -> float:
         drop = 2.0 * A * math.cos(hi - 0.5 * s * s) * math.sin(0.5 * s * s)
         return 2.0 * s / math.sqrt(2.0 * (k + drop))
+
+    from scipy.integrate import quad  # here: importing the module loads no scipy
 
     value, _ = quad(integrand, 0.0, math.sqrt(hi - lo), epsabs=1e-15, epsrel=1e-13, limit=200)
     return value
