@@ -51,7 +51,7 @@ from .safety import verify
 from .slicing import slice_program, window
 
 INSTALL = "pip install 'drumc[watch]'"
-SLOW_OUTPUTS = ("plot", "rosbag")  # published after the others (see the module doc)
+SLOW_OUTPUTS = ("plot", "rosbag", "notation")  # published after the others (see the module doc)
 STEP_MS = 30  # a burst of file events ends after this long without another
 DEBOUNCE_MS = 400  # the longest a burst is collected before rebuilding
 POLL_MS = 250  # how often the watcher checks for Ctrl-C and says it is ready
@@ -166,7 +166,7 @@ class Session:
         if self.args.timeline:
             print(format_timeline(compilation.program, compilation.stream.onsets))
         warn_resolution(compilation)
-        options = dict(self.options)
+        options = dict(self.options, program=compilation.program)
         if any(r.name in LOOP_CHANNEL_OUTPUTS for r in self.chosen):
             options.update(loop_channels(self.args, compilation))
         first = [r for r in self.chosen if not r.last and r.name not in SLOW_OUTPUTS]

@@ -167,6 +167,7 @@ def run(args) -> int:
         print(format_timeline(compilation.program, compilation.stream.onsets))
     warn_resolution(compilation)
     loops = any(r.name in LOOP_CHANNEL_OUTPUTS for r in chosen)
+    options["program"] = compilation.program  # the notation is written from the score
     try:
         if isinstance(compilation, KitCompilation):
             written = write_kit_outputs(

@@ -19,7 +19,9 @@ from typing import Any
 from ..stream import MotorStream
 
 # The manifest comes last: it hashes the files of the others.
-RENDERER_MODULES = ("stream_text", "controller", "midi", "audio", "plot", "ros", "manifest")
+RENDERER_MODULES = (
+    "stream_text", "controller", "midi", "audio", "plot", "ros", "notation", "manifest"
+)
 
 # Renderer options by key (``--set KEY=VALUE`` and the audio flags): values are
 # whatever the user gave (bool, int, float or str), each renderer reads its own.

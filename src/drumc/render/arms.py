@@ -20,7 +20,7 @@ from ..outputs import staged_files
 from . import Options, Renderer
 from .manifest import MANIFEST_VERSION, manifest, sha256, source_entries, to_json
 
-KIT_WIDE = ("onsets", "midi", "audio")  # one file for the whole kit
+KIT_WIDE = ("onsets", "midi", "audio", "notation")  # one file for the whole kit
 
 
 def arm_file_name(name: str, arm: str, suffix: str, several: bool) -> str:

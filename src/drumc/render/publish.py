@@ -22,7 +22,7 @@ from ..stream import MotorStream
 from . import BROKEN, Options, Renderer, load_all
 
 # Optional extras with outputs, and the module each needs.
-EXTRA_MODULES = {"plot": "matplotlib", "ros": "rosbags"}
+EXTRA_MODULES = {"plot": "matplotlib", "ros": "rosbags", "notation": "music21"}
 
 
 def extra_available(extra: str) -> bool:
