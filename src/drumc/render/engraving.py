@@ -26,11 +26,12 @@ from __future__ import annotations
 import math
 from collections import defaultdict
 from collections.abc import Iterable
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from fractions import Fraction
 from typing import Literal
 
 from ..dynamics import DEFAULT_SPEEDS, LEVELS
+from ..kit import Kit
 from ..program import PlacedNote, Program
 from ..timing import TempoMap
 from .plot import is_metric
@@ -123,13 +124,11 @@ def layout(program: Program) -> Layout:
     tm = program.tempo_map or TempoMap()
     kit = program.kit
     placed = [(_position(n, tm), n) for n in program.notes]
-    feet = {
-        d for d in (kit.drums if kit else ()) if kit is not None and kit.sound(d).voice in FEET_VOICES
-    }
+    feet = {d for d in kit.drums if kit.sound(d).voice in FEET_VOICES} if kit else set()
     chords: dict[tuple[int, Fraction], list[tuple[float, PlacedNote]]] = defaultdict(list)
     for beat, note in placed:
-        drum = note.drum or "snare"
-        chords[(1 if drum in feet else 0, quantize(beat))].append((beat, note))
+        note = replace(note, drum=_drum(note, kit))
+        chords[(1 if note.drum in feet else 0, quantize(beat))].append((beat, note))
     bars = _bars(tm, [q for _, q in chords] or [Fraction(0)])
     voices = sorted({v for v, _ in chords}) or [0]
     laid = tuple(
@@ -142,6 +141,15 @@ def layout(program: Program) -> Layout:
         marks.append(Mark(bars[0].start, "words", FREE_TIME))
     several = kit is not None and len(kit.arms) > 1
     return Layout(laid, tuple(sorted(marks, key=lambda m: m.beat)), kit is None, several)
+
+
+def _drum(note: PlacedNote, kit: Kit | None) -> str:
+    """The drum a note strikes: its own, else its arm's first drum (the default)."""
+    if note.drum is not None:
+        return note.drum
+    if kit is not None and note.arm in kit.arms:
+        return kit.arms[note.arm].drums[0]
+    return "snare"
 
 
 def _position(note: PlacedNote, tm: TempoMap) -> float:
@@ -157,8 +165,11 @@ def _bars(tm: TempoMap, points: Iterable[Fraction]) -> list[Bar]:
     bars = []
     lead = math.ceil(-first / length) if first < 0 else 0
     for i in range(lead):  # the free prelude: whole bars of the first meter before bar 1
-        start = -length * (lead - i)
-        bars.append(Bar(1 - lead + i, start, length, (meter.numerator, meter.denominator), ()))
+        bars.append(
+            Bar(
+                1 - lead + i, -length * (lead - i), length, (meter.numerator, meter.denominator), ()
+            )
+        )
     number = 1
     while True:
         m, start = tm.meter_at_bar(number)
@@ -207,7 +218,7 @@ def _hits(group: list[tuple[float, PlacedNote]]) -> tuple[Hit, ...]:
     """One hit per drum at a grid point: its last note, the earlier ones as its graces."""
     by_drum: dict[str, list[PlacedNote]] = defaultdict(list)
     for _, note in sorted(group, key=lambda bn: (bn[0], bn[1].index)):
-        by_drum[note.drum or "snare"].append(note)
+        by_drum[note.drum or "snare"].append(note)  # drums filled in by layout()
     hits = []
     for drum, notes in by_drum.items():
         main = notes[-1]
@@ -251,7 +262,9 @@ def _dedupe_tempo(marks: list[Mark]) -> list[Mark]:
 
 def level_of(speed: float) -> str:
     """The level of the default table nearest ``speed`` (rad/s) in decibels."""
-    return min(zip(LEVELS, DEFAULT_SPEEDS), key=lambda ls: abs(math.log(ls[1] / speed)))[0]
+    return min(
+        zip(LEVELS, DEFAULT_SPEEDS, strict=True), key=lambda ls: abs(math.log(ls[1] / speed))
+    )[0]
 
 
 def _note_level(note: PlacedNote) -> str | None:

@@ -79,7 +79,9 @@ def _music21():
         import music21
     except ImportError as error:
         if (error.name or "").partition(".")[0] == "music21":
-            raise DrumcError(f"the notation output needs music21, which is not installed: {INSTALL}") from None
+            raise DrumcError(
+                f"the notation output needs music21, which is not installed: {INSTALL}"
+            ) from None
         raise DrumcError(f"music21 is installed but cannot be imported: {error}") from None
     return music21
 
