@@ -114,3 +114,34 @@ def test_faster_impacts_are_louder_and_brighter(drum):
 def test_same_seed_same_samples():
     hits = [(0.1, 5.0, "crash"), (0.3, 5.0, "snare")]
     assert np.array_equal(_audio(hits, 3), _audio(hits, 3))
+
+
+def test_blocks_rendered_ahead_give_the_file_of_one_pass(tmp_path):
+    from drumc.render.audio import write_rendered
+
+    rng = np.random.default_rng(3)
+    signal = (0.5 * rng.standard_normal(10_007)).astype(np.float32)  # some samples clip
+    calls = []
+
+    def render(b0, b1):
+        calls.append((b0, b1))
+        return signal[b0:b1].copy()
+
+    report = write_rendered(tmp_path / "a.wav", render, len(signal), 8000, "PCM_16", 1000, None)
+    sf.write(tmp_path / "b.wav", np.clip(signal, -1, 1), 8000, subtype="PCM_16")
+    assert (tmp_path / "a.wav").read_bytes() == (tmp_path / "b.wav").read_bytes()
+    assert sorted(calls) == [(b, min(b + 1000, 10_007)) for b in range(0, 10_007, 1000)]
+    assert report.clipped == int(np.count_nonzero(np.abs(signal) > 1))
+
+
+def test_a_block_that_fails_stops_the_write(tmp_path):
+    from drumc.render.audio import write_rendered
+
+    def render(b0, b1):
+        if b0 >= 3000:
+            raise RuntimeError("boom")
+        return np.zeros(b1 - b0, dtype=np.float32)
+
+    with pytest.raises(RuntimeError, match="boom"):
+        write_rendered(tmp_path / "a.wav", render, 10_000, 8000, "PCM_16", 1000, None)
+    assert not (tmp_path / "a.wav").exists()

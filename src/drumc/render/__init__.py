@@ -20,7 +20,14 @@ from ..stream import MotorStream
 
 # The manifest comes last: it hashes the files of the others.
 RENDERER_MODULES = (
-    "stream_text", "controller", "midi", "audio", "plot", "ros", "notation", "manifest"
+    "stream_text",
+    "controller",
+    "midi",
+    "audio",
+    "plot",
+    "ros",
+    "notation",
+    "manifest",
 )
 
 # Renderer options by key (``--set KEY=VALUE`` and the audio flags): values are

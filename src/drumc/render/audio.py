@@ -15,6 +15,7 @@ reported (ClipWarning), never clipped silently.
 
 from __future__ import annotations
 
+import concurrent.futures
 import dataclasses
 import functools
 import io
@@ -309,12 +310,30 @@ def write_wav(
 
 
 def write_rendered(target, render, total, sample_rate, subtype, block_samples, progress):
-    """Write ``render(b0, b1)`` → samples [b0, b1) for b0 < ``total``, block by block."""
+    """Write ``render(b0, b1)`` → samples [b0, b1) for b0 < ``total``, block by block.
+
+    The next block is rendered on a second thread while this one is encoded and
+    written (numpy and libsndfile release the GIL): on two cores the mixing and
+    the file writing overlap.  Every block is still rendered alone and written in
+    order, so the file is the same as rendering them one after the other; at most
+    two blocks are in memory.
+    """
+    ahead: dict[int, concurrent.futures.Future] = {}
 
     def blocks(b0: int, b1: int) -> list[Block]:
-        return [_clipped(render(b0, b1), subtype)]
+        current = ahead.pop(b0, None) or pool.submit(render, b0, b1)
+        if b1 < total:
+            ahead[b1] = pool.submit(render, b1, min(b1 + block_samples, total))
+        return [_clipped(current.result(), subtype)]
 
-    return _write_target(target, blocks, total, sample_rate, subtype, block_samples, progress)
+    with concurrent.futures.ThreadPoolExecutor(1, thread_name_prefix="drumc-audio") as pool:
+        try:
+            return _write_target(
+                target, blocks, total, sample_rate, subtype, block_samples, progress
+            )
+        finally:
+            for future in ahead.values():  # a failed write: do not render the rest
+                future.cancel()
 
 
 def _write_target(target, render, total, sample_rate, subtype, block_samples, progress):

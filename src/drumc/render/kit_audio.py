@@ -8,6 +8,8 @@ bounded by the block and the templates, whatever the length of the piece.
 
 from __future__ import annotations
 
+import concurrent.futures
+
 import numpy as np
 
 from ..errors import ParameterError
@@ -32,14 +34,22 @@ def write_kit(stream: MotorStream, path, options: dict, kit: Kit) -> None:
     subtype = options.get("audio_format", "PCM_16")
     if subtype not in SUBTYPES:
         raise ParameterError(f"audio format must be one of {', '.join(SUBTYPES)}, got {subtype!r}")
-    times = np.array([o.time for o in stream.onsets], dtype=float)
-    speeds = np.array([o.speed for o in stream.onsets], dtype=float)
-    drums = [o.drum or "" for o in stream.onsets]
+    # The onset columns, not Onset objects: a long piece has tens of thousands.
+    onsets = stream.onsets
+    times, speeds = onsets.times, onsets.speeds
+    owner_drums = np.array([owner[3] or "" for owner in onsets.owners] or [""], dtype=object)
+    drums = owner_drums[onsets.owner] if len(onsets) else np.array([], dtype=object)
+    present = list(dict.fromkeys(drums.tolist()))
+    # The voices' templates on two threads (their matrix products release the GIL).
+    with concurrent.futures.ThreadPoolExecutor(2) as pool:
+        names = sorted({kit.sound(d).voice for d in present})
+        voices = pool.map(lambda n: kit_voice(n, int(rate), int(seed)), names)
+        built = dict(zip(names, voices, strict=True))
     parts = []
-    for drum in dict.fromkeys(drums):
+    for drum in present:
         name = kit.sound(drum).voice
-        pick = np.array([d == drum for d in drums]) & (speeds > 0)
-        voice = kit_voice(name, int(rate), int(seed))
+        pick = (drums == drum) & (speeds > 0)
+        voice = built[name]
         level = noise_level(name)
         plan = _plan(times[pick], speeds[pick], voice, int(rate), seed, *([level] if level else []))
         parts.append((voice, plan))
