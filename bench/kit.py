@@ -63,14 +63,16 @@ def main() -> None:
         t1 = time.perf_counter()
         assert isinstance(compilation, KitCompilation)
         audio = load_all()["audio"]
+        cpu = time.process_time()
         audio.write(
             compilation.stream, str(Path(folder) / "groove.wav"), {"kit": compilation.program.kit}
         )
         t2 = time.perf_counter()
+        cpu = time.process_time() - cpu
     hits, minutes = len(compilation.stream.onsets), compilation.stream.duration / 60
     print(f"kit groove: {minutes:.1f} min, {hits} hits on {len(compilation.arms)} arms")
     print(f"compile (warm cache): {t1 - t0:.2f} s")
-    print(f"kit audio (44.1 kHz): {t2 - t1:.2f} s")
+    print(f"kit audio (44.1 kHz): {t2 - t1:.2f} s ({cpu:.2f} s of CPU on its two threads)")
     print(f"compile + audio: {t2 - t0:.2f} s (target <= {TARGET_S} s)")
 
 
