@@ -9,6 +9,7 @@ vel= asks for.
 
 from __future__ import annotations
 
+import dataclasses
 import sys
 import xml.etree.ElementTree as ET
 from fractions import Fraction
@@ -18,7 +19,7 @@ import pytest
 
 from drumc.frontend import program_from_text
 from drumc.render import load_all
-from drumc.render.engraving import level_of, quantize, value_at_most
+from drumc.render.engraving import layout, level_of, quantize, value_at_most
 from drumc.render.notation import musicxml
 from drumc.render.publish import write_all
 from drumc.stream import MotorStream
@@ -326,3 +327,18 @@ def test_build_writes_the_kit_notation_and_hashes_it(tmp_path):
     score = music21.converter.parse(str(out / "kit.musicxml"))
     # Every note of the score is a notated note (none of kit.drum's fall on one drum twice).
     assert len([f for f in notes_of(score) if not f[4]]) == 45
+
+
+def test_a_passage_starts_at_its_first_bar_with_the_tempo_and_level_in_force(tmp_path):
+    text = (
+        "tempo 90\nmeter 4/4\ndynamics 1:1 pp -> f until 2:1\n"
+        "i 1:1 single\ni 1:3 single\ni 3:1 single\ni 3:3 single\n"
+    )
+    program = program_from_text(text, str(tmp_path / "p.drum"))
+    passage = dataclasses.replace(program, notes=program.notes[2:])  # as --from 3:1 leaves it
+    drawn = layout(passage)
+    assert [b.number for b in drawn.bars] == [3]
+    assert [(m.beat, m.kind, m.text or m.bpm) for m in drawn.marks] == [
+        (8, "tempo", 90.0),
+        (8, "dynamic", "f"),  # the hairpin ended at 2:1: its end level holds
+    ]

@@ -136,9 +136,10 @@ def layout(program: Program) -> Layout:
         for b in bars
     )
     metric = is_metric(program.tempo_map)
-    marks = [*_tempo_marks(tm, bars[0].start, metric), *_dynamic_marks(program, tm, placed)]
-    if bars[0].start < 0 or not metric:
-        marks.append(Mark(bars[0].start, "words", FREE_TIME))
+    first = bars[0].start
+    marks = [*_tempo_marks(tm, first, metric), *_dynamic_marks(program, tm, placed, first)]
+    if first < 0 or not metric:
+        marks.append(Mark(first, "words", FREE_TIME))
     several = kit is not None and len(kit.arms) > 1
     return Layout(laid, tuple(sorted(marks, key=lambda m: m.beat)), kit is None, several)
 
@@ -158,7 +159,8 @@ def _position(note: PlacedNote, tm: TempoMap) -> float:
 
 
 def _bars(tm: TempoMap, points: Iterable[Fraction]) -> list[Bar]:
-    """Every bar from the one holding the earliest point to the one holding the latest."""
+    """Every bar from the one holding the earliest point to the one holding the latest
+    (a free prelude: whole bars of the first meter before bar 1)."""
     first, last = min(points), max(points)
     meter, _ = tm.meter_at_bar(1)
     length = Fraction(4 * meter.numerator, meter.denominator)
@@ -170,7 +172,8 @@ def _bars(tm: TempoMap, points: Iterable[Fraction]) -> list[Bar]:
                 1 - lead + i, -length * (lead - i), length, (meter.numerator, meter.denominator), ()
             )
         )
-    number = 1
+    # From the bar of the first note (a passage built with --from starts there).
+    number = 1 if first < 0 else tm.beats_to_bar_beat(float(first))[0]
     while True:
         m, start = tm.meter_at_bar(number)
         begin = Fraction(start)
@@ -249,7 +252,8 @@ def _tempo_marks(tm: TempoMap, first: Fraction, metric: bool) -> list[Mark]:
             marks.append(Mark(quantize(p.until), "tempo", bpm=p.ramp_to))
         else:
             marks.append(Mark(at, "tempo", bpm=p.bpm))
-    return _dedupe_tempo(marks)
+    # Changes before the first bar (a passage) are in the tempo written there.
+    return _dedupe_tempo([m for m in marks if m.beat >= first])
 
 
 def _dedupe_tempo(marks: list[Mark]) -> list[Mark]:
@@ -275,16 +279,20 @@ def _note_level(note: PlacedNote) -> str | None:
     return d.label[4:] if d.label.startswith("dyn=") else level_of(d.speed)
 
 
-def _dynamic_marks(program: Program, tm: TempoMap, placed) -> list[Mark]:
+def _dynamic_marks(program: Program, tm: TempoMap, placed, first: Fraction) -> list[Mark]:
     """Levels where they change and hairpins: the score's marks, and each note's own
-    dyn=/vel= (the level in force is written again at the next note without one)."""
+    dyn=/vel= (the level in force is written again at the next note without one).
+    A mark before the first bar (a passage) is written at the first bar."""
     # (beat, order, level or None, hairpin): score levels first, then hairpins, then notes.
     events: list[tuple[Fraction, int, str | None, Mark | None]] = []
     for m in program.dynamics:
-        at = quantize(float(tm.beats(m.at)) if m.unit == "s" else m.at)
+        at = max(first, quantize(float(tm.beats(m.at)) if m.unit == "s" else m.at))
         events.append((at, 0, m.label, None))
         if m.to is not None and m.until is not None:
             until = quantize(float(tm.beats(m.until)) if m.unit == "s" else m.until)
+            if until <= first:  # over before the passage: its end level is in force
+                events.append((first, 0, m.to_label, None))
+                continue
             kind: MarkKind = "crescendo" if m.to > m.speed else "diminuendo"
             events.append((at, 1, None, Mark(at, kind, until=until)))
             events.append((until, 0, m.to_label, None))
