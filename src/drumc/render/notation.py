@@ -220,7 +220,17 @@ def musicxml(program: Program) -> bytes:
     """The program as MusicXML bytes, without the encoding date (the same score gives
     the same bytes)."""
     m21 = _music21()
-    data = m21.musicxml.m21ToXml.GeneralObjectExporter(score(program)).parse()
+    sc = score(program)
+    # The bars are already whole (every voice filled, every value a plain one), so
+    # only beams and tuplet brackets are made, in place: music21's full makeNotation
+    # copies the score first and costs half as much again, for the same bytes.
+    for measure in sc.recurse().getElementsByClass(m21.stream.Measure):
+        measure.makeBeams(inPlace=True)
+        for voice in measure.voices or [measure]:
+            m21.stream.makeNotation.makeTupletBrackets(voice, inPlace=True)
+    exporter = m21.musicxml.m21ToXml.GeneralObjectExporter(sc)
+    exporter.makeNotation = False
+    data = exporter.parse()
     return re.sub(rb"\s*<encoding-date>[^<]*</encoding-date>", b"", data)
 
 
