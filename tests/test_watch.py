@@ -112,7 +112,7 @@ def test_edits_rebuild_exactly_what_a_cold_build_writes(piece: Path):
     session.wait_for("watching")
     first = files(piece / "out")
     assert first == cold(piece, "cold0")
-    assert len(first) == 11  # every output, the manifest included
+    assert len(first) == 12  # every output (the notation too), the manifest included
 
     # 1. One note's stroke changes.
     save(piece / "piece.drum", SCORE.replace("i 4s     gravity_p", "i 4s     gravity_f"))
@@ -134,7 +134,7 @@ def test_edits_rebuild_exactly_what_a_cold_build_writes(piece: Path):
     text = (piece / "piece.drum").read_text().replace("single\n", "single  ; a comment\n")
     save(piece / "piece.drum", text)
     built = session.wait_for("built in")
-    assert "1 written, 10 unchanged" in built[-1]
+    assert "1 written, 11 unchanged" in built[-1]
     now = identities(piece / "out")
     assert now.pop("piece.manifest.json") != before.pop("piece.manifest.json")
     assert now == before
