@@ -103,7 +103,7 @@ def report(n: int, saved: float, build: dict) -> dict:
     started = at["parse-place"] - split["parse-place"]
     row = {
         "outputs": 1000 * (at["publish"] - saved),
-        "complete": 1000 * (at.get("plot-bag-manifest", at["publish"]) - saved),
+        "complete": 1000 * (max(at.values()) - saved),
         "detect": 1000 * (started - saved),
         **{stage: 1000 * s for stage, s in split.items()},
         **{f"render {name}": 1000 * s for name, s in build["renderers"].items()},

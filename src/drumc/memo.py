@@ -17,6 +17,7 @@ from __future__ import annotations
 
 import hashlib
 import os
+import threading
 from collections.abc import Callable, Hashable
 from typing import Any, TypeVar
 
@@ -31,26 +32,34 @@ class Memo:
         self._previous: dict[Hashable, Any] = {}
         self.hits = 0
         self.misses = 0
+        self._lock = threading.Lock()
         # Formatted text and rendered audio blocks take about as much memory as the
         # files; the session turns them off for pieces too long to keep (watch.py).
         self.blocks = True
 
     def get(self, key: Hashable, make: Callable[[], T]) -> T:
-        if key in self._current:
-            self.hits += 1
-            return self._current[key]
-        if key in self._previous:
-            self.hits += 1
-            value = self._previous.pop(key)
-        else:
-            self.misses += 1
+        # Renderers run on several threads (drumc.parallel): the lock guards the
+        # dicts, never ``make`` (two threads may make one value; both are equal).
+        with self._lock:
+            if key in self._current:
+                self.hits += 1
+                return self._current[key]
+            found = key in self._previous
+            if found:
+                self.hits += 1
+                value = self._previous.pop(key)
+            else:
+                self.misses += 1
+        if not found:
             value = make()
-        self._current[key] = value
+        with self._lock:
+            self._current[key] = value
         return value
 
     def put(self, key: Hashable, value: Any) -> None:
-        self._previous.pop(key, None)
-        self._current[key] = value
+        with self._lock:
+            self._previous.pop(key, None)
+            self._current[key] = value
 
     def advance(self) -> None:
         """Start a new generation: entries the last build did not use are dropped."""
@@ -87,15 +96,9 @@ def _file_key(path: str | os.PathLike) -> tuple:
 def file_sha256(path: str | os.PathLike, compute: Callable[[str | os.PathLike], str]) -> str:
     """``compute(path)`` (a hex sha256), memoized by the file's path, inode, size and mtime.
 
-    The path is part of the key: staged files have unique temporary names, so
-    an inode reused by a later file of the same size cannot answer for it.
+    The path is part of the key, so an inode reused by another file of the same
+    size (a staged file's, renamed away) cannot answer for it.
     """
     if ACTIVE is None:
         return compute(path)
     return ACTIVE.get(_file_key(path), lambda: compute(path))
-
-
-def record_sha256(path: str | os.PathLike, sha: str) -> None:
-    """Remember that the file now at ``path`` (just renamed there) has hash ``sha``."""
-    if ACTIVE is not None:
-        ACTIVE.get(_file_key(path), lambda: sha)

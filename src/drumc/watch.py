@@ -37,12 +37,12 @@ from collections.abc import Iterator
 from dataclasses import dataclass, field
 from pathlib import Path
 
-from . import memo
+from . import memo, parallel
 from .assemble import assemble
 from .compiler import Compilation
 from .errors import DrumcError
 from .frontend import load_program
-from .outputs import TEMP_PREFIX, staged_files
+from .outputs import TEMP_PREFIX
 from .realize import realize
 from .render import Options, Renderer
 from .render.manifest import sha256
@@ -51,8 +51,8 @@ from .safety import verify
 from .slicing import slice_program, window
 
 INSTALL = "pip install 'drumc[watch]'"
-SLOW_OUTPUTS = ("plot", "rosbag")  # published after the others (see the module doc)
-STEP_MS = 30  # a burst of file events ends after this long without another
+SECOND_SET = ("mat", "plot", "rosbag")  # published after the others (see the module doc)
+STEP_MS = 10  # a burst of file events ends after this long without another
 DEBOUNCE_MS = 400  # the longest a burst is collected before rebuilding
 POLL_MS = 250  # how often the watcher checks for Ctrl-C and says it is ready
 MEMO_MAX_SECONDS = 20 * 60  # longer pieces do not keep text and audio blocks (memory)
@@ -108,6 +108,8 @@ class Session:
         self.name = score_name(args.file)
         self.memo = memo.Memo()
         self.sources: set[Path] = {self.score}  # every file the last builds read
+        self.pool = parallel.pool()
+        self.costs: dict[str, float] = {}  # seconds each renderer took in the last build
 
     # ------------------------------------------------------------ one build
     def rebuild(self) -> bool:
@@ -169,49 +171,46 @@ class Session:
         options = dict(self.options)
         if any(r.name in LOOP_CHANNEL_OUTPUTS for r in self.chosen):
             options.update(loop_channels(self.args, compilation))
-        first = [r for r in self.chosen if not r.last and r.name not in SLOW_OUTPUTS]
-        then = [r for r in self.chosen if r not in first]
-        published, hashed = Published(), dict[str, Path]()
-        self._write_set(compilation, first, options, published, hashed, timer)
-        timer.mark("publish")
-        if then:
-            self._write_set(compilation, then, options, published, hashed, timer)
-            timer.mark("plot-bag-manifest")
+        first = [r for r in self.chosen if not r.last and r.name not in SECOND_SET]
+        second = [r for r in self.chosen if not r.last and r not in first]
+        last = [r for r in self.chosen if r.last]
+        published, hashing = Published(), []
+        for renderers, stage in ((first, "publish"), (second, "second-set")):
+            if renderers:
+                rewritten = self._write_set(compilation, renderers, options, published, timer)
+                timer.mark(stage)
+                if last:  # the manifest hashes every output: new ones are hashed meanwhile
+                    hashing += [self.pool.submit(sha256, target) for target in rewritten]
+        if last:
+            parallel.wait_all(hashing)
+            outputs = {self._target(r).name: self._target(r) for r in first + second}
+            extra = {"staged": outputs, "sources": compilation.program.sources}
+            self._write_set(compilation, last, {**options, **extra}, published, timer)
+            timer.mark("manifest")
         return published
 
-    def _write_set(self, compilation, renderers, options, published, hashed, timer) -> None:
-        """Stage ``renderers``' files, then rename the changed ones into place.
+    def _target(self, renderer: Renderer) -> Path:
+        return self.folder / f"{self.name}{renderer.suffix}"
 
-        hashed: file name → path of each output of this build so far, for the
-        manifest (which hashes them, once: ``memo.file_sha256``).
-        """
+    def _write_set(self, compilation, renderers, options, published, timer) -> list[Path]:
+        """Render ``renderers``' files concurrently and publish the changed ones; returns those."""
         stream = compilation.stream
-        targets: list[Path] = []
-        fresh: list[tuple[Path, str]] = []  # (target, sha256) to rename into place
-        same: list[tuple[Path, str]] = []  # already there byte for byte
 
-        def unchanged(tmp: Path, target: Path) -> bool:
-            keep = target.is_file() and target.stat().st_size == tmp.stat().st_size
-            keep = keep and sha256(target) == sha256(tmp)
-            (same if keep else fresh).append((target, sha256(tmp)))
-            return keep
-
-        with staged_files(self.folder, unchanged) as stage:
-            for r in renderers:
-                target = self.folder / f"{self.name}{r.suffix}"
-                tmp = stage(target)
-                extra = {"staged": dict(hashed), "sources": compilation.program.sources}
+        def job(renderer: Renderer):
+            def write(tmp: Path) -> None:
                 began = time.perf_counter()
-                r.write(stream, str(tmp), {**options, **extra} if r.last else options)
-                timer.renderers[r.name] = time.perf_counter() - began
-                hashed[target.name] = tmp
-                targets.append(target)
-        for target, digest in fresh:  # the renamed file keeps the staged file's hash
-            memo.record_sha256(target, digest)
-        published.rewritten += [target for target, _ in fresh]
-        published.unchanged += [target for target, _ in same]
-        for target in targets:
-            hashed[target.name] = target
+                renderer.write(stream, str(tmp), options)
+                timer.renderers[renderer.name] = time.perf_counter() - began
+
+            return self._target(renderer), write
+
+        # The slowest last time starts first: the set is in place when its slowest file is.
+        ranked = sorted(renderers, key=lambda r: -self.costs.get(r.name, 0.0))
+        rewritten, same = parallel.write_set(self.pool, self.folder, [job(r) for r in ranked])
+        self.costs.update((r.name, timer.renderers[r.name]) for r in renderers)
+        published.rewritten += rewritten
+        published.unchanged += same
+        return rewritten
 
     def _report(self, compilation: Compilation, published: Published, timer: Timer) -> None:
         from .commands.check import summary_line
@@ -314,6 +313,7 @@ def watch(args, chosen: list[Renderer], options: Options) -> int:
         return 130
     finally:
         memo.ACTIVE = previous
+        session.pool.shutdown(cancel_futures=True)
 
 
 def _loop(session: Session, watchfiles, limit: int | None) -> int:
