@@ -30,7 +30,7 @@ import soundfile as sf
 
 from .. import memo
 from ..errors import DrumcError, ParameterError
-from ..outputs import atomic_path
+from ..outputs import atomic_write
 from . import register, snare
 from .snare import PHASES, WIRE_VARIANTS, Voice, load_sample, ring_seconds
 
@@ -320,9 +320,12 @@ def write_rendered(target, render, total, sample_rate, subtype, block_samples, p
 def _write_target(target, render, total, sample_rate, subtype, block_samples, progress):
     """``render(b0, b1)`` → the Blocks of samples [b0, b1), written to a path or file."""
     if isinstance(target, (str, os.PathLike)):
-        with atomic_path(target) as tmp:
+        # Through a Python file, not a path: libsndfile fsyncs a file it opened
+        # itself when closing it, which no other output pays (and a watch
+        # session waits for).  The bytes are the same.
+        with atomic_write(target, "wb") as handle:
             report = _write_blocks(
-                tmp, render, total, sample_rate, subtype, block_samples, progress
+                handle, render, total, sample_rate, subtype, block_samples, progress
             )
     else:
         report = _write_blocks(target, render, total, sample_rate, subtype, block_samples, progress)
@@ -336,7 +339,8 @@ def _write_blocks(target, render, total, rate, subtype, block, progress) -> Audi
         return _write_blocks_raw(target, render, total, rate, subtype, block, progress)
     except sf.LibsndfileError as error:
         # libsndfile says only "System error." for a full disk: name the cause we can see.
-        free = shutil.disk_usage(os.path.dirname(os.path.abspath(target))).free
+        where = getattr(target, "name", target)
+        free = shutil.disk_usage(os.path.dirname(os.path.abspath(where))).free
         raise DrumcError(
             f"cannot write the audio file: {error} ({free:,} bytes free on its disk)"
         ) from None
