@@ -273,3 +273,39 @@ def test_tempo_too_slow_for_midi_is_a_parameter_error():
     stream = _stream([1.0], tempo_map=TempoMap([TempoPoint(0.0, 2.0)]))
     with pytest.raises(ParameterError, match="cannot hold a tempo of 2 bpm"):
         _read(stream)
+
+
+def _mido_bytes(stream, options=None) -> bytes:
+    buffer = io.BytesIO()
+    midi.build_midi(stream, options).save(file=buffer)
+    return buffer.getvalue()
+
+
+@pytest.mark.parametrize(
+    "times, options",
+    [
+        ([], MidiOptions()),
+        ([0.0, 0.0, 0.0005, 1.0], MidiOptions(angle_cc=1, cc_rate=1000)),  # shared ticks
+        # Silences of 20 s and 3 min at 32767 ppq: delta times of 3 and 4 bytes.
+        ([0.5, 20.5, 200.5], MidiOptions(ppq=32767, channel=3)),
+        (np.sort(np.random.default_rng(5).uniform(0, 30, 400)), MidiOptions(angle_cc=7)),
+    ],
+    ids=["empty", "shared-ticks", "long-deltas", "many"],
+)
+def test_array_encoding_is_what_mido_writes(times, options):
+    rng = np.random.default_rng(1)
+    n = int(math.ceil((max(times, default=0) + 1) * 1000))
+    angles = np.cumsum(rng.normal(0, 0.01, n))  # the angle track changes at every sample
+    stream = _stream(times, speeds=list(rng.uniform(0.1, 40, len(times))), angles=angles)
+    assert midi.midi_bytes(stream, options) == _mido_bytes(stream, options)
+
+
+def test_array_encoding_of_a_kit_and_a_tempo_map():
+    drums = ["kick", "snare", "hihat", "snare"]
+    onsets = tuple(Onset(0.25 * i, 2.0 + i, i, "single", drum=d) for i, d in enumerate(drums))
+    stream = MotorStream("kit", np.zeros(2000), onsets, (), Controller(), RAMPED)
+    options = MidiOptions(drum_notes=(("kick", 36), ("snare", 38), ("hihat", 42)), angle_cc=1)
+    data = midi.midi_bytes(stream, options)
+    assert data == _mido_bytes(stream, options)
+    notes = [m.note for m in mido.MidiFile(file=io.BytesIO(data)).tracks[1] if m.type == "note_on"]
+    assert notes == [36, 38, 42, 38]

@@ -20,8 +20,11 @@ map: 120 bpm in 4/4.
 
 from __future__ import annotations
 
+import dataclasses
+import io
 import math
 import os
+import struct
 from dataclasses import dataclass
 
 import mido
@@ -245,71 +248,152 @@ def _conductor(stream: MotorStream, grid) -> list:
     return events
 
 
-def _notes(stream: MotorStream, tick_map: TickMap, options: MidiOptions) -> list:
-    onsets = sorted(stream.onsets, key=lambda o: o.time)
-    if not onsets:
-        return []
-    times = np.array([o.time for o in onsets])
+@dataclass(frozen=True)
+class ChannelEvents:
+    """A track's channel messages as columns, in the order they were made: absolute
+    tick, tie-break order among equal ticks, status byte and the two data bytes."""
+
+    tick: np.ndarray
+    order: np.ndarray
+    status: np.ndarray
+    data1: np.ndarray
+    data2: np.ndarray
+
+    def sorted(self) -> ChannelEvents:
+        """By (tick, order), equal keys kept in the order made (as a stable sort)."""
+        i = np.lexsort((self.order, self.tick))
+        return ChannelEvents(*(np.asarray(c)[i] for c in dataclasses.astuple(self)))
+
+
+def _events(tick, order, status, data1, data2) -> ChannelEvents:
+    columns = (tick, order, status, data1, data2)
+    return ChannelEvents(*(np.asarray(c, dtype=np.int64).reshape(-1) for c in columns))
+
+
+def _notes(stream: MotorStream, tick_map: TickMap, options: MidiOptions) -> ChannelEvents:
+    onsets = stream.onsets
+    order = np.argsort(onsets.times, kind="stable")  # as sorted() by time
+    times = onsets.times[order]
     on = tick_map.to_ticks(times)
     off = tick_map.to_ticks(times + NOTE_SECONDS)
     by_drum = dict(options.drum_notes)
-    notes = np.array([by_drum.get(o.drum or "", options.note) for o in onsets])
+    drums = [
+        onsets.owners[i][3] for i in onsets.owner[order].tolist()
+    ]  # (stroke, span, arm, drum, head)
+    notes = np.array([by_drum.get(d or "", options.note) for d in drums], dtype=np.int64)
     # A note is cut short where the next impact on the same GM note comes sooner.
     for number in np.unique(notes):
         same = np.flatnonzero(notes == number)
         off[same[:-1]] = np.minimum(off[same[:-1]], on[same[1:]])
-    velocity = options.velocity([o.speed for o in onsets])
+    velocity = options.velocity(onsets.speeds[order]) if len(times) else np.zeros(0)
     ch = options.channel - 1
-    events = []
-    # Ordering key 2i / 2i + 1 keeps on_i ≤ off_i ≤ on_(i+1) even when they share a tick.
-    rows = zip(on.tolist(), off.tolist(), velocity.tolist(), notes.tolist(), strict=True)
-    for i, (a, b, v, note) in enumerate(rows):
-        events.append((a, 2 * i, mido.Message("note_on", channel=ch, note=note, velocity=v)))
-        events.append((b, 2 * i + 1, mido.Message("note_off", channel=ch, note=note, velocity=0)))
-    return events
+    k = np.arange(len(times))
+    # Each note on, then its note off; ordering key 2i / 2i + 1 keeps
+    # on_i ≤ off_i ≤ on_(i+1) even when they share a tick.
+    return _events(
+        np.column_stack([on, off]),
+        np.column_stack([2 * k, 2 * k + 1]),
+        np.column_stack([np.full(len(k), 0x90 | ch), np.full(len(k), 0x80 | ch)]),
+        np.column_stack([notes, notes]),
+        np.column_stack([velocity, np.zeros_like(k)]),
+    )
 
 
-def _angle_cc(stream: MotorStream, tick_map: TickMap, options: MidiOptions) -> list:
+def _angle_cc(stream: MotorStream, tick_map: TickMap, options: MidiOptions) -> ChannelEvents:
     """The angle on 0..127 over the controller's joint range, sent when it changes."""
     c = stream.controller
     step = max(1, round(stream.rate / options.cc_rate))
     angles = np.asarray(stream.angles[::step], dtype=float)
-    if not len(angles):
-        return []
     values = np.clip(np.rint(127 * (angles - c.min_angle) / (c.max_angle - c.min_angle)), 0, 127)
-    keep = np.concatenate([[True], values[1:] != values[:-1]])
+    keep = np.ones(len(values), dtype=bool)
+    keep[1:] = values[1:] != values[:-1]
     ticks = tick_map.to_ticks(np.flatnonzero(keep) * step / stream.rate)
-    ch = options.channel - 1
-    return [
-        (int(t), 0, mido.Message("control_change", channel=ch, control=options.angle_cc, value=v))
-        for t, v in zip(ticks.tolist(), values[keep].astype(int).tolist(), strict=True)
-    ]
+    n = len(ticks)
+    status = np.full(n, 0xB0 | (options.channel - 1))
+    return _events(ticks, np.zeros(n), status, np.full(n, options.angle_cc), values[keep])
+
+
+def _channel_tracks(stream: MotorStream, tick_map: TickMap, options: MidiOptions) -> list:
+    """(name, ChannelEvents) of the tracks after the conductor."""
+    tracks = [("drums" if options.drum_notes else "snare", _notes(stream, tick_map, options))]
+    if options.angle_cc is not None:
+        tracks.append(("stick angle", _angle_cc(stream, tick_map, options)))
+    return tracks
+
+
+def _messages(events: ChannelEvents) -> list[tuple[int, int, mido.Message]]:
+    rows = zip(*(c.tolist() for c in dataclasses.astuple(events)), strict=True)
+    return [(t, o, mido.Message.from_bytes([s, a, b])) for t, o, s, a, b in rows]
 
 
 def build_midi(stream: MotorStream, options: MidiOptions | None = None) -> mido.MidiFile:
     """The preview of ``stream`` as a mido.MidiFile (type 1)."""
     options = options or MidiOptions()
     grid = tempo_grid(stream.tempo_map, options)
-    tick_map = grid[0]
     midi = mido.MidiFile(type=1, ticks_per_beat=options.ppq)
     midi.tracks.append(_track(_conductor(stream, grid), _text(stream.name)))
-    drums = "drums" if options.drum_notes else "snare"
-    midi.tracks.append(_track(_notes(stream, tick_map, options), drums))
-    if options.angle_cc is not None:
-        midi.tracks.append(_track(_angle_cc(stream, tick_map, options), "stick angle"))
+    for name, events in _channel_tracks(stream, grid[0], options):
+        midi.tracks.append(_track(_messages(events), name))
     return midi
+
+
+def midi_bytes(stream: MotorStream, options: MidiOptions | None = None) -> bytes:
+    """The bytes ``build_midi(stream, options).save()`` writes, the channel tracks
+    encoded by array operations (thousands of mido messages cost tens of ms)."""
+    options = options or MidiOptions()
+    grid = tempo_grid(stream.tempo_map, options)
+    conductor = io.BytesIO()
+    mido.midifiles.midifiles.write_track(
+        conductor, _track(_conductor(stream, grid), _text(stream.name))
+    )
+    chunks = [conductor.getvalue()]
+    for name, events in _channel_tracks(stream, grid[0], options):
+        chunks.append(_chunk(b"MTrk", _channel_track(events, name)))
+    header = _chunk(b"MThd", struct.pack(">hhh", 1, len(chunks), options.ppq))
+    return header + b"".join(chunks)
+
+
+def _chunk(name: bytes, data: bytes) -> bytes:
+    return name + struct.pack(">L", len(data)) + data
+
+
+def _channel_track(events: ChannelEvents, name: str) -> bytes:
+    """A track's data as mido writes it: the name, then delta-timed channel messages with
+    running status (the status byte left out when it repeats), then end of track."""
+    head = bytes([0, *mido.MetaMessage("track_name", name=name).bytes()])
+    e = events.sorted()
+    delta = np.diff(e.tick, prepend=0)
+    if len(delta) and delta.min() < 0:
+        raise ValueError("message time must be non-negative in MIDI file")
+    repeated = np.zeros(len(delta), dtype=bool)
+    repeated[1:] = e.status[1:] == e.status[:-1]
+    vlq, used = _varlen(delta)
+    values = np.column_stack([vlq, e.status, e.data1, e.data2])
+    keep = np.column_stack([used, ~repeated, np.ones((len(delta), 2), dtype=bool)])
+    return head + values[keep].astype(np.uint8).tobytes() + b"\x00\xff\x2f\x00"
+
+
+def _varlen(values: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """(n, w) bytes of MIDI variable-length numbers of values (n,) >= 0, big-endian
+    7-bit groups with the high bit on all but the last, and which of them are used."""
+    groups = 1
+    while len(values) and (values >> (7 * groups)).any():
+        groups += 1
+    shifts = 7 * np.arange(groups - 1, -1, -1)
+    parts = (values[:, None] >> shifts) & 0x7F | np.where(shifts > 0, 0x80, 0)
+    return parts, ((values[:, None] >> shifts) > 0) | (shifts == 0)
 
 
 def save(stream: MotorStream, filename=None, file=None, options: MidiOptions | None = None):
     """Write the preview to ``filename`` (atomically) or to a binary ``file`` object."""
-    midi = build_midi(stream, options)
+    data = midi_bytes(stream, options)
     if file is not None:
-        midi.save(file=file)
+        file.write(data)
         return
     if not isinstance(filename, (str, os.PathLike)):
         raise ParameterError("save() needs a filename or a file object")
     with atomic_write(filename, "wb") as handle:
-        midi.save(file=handle)
+        handle.write(data)
 
 
 @register(
