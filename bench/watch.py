@@ -11,13 +11,19 @@ as the median:
 
 - save → outputs: from the save to the last of the outputs but the plot, the
   ROS 2 bag and the manifest renamed into place (target <= 300 ms);
-- save → complete set: to the manifest renamed into place after the plot and
-  the bag (no target; the plot and the bag are published second, see
+- save → complete set: to the manifest renamed into place after the .mat,
+  the plot and the bag (no target; those are published second, see
   docs/compiler.md "Watch mode");
+- CPU → outputs: the CPU time the build process spent (all its threads) from
+  the build starting to the first set in place.  On a loaded machine the
+  wall-clock figures grow with the load; this one barely does, and on an
+  idle 2-core machine the first set cannot take much less than half of it;
 - the split: event detection (save → the build starting), then each stage,
-  then each renderer's own time.
+  then each renderer's own wall-clock time (renderers run concurrently, so
+  these overlap and include waiting for a core).
 
-Figures are printed, never asserted.
+The load average is printed before and after: compare figures only at
+similar loads.  Figures are printed, never asserted.
 """
 
 from __future__ import annotations
@@ -54,6 +60,7 @@ def main() -> None:
     parser.add_argument("--edits", type=int, default=6)
     parser.add_argument("--score", type=Path, default=ALIVE)
     args = parser.parse_args()
+    print(f"load average before: {os.getloadavg()[0]:.2f} ({os.cpu_count()} cores)")
     with tempfile.TemporaryDirectory() as tmp:
         folder = Path(tmp)
         score = folder / args.score.name
@@ -96,6 +103,7 @@ def main() -> None:
             process.terminate()
             process.wait(timeout=30)
     summary(rows)
+    print(f"load average after: {os.getloadavg()[0]:.2f}")
 
 
 def report(n: int, saved: float, build: dict) -> dict:
@@ -104,13 +112,14 @@ def report(n: int, saved: float, build: dict) -> dict:
     row = {
         "outputs": 1000 * (at["publish"] - saved),
         "complete": 1000 * (max(at.values()) - saved),
+        "cpu → outputs": 1000 * build["cpu"]["publish"],
         "detect": 1000 * (started - saved),
         **{stage: 1000 * s for stage, s in split.items()},
         **{f"render {name}": 1000 * s for name, s in build["renderers"].items()},
     }
     print(
-        f"edit {n}: save → outputs {row['outputs']:.0f} ms, complete set {row['complete']:.0f} ms "
-        f"({len(build['written'])} files rewritten)"
+        f"edit {n}: save → outputs {row['outputs']:.0f} ms, complete set {row['complete']:.0f} ms, "
+        f"CPU → outputs {row['cpu → outputs']:.0f} ms ({len(build['written'])} files rewritten)"
     )
     return row
 
@@ -122,10 +131,11 @@ def summary(rows: list[dict]) -> None:
         f"\nmedian save → outputs renamed into place: {median['outputs']:.0f} ms "
         f"(target <= {TARGET_MS} ms: {verdict})"
     )
-    print(f"median save → complete set (plot, bag, manifest): {median['complete']:.0f} ms")
+    print(f"median save → complete set (.mat, plot, bag, manifest): {median['complete']:.0f} ms")
+    print(f"median CPU time → outputs (all threads): {median['cpu → outputs']:.0f} ms")
     print("median split:")
     for key, value in median.items():
-        if key not in ("outputs", "complete"):
+        if key not in ("outputs", "complete", "cpu → outputs"):
             print(f"  {key:<24} {value:7.1f} ms")
 
 

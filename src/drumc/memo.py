@@ -79,8 +79,13 @@ def blocks() -> Memo | None:
 
 
 def digest(*parts: bytes | str | int | float | None) -> bytes:
-    """A 16-byte blake2b key of ``parts`` (byte strings and small scalars)."""
-    h = hashlib.blake2b(digest_size=16)
+    """A 32-byte sha256 key of ``parts`` (byte strings and small scalars).
+
+    sha256, not blake2b: OpenSSL runs it on the CPU's SHA instructions (x86
+    SHA-NI, ARMv8), twice as fast as blake2b where they exist, and a watch
+    session hashes every text block of every build (about 17 MB for Alive).
+    """
+    h = hashlib.sha256()
     for part in parts:
         data = part if isinstance(part, bytes) else repr(part).encode()
         h.update(len(data).to_bytes(8, "little"))

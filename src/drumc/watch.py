@@ -72,13 +72,16 @@ class Timer:
     """Wall-clock marks of one build, for the summary line and the trace file."""
 
     start: float = field(default_factory=time.perf_counter)
+    cpu_start: float = field(default_factory=time.process_time)
     marks: dict[str, float] = field(default_factory=dict)
     at: dict[str, float] = field(default_factory=dict)  # time.time() of each mark
+    cpu: dict[str, float] = field(default_factory=dict)  # CPU seconds (all threads) to each mark
     renderers: dict[str, float] = field(default_factory=dict)  # seconds in each renderer
 
     def mark(self, stage: str) -> None:
         self.marks[stage] = time.perf_counter()
         self.at[stage] = time.time()
+        self.cpu[stage] = time.process_time() - self.cpu_start
 
     def split(self) -> dict[str, float]:
         """Seconds spent in each stage, in order."""
@@ -236,6 +239,7 @@ class Session:
                 line = {
                     "split": split,
                     "at": timer.at,
+                    "cpu": timer.cpu,
                     "renderers": timer.renderers,
                     "written": [p.name for p in published.rewritten],
                 }
