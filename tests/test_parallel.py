@@ -1,0 +1,102 @@
+"""drumc.parallel: a set of files rendered on threads, published all or nothing."""
+
+from __future__ import annotations
+
+import signal
+import threading
+from pathlib import Path
+
+import pytest
+
+from drumc import parallel
+from drumc.errors import DrumcError
+from drumc.outputs import TEMP_PREFIX
+
+
+@pytest.fixture
+def executor():
+    with parallel.pool(2) as pool:
+        yield pool
+
+
+def _writes(data: bytes):
+    return lambda tmp: tmp.write_bytes(data)
+
+
+def test_same_bytes(tmp_path: Path):
+    a, b, c = tmp_path / "a", tmp_path / "b", tmp_path / "c"
+    block = parallel.COMPARE_BLOCK
+    a.write_bytes(b"x" * (2 * block + 5))
+    b.write_bytes(b"x" * (2 * block + 5))
+    assert parallel.same_bytes(a, b)
+    b.write_bytes(b"x" * (2 * block + 4) + b"y")  # differs in the last byte of the last block
+    assert not parallel.same_bytes(a, b)
+    b.write_bytes(b"x" * (2 * block + 6))
+    assert not parallel.same_bytes(a, b)
+    assert not parallel.same_bytes(a, c)  # no old file
+
+
+def test_unchanged_files_are_not_rewritten(tmp_path: Path, executor):
+    keep, change = tmp_path / "out" / "p.txt", tmp_path / "out" / "p.csv"
+    keep.parent.mkdir()
+    keep.write_bytes(b"same\n")
+    change.write_bytes(b"old\n")
+    before = keep.stat()
+    jobs = [(keep, _writes(b"same\n")), (change, _writes(b"new\n"))]
+    rewritten, unchanged = parallel.write_set(executor, keep.parent, jobs)
+    assert (rewritten, unchanged) == ([change], [keep])
+    after = keep.stat()
+    assert (after.st_ino, after.st_mtime_ns) == (before.st_ino, before.st_mtime_ns)
+    assert change.read_bytes() == b"new\n"
+    assert sorted(p.name for p in keep.parent.iterdir()) == ["p.csv", "p.txt"]
+
+
+def test_a_failure_publishes_nothing_and_leaves_no_temporary(tmp_path: Path, executor):
+    folder = tmp_path / "out"
+    folder.mkdir()
+    (folder / "p.txt").write_bytes(b"previous\n")
+    slow_started, slow_done = threading.Event(), threading.Event()
+
+    def slow(tmp: Path) -> None:
+        slow_started.set()
+        threading.Event().wait(0.3)  # still writing when the other job fails
+        tmp.write_bytes(b"new\n")
+        slow_done.set()
+
+    def fails(tmp: Path) -> None:
+        slow_started.wait(30)
+        raise DrumcError("the renderer failed")
+
+    jobs = [(folder / "p.csv", fails), (folder / "p.txt", slow)]
+    with pytest.raises(DrumcError, match="renderer failed"):
+        parallel.write_set(executor, folder, jobs)
+    assert slow_done.wait(30)  # a writer still running would leave its temporary now
+    assert [p.name for p in folder.iterdir()] == ["p.txt"]
+    assert (folder / "p.txt").read_bytes() == b"previous\n"
+    assert not any(p.name.startswith(TEMP_PREFIX) for p in folder.iterdir())
+
+
+def test_jobs_run_at_the_same_time(tmp_path: Path, executor):
+    # Each job waits for the other: run one after the other, both would time out.
+    meet = threading.Barrier(2, timeout=30)
+
+    def job(tmp: Path) -> None:
+        meet.wait()
+        tmp.write_bytes(b"ok\n")
+
+    targets = [tmp_path / "a.txt", tmp_path / "b.txt"]
+    rewritten, _ = parallel.write_set(executor, tmp_path, [(t, job) for t in targets])
+    assert rewritten == targets
+
+
+@pytest.mark.skipif(not hasattr(signal, "pthread_sigmask"), reason="POSIX signal masks")
+def test_workers_leave_signals_to_the_main_thread(tmp_path: Path, executor):
+    masks = []
+
+    def job(tmp: Path) -> None:
+        masks.append(signal.pthread_sigmask(signal.SIG_BLOCK, []))
+        tmp.write_bytes(b"")
+
+    parallel.write_set(executor, tmp_path, [(tmp_path / "a", job)])
+    assert {signal.SIGINT, signal.SIGTERM} <= masks[0]
+    assert signal.SIGINT not in signal.pthread_sigmask(signal.SIG_BLOCK, [])
