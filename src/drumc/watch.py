@@ -12,13 +12,15 @@ still laid out and verified again, since both are cheap and a change may
 move everything after it.
 
 Outputs are published as a cold build publishes them (temporary names,
-renamed into place under the folder lock), in two sets: first every output
-but the slow ones (the plot and the ROS 2 bag), then those and the
-manifest.  The manifest comes last, so until it is written its hashes
-disagree with the new files and a host sees the set as incomplete, as it
-would a build cut short.  A file whose new bytes equal the ones on disk is
-not rewritten.  The bytes of every file are those a cold ``drumc build``
-with the same options writes.
+renamed into place under the folder lock), in three sets: first the files
+a host plays and a composer listens to, then the slow ones (the .mat, the
+plot and the ROS 2 bag), then the manifest alone.  The manifest comes last,
+so until it is written its hashes disagree with the new files and a host
+sees the set as incomplete, as it would a build cut short.  The renderers
+of a set run concurrently (:mod:`drumc.parallel`); a file whose new bytes
+equal the ones on disk is not rewritten, and the hashes the manifest needs
+are computed while the second set renders.  The bytes of every file are
+those a cold ``drumc build`` with the same options writes.
 
 A version with errors prints them as a build does and leaves the previous
 outputs as they are; the session keeps watching.  Ctrl-C (or SIGTERM)
