@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import os
 import signal
 import threading
 from pathlib import Path
@@ -10,7 +11,7 @@ import pytest
 
 from drumc import parallel
 from drumc.errors import DrumcError
-from drumc.outputs import TEMP_PREFIX
+from drumc.outputs import TEMP_PREFIX, staged_files
 
 
 @pytest.fixture
@@ -100,3 +101,38 @@ def test_workers_leave_signals_to_the_main_thread(tmp_path: Path, executor):
     parallel.write_set(executor, tmp_path, [(tmp_path / "a", job)])
     assert {signal.SIGINT, signal.SIGTERM} <= masks[0]
     assert signal.SIGINT not in signal.pthread_sigmask(signal.SIG_BLOCK, [])
+
+
+@pytest.mark.skipif(not hasattr(signal, "pthread_kill"), reason="POSIX threads and signals")
+def test_ctrl_c_on_another_thread_waits_for_a_set_being_renamed(tmp_path: Path, monkeypatch):
+    # numpy's BLAS and watchfiles run threads, started before any set is renamed,
+    # that do not block signals: when the main thread holds SIGINT, the kernel
+    # hands a Ctrl-C to one of them, and it must still wait for the renames.
+    go, sent = threading.Event(), threading.Event()
+
+    def other_thread() -> None:
+        go.wait(30)
+        signal.pthread_kill(threading.get_ident(), signal.SIGINT)
+        sent.set()
+
+    thread = threading.Thread(target=other_thread)
+    thread.start()
+    renamed = []
+    real_replace = os.replace
+
+    def replace(src, dst):
+        if not renamed:  # the first rename: Ctrl-C arrives meanwhile
+            go.set()
+            sent.wait(30)
+        renamed.append(Path(dst).name)
+        real_replace(src, dst)
+
+    with pytest.raises(KeyboardInterrupt):
+        with staged_files(tmp_path) as stage:
+            stage(tmp_path / "a.txt").write_bytes(b"a\n")
+            stage(tmp_path / "b.txt").write_bytes(b"b\n")
+            monkeypatch.setattr(os, "replace", replace)
+    monkeypatch.undo()
+    thread.join(30)
+    assert renamed == ["a.txt", "b.txt"]
+    assert (tmp_path / "b.txt").read_bytes() == b"b\n"

@@ -18,6 +18,7 @@ import re
 import shutil
 import signal
 import tempfile
+import threading
 from collections.abc import Callable, Iterator
 from pathlib import Path
 from typing import IO
@@ -108,16 +109,27 @@ def _alive(pid: int) -> bool:
 @contextlib.contextmanager
 def _signals_held() -> Iterator[None]:
     """Hold SIGINT, SIGTERM and SIGHUP while a set of files is renamed into place, so
-    a catchable signal stops a build before or after its publication, never inside it."""
+    a catchable signal stops a build before or after its publication, never inside it.
+
+    Blocking them in this thread is not enough: the kernel then hands them to any
+    thread that does not (numpy's BLAS threads, watchfiles' watcher), and Python
+    runs the handler in the main thread all the same.  So the main thread's
+    handlers are swapped for one that notes the signal, which is raised again
+    once the renames are done.
+    """
     held = {getattr(signal, n) for n in ("SIGINT", "SIGTERM", "SIGHUP") if hasattr(signal, n)}
-    if not hasattr(signal, "pthread_sigmask"):
-        yield
+    if threading.current_thread() is not threading.main_thread():
+        yield  # only the main thread may set handlers; signals are not handled here anyway
         return
-    previous = signal.pthread_sigmask(signal.SIG_BLOCK, held)
+    caught: list[int] = []
+    previous = {s: signal.signal(s, lambda signum, _frame: caught.append(signum)) for s in held}
     try:
         yield
     finally:
-        signal.pthread_sigmask(signal.SIG_SETMASK, previous)
+        for s, handler in previous.items():
+            signal.signal(s, handler)
+        for signum in dict.fromkeys(caught):
+            signal.raise_signal(signum)
 
 
 @contextlib.contextmanager

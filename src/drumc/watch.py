@@ -213,6 +213,8 @@ class Session:
         ranked = sorted(renderers, key=lambda r: -self.costs.get(r.name, 0.0))
         rewritten, same = parallel.write_set(self.pool, self.folder, [job(r) for r in ranked])
         self.costs.update((r.name, timer.renderers[r.name]) for r in renderers)
+        order = {self._target(r): i for i, r in enumerate(renderers)}  # reported in flag order
+        rewritten.sort(key=order.__getitem__)
         published.rewritten += rewritten
         published.unchanged += same
         return rewritten
