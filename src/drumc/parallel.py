@@ -7,11 +7,12 @@ set is in place in about the time of its slowest file rather than the sum.
 Each file is written by its own renderer to its own temporary path; nothing
 is shared between them but the immutable stream and the (locked) memo.
 
-Worker threads block SIGINT, SIGTERM and SIGHUP, so those signals always
-reach the main thread, and :mod:`drumc.outputs` can still hold them while a
-set is renamed into place.  A failure, or Ctrl-C while the set renders, lets
-the files already being written finish before their temporaries are removed,
-so no temporary file is left behind and no earlier output is touched.
+Worker threads block SIGINT, SIGTERM and SIGHUP: the kernel hands those to
+the main thread, where Python handles them anyway, and a C library writing
+on a worker (libsndfile, HDF5) never sees a system call cut short by one.
+A failure, or Ctrl-C while the set renders, lets the files already being
+written finish before their temporaries are removed, so no temporary file
+is left behind and no earlier output is touched.
 """
 
 from __future__ import annotations
