@@ -150,10 +150,11 @@ def _blocks(voice: Voice, plan: _Plan, b0: int, b1: int, subtype: str) -> list[B
     if active is None:
         return [_block(voice, plan, b0, b1, subtype)]
     parts = []
+    columns = [getattr(plan, f.name) for f in dataclasses.fields(plan)]
     for c0 in range(b0, b1, MEMO_SAMPLES):
         c1 = min(c0 + MEMO_SAMPLES, b1)
         first, last = np.searchsorted(plan.start, [c0 - voice.length + 1, c1])
-        rows = [getattr(plan, f.name)[first:last].tobytes() for f in dataclasses.fields(plan)]
+        rows = [column[first:last].tobytes() for column in columns]
         # The template arrays are named by id(); the entry holds the voice, so while
         # the entry lives no other array can take that id.
         key = ("audio", id(voice.tone), id(voice.wires), subtype, c0, c1, memo.digest(*rows))
@@ -370,8 +371,9 @@ def stream_onsets(stream, options: dict) -> tuple[np.ndarray, np.ndarray, float]
     """(k,) impact times and speeds of ``stream`` and the audio's duration, s: the
     stream's, or longer so the last impact rings out instead of being cut."""
     rate = options.get("audio_rate", 44100)
-    times = np.array([o.time for o in stream.onsets], dtype=float)
-    speeds = np.array([o.speed for o in stream.onsets], dtype=float)
+    # From the columns: one Onset object per impact would cost more than the lookups.
+    times = np.array(stream.onsets.times, dtype=float)
+    speeds = np.array(stream.onsets.speeds, dtype=float)
     ring = ring_seconds(bool(options.get("snares", True)))
     duration = max(stream.duration, float(times.max()) + ring if len(times) else 0.0, 1 / rate)
     return times, speeds, duration
