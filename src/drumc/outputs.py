@@ -122,6 +122,8 @@ def _signals_held() -> Iterator[None]:
         yield  # only the main thread may set handlers; signals are not handled here anyway
         return
     caught: list[int] = []
+    # A handler installed outside Python (getsignal: None) could not be put back.
+    held = {s for s in held if signal.getsignal(s) is not None}
     previous = {s: signal.signal(s, lambda signum, _frame: caught.append(signum)) for s in held}
     try:
         yield
