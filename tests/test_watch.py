@@ -223,3 +223,27 @@ def test_missing_extra_is_one_line(piece: Path):
         "error: --watch needs watchfiles, which is not installed: pip install 'drumc[watch]'"
     ]
     assert not (piece / "out").exists()
+
+
+KIT_SCORE = """orchestra "kit"
+tempo 120
+origin 0.5s
+anchor impact
+i 1:1    single R on=snare
+i 1:2    single L on=hihat
+i 1:3    single K
+"""
+
+
+def test_a_kit_score_builds_per_arm_as_a_cold_build_does(tmp_path: Path):
+    (tmp_path / "piece.drum").write_text(KIT_SCORE)
+    session = Session(tmp_path, "--max-rebuilds", "1")
+    session.wait_for("watching")
+    assert files(tmp_path / "out") == cold(tmp_path, "cold0")
+    assert "piece.K.angles.txt" in files(tmp_path / "out")
+    save(tmp_path / "piece.drum", KIT_SCORE.replace("1:3    single K", "1:4    single K"))
+    session.wait_for("built in")
+    code, stdout = session.finish()
+    assert code == 0
+    assert files(tmp_path / "out") == cold(tmp_path, "cold1")
+    assert stdout.count("safety: arm K: ok") == 2

@@ -42,6 +42,7 @@ from pathlib import Path
 from . import memo, parallel
 from .assemble import assemble
 from .compiler import Compilation
+from .ensemble import KitCompilation, compile_kit
 from .errors import DrumcError
 from .frontend import load_program
 from .outputs import TEMP_PREFIX
@@ -138,10 +139,15 @@ class Session:
         self._report(compilation, published, timer)
         return True
 
-    def _compile(self, timer: Timer) -> Compilation:
+    def _compile(self, timer: Timer) -> Compilation | KitCompilation:
         program = load_program(self.args.file)
         self.sources |= {Path(s).resolve() for s in program.sources}
         timer.mark("parse-place")
+        if program.kit is not None and self.args.start is None and self.args.stop is None:
+            kit = compile_kit(program)  # strokes and phrases kept as for one stick
+            timer.mark("verify")
+            self.memo.blocks = kit.stream.duration <= MEMO_MAX_SECONDS
+            return kit
         if self.args.start is not None or self.args.stop is not None:
             # A passage (--from/--to) is re-sliced whole: it is short by nature.
             compilation = slice_program(program, window(program, self.args.start, self.args.stop))
@@ -165,7 +171,7 @@ class Session:
             if e.span is not None and not str(e.span.file).startswith("<"):
                 self.sources.add(Path(e.span.file).resolve())
 
-    def _publish(self, compilation: Compilation, timer: Timer) -> Published:
+    def _publish(self, compilation: Compilation | KitCompilation, timer: Timer) -> Published:
         from .commands.build import LOOP_CHANNEL_OUTPUTS, loop_channels
         from .commands.check import warn_resolution
         from .timeline import format_timeline
@@ -173,6 +179,8 @@ class Session:
         if self.args.timeline:
             print(format_timeline(compilation.program, compilation.stream.onsets))
         warn_resolution(compilation)
+        if isinstance(compilation, KitCompilation):
+            return self._publish_kit(compilation, timer)
         options = dict(self.options)
         if any(r.name in LOOP_CHANNEL_OUTPUTS for r in self.chosen):
             options.update(loop_channels(self.args, compilation))
@@ -193,6 +201,24 @@ class Session:
             self._write_set(compilation, last, {**options, **extra}, published, timer)
             timer.mark("manifest")
         return published
+
+    def _publish_kit(self, compilation: KitCompilation, timer: Timer) -> Published:
+        """A kit's files (per arm, and kit-wide) in one set, as a cold build writes them:
+        its renderers are not yet run concurrently, and every file is rewritten."""
+        from .commands.build import LOOP_CHANNEL_OUTPUTS, loop_channels
+        from .render.arms import write_kit_outputs
+
+        loops = any(r.name in LOOP_CHANNEL_OUTPUTS for r in self.chosen)
+
+        def arm_options(arm) -> dict:
+            return loop_channels(self.args, arm) if loops else {}
+
+        folder, options = self.folder, dict(self.options)
+        written = write_kit_outputs(
+            compilation, self.chosen, folder, self.name, options, arm_options
+        )
+        timer.mark("publish")
+        return Published(rewritten=written)
 
     def _target(self, renderer: Renderer) -> Path:
         return self.folder / f"{self.name}{renderer.suffix}"
@@ -219,17 +245,20 @@ class Session:
         published.unchanged += same
         return rewritten
 
-    def _report(self, compilation: Compilation, published: Published, timer: Timer) -> None:
-        from .commands.check import summary_line
+    def _report(
+        self, compilation: Compilation | KitCompilation, published: Published, timer: Timer
+    ) -> None:
+        from .commands.check import safety_lines, summary_line
 
         print(summary_line(compilation))
-        print(f"safety: {compilation.verdict.summary()}")
+        for verdict in safety_lines(compilation):
+            print(f"safety: {verdict}")
         for path in published.rewritten:
             print(f"wrote {path}")
         split = timer.split()
         total = sum(split.values())
         stages = ", ".join(f"{stage} {1000 * s:.0f} ms" for stage, s in split.items())
-        kept = len(self.chosen) - len(published.rewritten)
+        kept = len(published.unchanged)
         print(
             f"drumc: built in {1000 * total:.0f} ms ({stages}); "
             f"{len(published.rewritten)} written, {kept} unchanged",
