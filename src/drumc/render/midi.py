@@ -277,15 +277,14 @@ def _notes(stream: MotorStream, tick_map: TickMap, options: MidiOptions) -> Chan
     on = tick_map.to_ticks(times)
     off = tick_map.to_ticks(times + NOTE_SECONDS)
     by_drum = dict(options.drum_notes)
-    drums = [
-        onsets.owners[i][3] for i in onsets.owner[order].tolist()
-    ]  # (stroke, span, arm, drum, head)
+    # An owner is (stroke, span, arm, drum, head).
+    drums = [onsets.owners[i][3] for i in onsets.owner[order].tolist()]
     notes = np.array([by_drum.get(d or "", options.note) for d in drums], dtype=np.int64)
     # A note is cut short where the next impact on the same GM note comes sooner.
     for number in np.unique(notes):
         same = np.flatnonzero(notes == number)
         off[same[:-1]] = np.minimum(off[same[:-1]], on[same[1:]])
-    velocity = options.velocity(onsets.speeds[order]) if len(times) else np.zeros(0)
+    velocity = options.velocity(onsets.speeds[order])
     ch = options.channel - 1
     k = np.arange(len(times))
     # Each note on, then its note off; ordering key 2i / 2i + 1 keeps
@@ -343,6 +342,7 @@ def midi_bytes(stream: MotorStream, options: MidiOptions | None = None) -> bytes
     options = options or MidiOptions()
     grid = tempo_grid(stream.tempo_map, options)
     conductor = io.BytesIO()
+    # mido's own track writer for the conductor (a few meta events).
     mido.midifiles.midifiles.write_track(
         conductor, _track(_conductor(stream, grid), _text(stream.name))
     )
