@@ -12,13 +12,15 @@ still laid out and verified again, since both are cheap and a change may
 move everything after it.
 
 Outputs are published as a cold build publishes them (temporary names,
-renamed into place under the folder lock), in two sets: first every output
-but the slow ones (the plot and the ROS 2 bag), then those and the
-manifest.  The manifest comes last, so until it is written its hashes
-disagree with the new files and a host sees the set as incomplete, as it
-would a build cut short.  A file whose new bytes equal the ones on disk is
-not rewritten.  The bytes of every file are those a cold ``drumc build``
-with the same options writes.
+renamed into place under the folder lock), in three sets: first the files
+a host plays and a composer listens to, then the slow ones (the .mat, the
+plot and the ROS 2 bag), then the manifest alone.  The manifest comes last,
+so until it is written its hashes disagree with the new files and a host
+sees the set as incomplete, as it would a build cut short.  The renderers
+of a set run concurrently (:mod:`drumc.parallel`); a file whose new bytes
+equal the ones on disk is not rewritten, and the hashes the manifest needs
+are computed while the second set renders.  The bytes of every file are
+those a cold ``drumc build`` with the same options writes.
 
 A version with errors prints them as a build does and leaves the previous
 outputs as they are; the session keeps watching.  Ctrl-C (or SIGTERM)
@@ -37,12 +39,13 @@ from collections.abc import Iterator
 from dataclasses import dataclass, field
 from pathlib import Path
 
-from . import memo
+from . import memo, parallel
 from .assemble import assemble
 from .compiler import Compilation
+from .ensemble import KitCompilation, compile_kit
 from .errors import DrumcError
 from .frontend import load_program
-from .outputs import TEMP_PREFIX, staged_files
+from .outputs import TEMP_PREFIX
 from .preroll import pre_roll
 from .realize import realize
 from .render import Options, Renderer
@@ -52,8 +55,9 @@ from .safety import verify
 from .slicing import slice_program, window
 
 INSTALL = "pip install 'drumc[watch]'"
-SLOW_OUTPUTS = ("plot", "rosbag", "notation")  # published after the others (see the module doc)
-STEP_MS = 30  # a burst of file events ends after this long without another
+# Published after the others (see the module doc).
+SECOND_SET = ("mat", "plot", "rosbag", "notation")
+STEP_MS = 10  # a burst of file events ends after this long without another
 DEBOUNCE_MS = 400  # the longest a burst is collected before rebuilding
 POLL_MS = 250  # how often the watcher checks for Ctrl-C and says it is ready
 MEMO_MAX_SECONDS = 20 * 60  # longer pieces do not keep text and audio blocks (memory)
@@ -73,13 +77,16 @@ class Timer:
     """Wall-clock marks of one build, for the summary line and the trace file."""
 
     start: float = field(default_factory=time.perf_counter)
+    cpu_start: float = field(default_factory=time.process_time)
     marks: dict[str, float] = field(default_factory=dict)
     at: dict[str, float] = field(default_factory=dict)  # time.time() of each mark
+    cpu: dict[str, float] = field(default_factory=dict)  # CPU seconds (all threads) to each mark
     renderers: dict[str, float] = field(default_factory=dict)  # seconds in each renderer
 
     def mark(self, stage: str) -> None:
         self.marks[stage] = time.perf_counter()
         self.at[stage] = time.time()
+        self.cpu[stage] = time.process_time() - self.cpu_start
 
     def split(self) -> dict[str, float]:
         """Seconds spent in each stage, in order."""
@@ -109,6 +116,8 @@ class Session:
         self.name = score_name(args.file)
         self.memo = memo.Memo()
         self.sources: set[Path] = {self.score}  # every file the last builds read
+        self.pool = parallel.pool()
+        self.costs: dict[str, float] = {}  # seconds each renderer took in the last build
 
     # ------------------------------------------------------------ one build
     def rebuild(self) -> bool:
@@ -132,10 +141,15 @@ class Session:
         self._report(compilation, published, timer)
         return True
 
-    def _compile(self, timer: Timer) -> Compilation:
+    def _compile(self, timer: Timer) -> Compilation | KitCompilation:
         program = load_program(self.args.file)
         self.sources |= {Path(s).resolve() for s in program.sources}
         timer.mark("parse-place")
+        if program.kit is not None and self.args.start is None and self.args.stop is None:
+            kit = compile_kit(program)  # strokes and phrases kept as for one stick
+            timer.mark("verify")
+            self.memo.blocks = kit.stream.duration <= MEMO_MAX_SECONDS
+            return kit
         if self.args.start is not None or self.args.stop is not None:
             # A passage (--from/--to) is re-sliced whole: it is short by nature.
             compilation = slice_program(program, window(program, self.args.start, self.args.stop))
@@ -159,7 +173,7 @@ class Session:
             if e.span is not None and not str(e.span.file).startswith("<"):
                 self.sources.add(Path(e.span.file).resolve())
 
-    def _publish(self, compilation: Compilation, timer: Timer) -> Published:
+    def _publish(self, compilation: Compilation | KitCompilation, timer: Timer) -> Published:
         from .commands.build import LOOP_CHANNEL_OUTPUTS, loop_channels
         from .commands.check import warn_resolution
         from .timeline import format_timeline
@@ -167,64 +181,86 @@ class Session:
         if self.args.timeline:
             print(format_timeline(compilation.program, compilation.stream.onsets))
         warn_resolution(compilation)
+        if isinstance(compilation, KitCompilation):
+            return self._publish_kit(compilation, timer)
         options = dict(self.options, program=compilation.program)
         if any(r.name in LOOP_CHANNEL_OUTPUTS for r in self.chosen):
             options.update(loop_channels(self.args, compilation))
-        first = [r for r in self.chosen if not r.last and r.name not in SLOW_OUTPUTS]
-        then = [r for r in self.chosen if r not in first]
-        published, hashed = Published(), dict[str, Path]()
-        self._write_set(compilation, first, options, published, hashed, timer)
-        timer.mark("publish")
-        if then:
-            self._write_set(compilation, then, options, published, hashed, timer)
-            timer.mark("plot-bag-manifest")
+        first = [r for r in self.chosen if not r.last and r.name not in SECOND_SET]
+        second = [r for r in self.chosen if not r.last and r not in first]
+        last = [r for r in self.chosen if r.last]
+        published, hashing = Published(), []
+        for renderers, stage in ((first, "publish"), (second, "second-set")):
+            if renderers:
+                rewritten = self._write_set(compilation, renderers, options, published, timer)
+                timer.mark(stage)
+                if last:  # the manifest hashes every output: new ones are hashed meanwhile
+                    hashing += [self.pool.submit(sha256, target) for target in rewritten]
+        if last:
+            parallel.wait_all(hashing)
+            outputs = {self._target(r).name: self._target(r) for r in first + second}
+            extra = {"staged": outputs, "sources": compilation.program.sources}
+            self._write_set(compilation, last, {**options, **extra}, published, timer)
+            timer.mark("manifest")
         return published
 
-    def _write_set(self, compilation, renderers, options, published, hashed, timer) -> None:
-        """Stage ``renderers``' files, then rename the changed ones into place.
+    def _publish_kit(self, compilation: KitCompilation, timer: Timer) -> Published:
+        """A kit's files (per arm, and kit-wide) in one set, as a cold build writes them:
+        its renderers are not yet run concurrently, and every file is rewritten."""
+        from .commands.build import LOOP_CHANNEL_OUTPUTS, loop_channels
+        from .render.arms import write_kit_outputs
 
-        hashed: file name → path of each output of this build so far, for the
-        manifest (which hashes them, once: ``memo.file_sha256``).
-        """
+        loops = any(r.name in LOOP_CHANNEL_OUTPUTS for r in self.chosen)
+
+        def arm_options(arm) -> dict:
+            return loop_channels(self.args, arm) if loops else {}
+
+        folder, options = self.folder, dict(self.options, program=compilation.program)
+        written = write_kit_outputs(
+            compilation, self.chosen, folder, self.name, options, arm_options
+        )
+        timer.mark("publish")
+        return Published(rewritten=written)
+
+    def _target(self, renderer: Renderer) -> Path:
+        return self.folder / f"{self.name}{renderer.suffix}"
+
+    def _write_set(self, compilation, renderers, options, published, timer) -> list[Path]:
+        """Render ``renderers``' files concurrently and publish the changed ones; returns those."""
         stream = compilation.stream
-        targets: list[Path] = []
-        fresh: list[tuple[Path, str]] = []  # (target, sha256) to rename into place
-        same: list[tuple[Path, str]] = []  # already there byte for byte
 
-        def unchanged(tmp: Path, target: Path) -> bool:
-            keep = target.is_file() and target.stat().st_size == tmp.stat().st_size
-            keep = keep and sha256(target) == sha256(tmp)
-            (same if keep else fresh).append((target, sha256(tmp)))
-            return keep
-
-        with staged_files(self.folder, unchanged) as stage:
-            for r in renderers:
-                target = self.folder / f"{self.name}{r.suffix}"
-                tmp = stage(target)
-                extra = {"staged": dict(hashed), "sources": compilation.program.sources}
+        def job(renderer: Renderer):
+            def write(tmp: Path) -> None:
                 began = time.perf_counter()
-                r.write(stream, str(tmp), {**options, **extra} if r.last else options)
-                timer.renderers[r.name] = time.perf_counter() - began
-                hashed[target.name] = tmp
-                targets.append(target)
-        for target, digest in fresh:  # the renamed file keeps the staged file's hash
-            memo.record_sha256(target, digest)
-        published.rewritten += [target for target, _ in fresh]
-        published.unchanged += [target for target, _ in same]
-        for target in targets:
-            hashed[target.name] = target
+                renderer.write(stream, str(tmp), options)
+                timer.renderers[renderer.name] = time.perf_counter() - began
 
-    def _report(self, compilation: Compilation, published: Published, timer: Timer) -> None:
-        from .commands.check import summary_line
+            return self._target(renderer), write
+
+        # The slowest last time starts first: the set is in place when its slowest file is.
+        ranked = sorted(renderers, key=lambda r: -self.costs.get(r.name, 0.0))
+        rewritten, same = parallel.write_set(self.pool, self.folder, [job(r) for r in ranked])
+        self.costs.update((r.name, timer.renderers[r.name]) for r in renderers)
+        order = {self._target(r): i for i, r in enumerate(renderers)}  # reported in flag order
+        rewritten.sort(key=order.__getitem__)
+        published.rewritten += rewritten
+        published.unchanged += same
+        return rewritten
+
+    def _report(
+        self, compilation: Compilation | KitCompilation, published: Published, timer: Timer
+    ) -> None:
+        from .commands.check import safety_lines, summary_line
 
         print(summary_line(compilation))
-        print(f"safety: {compilation.verdict.summary()}")
+        for verdict in safety_lines(compilation):
+            print(f"safety: {verdict}")
         for path in published.rewritten:
             print(f"wrote {path}")
         split = timer.split()
         total = sum(split.values())
         stages = ", ".join(f"{stage} {1000 * s:.0f} ms" for stage, s in split.items())
-        kept = len(self.chosen) - len(published.rewritten)
+        kept = len(published.unchanged)
         print(
             f"drumc: built in {1000 * total:.0f} ms ({stages}); "
             f"{len(published.rewritten)} written, {kept} unchanged",
@@ -238,6 +274,7 @@ class Session:
                 line = {
                     "split": split,
                     "at": timer.at,
+                    "cpu": timer.cpu,
                     "renderers": timer.renderers,
                     "written": [p.name for p in published.rewritten],
                 }
@@ -315,6 +352,7 @@ def watch(args, chosen: list[Renderer], options: Options) -> int:
         return 130
     finally:
         memo.ACTIVE = previous
+        session.pool.shutdown(cancel_futures=True)
 
 
 def _loop(session: Session, watchfiles, limit: int | None) -> int:

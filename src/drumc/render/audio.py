@@ -31,7 +31,7 @@ import soundfile as sf
 
 from .. import memo
 from ..errors import DrumcError, ParameterError
-from ..outputs import atomic_path
+from ..outputs import atomic_write
 from . import register, snare
 from .snare import PHASES, WIRE_VARIANTS, Voice, load_sample, ring_seconds
 
@@ -151,10 +151,11 @@ def _blocks(voice: Voice, plan: _Plan, b0: int, b1: int, subtype: str) -> list[B
     if active is None:
         return [_block(voice, plan, b0, b1, subtype)]
     parts = []
+    columns = [getattr(plan, f.name) for f in dataclasses.fields(plan)]
     for c0 in range(b0, b1, MEMO_SAMPLES):
         c1 = min(c0 + MEMO_SAMPLES, b1)
         first, last = np.searchsorted(plan.start, [c0 - voice.length + 1, c1])
-        rows = [getattr(plan, f.name)[first:last].tobytes() for f in dataclasses.fields(plan)]
+        rows = [column[first:last].tobytes() for column in columns]
         # The template arrays are named by id(); the entry holds the voice, so while
         # the entry lives no other array can take that id.
         key = ("audio", id(voice.tone), id(voice.wires), subtype, c0, c1, memo.digest(*rows))
@@ -339,9 +340,12 @@ def write_rendered(target, render, total, sample_rate, subtype, block_samples, p
 def _write_target(target, render, total, sample_rate, subtype, block_samples, progress):
     """``render(b0, b1)`` → the Blocks of samples [b0, b1), written to a path or file."""
     if isinstance(target, (str, os.PathLike)):
-        with atomic_path(target) as tmp:
+        # Through a Python file, not a path: libsndfile fsyncs a file it opened
+        # itself when closing it, which no other output pays (and a watch
+        # session waits for).  The bytes are the same.
+        with atomic_write(target, "wb") as handle:
             report = _write_blocks(
-                tmp, render, total, sample_rate, subtype, block_samples, progress
+                _Guarded(handle), render, total, sample_rate, subtype, block_samples, progress
             )
     else:
         report = _write_blocks(target, render, total, sample_rate, subtype, block_samples, progress)
@@ -350,15 +354,40 @@ def _write_target(target, render, total, sample_rate, subtype, block_samples, pr
     return report
 
 
+class _Guarded:
+    """A file for libsndfile's virtual I/O whose write failures are kept, not printed:
+    an exception in that callback would be printed as a traceback and swallowed."""
+
+    def __init__(self, file):
+        self.file, self.error = file, None
+
+    def write(self, data) -> int:
+        try:
+            return self.file.write(data)
+        except OSError as error:
+            self.error = error
+            return 0  # a short write: libsndfile fails the call, and we say why
+
+    def __getattr__(self, name):
+        return getattr(self.file, name)
+
+
 def _write_blocks(target, render, total, rate, subtype, block, progress) -> AudioReport:
     try:
-        return _write_blocks_raw(target, render, total, rate, subtype, block, progress)
+        report = _write_blocks_raw(target, render, total, rate, subtype, block, progress)
     except sf.LibsndfileError as error:
-        # libsndfile says only "System error." for a full disk: name the cause we can see.
-        free = shutil.disk_usage(os.path.dirname(os.path.abspath(target))).free
-        raise DrumcError(
-            f"cannot write the audio file: {error} ({free:,} bytes free on its disk)"
-        ) from None
+        cause = getattr(target, "error", None) or error
+        raise _disk_error(target, cause) from None
+    if getattr(target, "error", None) is not None:
+        raise _disk_error(target, target.error)
+    return report
+
+
+def _disk_error(target, error) -> DrumcError:
+    """libsndfile says only "System error." for a full disk: name the cause we can see."""
+    where = getattr(target, "name", target)
+    free = shutil.disk_usage(os.path.dirname(os.path.abspath(where))).free
+    return DrumcError(f"cannot write the audio file: {error} ({free:,} bytes free on its disk)")
 
 
 def _write_blocks_raw(target, render, total, rate, subtype, block, progress) -> AudioReport:
@@ -385,8 +414,9 @@ def stream_onsets(stream, options: dict) -> tuple[np.ndarray, np.ndarray, float]
     """(k,) impact times and speeds of ``stream`` and the audio's duration, s: the
     stream's, or longer so the last impact rings out instead of being cut."""
     rate = options.get("audio_rate", 44100)
-    times = np.array([o.time for o in stream.onsets], dtype=float)
-    speeds = np.array([o.speed for o in stream.onsets], dtype=float)
+    # From the columns: one Onset object per impact would cost more than the lookups.
+    times = np.array(stream.onsets.times, dtype=float)
+    speeds = np.array(stream.onsets.speeds, dtype=float)
     ring = ring_seconds(bool(options.get("snares", True)))
     duration = max(stream.duration, float(times.max()) + ring if len(times) else 0.0, 1 / rate)
     return times, speeds, duration
