@@ -76,10 +76,38 @@ def parse_orchestra(text: str, file: str = "<orchestra>") -> ast.OrchestraFile:
     return ast.OrchestraFile(tuple(statements), file, text)
 
 
-def parse_score(text: str, file: str = "<score>") -> ast.ScoreFile:
-    """Parse score source text into a :class:`~drumc.lang.ast.ScoreFile`."""
-    statements = _parse(text, file, "score")
+def parse_score(text: str, file: str = "<score>", *, fast: bool = True) -> ast.ScoreFile:
+    """Parse score source text into a :class:`~drumc.lang.ast.ScoreFile`.
+
+    The plain note and rest lines are read by :mod:`drumc.lang.fastpath`
+    (``fast=False``: lark reads every line); the tree is the same either way.
+    A score with any error is parsed again by lark alone, so that its first
+    error is the one lark reports.
+    """
+    if fast:
+        try:
+            statements = _parse_split(text, file)
+        except SourceError:
+            statements = _parse(text, file, "score")
+    else:
+        statements = _parse(text, file, "score")
     return ast.ScoreFile(tuple(statements), file, text)
+
+
+def _parse_split(text: str, file: str) -> list:
+    """The fast path's statements and lark's, merged in the order written."""
+    from . import fastpath
+
+    _check_nesting(text, file)
+    split = fastpath.split(file, text)
+    if not split.fast:
+        return _parse(text, file, "score")
+    try:
+        tree = _lark().parse(split.rest_text + "\n", start="score")
+    except UnexpectedInput:
+        raise SourceError("syntax error", None) from None  # lark alone reports it
+    slow = _ToAst(file, text)._convert(tree).children
+    return fastpath.merge(split.fast, slow)
 
 
 def parse_value(text: str, file: str = "<value>") -> ast.Value:
@@ -464,15 +492,19 @@ class _ToAst:
 
     # -- positions
     def pos_barbeat(self, meta, token):
-        span = self._token_span(token)
-        match = _BARBEAT.fullmatch(token.value)
+        return self.barbeat_position(token.value, self._token_span(token))
+
+    @staticmethod
+    def barbeat_position(text: str, span: Span) -> ast.Position:
+        """A BARBEAT token's position (also read by drumc.lang.fastpath)."""
+        match = _BARBEAT.fullmatch(text)
         assert match is not None  # the grammar's BARBEAT terminal has this form
         bar, beat, sign, num, den = match.groups()
-        _check_digits(token.value, span, bar, beat, num, den)
+        _check_digits(text, span, bar, beat, num, den)
         value = float(beat)
         if num is not None:
             if int(den) == 0:
-                raise SourceError(f"division by zero in {token.value!r}", span)
+                raise SourceError(f"division by zero in {text!r}", span)
             value += (1 if sign == "+" else -1) * int(num) / int(den)
         return ast.Position("barbeat", None, int(bar), value, span)
 

@@ -1,0 +1,256 @@
+"""The score's common lines read without lark: ``i POS STROKE args`` and ``rest POS DUR args``.
+
+A generated score is mostly note lines, and lark's lexer and LALR parser
+cost about 50 µs per note line whatever its shape.  This module recognises
+the plain note and rest line with one compiled expression per token class
+and builds the same :mod:`drumc.lang.ast` nodes, with the same spans, that
+:class:`drumc.lang.parser._ToAst` builds from lark's tree.  Every other line
+— and any note line that uses more than the subset below — is left to lark:
+:func:`split` blanks out the lines it read, lark parses the rest of the file
+(line numbers unchanged), and :func:`merge` puts both in the order written.
+
+The grammar (``lang/drumc.lark``) stays the definition.  The subset read here:
+positions of every kind, a stroke name or ``.``, flags, and ``key=value``
+with a number, a name, ``.`` or a ``lo..hi`` range; a ``;`` or ``//``
+comment.  Each token is matched by lark's own terminal expression, taken
+whole as lark's lexer takes it (the ``(?=(?P<t>…))(?P=t)`` idiom is an
+atomic group: no backtracking into a token), and tried in the order lark's
+contextual lexer tries them.  A line is read here only where lark would
+start a statement: outside every ``{ }`` block and ``/* */`` comment, and
+not after a line ending in ``\\``.  tests/test_fastpath.py checks that
+both readings build equal trees and spans.
+"""
+
+from __future__ import annotations
+
+import re
+from dataclasses import dataclass, fields
+
+from ..errors import Span
+from ..limits import MAX_DIGITS
+from . import ast
+from .parser import _ToAst, parse_quantity_text
+
+# Lark's terminals (lang/drumc.lark), as plain expressions to compose.
+_QTY = (
+    r"-?\d+(?:\.\d+)?(?:/\d+)?(?:[eE][+-]?\d+)?"
+    r"(?:(?:m|rad|deg)/s(?:²|\^2|2)?|[A-Za-z%°µ]+)?"
+)
+_NAME = r"[A-Za-z_][A-Za-z0-9_]*"
+_BARBEAT = r"\d+:\d+(?:\.\d+)?(?:[+-]\d+/\d+)?"
+_WS = r"[\t \f]"
+
+
+def _atomic(name: str, pattern: str) -> str:
+    """``pattern`` taken whole, as lark's lexer takes a token (Python 3.10 has no ``(?>``)."""
+    return f"(?=(?P<{name}>{pattern}))(?P={name})"
+
+
+# The position: lark's lexer tries AFTER_END and AFTER_START (priority 3),
+# then BARBEAT (2), then QUANTITY and '+'; the first that matches wins.
+_POSITION = _atomic(
+    "pos",
+    rf"(?P<after_end>\+{_QTY})|(?P<after_start>\^\+{_QTY})|(?P<barbeat>{_BARBEAT})"
+    rf"|(?P<abs>{_QTY})|(?P<plus>\+)",
+)
+_HEAD = re.compile(
+    rf"{_WS}*(?P<kw>i|rest){_WS}+{_POSITION}{_WS}+"
+    rf"(?:{_atomic('dur', _QTY)}|{_atomic('stroke', _NAME)}|(?P<carry>\.))"
+)
+_ARG = re.compile(
+    rf"{_WS}+{_atomic('key', _NAME)}(?:{_WS}*={_WS}*(?:"
+    rf"(?:(?:{_atomic('lo_q', _QTY)}|{_atomic('lo_n', _NAME)}){_WS}*\.\.{_WS}*"
+    rf"(?:{_atomic('hi_q', _QTY)}|{_atomic('hi_n', _NAME)}))"
+    rf"|{_atomic('q', _QTY)}|{_atomic('n', _NAME)}|(?P<dot>\.)))?"
+)
+# The end of a statement: an optional comment (lark's COMMENT), then the line's end.
+_TAIL = re.compile(rf"{_WS}*(?:(?:;|//)[^\n]*)?\r?(?:\n|\Z)")
+# What changes lark's state across a line: braces, block comments, and what may
+# hold a brace or '/*' without opening one (strings, line comments); newlines.
+_SCAN = re.compile(r'[{}\n]|"[^"\n]*"?|;[^\n]*|//[^\n]*|/\*.*?(?:\*/|\Z)', re.S)
+
+_PLAIN = re.compile(r"-?\d+(?:\.\d+)?")  # a number whose float() is the value
+
+
+def _span_maker():
+    """``Span(...)`` through its slots' own setters.
+
+    A frozen dataclass's ``__init__`` sets each field with ``object.__setattr__``
+    looked up through its globals; a note line makes about ten spans, and this
+    builds each in half the time.  The result is an ordinary, equal Span.
+    """
+    new = object.__new__
+    setters = tuple(Span.__dict__[f.name].__set__ for f in fields(Span))
+    assert [f.name for f in fields(Span)] == ["file", "line", "column", "end_line", "end_column", "text"]
+    set_file, set_line, set_column, set_end_line, set_end_column, set_text = setters
+
+    def make(file, line, column, end_line, end_column, text) -> Span:
+        span = new(Span)
+        set_file(span, file)
+        set_line(span, line)
+        set_column(span, column)
+        set_end_line(span, end_line)
+        set_end_column(span, end_column)
+        set_text(span, text)
+        return span
+
+    return make
+
+
+_new_span = _span_maker()
+
+
+@dataclass(frozen=True, slots=True)
+class Split:
+    """A score cut in two: the statements read here, and the text left for lark."""
+
+    fast: list[tuple[int, ast.Note | ast.Rest]]  # (line, node), in line order
+    rest_text: str  # the source with every fast line emptied (its newline kept)
+
+
+class _Line:
+    """One source line being read: turns a match's offsets into spans and nodes."""
+
+    __slots__ = ("file", "text", "line", "base")
+
+    def __init__(self, file: str, text: str, line: int, start: int):
+        self.file, self.text, self.line, self.base = file, text, line, start - 1
+
+    def span(self, begin: int, end: int) -> Span:
+        line, base = self.line, self.base
+        return _new_span(self.file, line, begin - base, line, end - base, self.text)
+
+    def quantity(self, begin: int, end: int, skip: int = 0) -> ast.Quantity:
+        """A QUANTITY token's value (``skip``: the '+' or '^+' a relative start carries)."""
+        text = self.text[begin + skip : end]
+        span = self.span(begin, end)
+        number = _PLAIN.match(text)
+        assert number is not None  # a QUANTITY starts with a plain number
+        unit = text[number.end() :]
+        if len(text) > MAX_DIGITS or unit[:1] in ("/", "e", "E"):
+            return parse_quantity_text(text, span)
+        return ast.Quantity(float(number[0]), unit, text, span)
+
+    def position(self, m: re.Match) -> ast.Position:
+        begin, end = m.span("pos")
+        if m["abs"] is not None:
+            offset = self.quantity(begin, end)  # the position's span is its number's
+            return ast.Position("abs", offset, span=offset.span)
+        if m["after_end"] is not None:
+            offset = self.quantity(begin, end, 1)
+            return ast.Position("after_end", offset, span=offset.span)
+        if m["plus"] is not None:
+            return ast.Position("after_end", None, span=self.span(begin, end))
+        if m["after_start"] is not None:
+            offset = self.quantity(begin, end, 2)
+            return ast.Position("after_start", offset, span=offset.span)
+        return _ToAst.barbeat_position(self.text[begin:end], self.span(begin, end))
+
+    def bound(self, m: re.Match, side: str) -> tuple[ast.Quantity | ast.Name, int]:
+        """One end of a range, and the offset where it begins."""
+        begin, end = m.span(side + "_q")
+        if begin >= 0:
+            return self.quantity(begin, end), begin
+        begin, end = m.span(side + "_n")
+        return ast.Name(m[side + "_n"], self.span(begin, end)), begin
+
+    def arg(self, m: re.Match) -> ast.Arg:
+        key_begin, end = m.span()
+        key = m["key"]
+        value: ast.Value | None
+        if m["q"] is not None:
+            value = self.quantity(*m.span("q"))
+        elif m["n"] is not None:
+            value = ast.Name(m["n"], self.span(*m.span("n")))
+        elif m["dot"] is not None:
+            value = ast.Carry(self.span(*m.span("dot")))
+        elif m["lo_q"] is not None or m["lo_n"] is not None:
+            (lo, begin), (hi, _) = self.bound(m, "lo"), self.bound(m, "hi")
+            value = ast.Range(lo, hi, self.span(begin, end))
+        else:  # a flag
+            value = None
+        return ast.Arg(key, value, self.span(m.start("key"), end))
+
+
+def read_line(file: str, text: str, pos: int, line: int) -> tuple[ast.Note | ast.Rest, int] | None:
+    """The note or rest on the line starting at ``pos``, and where the next line starts;
+    None when the line is not one this module reads."""
+    head = _HEAD.match(text, pos)
+    if head is None or (head["kw"] == "i") == (head["dur"] is not None):
+        return None
+    reader = _Line(file, text, line, pos)
+    end = head.end()
+    args = []
+    match_arg = _ARG.match
+    while (m := match_arg(text, end)) is not None:
+        args.append(reader.arg(m))
+        end = m.end()
+    tail = _TAIL.match(text, end)
+    if tail is None:
+        return None
+    position = reader.position(head)
+    span = reader.span(head.start("kw"), end)
+    if head["kw"] == "rest":
+        duration = reader.quantity(*head.span("dur"))
+        return ast.Rest(position, duration, tuple(args), span), tail.end()
+    if head["carry"] is not None:
+        stroke, stroke_span = None, reader.span(*head.span("carry"))
+    else:
+        stroke, stroke_span = head["stroke"], reader.span(*head.span("stroke"))
+    return ast.Note(position, stroke, tuple(args), span, stroke_span), tail.end()
+
+
+_BLANK = re.compile(rf"{_WS}*(?:(?:;|//)[^\n]*)?\r?\n")
+
+
+def split(file: str, text: str) -> Split:
+    """Read every line this module can; what is left keeps its line numbers for lark."""
+    fast: list[tuple[int, ast.Note | ast.Rest]] = []
+    pieces: list[str] = []  # the text for lark: slow runs, and a newline per fast line
+    pos, line, n = 0, 1, len(text)
+    slow_from = 0  # where the current run of lines left to lark began
+    depth, joined = 0, False  # open braces; the line continues the previous one
+    match_blank, search = _BLANK.match, _SCAN.search
+    while pos < n:
+        if depth == 0 and not joined:
+            blank = match_blank(text, pos)
+            read = None if blank else read_line(file, text, pos, line)
+            if blank or read:
+                pieces.append(text[slow_from:pos])
+                if read:
+                    fast.append((line, read[0]))
+                    pos = read[1]
+                else:
+                    pos = blank.end()  # type: ignore[union-attr]  # blank is set here
+                if text.endswith("\n", 0, pos):
+                    pieces.append("\n")
+                    line += 1
+                slow_from = pos
+                continue
+        # A line for lark: follow what it opens and closes, to its end.
+        while (token := search(text, pos)) is not None:
+            kind, pos = token.group(), token.end()
+            if kind == "\n":
+                line += 1
+                joined = text.endswith(("\\\n", "\\\r\n"), 0, pos)
+                break
+            if kind == "{":
+                depth += 1
+            elif kind == "}":
+                depth -= 1
+            else:
+                line += kind.count("\n")  # a block comment over several lines
+        else:
+            pos = n
+    pieces.append(text[slow_from:])
+    return Split(fast, "".join(pieces))
+
+
+def merge(fast: list[tuple[int, ast.Note | ast.Rest]], slow: list) -> list:
+    """Both readings' statements by the line each starts on (a line holds one statement)."""
+    if not slow:
+        return [node for _, node in fast]
+    keyed = [(node.span.line, node) for node in slow]
+    keyed.extend(fast)
+    keyed.sort(key=lambda item: item[0])
+    return [node for _, node in keyed]
