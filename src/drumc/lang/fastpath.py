@@ -28,6 +28,7 @@ from dataclasses import dataclass, fields
 
 from ..errors import Span
 from ..limits import MAX_DIGITS
+from ..resources import data_dir
 from . import ast
 from .parser import _ToAst, parse_quantity_text
 
@@ -36,7 +37,22 @@ _QTY = (
     r"-?\d+(?:\.\d+)?(?:/\d+)?(?:[eE][+-]?\d+)?"
     r"(?:(?:m|rad|deg)/s(?:²|\^2|2)?|[A-Za-z%°µ]+)?"
 )
-_NAME = r"[A-Za-z_][A-Za-z0-9_]*"
+_WORD = r"[A-Za-z_][A-Za-z0-9_]*"
+
+
+def _keywords() -> list[str]:
+    """The grammar's words (``until``, ``rest``, ``i``, …), longest first.
+
+    Where lark's parser state accepts a keyword beside NAME, its lexer reads
+    that word as the keyword (``i 0 until`` is an error, not the stroke
+    ``until``), so this module reads no NAME that is one.
+    """
+    grammar = (data_dir("lang") / "drumc.lark").read_text(encoding="utf-8")
+    words = set(re.findall(rf'"({_WORD})"', grammar))
+    return sorted(words, key=lambda w: (-len(w), w))
+
+
+_NAME = rf"(?!(?:{'|'.join(_keywords())})(?![A-Za-z0-9_])){_WORD}"
 _BARBEAT = r"\d+:\d+(?:\.\d+)?(?:[+-]\d+/\d+)?"
 _WS = r"[\t \f]"
 
