@@ -75,7 +75,9 @@ def test_a_plain_note_line_is_read_with_lark_spans():
         "prep",
         (
             ast.Arg("stretch", ast.Quantity(0.02, "", "0.02")),
-            ast.Arg("range", ast.Range(ast.Quantity(0.05, "", "0.05"), ast.Quantity(0.1, "", "0.1"))),
+            ast.Arg(
+                "range", ast.Range(ast.Quantity(0.05, "", "0.05"), ast.Quantity(0.1, "", "0.1"))
+            ),
             ast.Arg("reverse", None),
         ),
     )
@@ -130,14 +132,17 @@ def mostly(common: list[str], odd: list[str]) -> st.SearchStrategy[str]:
 
 
 NUMBERS = mostly(
-    ["0", "1", "-2", "0.5", "12.25", "1/3", "1e3", "1.5e-2", "3E+2"], ["2/0", "1.", ".5", "00", "1" * 40]
+    ["0", "1", "-2", "0.5", "12.25", "1/3", "1e3", "1.5e-2", "3E+2"],
+    ["2/0", "1.", ".5", "00", "1" * 40],
 )
 UNITS = mostly(
     ["", "s", "ms", "b", "smp", "rad", "deg", "%", "°", "µs", "rad/s", "m/s²", "deg/s^2", "m/s2"],
     ["e", "E5", "x1", "/2", "_", "m/"],
 )
 QUANTITY = st.builds(lambda n, u: n + u, NUMBERS, UNITS)
-NAME = mostly(["a", "prep", "single", "x_1", "_", "A9", "irest", "untilx"], ["i", "rest", "until", "é", "1a"])
+NAME = mostly(
+    ["a", "prep", "single", "x_1", "_", "A9", "irest", "untilx"], ["i", "rest", "until", "é", "1a"]
+)
 POSITION = st.one_of(
     QUANTITY,
     st.builds(lambda q: "+" + q, QUANTITY),
@@ -159,10 +164,14 @@ VALUE = st.one_of(
 )
 ARG = st.one_of(
     NAME,
-    st.builds(lambda k, eq, v: f"{k}{eq}{v}", NAME, st.sampled_from(["=", " = ", "=\t", " ="]), VALUE),
+    st.builds(
+        lambda k, eq, v: f"{k}{eq}{v}", NAME, st.sampled_from(["=", " = ", "=\t", " ="]), VALUE
+    ),
 )
 SEP = mostly([" ", "  ", "\t", "\f"], [""])
-TAIL = mostly(["", " ", " ; c", ";c", " // c { ", "//", "\r"], [" \\", " /* c */", " ; \\", " }", " -> 1"])
+TAIL = mostly(
+    ["", " ", " ; c", ";c", " // c { ", "//", "\r"], [" \\", " /* c */", " ; \\", " }", " -> 1"]
+)
 
 
 @st.composite
@@ -202,8 +211,20 @@ def test_a_generated_note_line_is_read_as_lark_reads_it_or_left_to_lark(line):
         st.one_of(
             note_lines(),
             st.sampled_from(
-                ["motif m {", "}", "repeat 2 {", "/* c", "c */", "tempo 120", "", "; c",
-                 'orchestra "rdp"', "  ", "tempo 1:1 90 \\", "dynamics mf"]
+                [
+                    "motif m {",
+                    "}",
+                    "repeat 2 {",
+                    "/* c",
+                    "c */",
+                    "tempo 120",
+                    "",
+                    "; c",
+                    'orchestra "rdp"',
+                    "  ",
+                    "tempo 1:1 90 \\",
+                    "dynamics mf",
+                ]
             ),
         ),
         max_size=8,

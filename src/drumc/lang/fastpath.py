@@ -88,17 +88,21 @@ _SCAN = re.compile(r'[{}\n]|"[^"\n]*"?|;[^\n]*|//[^\n]*|/\*.*?(?:\*/|\Z)', re.S)
 _PLAIN = re.compile(r"-?\d+(?:\.\d+)?")  # a number whose float() is the value
 
 
-def _span_maker():
-    """``Span(...)`` through its slots' own setters.
+def _setters(cls, names: str) -> list:
+    """The slot setters of a frozen dataclass's fields, checked against ``names``."""
+    assert [f.name for f in fields(cls)] == names.split()
+    return [cls.__dict__[name].__set__ for name in names.split()]
 
-    A frozen dataclass's ``__init__`` sets each field with ``object.__setattr__``
-    looked up through its globals; a note line makes about ten spans, and this
-    builds each in half the time.  The result is an ordinary, equal Span.
-    """
+
+# A frozen dataclass's __init__ sets each field with object.__setattr__ looked up
+# through its globals.  A note line makes about ten spans and three quantities;
+# these build each in about half the time, through the slots' own setters.  The
+# results are ordinary, equal instances.
+def _span_maker():
     new = object.__new__
-    setters = tuple(Span.__dict__[f.name].__set__ for f in fields(Span))
-    assert [f.name for f in fields(Span)] == ["file", "line", "column", "end_line", "end_column", "text"]
-    set_file, set_line, set_column, set_end_line, set_end_column, set_text = setters
+    set_file, set_line, set_column, set_end_line, set_end_column, set_text = _setters(
+        Span, "file line column end_line end_column text"
+    )
 
     def make(file, line, column, end_line, end_column, text) -> Span:
         span = new(Span)
@@ -113,7 +117,22 @@ def _span_maker():
     return make
 
 
-_new_span = _span_maker()
+def _quantity_maker():
+    new, cls = object.__new__, ast.Quantity
+    set_value, set_unit, set_text, set_span = _setters(cls, "value unit text span")
+
+    def make(value, unit, text, span) -> ast.Quantity:
+        quantity = new(cls)
+        set_value(quantity, value)
+        set_unit(quantity, unit)
+        set_text(quantity, text)
+        set_span(quantity, span)
+        return quantity
+
+    return make
+
+
+_new_span, _new_quantity = _span_maker(), _quantity_maker()
 
 
 @dataclass(frozen=True, slots=True)
@@ -127,10 +146,11 @@ class Split:
 class _Line:
     """One source line being read: turns a match's offsets into spans and nodes."""
 
-    __slots__ = ("file", "text", "line", "base")
+    __slots__ = ("file", "text", "line", "base", "numbers")
 
-    def __init__(self, file: str, text: str, line: int, start: int):
+    def __init__(self, file: str, text: str, line: int, start: int, numbers: dict):
         self.file, self.text, self.line, self.base = file, text, line, start - 1
+        self.numbers = numbers  # QUANTITY text → (value, unit), for the plain forms
 
     def span(self, begin: int, end: int) -> Span:
         line, base = self.line, self.base
@@ -140,12 +160,15 @@ class _Line:
         """A QUANTITY token's value (``skip``: the '+' or '^+' a relative start carries)."""
         text = self.text[begin + skip : end]
         span = self.span(begin, end)
-        number = _PLAIN.match(text)
-        assert number is not None  # a QUANTITY starts with a plain number
-        unit = text[number.end() :]
-        if len(text) > MAX_DIGITS or unit[:1] in ("/", "e", "E"):
-            return parse_quantity_text(text, span)
-        return ast.Quantity(float(number[0]), unit, text, span)
+        plain = self.numbers.get(text)
+        if plain is None:
+            number = _PLAIN.match(text)
+            assert number is not None  # a QUANTITY starts with a plain number
+            unit = text[number.end() :]
+            if len(text) > MAX_DIGITS or unit[:1] in ("/", "e", "E"):
+                return parse_quantity_text(text, span)
+            plain = self.numbers[text] = (float(number[0]), unit)
+        return _new_quantity(plain[0], plain[1], text, span)
 
     def position(self, m: re.Match) -> ast.Position:
         begin, end = m.span("pos")
@@ -188,13 +211,16 @@ class _Line:
         return ast.Arg(key, value, self.span(m.start("key"), end))
 
 
-def read_line(file: str, text: str, pos: int, line: int) -> tuple[ast.Note | ast.Rest, int] | None:
+def read_line(
+    file: str, text: str, pos: int, line: int, numbers: dict | None = None
+) -> tuple[ast.Note | ast.Rest, int] | None:
     """The note or rest on the line starting at ``pos``, and where the next line starts;
-    None when the line is not one this module reads."""
+    None when the line is not one this module reads.  ``numbers``: the values of the
+    plain numbers read so far in this file (a score repeats a few numbers many times)."""
     head = _HEAD.match(text, pos)
     if head is None or (head["kw"] == "i") == (head["dur"] is not None):
         return None
-    reader = _Line(file, text, line, pos)
+    reader = _Line(file, text, line, pos, {} if numbers is None else numbers)
     end = head.end()
     args = []
     match_arg = _ARG.match
@@ -227,10 +253,11 @@ def split(file: str, text: str) -> Split:
     slow_from = 0  # where the current run of lines left to lark began
     depth, joined = 0, False  # open braces; the line continues the previous one
     match_blank, search = _BLANK.match, _SCAN.search
+    numbers: dict[str, tuple[float, str]] = {}
     while pos < n:
         if depth == 0 and not joined:
             blank = match_blank(text, pos)
-            read = None if blank else read_line(file, text, pos, line)
+            read = None if blank else read_line(file, text, pos, line, numbers)
             if blank or read:
                 pieces.append(text[slow_from:pos])
                 if read:
