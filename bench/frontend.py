@@ -63,27 +63,32 @@ def best(args: list[str], runs: int, env: dict[str, str] | None = None) -> tuple
     return min(w for w, _ in figures), min(c for _, c in figures)
 
 
-def stages(text: str) -> dict[str, float]:
-    """Seconds of parse, resolve, place, realize and assemble, in this process."""
+def stages(text: str) -> tuple[dict[str, float], float, object]:
+    """CPU seconds of parse, resolve, place, realize and assemble, in this process,
+    and of the parse by lark alone (``fast=False``: every line through lark)."""
     out = {}
+    clock = time.process_time
     with gc_paused():
-        start = time.perf_counter()
+        start = clock()
         tree = parse_score(text, "bench.drum")
-        out["parse"] = time.perf_counter() - start
-        start = time.perf_counter()
+        out["parse"] = clock() - start
+        start = clock()
         score, errors = resolve_score_collecting(tree, None, None)
         assert score is not None and not errors, errors
-        out["resolve"] = time.perf_counter() - start
-        start = time.perf_counter()
+        out["resolve"] = clock() - start
+        start = clock()
         program = place(score)
-        out["place"] = time.perf_counter() - start
-        start = time.perf_counter()
+        out["place"] = clock() - start
+        start = clock()
         phrases = realize(program)
-        out["realize"] = time.perf_counter() - start
-        start = time.perf_counter()
+        out["realize"] = clock() - start
+        start = clock()
         assemble(phrases, program)
-        out["assemble"] = time.perf_counter() - start
-    return out, program
+        out["assemble"] = clock() - start
+        start = clock()
+        assert parse_score(text, "bench.drum", fast=False) == tree
+        lark_alone = clock() - start
+    return out, lark_alone, program
 
 
 def csound_score(program) -> str:
@@ -107,8 +112,11 @@ def main() -> None:
     drumc = [sys.executable, "-m", "drumc.cli", "check"]
     header = (
         f"{'notes':>7} {'check wall':>10} {'CPU':>6} {'us/note':>8}   "
-        f"{'parse':>6} {'resolve':>7} {'place':>6} {'realize':>7} {'assemble':>8}"
+        f"{'parse':>6} {'resolve':>7} {'place':>6} {'realize':>7} {'assemble':>8}   "
+        f"{'us/note: parse':>14} {'resolve':>7} {'place':>6}   {'lark alone':>10}"
     )
+    print("stage columns: CPU s in this process (lark alone: the parse without the fast path)")
+    parse_score(score_text(5), "warm.drum")  # lark's parser is built once per process
     print(header)
     last = None
     with tempfile.TemporaryDirectory() as folder:
@@ -118,10 +126,13 @@ def main() -> None:
             path.write_text(text, encoding="utf-8")
             child_times([*drumc, str(path)], env)  # warms the stroke cache
             wall, cpu = best([*drumc, str(path)], args.runs, env)
-            times, program = stages(text)
+            times, lark_alone, program = stages(text)
+            per_note = (1e6 * times[k] / n for k in ("parse", "resolve", "place"))
             print(
                 f"{n:>7} {wall:>9.2f}s {cpu:>5.2f}s {1e6 * wall / n:>8.1f}   "
                 + " ".join(f"{t:>{w}.2f}" for t, w in zip(times.values(), WIDTHS, strict=True))
+                + "   {:>14.1f} {:>7.1f} {:>6.1f}".format(*per_note)
+                + f"   {lark_alone:>9.2f}s"
             )
             last = (n, wall, cpu, program)
         assert last is not None
