@@ -81,6 +81,7 @@ _ARG = re.compile(
 )
 # The end of a statement: an optional comment (lark's COMMENT), then the line's end.
 _TAIL = re.compile(rf"{_WS}*(?:(?:;|//)[^\n]*)?\r?(?:\n|\Z)")
+_BLANK = re.compile(rf"{_WS}*(?:(?:;|//)[^\n]*)?\r?\n")  # a line with no statement
 # What changes lark's state across a line: braces, block comments, and what may
 # hold a brace or '/*' without opening one (strings, line comments); newlines.
 _SCAN = re.compile(r'[{}\n]|"[^"\n]*"?|;[^\n]*|//[^\n]*|/\*.*?(?:\*/|\Z)', re.S)
@@ -194,7 +195,7 @@ class _Line:
         return ast.Name(m[side + "_n"], self.span(begin, end)), begin
 
     def arg(self, m: re.Match) -> ast.Arg:
-        key_begin, end = m.span()
+        end = m.end()
         key = m["key"]
         value: ast.Value | None
         if m["q"] is not None:
@@ -240,9 +241,6 @@ def read_line(
     else:
         stroke, stroke_span = head["stroke"], reader.span(*head.span("stroke"))
     return ast.Note(position, stroke, tuple(args), span, stroke_span), tail.end()
-
-
-_BLANK = re.compile(rf"{_WS}*(?:(?:;|//)[^\n]*)?\r?\n")
 
 
 def split(file: str, text: str) -> Split:
