@@ -30,7 +30,7 @@ from ..errors import Span
 from ..limits import MAX_DIGITS
 from ..resources import data_dir
 from . import ast
-from .parser import _ToAst, parse_quantity_text
+from .parser import barbeat_position, parse_quantity_text
 
 # Lark's terminals (lang/drumc.lark), as plain expressions to compose.
 _QTY = (
@@ -184,7 +184,7 @@ class _Line:
         if m["after_start"] is not None:
             offset = self.quantity(begin, end, 2)
             return ast.Position("after_start", offset, span=offset.span)
-        return _ToAst.barbeat_position(self.text[begin:end], self.span(begin, end))
+        return barbeat_position(self.text[begin:end], self.span(begin, end))
 
     def bound(self, m: re.Match, side: str) -> tuple[ast.Quantity | ast.Name, int]:
         """One end of a range, and the offset where it begins."""

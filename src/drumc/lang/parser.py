@@ -322,6 +322,20 @@ def parse_quantity_text(text: str, span: Span | None = None) -> ast.Quantity:
     return ast.Quantity(value, unit, text, span)
 
 
+def barbeat_position(text: str, span: Span) -> ast.Position:
+    """A BARBEAT token's position (also read by drumc.lang.fastpath)."""
+    match = _BARBEAT.fullmatch(text)
+    assert match is not None  # the grammar's BARBEAT terminal has this form
+    bar, beat, sign, num, den = match.groups()
+    _check_digits(text, span, bar, beat, num, den)
+    value = float(beat)
+    if num is not None:
+        if int(den) == 0:
+            raise SourceError(f"division by zero in {text!r}", span)
+        value += (1 if sign == "+" else -1) * int(num) / int(den)
+    return ast.Position("barbeat", None, int(bar), value, span)
+
+
 # Tokens that carry a value; all others (keywords, punctuation) only extend spans.
 _VALUE_TOKENS = frozenset({"QUANTITY", "BARBEAT", "NAME", "STRING", "AFTER_END", "AFTER_START"})
 
@@ -492,21 +506,7 @@ class _ToAst:
 
     # -- positions
     def pos_barbeat(self, meta, token):
-        return self.barbeat_position(token.value, self._token_span(token))
-
-    @staticmethod
-    def barbeat_position(text: str, span: Span) -> ast.Position:
-        """A BARBEAT token's position (also read by drumc.lang.fastpath)."""
-        match = _BARBEAT.fullmatch(text)
-        assert match is not None  # the grammar's BARBEAT terminal has this form
-        bar, beat, sign, num, den = match.groups()
-        _check_digits(text, span, bar, beat, num, den)
-        value = float(beat)
-        if num is not None:
-            if int(den) == 0:
-                raise SourceError(f"division by zero in {text!r}", span)
-            value += (1 if sign == "+" else -1) * int(num) / int(den)
-        return ast.Position("barbeat", None, int(bar), value, span)
+        return barbeat_position(token.value, self._token_span(token))
 
     def pos_abs(self, meta, quantity):
         return ast.Position("abs", quantity, span=self._span(meta))
