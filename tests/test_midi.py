@@ -273,3 +273,30 @@ def test_tempo_too_slow_for_midi_is_a_parameter_error():
     stream = _stream([1.0], tempo_map=TempoMap([TempoPoint(0.0, 2.0)]))
     with pytest.raises(ParameterError, match="cannot hold a tempo of 2 bpm"):
         _read(stream)
+
+
+def test_streamed_file_is_byte_for_byte_what_mido_saves_of_the_whole_file():
+    # Three blocks of the stream (2 · 65 536 + a tail), a cc step (7) that does not
+    # divide the block size, impacts sharing ticks, markers on the same ticks.
+    rng = np.random.default_rng(5)
+    c = Controller()
+    n = 2 * (1 << 16) + 4321
+    angles = np.clip(np.cumsum(rng.normal(0, 0.01, n)), c.min_angle, c.max_angle)
+    times = np.sort(rng.uniform(0, n / 1000 - 1, 300))
+    times[10] = times[11]  # two impacts on one tick
+    markers = tuple(Marker(round(t, 3), f"n{i}", "note", i) for i, t in enumerate(times))
+    stream = _stream(times, speeds=rng.uniform(0.5, 30, 300), markers=markers, angles=angles,
+                     tempo_map=RAMPED)
+    options = MidiOptions(angle_cc=7, cc_rate=1000 / 7)
+    whole = io.BytesIO()
+    midi.build_midi(stream, options).save(file=whole)
+    streamed = io.BytesIO()
+    midi.save(stream, file=streamed, options=options)
+    assert streamed.getvalue() == whole.getvalue()
+    # The cc track against the whole array read every 7th sample, sent on each change.
+    values = np.clip(np.rint(127 * (angles[::7] - c.min_angle) / (c.max_angle - c.min_angle)),
+                     0, 127)
+    changes = np.concatenate([[True], values[1:] != values[:-1]])
+    got = [m.value for m in mido.MidiFile(file=io.BytesIO(whole.getvalue())).tracks[2]
+           if m.type == "control_change"]
+    assert got == values[changes].astype(int).tolist()

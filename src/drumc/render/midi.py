@@ -22,10 +22,15 @@ from __future__ import annotations
 
 import math
 import os
+import struct
+from collections.abc import Callable, Iterable, Iterator
 from dataclasses import dataclass
+from typing import Any, BinaryIO
 
 import mido
 import numpy as np
+from mido.midifiles.meta import meta_charset
+from mido.midifiles.midifiles import write_chunk, write_track
 
 from ..errors import ParameterError
 from ..outputs import atomic_write
@@ -218,98 +223,159 @@ def _dedupe(events: list[tuple[int, int]]) -> list[tuple[int, int]]:
     return out
 
 
-def _track(events: list[tuple[int, int, mido.Message]], name: str) -> mido.MidiTrack:
-    """Absolute (tick, order, message) events → a track with delta times."""
-    track = mido.MidiTrack([mido.MetaMessage("track_name", name=name, time=0)])
-    now = 0
-    for tick, _, msg in sorted(events, key=lambda e: (e[0], e[1])):
-        msg.time = int(tick - now)  # each event owns its message; copy() would re-validate it
-        track.append(msg)
-        now = tick
-    track.append(mido.MetaMessage("end_of_track", time=0))
-    return track
+def _track(messages: Iterable[mido.Message | mido.MetaMessage], name: str) -> Iterator:
+    """A track's messages, lazily: its name, then ``messages`` (mido ends it when writing)."""
+    yield mido.MetaMessage("track_name", name=name, time=0)
+    yield from messages
+
+
+def _in_order(ticks: np.ndarray, order: np.ndarray, make: Callable[[int, int], Any]) -> Iterator:
+    """Events i in (tick, order) order, tied events in index order, each ``make(i, delta)``.
+
+    Only the tick and order columns are held; each message is built as it is written.
+    """
+    sequence = np.lexsort((order, ticks))  # stable: ties keep their index order
+    deltas = np.diff(ticks[sequence], prepend=0)
+    for i, delta in zip(sequence.tolist(), deltas.tolist(), strict=True):
+        yield make(i, delta)
 
 
 def _text(label: str) -> str:
     return label.encode("latin-1", "replace").decode("latin-1")
 
 
-def _conductor(stream: MotorStream, grid) -> list:
+def _conductor(stream: MotorStream, grid) -> Iterator:
     tick_map, tempos, meters = grid
-    events = [(t, 0, mido.MetaMessage("set_tempo", tempo=int(us))) for t, us in tempos]
-    for t, n, d in meters:
-        events.append((t, 1, mido.MetaMessage("time_signature", numerator=n, denominator=d)))
-    marks = list(stream.markers)
-    for tick, m in zip(tick_map.to_ticks([m.time for m in marks]), marks, strict=True):
-        events.append((int(tick), 2, mido.MetaMessage("marker", text=_text(m.label))))
-    return events
+    marks = stream.markers
+    ticks = np.concatenate(
+        [
+            np.array([t for t, _ in tempos], dtype=np.int64),
+            np.array([t for t, _, _ in meters], dtype=np.int64),
+            tick_map.to_ticks([m.time for m in marks]),
+        ]
+    )
+    kinds = np.repeat([0, 1, 2], [len(tempos), len(meters), len(marks)])
+    first_meter, first_mark = len(tempos), len(tempos) + len(meters)
+
+    def make(i: int, delta: int) -> mido.MetaMessage:
+        if i < first_meter:
+            return mido.MetaMessage("set_tempo", tempo=int(tempos[i][1]), time=delta)
+        if i < first_mark:
+            _, n, d = meters[i - first_meter]
+            return mido.MetaMessage("time_signature", numerator=n, denominator=d, time=delta)
+        return mido.MetaMessage("marker", text=_text(marks[i - first_mark].label), time=delta)
+
+    return _in_order(ticks, kinds, make)
 
 
-def _notes(stream: MotorStream, tick_map: TickMap, options: MidiOptions) -> list:
-    onsets = sorted(stream.onsets, key=lambda o: o.time)
-    if not onsets:
-        return []
-    times = np.array([o.time for o in onsets])
+def _notes(stream: MotorStream, tick_map: TickMap, options: MidiOptions) -> Iterator:
+    """A note_on and a note_off per impact, from the onset columns."""
+    onsets = stream.onsets
+    if not len(onsets):
+        return iter(())
+    by_time = np.argsort(onsets.times, kind="stable")
+    times = onsets.times[by_time]
     on = tick_map.to_ticks(times)
     off = tick_map.to_ticks(times + NOTE_SECONDS)
     by_drum = dict(options.drum_notes)
-    notes = np.array([by_drum.get(o.drum or "", options.note) for o in onsets])
+    per_owner = np.array([by_drum.get(o[3] or "", options.note) for o in onsets.owners])
+    notes = per_owner[onsets.owner[by_time]]
     # A note is cut short where the next impact on the same GM note comes sooner.
     for number in np.unique(notes):
         same = np.flatnonzero(notes == number)
         off[same[:-1]] = np.minimum(off[same[:-1]], on[same[1:]])
-    velocity = options.velocity([o.speed for o in onsets])
+    velocity = options.velocity(onsets.speeds[by_time])
     ch = options.channel - 1
-    events = []
-    # Ordering key 2i / 2i + 1 keeps on_i ≤ off_i ≤ on_(i+1) even when they share a tick.
-    rows = zip(on.tolist(), off.tolist(), velocity.tolist(), notes.tolist(), strict=True)
-    for i, (a, b, v, note) in enumerate(rows):
-        events.append((a, 2 * i, mido.Message("note_on", channel=ch, note=note, velocity=v)))
-        events.append((b, 2 * i + 1, mido.Message("note_off", channel=ch, note=note, velocity=0)))
-    return events
+    # Event 2i is impact i's note_on, 2i + 1 its note_off: ordering by index keeps
+    # on_i ≤ off_i ≤ on_(i+1) even when they share a tick.
+    ticks = np.column_stack([on, off]).ravel()
+
+    def make(i: int, delta: int) -> mido.Message:
+        j = i // 2
+        if i % 2:
+            return mido.Message("note_off", channel=ch, note=int(notes[j]), velocity=0, time=delta)
+        return mido.Message(
+            "note_on", channel=ch, note=int(notes[j]), velocity=int(velocity[j]), time=delta
+        )
+
+    return _in_order(ticks, np.arange(len(ticks)), make)
 
 
-def _angle_cc(stream: MotorStream, tick_map: TickMap, options: MidiOptions) -> list:
-    """The angle on 0..127 over the controller's joint range, sent when it changes."""
+def _angle_cc(stream: MotorStream, tick_map: TickMap, options: MidiOptions) -> Iterator:
+    """The angle on 0..127 over the controller's joint range, sent when it changes.
+
+    Read block by block: every ``step``-th sample, ``step`` = rate / cc_rate.
+    """
     c = stream.controller
     step = max(1, round(stream.rate / options.cc_rate))
-    angles = np.asarray(stream.angles[::step], dtype=float)
-    if not len(angles):
-        return []
-    values = np.clip(np.rint(127 * (angles - c.min_angle) / (c.max_angle - c.min_angle)), 0, 127)
-    keep = np.concatenate([[True], values[1:] != values[:-1]])
-    ticks = tick_map.to_ticks(np.flatnonzero(keep) * step / stream.rate)
-    ch = options.channel - 1
-    return [
-        (int(t), 0, mido.Message("control_change", channel=ch, control=options.angle_cc, value=v))
-        for t, v in zip(ticks.tolist(), values[keep].astype(int).tolist(), strict=True)
+    ch, control = options.channel - 1, options.angle_cc
+    last_value, last_tick = -1, 0
+    for block in stream.blocks():
+        first = -(-block.start // step) * step  # the block's first multiple of step
+        samples = np.arange(first, block.stop, step)
+        angles = block.angles[samples - block.start]
+        values = np.clip(np.rint(127 * (angles - c.min_angle) / (c.max_angle - c.min_angle)), 0, 127)
+        keep = values != np.concatenate([[last_value], values[:-1]])
+        if not keep.any():
+            continue
+        ticks = tick_map.to_ticks(samples[keep] / stream.rate)
+        deltas = np.diff(ticks, prepend=last_tick)
+        for delta, value in zip(deltas.tolist(), values[keep].astype(int).tolist(), strict=True):
+            yield mido.Message(
+                "control_change", channel=ch, control=control, value=value, time=delta
+            )
+        last_value, last_tick = values[-1], int(ticks[-1])
+
+
+def _tracks(stream: MotorStream, options: MidiOptions) -> list[Iterator]:
+    """The file's tracks, each a lazy sequence of messages with delta times."""
+    grid = tempo_grid(stream.tempo_map, options)
+    tick_map = grid[0]
+    drums = "drums" if options.drum_notes else "snare"
+    tracks = [
+        _track(_conductor(stream, grid), _text(stream.name)),
+        _track(_notes(stream, tick_map, options), drums),
     ]
+    if options.angle_cc is not None:
+        tracks.append(_track(_angle_cc(stream, tick_map, options), "stick angle"))
+    return tracks
 
 
 def build_midi(stream: MotorStream, options: MidiOptions | None = None) -> mido.MidiFile:
-    """The preview of ``stream`` as a mido.MidiFile (type 1)."""
+    """The preview of ``stream`` as a mido.MidiFile (type 1), every message in memory."""
     options = options or MidiOptions()
-    grid = tempo_grid(stream.tempo_map, options)
-    tick_map = grid[0]
     midi = mido.MidiFile(type=1, ticks_per_beat=options.ppq)
-    midi.tracks.append(_track(_conductor(stream, grid), _text(stream.name)))
-    drums = "drums" if options.drum_notes else "snare"
-    midi.tracks.append(_track(_notes(stream, tick_map, options), drums))
-    if options.angle_cc is not None:
-        midi.tracks.append(_track(_angle_cc(stream, tick_map, options), "stick angle"))
+    for messages in _tracks(stream, options):
+        track = mido.MidiTrack(messages)
+        track.append(mido.MetaMessage("end_of_track", time=0))
+        midi.tracks.append(track)
     return midi
+
+
+def write_midi(stream: MotorStream, handle: BinaryIO, options: MidiOptions) -> None:
+    """The preview as ``build_midi(...).save`` writes it, one track at a time.
+
+    mido's own track writer encodes each track from its lazy messages, so
+    only one track's bytes (a few bytes per event) are ever held, not the
+    messages of the whole piece.
+    """
+    tracks = _tracks(stream, options)
+    write_chunk(handle, b"MThd", struct.pack(">hhh", 1, len(tracks), options.ppq))
+    with meta_charset("latin1"):  # mido.MidiFile's default charset
+        for messages in tracks:
+            write_track(handle, messages)
 
 
 def save(stream: MotorStream, filename=None, file=None, options: MidiOptions | None = None):
     """Write the preview to ``filename`` (atomically) or to a binary ``file`` object."""
-    midi = build_midi(stream, options)
+    options = options or MidiOptions()
     if file is not None:
-        midi.save(file=file)
+        write_midi(stream, file, options)
         return
     if not isinstance(filename, (str, os.PathLike)):
         raise ParameterError("save() needs a filename or a file object")
     with atomic_write(filename, "wb") as handle:
-        midi.save(file=handle)
+        write_midi(stream, handle, options)
 
 
 @register(
