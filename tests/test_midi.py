@@ -285,8 +285,9 @@ def test_streamed_file_is_byte_for_byte_what_mido_saves_of_the_whole_file():
     times = np.sort(rng.uniform(0, n / 1000 - 1, 300))
     times[10] = times[11]  # two impacts on one tick
     markers = tuple(Marker(round(t, 3), f"n{i}", "note", i) for i, t in enumerate(times))
-    stream = _stream(times, speeds=rng.uniform(0.5, 30, 300), markers=markers, angles=angles,
-                     tempo_map=RAMPED)
+    stream = _stream(
+        times, speeds=rng.uniform(0.5, 30, 300), markers=markers, angles=angles, tempo_map=RAMPED
+    )
     options = MidiOptions(angle_cc=7, cc_rate=1000 / 7)
     whole = io.BytesIO()
     midi.build_midi(stream, options).save(file=whole)
@@ -294,9 +295,13 @@ def test_streamed_file_is_byte_for_byte_what_mido_saves_of_the_whole_file():
     midi.save(stream, file=streamed, options=options)
     assert streamed.getvalue() == whole.getvalue()
     # The cc track against the whole array read every 7th sample, sent on each change.
-    values = np.clip(np.rint(127 * (angles[::7] - c.min_angle) / (c.max_angle - c.min_angle)),
-                     0, 127)
+    values = np.clip(
+        np.rint(127 * (angles[::7] - c.min_angle) / (c.max_angle - c.min_angle)), 0, 127
+    )
     changes = np.concatenate([[True], values[1:] != values[:-1]])
-    got = [m.value for m in mido.MidiFile(file=io.BytesIO(whole.getvalue())).tracks[2]
-           if m.type == "control_change"]
+    got = [
+        m.value
+        for m in mido.MidiFile(file=io.BytesIO(whole.getvalue())).tracks[2]
+        if m.type == "control_change"
+    ]
     assert got == values[changes].astype(int).tolist()

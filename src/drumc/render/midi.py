@@ -314,7 +314,9 @@ def _angle_cc(stream: MotorStream, tick_map: TickMap, options: MidiOptions) -> I
         first = -(-block.start // step) * step  # the block's first multiple of step
         samples = np.arange(first, block.stop, step)
         angles = block.angles[samples - block.start]
-        values = np.clip(np.rint(127 * (angles - c.min_angle) / (c.max_angle - c.min_angle)), 0, 127)
+        values = np.clip(
+            np.rint(127 * (angles - c.min_angle) / (c.max_angle - c.min_angle)), 0, 127
+        )
         keep = values != np.concatenate([[last_value], values[:-1]])
         if not keep.any():
             continue
