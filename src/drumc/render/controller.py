@@ -20,7 +20,7 @@ operations, so the same stream gives byte-identical files, quickly.
 
 from __future__ import annotations
 
-from collections.abc import Callable
+from collections.abc import Callable, Iterator
 from pathlib import Path
 
 import numpy as np
@@ -31,7 +31,8 @@ from ..errors import DrumcError
 from ..outputs import atomic_path, open_binary
 from ..stream import ANGLE_DECIMALS, MotorStream, round_inside, written
 from . import register
-from .channels import Channels, channel_blocks, channels
+from .channels import Channels, channel_blocks
+from .matfile import Column, Struct, write_v5
 from .text import rows
 
 # command stays the 4th column it always was: positional readers keep working.
@@ -166,62 +167,81 @@ def _cells(strings) -> np.ndarray:
     return cells
 
 
-def _ts(time: np.ndarray, values: np.ndarray) -> dict:
+MAT_SIGNALS = ("angle", "velocity", "accel", "command", "impact", "note", "grip")
+
+
+def _ts(n: int, key: str) -> Struct:
     """A Simulink "structure with time" for a From Workspace block."""
-    return {"time": time, "signals": {"values": values, "dimensions": 1}}
+    return Struct(
+        (
+            ("time", Column("time", n)),
+            ("signals", Struct((("values", Column(key, n)), ("dimensions", 1)))),
+        )
+    )
 
 
-def mat_variables(stream: MotorStream) -> dict:
-    """The variables of ``NAME.mat`` (all columns are (n, 1); see docs/outputs.md)."""
+def mat_variables(stream: MotorStream, loops: tuple[str, ...] = ()) -> list[tuple[str, object]]:
+    """The variables of ``NAME.mat`` in file order (see docs/outputs.md): the (n, 1)
+    channels as :class:`Column` (filled by :func:`mat_blocks`), the rest as values
+    for savemat.  ``loops``: the names of the closed-loop channels, appended last."""
+    c, n, onsets = stream.controller, stream.length, stream.onsets
+    signals = [(name, Column(name, n)) for name in MAT_SIGNALS]
+    onset_struct = {
+        "time": _column(onsets.times),
+        "speed": _column(onsets.speeds),
+        "note": _column(onsets.notes),
+        "stroke": _cells(onsets.strokes()),
+    }
+    markers = {
+        "time": _column([m.time for m in stream.markers]),
+        "label": _cells([m.label for m in stream.markers]),
+        "kind": _cells([m.kind for m in stream.markers]),
+    }
+    meta = {
+        "name": stream.name,
+        # The file name only: the .mat stays byte-identical wherever it is built.
+        "source": source_name(stream.source),
+        "controller": c.name,
+        "rate": float(c.rate),
+        "counts_per_rad": float(c.counts_per_rad),
+        "zero": float(c.zero),
+        "direction": float(c.direction),
+        "integer": float(c.integer),
+        "limits": np.array([[c.min_angle, c.max_angle, c.max_speed, c.max_accel]]),
+        "min_angle": float(c.min_angle),
+        "max_angle": float(c.max_angle),
+        "max_speed": float(c.max_speed),
+        "max_accel": float(c.max_accel),
+        "samples": float(n),
+        "duration": float(stream.duration),
+        "strokes": _cells(sorted(set(onsets.strokes()))),
+        "drumc_version": __version__,
+    }
+    variables: list[tuple[str, object]] = [("time", Column("time", n)), *signals]
+    variables += [(f"{name}_ts", _ts(n, name)) for name in MAT_SIGNALS]
+    variables += [("onsets", onset_struct), ("markers", markers), ("meta", meta)]
+    for name in loops:
+        variables += [(name, Column(name, n)), (f"{name}_ts", _ts(n, name))]
+    return variables
+
+
+def mat_blocks(stream: MotorStream, loops) -> Iterator[tuple[int, dict[str, np.ndarray]]]:
+    """(first sample, {channel: values}) of every block, for :func:`mat_variables`' columns."""
     c = stream.controller
-    ch = channels(stream)
-    time = _column(ch.time)
-    signals = {
-        "angle": _column(ch.angle),
-        "velocity": _column(ch.velocity),
-        "accel": _column(ch.accel),
-        "command": _column(commands(ch.written, c, stream.envelope), float),
-        "impact": _column(ch.impact, float),
-        "note": _column(ch.note, float),
-        "grip": _column(ch.grip),
-    }
-    onsets = stream.onsets
-    return {
-        "time": time,
-        **signals,
-        **{f"{name}_ts": _ts(time, values) for name, values in signals.items()},
-        "onsets": {
-            "time": _column([o.time for o in onsets]),
-            "speed": _column([o.speed for o in onsets]),
-            "note": _column([o.note for o in onsets]),
-            "stroke": _cells([o.stroke for o in onsets]),
-        },
-        "markers": {
-            "time": _column([m.time for m in stream.markers]),
-            "label": _cells([m.label for m in stream.markers]),
-            "kind": _cells([m.kind for m in stream.markers]),
-        },
-        "meta": {
-            "name": stream.name,
-            # The file name only: the .mat stays byte-identical wherever it is built.
-            "source": source_name(stream.source),
-            "controller": c.name,
-            "rate": float(c.rate),
-            "counts_per_rad": float(c.counts_per_rad),
-            "zero": float(c.zero),
-            "direction": float(c.direction),
-            "integer": float(c.integer),
-            "limits": np.array([[c.min_angle, c.max_angle, c.max_speed, c.max_accel]]),
-            "min_angle": float(c.min_angle),
-            "max_angle": float(c.max_angle),
-            "max_speed": float(c.max_speed),
-            "max_accel": float(c.max_accel),
-            "samples": float(len(ch.angle)),
-            "duration": float(stream.duration),
-            "strokes": _cells(sorted({o.stroke for o in onsets})),
-            "drumc_version": __version__,
-        },
-    }
+    for ch in channel_blocks(stream, CHUNK_LINES):
+        stop = ch.start + len(ch.time)
+        values = {
+            "time": ch.time,
+            "angle": ch.angle,
+            "velocity": ch.velocity,
+            "accel": ch.accel,
+            "command": commands(ch.written, c, stream.envelope),
+            "impact": ch.impact,
+            "note": ch.note,
+            "grip": ch.grip,
+        }
+        values |= {name: window(channel, ch.start, stop) for name, channel, _ in loops}
+        yield ch.start, values
 
 
 def source_name(source: str | None) -> str:
@@ -232,20 +252,20 @@ def source_name(source: str | None) -> str:
 
 
 def write_mat(stream: MotorStream, path, options: dict | None = None) -> None:
-    """``NAME.mat`` (MATLAB v5), written atomically with a fixed header text."""
+    """``NAME.mat`` (MATLAB v5), written atomically, its columns block by block
+    (:mod:`drumc.render.matfile`), with a fixed header text."""
     import scipy.io  # here, not at the top: it costs 0.1 s of start-up for every command
 
-    variables = mat_variables(stream)
-    time = variables["time"]
-    for name, values, _ in loop_columns(options or {}):
-        variables[name] = _column(values)
-        variables[f"{name}_ts"] = _ts(time, _column(values))
-    with atomic_path(path) as tmp:
-        scipy.io.savemat(tmp, variables, oned_as="column", do_compression=False)
-        # savemat stamps the creation time into the 116-byte header text; a fixed
-        # text keeps the bytes reproducible (MATLAB ignores this text).
-        with open(tmp, "r+b") as f:
-            f.write(MAT_HEADER.ljust(116))
+    def small(handle, name: str, value) -> None:
+        # Appended where the handle stands: savemat writes no header past byte 0.
+        scipy.io.savemat(handle, {name: value}, oned_as="column", do_compression=False)
+
+    loops = loop_columns(options or {})
+    variables = mat_variables(stream, tuple(name for name, _, _ in loops))
+    with atomic_path(path) as tmp, open(tmp, "w+b") as handle:
+        # The header text is fixed, not savemat's creation time: reproducible bytes
+        # (MATLAB ignores this text).
+        write_v5(handle, MAT_HEADER, variables, mat_blocks(stream, loops), small)
 
 
 @register("controller", ".controller.txt", "motor commands, one per line at the controller rate")

@@ -25,7 +25,7 @@ import os
 import struct
 from collections.abc import Callable, Iterable, Iterator
 from dataclasses import dataclass
-from typing import Any, BinaryIO
+from typing import IO, Any
 
 import mido
 import numpy as np
@@ -354,7 +354,7 @@ def build_midi(stream: MotorStream, options: MidiOptions | None = None) -> mido.
     return midi
 
 
-def write_midi(stream: MotorStream, handle: BinaryIO, options: MidiOptions) -> None:
+def write_midi(stream: MotorStream, handle: IO[bytes], options: MidiOptions) -> None:
     """The preview as ``build_midi(...).save`` writes it, one track at a time.
 
     mido's own track writer encodes each track from its lazy messages, so
