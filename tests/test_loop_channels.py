@@ -103,3 +103,56 @@ def test_a_misspelt_table_in_a_gain_file_is_an_error(tmp_path):
     table.write_text(text + "[strokes.single]\nkp_nm_per_rad = 12\n")
     with pytest.raises(DrumcError, match="no 'strokes'"):
         load_gains(table)
+
+
+def _windows(n: int, size: int, seed: int):
+    """Consecutive windows of ``size`` ticks, and random ones (any start, any length)."""
+    rng = np.random.default_rng(seed)
+    yield from ((lo, min(lo + size, n)) for lo in range(0, n, size))
+    for _ in range(40):
+        lo = int(rng.integers(0, n))
+        yield lo, int(rng.integers(lo, n + 1))
+
+
+@pytest.mark.parametrize(
+    "impacts",
+    [
+        # A chatter of impacts masking a long run of ticks across window edges,
+        # impacts on the first and last ticks, none at all.
+        np.concatenate([[0.0, 0.0004], np.arange(0.995, 1.031, 0.0015), [1.9995, 2.4]]),
+        np.array([]),
+        np.arange(0, 2.5, 0.0009),  # every tick masked: no α to bridge from
+    ],
+)
+def test_torque_of_any_window_is_that_slice_of_the_whole_stream(impacts):
+    from drumc.controller import Controller
+    from drumc.preview.feedforward import TorqueWindows
+    from drumc.stream import MotorStream, Onset
+
+    rng = np.random.default_rng(1)
+    n = 2500
+    angles = np.cumsum(rng.normal(0, 0.003, n))
+    onsets = [Onset(float(t), 3.0, i, "single") for i, t in enumerate(impacts)]
+    stream = MotorStream("piece", angles, onsets, (), Controller())
+    plant = load_plant(default_plant_path())
+    whole = feedforward_torque(stream, plant)
+    windows = TorqueWindows(stream, plant)
+    for lo, hi in _windows(n, 64, 2):
+        np.testing.assert_array_equal(windows(lo, hi), whole[lo:hi], err_msg=f"{lo}..{hi}")
+
+
+def test_gains_of_any_window_are_that_slice_of_the_whole_schedule(tmp_path):
+    from drumc.preview.schedule import GainWindows
+
+    (tmp_path / "piece.drum").write_text(SCORE + "rest + 1s\ni 7.5s single\n")
+    table = tmp_path / "gains.toml"
+    table.write_text(
+        "format = 1\n[default]\nkp_nm_per_rad = 8\nki_nm_per_rad_s = 40\nkd_nm_s_per_rad = 0.15\n"
+        "[stroke.single]\nkp_nm_per_rad = 12\nki_nm_per_rad_s = 50\nkd_nm_s_per_rad = 0.2\n"
+    )
+    stream = compile_file_full(tmp_path / "piece.drum").stream
+    whole = gain_schedule(stream, load_gains(table))
+    assert len(np.unique(whole, axis=0)) == 2  # both rows of the table are in use
+    windows = GainWindows(stream, load_gains(table))
+    for lo, hi in _windows(len(stream), 1000, 3):
+        np.testing.assert_array_equal(windows(lo, hi), whole[lo:hi])

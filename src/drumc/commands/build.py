@@ -203,16 +203,17 @@ def loop_channels(args, compilation: Compilation | ArmCompilation) -> dict:
     # Imported here: only builds that have a plant or gains pay for the preview package.
     stream, channels = compilation.stream, {}
     path = args.plant or stream.controller.plant
+    # Functions of a window of ticks: the renderers read them block by block.
     if path:
-        from ..preview.feedforward import feedforward_torque
+        from ..preview.feedforward import TorqueWindows
         from ..preview.plant import load_plant
         from ..preview.run import stick_of
 
-        channels["torque"] = feedforward_torque(stream, load_plant(path), stick_of(compilation)[0])
+        channels["torque"] = TorqueWindows(stream, load_plant(path), stick_of(compilation)[0])
     if args.gains:
-        from ..preview.schedule import gain_schedule, load_gains
+        from ..preview.schedule import GainWindows, load_gains
 
-        channels["gains"] = gain_schedule(stream, load_gains(args.gains))
+        channels["gains"] = GainWindows(stream, load_gains(args.gains))
     return channels
 
 

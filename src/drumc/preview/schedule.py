@@ -96,6 +96,35 @@ def gain_schedule(stream: MotorStream, table: GainTable) -> np.ndarray:
     return out
 
 
+class GainWindows:
+    """``gain_schedule`` of any stretch of ticks, from the markers alone (never (n, 3) at once).
+
+    ``window(lo, hi)`` is ``gain_schedule(stream, table)[lo:hi]``: tick i takes the
+    gains of the last marker starting at or before it (the later one on a tie),
+    as :func:`owners` lays them.
+    """
+
+    def __init__(self, stream: MotorStream, table: GainTable):
+        n, rate = stream.length, stream.rate
+        markers = sorted(stream.markers, key=lambda m: m.time)
+        starts = [min(max(round(m.time * rate), 0), n) for m in markers]
+        strokes = note_strokes(stream)
+        gains = [
+            table.default
+            if m.kind == "rest" or m.note is None
+            else table.for_stroke(strokes.get(m.note))
+            for m in markers
+        ]
+        # A sentinel from tick 0: the default before the first marker.
+        self.starts = np.array([0, *starts], dtype=np.int64)
+        self.gains = np.array([g.as_tuple() for g in [table.default, *gains]], dtype=float)
+
+    def __call__(self, lo: int, hi: int) -> np.ndarray:
+        """(hi − lo, 3) kp, ki, kd of ticks lo .. hi − 1."""
+        owner = np.searchsorted(self.starts, np.arange(lo, hi), side="right") - 1
+        return self.gains[owner]
+
+
 def gain_changes(schedule: np.ndarray, repeat: int = 1) -> list[GainChange]:
     """The ticks where a (n, 3) schedule changes, for the loop (each tick ``repeat`` loop ticks)."""
     if len(schedule) == 0:

@@ -122,15 +122,24 @@ def csv_columns(
 def loop_columns(options: dict) -> list[tuple[str, LoopChannel, int]]:
     """(header, values, decimals) of the closed-loop channels ``drumc build`` was given:
     the feedforward torque (``options["torque"]``, with a plant) and the gain schedule
-    (``options["gains"]``, (n, 3) kp, ki, kd, with ``--gains``).  Each values is an
-    (n,) array or a function (lo, hi) → its (hi − lo,) samples (``window``)."""
+    (``options["gains"]``, (n, 3) kp, ki, kd, or a function (lo, hi) → (hi − lo, 3), with
+    ``--gains``).  Each values is an (n,) array or a function (lo, hi) → its (hi − lo,)
+    samples (``window``)."""
     out: list[tuple[str, LoopChannel, int]] = []
     if options.get("torque") is not None:
         out.append(("torque_nm", options["torque"], LOOP_DECIMALS))
-    if options.get("gains") is not None:
-        gains = np.asarray(options["gains"])
-        out += [(name, gains[:, i], LOOP_DECIMALS) for i, name in enumerate(("kp", "ki", "kd"))]
+    gains = options.get("gains")
+    if gains is not None:
+        for i, name in enumerate(("kp", "ki", "kd")):
+            out.append((name, _gain_column(gains, i), LOOP_DECIMALS))
     return out
+
+
+def _gain_column(gains, i: int) -> LoopChannel:
+    """Column i of a (n, 3) schedule, or of each window a schedule function gives."""
+    if callable(gains):
+        return lambda lo, hi: gains(lo, hi)[:, i]
+    return np.asarray(gains)[:, i]
 
 
 LoopChannel = np.ndarray | Callable[[int, int], np.ndarray]
