@@ -201,7 +201,8 @@ def loop_channels(args, compilation: Compilation | ArmCompilation) -> dict:
     """The closed-loop channels of the CSV and .mat: feedforward torque with a plant
     (``--plant``, or the controller's ``plant=``), the gain schedule with ``--gains``."""
     # Imported here: only builds that have a plant or gains pay for the preview package.
-    stream, channels = compilation.stream, {}
+    stream = compilation.stream
+    channels: dict[str, object] = {}
     path = args.plant or stream.controller.plant
     # Functions of a window of ticks: the renderers read them block by block.
     if path:
