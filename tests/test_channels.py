@@ -140,3 +140,23 @@ def test_alive_channels_are_consistent_with_its_onsets_and_markers():
     far[[0, -1]] = False
     np.testing.assert_allclose(ch.velocity[far], np.gradient(stream.angles, 1e-3)[far], atol=1e-9)
     assert np.abs(ch.accel).max() <= stream.controller.max_accel
+
+
+def test_impact_samples_is_searchsorted_on_the_sample_times():
+    from drumc.render.channels import impact_samples
+
+    rng = np.random.default_rng(4)
+    for rate, n in ((1000, 5000), (977, 3001), (44100, 20000)):
+        sample_times = np.arange(n) / rate
+        on_samples = sample_times[rng.integers(0, n, 200)]  # exactly on a sample
+        times = np.concatenate(
+            [
+                rng.uniform(-1, n / rate + 1, 500),
+                on_samples,
+                np.nextafter(on_samples, -np.inf),
+                np.nextafter(on_samples, np.inf),
+                [n / rate, (n - 1) / rate],
+            ]
+        )
+        want = np.searchsorted(sample_times, times, side="left")
+        np.testing.assert_array_equal(impact_samples(times, n, rate), want)

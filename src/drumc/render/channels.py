@@ -138,8 +138,16 @@ def impact_samples(times, n: int, rate: int) -> np.ndarray:
     "At or after" compares with the sample times i / rate (the CSV's ``time_s``),
     so an impact landing exactly on a sample flags that sample.
     """
-    sample_times = np.arange(n) / rate
-    return np.searchsorted(sample_times, np.asarray(times, dtype=float), side="left")
+    t = np.asarray(times, dtype=float)
+    # searchsorted(arange(n) / rate, t) without the (n,) array: ceil(t · rate) is off by at
+    # most one sample from rounding, and the comparisons below use i / rate itself.
+    hits = np.clip(np.ceil(t * rate), 0, n).astype(np.int64)
+    while True:
+        down = (hits > 0) & ((hits - 1) / rate >= t)
+        up = (hits < n) & (hits / rate < t)
+        if not (down.any() or up.any()):
+            return hits
+        hits = hits - down + up
 
 
 def impact_flags(hits: np.ndarray, n: int) -> np.ndarray:
