@@ -14,6 +14,10 @@ import numpy as np
 from .. import memo
 
 MEMO_ROWS = 2048  # rows per block a watch session keeps formatted between builds
+# Rows formatted per array pass: the digit matrices of a pass are ~10 bytes per
+# character, so this bounds the transient arrays (~8 MB for a CSV row) whatever
+# block the caller hands over.
+PASS_ROWS = 8192
 
 
 def fixed(values: np.ndarray, decimals: int) -> np.ndarray:
@@ -29,17 +33,18 @@ def fixed(values: np.ndarray, decimals: int) -> np.ndarray:
     width = len(str(int(whole.max()))) if len(q) else 1
     powers = 10 ** np.arange(width - 1, -1, -1, dtype=np.int64)
     leading = (whole[:, None] < powers) & (powers > 1)
+    # Each part as bytes at once: the int64 digit matrices are 8 times larger.
     parts = [
-        np.where(q < 0, ord("-"), 0)[:, None],
-        np.where(leading, 0, 48 + whole[:, None] // powers % 10),
+        np.where(q < 0, ord("-"), 0).astype(np.uint8)[:, None],
+        np.where(leading, 0, 48 + whole[:, None] // powers % 10).astype(np.uint8),
     ]
     if decimals:
         fpowers = 10 ** np.arange(decimals - 1, -1, -1, dtype=np.int64)
         trailing = frac[:, None] % (10 * fpowers) == 0
         trailing[:, 0] = False
-        parts.append(np.full((len(q), 1), ord(".")))
-        parts.append(np.where(trailing, 0, 48 + frac[:, None] // fpowers % 10))
-    return np.hstack(parts).astype(np.uint8)
+        parts.append(np.full((len(q), 1), ord("."), dtype=np.uint8))
+        parts.append(np.where(trailing, 0, 48 + frac[:, None] // fpowers % 10).astype(np.uint8))
+    return np.hstack(parts)
 
 
 def lines(literals: list[bytes], columns: list[np.ndarray], decimals: list[int]) -> bytes:
@@ -55,7 +60,13 @@ def lines(literals: list[bytes], columns: list[np.ndarray], decimals: list[int])
     """
     active = memo.blocks()
     if active is None or len(columns[0]) <= MEMO_ROWS:
-        return _lines(literals, columns, decimals)
+        n = len(columns[0])
+        if n <= PASS_ROWS:
+            return _lines(literals, columns, decimals)
+        return b"".join(
+            _lines(literals, [c[r : r + PASS_ROWS] for c in columns], decimals)
+            for r in range(0, n, PASS_ROWS)
+        )
     arrays = [np.ascontiguousarray(c) for c in columns]
     head = (*literals, *decimals, *(a.dtype.str for a in arrays))
     blocks = []
