@@ -37,7 +37,9 @@ from .text import rows
 
 # command stays the 4th column it always was: positional readers keep working.
 CSV_HEADER = "time_s,angle_rad,velocity_rad_s,command,accel_rad_s2,impact,note,grip_m_s2"
-CHUNK_LINES = 1 << 16  # lines formatted at a time: bounds memory for long streams
+# Lines formatted at a time: bounds memory for long streams (a CSV or trajectory
+# block's channels, text and bytes are ~250 bytes a line, so ~4 MB a block).
+CHUNK_LINES = 1 << 14
 # Fraction digits written: far below the encoder's resolution and the solver's error.
 TIME_DECIMALS = 6  # s: exact for any rate that divides 1 MHz
 VELOCITY_DECIMALS = 6  # rad/s

@@ -14,6 +14,7 @@ global figure state leaks between calls.  The file type follows the suffix:
 
 from __future__ import annotations
 
+import gc
 import os
 from pathlib import Path
 
@@ -370,3 +371,7 @@ def plot_whole(stream: MotorStream, path, title: str | None = None) -> Path:
 @register("plot", ".png", "plot of the angle with impacts and note starts (PNG)", extra="plot")
 def write(stream: MotorStream, path, options: dict) -> None:
     plot_whole(stream, path)
+    # A figure, its canvas and its axes reference each other: without a collection
+    # here their ~25 MB (the Agg pixel buffer among them) would wait for Python's
+    # next full collection, under the outputs written after the plot.
+    gc.collect()
