@@ -8,10 +8,12 @@ from drumc.compiler import compile_file_full
 from drumc.errors import ParameterError
 from drumc.slicing import LEAD_IN_S, compile_slice, parse_position
 
-# 120 bpm in 4/4: a bar is 2 s, bar n starts at 2(n - 1) s.
+# 120 bpm in 4/4: a bar is 2 s, bar n starts at 2(n - 1) s; each stroke begins at its
+# position (anchor start), so the note markers sit on the bars and beats.
 SCORE = """\
 tempo 120
 meter 4/4
+anchor start
 i 1:1 single
 i 2:1 single
 i 2:3 single

@@ -27,14 +27,16 @@ import os
 import re
 from dataclasses import dataclass
 
-from .assemble import PREP_PREFERRED_S, assemble, min_prep_seconds, stroke_begin
+from .assemble import PREP_PREFERRED_S, assemble
 from .compiler import Compilation, compile_program_full
 from .errors import ParameterError
 from .frontend import load_program
+from .items import stroke_begin
 from .limits import MAX_DURATION_S, check_number
 from .program import PlacedRest, Program
 from .realize import Phrase, realize
 from .safety import verify
+from .tails import rest_to_rest_seconds
 from .timing import TempoMap
 
 LEAD_IN_S = PREP_PREFERRED_S  # s before --from: one unhurried preparation from home
@@ -139,7 +141,7 @@ def slice_program(program: Program, win: Window) -> Compilation:
 def lead_in(program: Program) -> float:
     """Seconds before ``--from``: enough to prepare any angle from home, at least LEAD_IN_S."""
     c = program.controller
-    return max(LEAD_IN_S, min_prep_seconds(c.max_angle - c.min_angle, c))
+    return max(LEAD_IN_S, rest_to_rest_seconds(c.max_angle - c.min_angle, c))
 
 
 def _shift(program: Program, phrases: tuple[Phrase, ...], win: Window) -> float:

@@ -40,11 +40,10 @@ import math
 from dataclasses import dataclass
 
 import numpy as np
-from scipy.optimize import brentq
 
 from . import library
 from .cache import cache_dir, engine_fingerprint
-from .dynamics import DynamicsMap, Target
+from .dynamics import DynamicsMap, Target, VelocityCurve
 from .errors import DrumcError, SourceError, raise_collected
 from .outputs import atomic_write
 from .physics import engine
@@ -55,7 +54,6 @@ from .physics.scalar import segment_edges
 from .physics.spec import BounceStroke, StrokeSpec
 from .program import PlacedNote, Program
 from .realize import at_rate
-from .render.midi import VelocityCurve
 
 SOLVE_VERSION = "1"
 STEPS_PER_DECADE = 1000  # target rounding: 10^(1/1000) = 1.0023 per step
@@ -227,6 +225,8 @@ class _Solver:
 
     def _root(self, note, spec: BounceStroke, target: Target, u: float, b: Bounds):
         """(θ0, ω0) whose first impact has speed ``u`` (unstretched), or the unreachable error."""
+        from scipy.optimize import brentq  # here: a score whose solutions are cached needs none
+
         scan = self._scan(spec, b)
         low = scan[0][1] if scan else math.inf
         cap = self.controller.max_speed * note.stretch  # an impact faster is unsafe as played

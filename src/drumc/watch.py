@@ -43,6 +43,7 @@ from .compiler import Compilation
 from .errors import DrumcError
 from .frontend import load_program
 from .outputs import TEMP_PREFIX, staged_files
+from .preroll import pre_roll
 from .realize import realize
 from .render import Options, Renderer
 from .render.manifest import sha256
@@ -141,7 +142,7 @@ class Session:
             timer.mark("verify")
             self.memo.blocks = compilation.stream.duration <= MEMO_MAX_SECONDS
             return compilation
-        phrases = realize(program)
+        program, phrases = pre_roll(program, realize(program))
         timer.mark("realize")
         assembly = assemble(phrases, program)
         timer.mark("assemble")

@@ -283,6 +283,15 @@ class StickingMode:
     span: Span | None = _span()
 
 
+@dataclass(frozen=True, slots=True)
+class Tails:
+    """``tails ring|cut``: whether the next note may cut a stroke's tail short."""
+
+    mode: str
+    span: Span | None = _span()
+    mode_span: Span | None = _span()
+
+
 ScoreStatement = (
     UseOrchestra
     | UseController
@@ -293,6 +302,7 @@ ScoreStatement = (
     | Anchor
     | Dynamics
     | StickingMode
+    | Tails
     | Motif
     | BodyStatement
 )

@@ -40,6 +40,9 @@ _TERMINAL_NAMES = {
     "DOT": "'.'",
 }
 
+# A number without a fraction or an exponent, short enough that its digits
+# cannot exceed MAX_DIGITS: what most QUANTITY tokens are (see _ToAst._quantity).
+_PLAIN_QUANTITY = re.compile(r"(-?\d+(?:\.\d+)?)([^/eE\d.]*)", re.S)
 _QUANTITY = re.compile(r"(-?\d+(?:\.\d+)?)(?:/(\d+))?([eE][+-]?\d+)?(.*)", re.S)
 _BARBEAT = re.compile(r"(\d+):(\d+(?:\.\d+)?)(?:([+-])(\d+)/(\d+))?")
 
@@ -93,13 +96,22 @@ def _parse(text: str, file: str, start: str) -> list:
     try:
         tree = _lark().parse(text + "\n", start=start)
     except UnexpectedInput as error:
-        raise _unknown_statement(error, file, text, start) or _syntax_error(
-            error, file, text
+        raise (
+            _unclosed_block(error, file, text)
+            or _unknown_statement(error, file, text, start)
+            or _syntax_error(error, file, text)
         ) from None
     return _ToAst(file, text)._convert(tree).children
 
 
-_BLOCK_TOKENS = re.compile(r'[{}]|"[^"\n]*"?|;[^\n]*|//[^\n]*')
+# Braces, and what may hold a brace without opening a block: strings and comments.
+_BLOCK_TOKENS = re.compile(r'[{}]|"[^"\n]*"?|;[^\n]*|//[^\n]*|/\*.*?(?:\*/|\Z)', re.S)
+
+
+def _place(text: str, offset: int) -> tuple[int, int]:
+    """1-based (line, column) of a character offset."""
+    line = text.count("\n", 0, offset) + 1
+    return line, offset - (text.rfind("\n", 0, offset) + 1) + 1
 
 
 def _check_nesting(text: str, file: str) -> None:
@@ -111,8 +123,7 @@ def _check_nesting(text: str, file: str) -> None:
         token = match.group()
         depth += {"{": 1, "}": -1}.get(token, 0)
         if depth > MAX_NESTING:
-            line = text.count("\n", 0, match.start()) + 1
-            column = match.start() - (text.rfind("\n", 0, match.start()) + 1) + 1
+            line, column = _place(text, match.start())
             raise SourceError(
                 f"blocks nest more than {MAX_NESTING} deep here",
                 Span(file, line, column, text=text),
@@ -120,11 +131,67 @@ def _check_nesting(text: str, file: str) -> None:
             )
 
 
+def _open_braces(text: str, end: int) -> list[int]:
+    """Offsets of the ``{`` still open at offset ``end``, outermost first."""
+    stack: list[int] = []
+    for match in _BLOCK_TOKENS.finditer(text, 0, end):
+        if match.group() == "{":
+            stack.append(match.start())
+        elif match.group() == "}" and stack:
+            stack.pop()
+    return stack
+
+
+def _unclosed_block(error: UnexpectedInput, file: str, text: str) -> SourceError | None:
+    """The file ends inside a block: the error is at the ``{`` left open, not at the end."""
+    if not (isinstance(error, UnexpectedToken) and error.token.type == "$END"):
+        return None
+    if "RBRACE" not in _expected(error):
+        return None
+    stack = _open_braces(text, len(text))
+    if not stack:
+        return None
+    line, column = _place(text, stack[-1])
+    span = Span(file, line, column, line, column + 1, text=text)
+    return SourceError(
+        "this '{' is never closed: '}' is missing",
+        span,
+        hint="end the block with '}' on a line of its own after its last statement",
+    )
+
+
+def _open_block_hint(error: UnexpectedToken, text: str) -> str | None:
+    """Inside a block a statement that cannot stand there often means a missing '}'."""
+    start = getattr(error.token, "start_pos", None)
+    if "RBRACE" not in _expected(error) or start is None:
+        return None
+    stack = _open_braces(text, start)
+    if not stack:
+        return None
+    line, column = _place(text, stack[-1])
+    return f"the block opened by '{{' at {line}:{column} is still open: is its '}}' missing?"
+
+
+def _terminal_name(name: str) -> str:
+    """How a terminal is named in a message: never lark's internal ``__ANON_0``."""
+    if name in _TERMINAL_NAMES:
+        return _TERMINAL_NAMES[name]
+    try:
+        pattern = _lark().get_terminal(name).pattern
+    except KeyError:
+        return name.strip("_").lower().replace("_", " ")
+    if pattern.type == "str":
+        return repr(pattern.value)
+    if name.startswith("__"):  # an anonymous /regex/ written inline in the grammar
+        return f"text matching /{pattern.value}/"
+    return name.lower().replace("_", " ")
+
+
 def _syntax_error(error: UnexpectedInput, file: str, text: str) -> SourceError:
     line = max(1, getattr(error, "line", 1) or 1)
     column = max(1, getattr(error, "column", 1) or 1)
     span = Span(file, line, column, line, column + 1, text=text)
-    expected = sorted({_TERMINAL_NAMES.get(t, repr(t.lower())) for t in _expected(error)})
+    expected = sorted({_terminal_name(t) for t in _expected(error)})
     wanted = f"; expected {_join(expected)}" if expected else ""
     if isinstance(error, UnexpectedCharacters):
         pos = error.pos_in_stream or 0  # typed Optional; always set for UnexpectedCharacters
@@ -141,7 +208,9 @@ def _syntax_error(error: UnexpectedInput, file: str, text: str) -> SourceError:
             return SourceError(f"unexpected end of line{wanted}", span)
         width = len(token.value) or 1
         span = Span(file, line, column, line, column + width, text=text)
-        return SourceError(f"unexpected {token.value!r}{wanted}", span)
+        return SourceError(
+            f"unexpected {token.value!r}{wanted}", span, hint=_open_block_hint(error, text)
+        )
     return SourceError(f"syntax error{wanted}", span)
 
 
@@ -262,12 +331,13 @@ class _ToAst:
         children: list[object] = []  # converted subtrees, value tokens, None for an absent [x]
         first, last = None, None
         append = children.append
+        walk = self._walk
         for child in tree.children:
             if child is None:  # an absent [optional]
                 append(None)
                 continue
             if isinstance(child, Tree):
-                value, head, tail = self._walk(child)
+                value, head, tail = walk(child)
                 append(value)
                 if head is None:
                     continue
@@ -277,7 +347,7 @@ class _ToAst:
                     continue
                 head = tail = child
                 if kind == "QUANTITY":
-                    append(parse_quantity_text(child.value, self._token_span(child)))
+                    append(self._quantity(child))
                 elif kind in _VALUE_TOKENS:
                     append(child)
             if first is None:
@@ -293,6 +363,15 @@ class _ToAst:
         if getattr(meta, "empty", True):
             return None
         return Span(self.file, meta.line, meta.column, meta.end_line, meta.end_column, self.text)
+
+    def _quantity(self, token: Token) -> ast.Quantity:
+        """A QUANTITY token's value; the common plain forms (``0.02s``, ``5000smp``) directly."""
+        text = token.value
+        match = _PLAIN_QUANTITY.fullmatch(text)
+        span = self._token_span(token)
+        if match is None or len(text) > MAX_DIGITS:
+            return parse_quantity_text(text, span)
+        return ast.Quantity(float(match[1]), match[2], text, span)
 
     def _token_span(self, token: Token) -> Span:
         # lark types a token's position Optional; the parser always sets it.
@@ -357,6 +436,9 @@ class _ToAst:
     def sticking(self, meta, mode):
         return ast.StickingMode(mode.value, self._span(meta))
 
+    def tails(self, meta, mode):
+        return ast.Tails(mode.value, self._span(meta), self._token_span(mode))
+
     def motif(self, meta, name, body):
         return ast.Motif(name.value, body, self._span(meta))
 
@@ -400,8 +482,9 @@ class _ToAst:
     def pos_after_end(self, meta, token=None):
         if token is None or token.value == "+":
             return ast.Position("after_end", None, span=self._span(meta))
-        offset = parse_quantity_text(token.value[1:], self._token_span(token))
-        return ast.Position("after_end", offset, span=self._token_span(token))
+        span = self._token_span(token)
+        offset = parse_quantity_text(token.value[1:], span)
+        return ast.Position("after_end", offset, span=span)
 
     def pos_after_start(self, meta, token):
         offset = parse_quantity_text(token.value[2:], self._token_span(token))

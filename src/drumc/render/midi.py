@@ -32,6 +32,7 @@ import numpy as np
 from mido.midifiles.meta import meta_charset
 from mido.midifiles.midifiles import write_chunk, write_track
 
+from ..dynamics import VelocityCurve
 from ..errors import ParameterError
 from ..outputs import atomic_write
 from ..stream import MotorStream
@@ -55,34 +56,6 @@ def _number(name: str, value) -> None:
 def _in_range(name: str, value, lo: int, hi: int) -> None:
     if not (isinstance(value, int) and not isinstance(value, bool) and lo <= value <= hi):
         raise ParameterError(f"{name} must be an integer in {lo}..{hi}, got {value!r}")
-
-
-@dataclass(frozen=True)
-class VelocityCurve:
-    """Impact speed (rad/s) → MIDI velocity, logarithmic between two speeds.
-
-    velocity = 1 + 126 · ln(v / soft) / ln(loud / soft), rounded and clipped
-    to 1..127: ``soft`` rad/s and slower → 1, ``loud`` and faster → 127.  Equal
-    speed ratios give equal velocity steps, as loudness follows the log of the
-    impact energy.
-    """
-
-    soft: float = 0.3
-    loud: float = 30.0
-
-    def __post_init__(self) -> None:
-        _number("MIDI velocity soft speed", self.soft)
-        _number("MIDI velocity loud speed", self.loud)
-        if not (0 < self.soft < self.loud and math.isfinite(self.loud)):
-            raise ParameterError(
-                f"velocity curve needs 0 < soft < loud rad/s, got soft={self.soft!r}, "
-                f"loud={self.loud!r}"
-            )
-
-    def __call__(self, speeds) -> np.ndarray:
-        v = np.maximum(np.asarray(speeds, dtype=float), 1e-12)
-        x = 1 + 126 * np.log(v / self.soft) / math.log(self.loud / self.soft)
-        return np.clip(np.rint(x), 1, 127).astype(int)
 
 
 @dataclass(frozen=True)
