@@ -146,7 +146,7 @@ def write_all(
         # in order, one output in memory at a time.
         # The outputs that need an extra (matplotlib, rosbags) are the slow ones:
         # started first, the small ones fill the other core around them.
-        in_turn = len(stream.angles) > PARALLEL_MAX_SAMPLES
+        in_turn = stream.length > PARALLEL_MAX_SAMPLES
         ordered = [job for _, job in (jobs if in_turn else sorted(jobs, key=lambda j: j[0]))]
         forks.run(ordered, 1 if in_turn else None)
         for r in [r for r in renderers if r.last]:
