@@ -86,6 +86,11 @@ class Verdict:
         )
 
 
+# Impacts whose figures are worked out together: the sample lookups of a group (a few
+# arrays per piece it touches) stay a few MB, and each impact's figures do not depend on it.
+IMPACT_GROUP = 8192
+
+
 def check(assembly: Assembly, block: int = BLOCK) -> Verdict:
     """Run every check; never raises for violations (see ``verify``).
 
@@ -104,7 +109,7 @@ def check(assembly: Assembly, block: int = BLOCK) -> Verdict:
     peaks = _Peaks()
     for lo in range(0, n, block):
         _check_block(stream, assembly.floor, lo, min(lo + block, n), starts, impacts, report, peaks)
-    impact_speed, impact_accel = _impact_figures(stream, block)
+    impact_speed, impact_accel = _impact_figures(stream, min(block, IMPACT_GROUP))
     report.impacts(impact_speed, "speed", c.max_speed)
     report.impacts(impact_accel, "accel", c.max_accel)
     return Verdict(
