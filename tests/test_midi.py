@@ -286,37 +286,33 @@ def test_tempo_too_slow_for_midi_is_a_parameter_error():
         _read(stream)
 
 
-def _mido_bytes(stream, options=None) -> bytes:
-    buffer = io.BytesIO()
-    midi.build_midi(stream, options).save(file=buffer)
-    return buffer.getvalue()
-
-
-@pytest.mark.parametrize(
-    "times, options",
-    [
-        ([], MidiOptions()),
-        ([0.0, 0.0, 0.0005, 1.0], MidiOptions(angle_cc=1, cc_rate=1000)),  # shared ticks
-        # Silences of 20 s and 3 min at 32767 ppq: delta times of 3 and 4 bytes.
-        ([0.5, 20.5, 200.5], MidiOptions(ppq=32767, channel=3)),
-        (np.sort(np.random.default_rng(5).uniform(0, 30, 400)), MidiOptions(angle_cc=7)),
-    ],
-    ids=["empty", "shared-ticks", "long-deltas", "many"],
-)
-def test_array_encoding_is_what_mido_writes(times, options):
-    rng = np.random.default_rng(1)
-    n = int(math.ceil((max(times, default=0) + 1) * 1000))
-    angles = np.cumsum(rng.normal(0, 0.01, n))  # the angle track changes at every sample
-    stream = _stream(times, speeds=list(rng.uniform(0.1, 40, len(times))), angles=angles)
-    assert midi.midi_bytes(stream, options) == _mido_bytes(stream, options)
-
-
-def test_array_encoding_of_a_kit_and_a_tempo_map():
-    drums = ["kick", "snare", "hihat", "snare"]
-    onsets = tuple(Onset(0.25 * i, 2.0 + i, i, "single", drum=d) for i, d in enumerate(drums))
-    stream = MotorStream("kit", np.zeros(2000), onsets, (), Controller(), RAMPED)
-    options = MidiOptions(drum_notes=(("kick", 36), ("snare", 38), ("hihat", 42)), angle_cc=1)
-    data = midi.midi_bytes(stream, options)
-    assert data == _mido_bytes(stream, options)
-    notes = [m.note for m in mido.MidiFile(file=io.BytesIO(data)).tracks[1] if m.type == "note_on"]
-    assert notes == [36, 38, 42, 38]
+def test_streamed_file_is_byte_for_byte_what_mido_saves_of_the_whole_file():
+    # Three blocks of the stream (2 · 65 536 + a tail), a cc step (7) that does not
+    # divide the block size, impacts sharing ticks, markers on the same ticks.
+    rng = np.random.default_rng(5)
+    c = Controller()
+    n = 2 * (1 << 16) + 4321
+    angles = np.clip(np.cumsum(rng.normal(0, 0.01, n)), c.min_angle, c.max_angle)
+    times = np.sort(rng.uniform(0, n / 1000 - 1, 300))
+    times[10] = times[11]  # two impacts on one tick
+    markers = tuple(Marker(round(t, 3), f"n{i}", "note", i) for i, t in enumerate(times))
+    stream = _stream(
+        times, speeds=rng.uniform(0.5, 30, 300), markers=markers, angles=angles, tempo_map=RAMPED
+    )
+    options = MidiOptions(angle_cc=7, cc_rate=1000 / 7)
+    whole = io.BytesIO()
+    midi.build_midi(stream, options).save(file=whole)
+    streamed = io.BytesIO()
+    midi.save(stream, file=streamed, options=options)
+    assert streamed.getvalue() == whole.getvalue()
+    # The cc track against the whole array read every 7th sample, sent on each change.
+    values = np.clip(
+        np.rint(127 * (angles[::7] - c.min_angle) / (c.max_angle - c.min_angle)), 0, 127
+    )
+    changes = np.concatenate([[True], values[1:] != values[:-1]])
+    got = [
+        m.value
+        for m in mido.MidiFile(file=io.BytesIO(whole.getvalue())).tracks[2]
+        if m.type == "control_change"
+    ]
+    assert got == values[changes].astype(int).tolist()

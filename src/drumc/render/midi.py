@@ -20,15 +20,17 @@ map: 120 bpm in 4/4.
 
 from __future__ import annotations
 
-import dataclasses
-import io
 import math
 import os
 import struct
+from collections.abc import Callable, Iterable, Iterator
 from dataclasses import dataclass
+from typing import IO, Any
 
 import mido
 import numpy as np
+from mido.midifiles.meta import meta_charset
+from mido.midifiles.midifiles import write_chunk, write_track
 
 from ..dynamics import VelocityCurve
 from ..errors import ParameterError
@@ -194,179 +196,161 @@ def _dedupe(events: list[tuple[int, int]]) -> list[tuple[int, int]]:
     return out
 
 
-def _track(events: list[tuple[int, int, mido.Message]], name: str) -> mido.MidiTrack:
-    """Absolute (tick, order, message) events → a track with delta times."""
-    track = mido.MidiTrack([mido.MetaMessage("track_name", name=name, time=0)])
-    now = 0
-    for tick, _, msg in sorted(events, key=lambda e: (e[0], e[1])):
-        msg.time = int(tick - now)  # each event owns its message; copy() would re-validate it
-        track.append(msg)
-        now = tick
-    track.append(mido.MetaMessage("end_of_track", time=0))
-    return track
+def _track(messages: Iterable[mido.Message | mido.MetaMessage], name: str) -> Iterator:
+    """A track's messages, lazily: its name, then ``messages`` (mido ends it when writing)."""
+    yield mido.MetaMessage("track_name", name=name, time=0)
+    yield from messages
+
+
+def _in_order(ticks: np.ndarray, order: np.ndarray, make: Callable[[int, int], Any]) -> Iterator:
+    """Events i in (tick, order) order, tied events in index order, each ``make(i, delta)``.
+
+    Only the tick and order columns are held; each message is built as it is written.
+    """
+    sequence = np.lexsort((order, ticks))  # stable: ties keep their index order
+    deltas = np.diff(ticks[sequence], prepend=0)
+    for i, delta in zip(sequence.tolist(), deltas.tolist(), strict=True):
+        yield make(i, delta)
 
 
 def _text(label: str) -> str:
     return label.encode("latin-1", "replace").decode("latin-1")
 
 
-def _conductor(stream: MotorStream, grid) -> list:
+def _conductor(stream: MotorStream, grid) -> Iterator:
     tick_map, tempos, meters = grid
-    events = [(t, 0, mido.MetaMessage("set_tempo", tempo=int(us))) for t, us in tempos]
-    for t, n, d in meters:
-        events.append((t, 1, mido.MetaMessage("time_signature", numerator=n, denominator=d)))
-    marks = list(stream.markers)
-    for tick, m in zip(tick_map.to_ticks([m.time for m in marks]), marks, strict=True):
-        events.append((int(tick), 2, mido.MetaMessage("marker", text=_text(m.label))))
-    return events
+    marks = stream.markers
+    ticks = np.concatenate(
+        [
+            np.array([t for t, _ in tempos], dtype=np.int64),
+            np.array([t for t, _, _ in meters], dtype=np.int64),
+            tick_map.to_ticks([m.time for m in marks]),
+        ]
+    )
+    kinds = np.repeat([0, 1, 2], [len(tempos), len(meters), len(marks)])
+    first_meter, first_mark = len(tempos), len(tempos) + len(meters)
+
+    def make(i: int, delta: int) -> mido.MetaMessage:
+        if i < first_meter:
+            return mido.MetaMessage("set_tempo", tempo=int(tempos[i][1]), time=delta)
+        if i < first_mark:
+            _, n, d = meters[i - first_meter]
+            return mido.MetaMessage("time_signature", numerator=n, denominator=d, time=delta)
+        return mido.MetaMessage("marker", text=_text(marks[i - first_mark].label), time=delta)
+
+    return _in_order(ticks, kinds, make)
 
 
-@dataclass(frozen=True)
-class ChannelEvents:
-    """A track's channel messages as columns, in the order they were made: absolute
-    tick, tie-break order among equal ticks, status byte and the two data bytes."""
-
-    tick: np.ndarray
-    order: np.ndarray
-    status: np.ndarray
-    data1: np.ndarray
-    data2: np.ndarray
-
-    def sorted(self) -> ChannelEvents:
-        """By (tick, order), equal keys kept in the order made (as a stable sort)."""
-        i = np.lexsort((self.order, self.tick))
-        return ChannelEvents(*(np.asarray(c)[i] for c in dataclasses.astuple(self)))
-
-
-def _events(tick, order, status, data1, data2) -> ChannelEvents:
-    columns = (tick, order, status, data1, data2)
-    return ChannelEvents(*(np.asarray(c, dtype=np.int64).reshape(-1) for c in columns))
-
-
-def _notes(stream: MotorStream, tick_map: TickMap, options: MidiOptions) -> ChannelEvents:
+def _notes(stream: MotorStream, tick_map: TickMap, options: MidiOptions) -> Iterator:
+    """A note_on and a note_off per impact, from the onset columns."""
     onsets = stream.onsets
-    order = np.argsort(onsets.times, kind="stable")  # as sorted() by time
-    times = onsets.times[order]
+    if not len(onsets):
+        return iter(())
+    by_time = np.argsort(onsets.times, kind="stable")
+    times = onsets.times[by_time]
     on = tick_map.to_ticks(times)
     off = tick_map.to_ticks(times + NOTE_SECONDS)
     by_drum = dict(options.drum_notes)
-    # An owner is (stroke, span, arm, drum, head).
-    drums = [onsets.owners[i][3] for i in onsets.owner[order].tolist()]
-    notes = np.array([by_drum.get(d or "", options.note) for d in drums], dtype=np.int64)
+    per_owner = np.array([by_drum.get(o[3] or "", options.note) for o in onsets.owners])
+    notes = per_owner[onsets.owner[by_time]]
     # A note is cut short where the next impact on the same GM note comes sooner.
     for number in np.unique(notes):
         same = np.flatnonzero(notes == number)
         off[same[:-1]] = np.minimum(off[same[:-1]], on[same[1:]])
-    velocity = options.velocity(onsets.speeds[order])
+    velocity = options.velocity(onsets.speeds[by_time])
     ch = options.channel - 1
-    k = np.arange(len(times))
-    # Each note on, then its note off; ordering key 2i / 2i + 1 keeps
+    # Event 2i is impact i's note_on, 2i + 1 its note_off: ordering by index keeps
     # on_i ≤ off_i ≤ on_(i+1) even when they share a tick.
-    return _events(
-        np.column_stack([on, off]),
-        np.column_stack([2 * k, 2 * k + 1]),
-        np.column_stack([np.full(len(k), 0x90 | ch), np.full(len(k), 0x80 | ch)]),
-        np.column_stack([notes, notes]),
-        np.column_stack([velocity, np.zeros_like(k)]),
-    )
+    ticks = np.column_stack([on, off]).ravel()
+
+    def make(i: int, delta: int) -> mido.Message:
+        j = i // 2
+        if i % 2:
+            return mido.Message("note_off", channel=ch, note=int(notes[j]), velocity=0, time=delta)
+        return mido.Message(
+            "note_on", channel=ch, note=int(notes[j]), velocity=int(velocity[j]), time=delta
+        )
+
+    return _in_order(ticks, np.arange(len(ticks)), make)
 
 
-def _angle_cc(stream: MotorStream, tick_map: TickMap, options: MidiOptions) -> ChannelEvents:
-    """The angle on 0..127 over the controller's joint range, sent when it changes."""
+def _angle_cc(stream: MotorStream, tick_map: TickMap, options: MidiOptions) -> Iterator:
+    """The angle on 0..127 over the controller's joint range, sent when it changes.
+
+    Read block by block: every ``step``-th sample, ``step`` = rate / cc_rate.
+    """
     c = stream.controller
     step = max(1, round(stream.rate / options.cc_rate))
-    angles = np.asarray(stream.angles[::step], dtype=float)
-    values = np.clip(np.rint(127 * (angles - c.min_angle) / (c.max_angle - c.min_angle)), 0, 127)
-    keep = np.ones(len(values), dtype=bool)
-    keep[1:] = values[1:] != values[:-1]
-    ticks = tick_map.to_ticks(np.flatnonzero(keep) * step / stream.rate)
-    n = len(ticks)
-    status = np.full(n, 0xB0 | (options.channel - 1))
-    return _events(ticks, np.zeros(n), status, np.full(n, options.angle_cc), values[keep])
+    ch, control = options.channel - 1, options.angle_cc
+    last_value, last_tick = -1, 0
+    for block in stream.blocks():
+        first = -(-block.start // step) * step  # the block's first multiple of step
+        samples = np.arange(first, block.stop, step)
+        angles = block.angles[samples - block.start]
+        values = np.clip(
+            np.rint(127 * (angles - c.min_angle) / (c.max_angle - c.min_angle)), 0, 127
+        )
+        keep = values != np.concatenate([[last_value], values[:-1]])
+        if not keep.any():
+            continue
+        ticks = tick_map.to_ticks(samples[keep] / stream.rate)
+        deltas = np.diff(ticks, prepend=last_tick)
+        for delta, value in zip(deltas.tolist(), values[keep].astype(int).tolist(), strict=True):
+            yield mido.Message(
+                "control_change", channel=ch, control=control, value=value, time=delta
+            )
+        last_value, last_tick = values[-1], int(ticks[-1])
 
 
-def _channel_tracks(stream: MotorStream, tick_map: TickMap, options: MidiOptions) -> list:
-    """(name, ChannelEvents) of the tracks after the conductor."""
-    tracks = [("drums" if options.drum_notes else "snare", _notes(stream, tick_map, options))]
+def _tracks(stream: MotorStream, options: MidiOptions) -> list[Iterator]:
+    """The file's tracks, each a lazy sequence of messages with delta times."""
+    grid = tempo_grid(stream.tempo_map, options)
+    tick_map = grid[0]
+    drums = "drums" if options.drum_notes else "snare"
+    tracks = [
+        _track(_conductor(stream, grid), _text(stream.name)),
+        _track(_notes(stream, tick_map, options), drums),
+    ]
     if options.angle_cc is not None:
-        tracks.append(("stick angle", _angle_cc(stream, tick_map, options)))
+        tracks.append(_track(_angle_cc(stream, tick_map, options), "stick angle"))
     return tracks
 
 
-def _messages(events: ChannelEvents) -> list[tuple[int, int, mido.Message]]:
-    rows = zip(*(c.tolist() for c in dataclasses.astuple(events)), strict=True)
-    return [(t, o, mido.Message.from_bytes([s, a, b])) for t, o, s, a, b in rows]
-
-
 def build_midi(stream: MotorStream, options: MidiOptions | None = None) -> mido.MidiFile:
-    """The preview of ``stream`` as a mido.MidiFile (type 1)."""
+    """The preview of ``stream`` as a mido.MidiFile (type 1), every message in memory."""
     options = options or MidiOptions()
-    grid = tempo_grid(stream.tempo_map, options)
     midi = mido.MidiFile(type=1, ticks_per_beat=options.ppq)
-    midi.tracks.append(_track(_conductor(stream, grid), _text(stream.name)))
-    for name, events in _channel_tracks(stream, grid[0], options):
-        midi.tracks.append(_track(_messages(events), name))
+    for messages in _tracks(stream, options):
+        track = mido.MidiTrack(messages)
+        track.append(mido.MetaMessage("end_of_track", time=0))
+        midi.tracks.append(track)
     return midi
 
 
-def midi_bytes(stream: MotorStream, options: MidiOptions | None = None) -> bytes:
-    """The bytes ``build_midi(stream, options).save()`` writes, the channel tracks
-    encoded by array operations (thousands of mido messages cost tens of ms)."""
-    options = options or MidiOptions()
-    grid = tempo_grid(stream.tempo_map, options)
-    conductor = io.BytesIO()
-    # mido's own track writer for the conductor (a few meta events).
-    mido.midifiles.midifiles.write_track(
-        conductor, _track(_conductor(stream, grid), _text(stream.name))
-    )
-    chunks = [conductor.getvalue()]
-    for name, events in _channel_tracks(stream, grid[0], options):
-        chunks.append(_chunk(b"MTrk", _channel_track(events, name)))
-    header = _chunk(b"MThd", struct.pack(">hhh", 1, len(chunks), options.ppq))
-    return header + b"".join(chunks)
+def write_midi(stream: MotorStream, handle: IO[bytes], options: MidiOptions) -> None:
+    """The preview as ``build_midi(...).save`` writes it, one track at a time.
 
-
-def _chunk(name: bytes, data: bytes) -> bytes:
-    return name + struct.pack(">L", len(data)) + data
-
-
-def _channel_track(events: ChannelEvents, name: str) -> bytes:
-    """A track's data as mido writes it: the name, then delta-timed channel messages with
-    running status (the status byte left out when it repeats), then end of track."""
-    head = bytes([0, *mido.MetaMessage("track_name", name=name).bytes()])
-    e = events.sorted()
-    delta = np.diff(e.tick, prepend=0)
-    if len(delta) and delta.min() < 0:
-        raise ValueError("message time must be non-negative in MIDI file")
-    repeated = np.zeros(len(delta), dtype=bool)
-    repeated[1:] = e.status[1:] == e.status[:-1]
-    vlq, used = _varlen(delta)
-    values = np.column_stack([vlq, e.status, e.data1, e.data2])
-    keep = np.column_stack([used, ~repeated, np.ones((len(delta), 2), dtype=bool)])
-    return head + values[keep].astype(np.uint8).tobytes() + b"\x00\xff\x2f\x00"
-
-
-def _varlen(values: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """(n, w) bytes of MIDI variable-length numbers of values (n,) >= 0, big-endian
-    7-bit groups with the high bit on all but the last, and which of them are used."""
-    groups = 1
-    while len(values) and (values >> (7 * groups)).any():
-        groups += 1
-    shifts = 7 * np.arange(groups - 1, -1, -1)
-    parts = (values[:, None] >> shifts) & 0x7F | np.where(shifts > 0, 0x80, 0)
-    return parts, ((values[:, None] >> shifts) > 0) | (shifts == 0)
+    mido's own track writer encodes each track from its lazy messages, so
+    only one track's bytes (a few bytes per event) are ever held, not the
+    messages of the whole piece.
+    """
+    tracks = _tracks(stream, options)
+    write_chunk(handle, b"MThd", struct.pack(">hhh", 1, len(tracks), options.ppq))
+    with meta_charset("latin1"):  # mido.MidiFile's default charset
+        for messages in tracks:
+            write_track(handle, messages)
 
 
 def save(stream: MotorStream, filename=None, file=None, options: MidiOptions | None = None):
     """Write the preview to ``filename`` (atomically) or to a binary ``file`` object."""
-    data = midi_bytes(stream, options)
+    options = options or MidiOptions()
     if file is not None:
-        file.write(data)
+        write_midi(stream, file, options)
         return
     if not isinstance(filename, (str, os.PathLike)):
         raise ParameterError("save() needs a filename or a file object")
     with atomic_write(filename, "wb") as handle:
-        handle.write(data)
+        write_midi(stream, handle, options)
 
 
 @register(
