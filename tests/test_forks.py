@@ -74,7 +74,9 @@ def _build(folder: Path, monkeypatch, limit: int) -> dict[str, bytes]:
     monkeypatch.setattr(publish, "PARALLEL_MAX_SAMPLES", limit)
     compilation = compile_file_full(ROOT / "scores" / "examples" / "tour.drum")
     renderers = [r for r in load_all().values() if r.name != "rosbag"]
-    publish.write_all(compilation.stream, renderers, folder, "tour", {"seed": 0, "program": compilation.program})
+    publish.write_all(
+        compilation.stream, renderers, folder, "tour", {"seed": 0, "program": compilation.program}
+    )
     return {p.name: p.read_bytes() for p in sorted(folder.iterdir())}
 
 
