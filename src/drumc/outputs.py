@@ -107,9 +107,10 @@ def _alive(pid: int) -> bool:
 
 
 @contextlib.contextmanager
-def _signals_held() -> Iterator[None]:
+def signals_held() -> Iterator[None]:
     """Hold SIGINT, SIGTERM and SIGHUP while a set of files is renamed into place, so
-    a catchable signal stops a build before or after its publication, never inside it.
+    a catchable signal stops a build before or after its publication, never inside it
+    (and while libsndfile calls back into Python, ``drumc.render.audio``).
 
     Blocking them in this thread is not enough: the kernel then hands them to any
     thread that does not (numpy's BLAS threads, watchfiles' watcher), and Python
@@ -223,7 +224,7 @@ def staged_files(
         try:
             yield stage
             same = [unchanged is not None and unchanged(Path(t), target) for t, target in staged]
-            with _signals_held():
+            with signals_held():
                 # In order: a manifest staged last is published last.
                 for (tmp, target), keep in zip(staged, same, strict=True):
                     if keep:

@@ -31,7 +31,7 @@ import soundfile as sf
 
 from .. import memo
 from ..errors import DrumcError, ParameterError
-from ..outputs import atomic_write
+from ..outputs import atomic_write, signals_held
 from . import register, snare
 from .snare import PHASES, WIRE_VARIANTS, Voice, load_sample, ring_seconds
 
@@ -355,18 +355,29 @@ def _write_target(target, render, total, sample_rate, subtype, block_samples, pr
 
 
 class _Guarded:
-    """A file for libsndfile's virtual I/O whose write failures are kept, not printed:
-    an exception in that callback would be printed as a traceback and swallowed."""
+    """A file for libsndfile's virtual I/O whose failures are kept, not printed: an
+    exception raised in those callbacks (a full disk, or SIGTERM or Ctrl-C arriving
+    there) would be printed as a traceback and swallowed.  ``_write_blocks`` raises
+    it again once libsndfile has returned."""
 
     def __init__(self, file):
         self.file, self.error = file, None
 
-    def write(self, data) -> int:
+    def _kept(self, call, *args, failed: int = 0):
         try:
-            return self.file.write(data)
-        except OSError as error:
-            self.error = error
-            return 0  # a short write: libsndfile fails the call, and we say why
+            return call(*args)
+        except BaseException as error:  # noqa: BLE001 - re-raised by _write_blocks
+            self.error = self.error or error
+            return failed  # a short write or a failed seek: libsndfile gives up
+
+    def write(self, data) -> int:
+        return self._kept(self.file.write, data)
+
+    def seek(self, offset: int, whence: int = 0) -> int:
+        return self._kept(self.file.seek, offset, whence, failed=-1)
+
+    def tell(self) -> int:
+        return self._kept(self.file.tell, failed=-1)
 
     def __getattr__(self, name):
         return getattr(self.file, name)
@@ -375,12 +386,24 @@ class _Guarded:
 def _write_blocks(target, render, total, rate, subtype, block, progress) -> AudioReport:
     try:
         report = _write_blocks_raw(target, render, total, rate, subtype, block, progress)
-    except sf.LibsndfileError as error:
-        cause = getattr(target, "error", None) or error
-        raise _disk_error(target, cause) from None
-    if getattr(target, "error", None) is not None:
-        raise _disk_error(target, target.error)
+    except (sf.LibsndfileError, AssertionError) as error:
+        kept = getattr(target, "error", None)
+        if kept is None and isinstance(error, AssertionError):
+            raise
+        _raise_kept(kept)
+        raise _disk_error(target, kept or error) from None
+    kept = getattr(target, "error", None)
+    _raise_kept(kept)
+    if kept is not None:
+        raise _disk_error(target, kept)
     return report
+
+
+def _raise_kept(error: BaseException | None) -> None:
+    """A signal, Ctrl-C or bug kept by ``_Guarded`` goes on as itself (a write failure,
+    an OSError, becomes the disk error instead)."""
+    if error is not None and not isinstance(error, OSError):
+        raise error
 
 
 def _disk_error(target, error) -> DrumcError:
@@ -392,13 +415,21 @@ def _disk_error(target, error) -> DrumcError:
 
 def _write_blocks_raw(target, render, total, rate, subtype, block, progress) -> AudioReport:
     peak, clipped = 0.0, 0
-    with sf.SoundFile(target, "w", samplerate=rate, channels=1, subtype=subtype, format="WAV") as f:
+    # libsndfile calls back into Python to write a Python file: a signal handled
+    # inside such a callback would be printed and lost, so each call holds them.
+    with signals_held():
+        f = sf.SoundFile(target, "w", samplerate=rate, channels=1, subtype=subtype, format="WAV")
+    try:
         for b0 in range(0, total, block):
             for out, top, over in render(b0, min(b0 + block, total)):
                 peak, clipped = max(peak, top), clipped + over
-                f.write(out)  # int16 blocks are copied, float32 ones converted by libsndfile
+                with signals_held():
+                    f.write(out)  # int16 blocks are copied, float32 ones converted
             if progress is not None:
                 progress(min(b0 + block, total) / total)
+    finally:
+        with signals_held():
+            f.close()
     return AudioReport(total, rate, peak, clipped)
 
 
