@@ -31,7 +31,7 @@ import soundfile as sf
 
 from .. import memo
 from ..errors import DrumcError, ParameterError
-from ..outputs import atomic_write, signals_held
+from ..outputs import atomic_path, signals_held
 from . import register, snare
 from .snare import PHASES, WIRE_VARIANTS, Voice, load_sample, ring_seconds
 
@@ -340,14 +340,15 @@ def write_rendered(target, render, total, sample_rate, subtype, block_samples, p
 def _write_target(target, render, total, sample_rate, subtype, block_samples, progress):
     """``render(b0, b1)`` → the Blocks of samples [b0, b1), written to a path or file."""
     if isinstance(target, (str, os.PathLike)):
-        # Through a Python file, not a path: libsndfile fsyncs a file it opened
-        # itself when closing it, which no other output pays (and a watch
-        # session waits for).  The bytes are the same.
-        with atomic_write(target, "wb") as handle:
+        # To a path libsndfile opens itself: writing through a Python file would
+        # spare its fsync on close, but then every block calls back into Python,
+        # where a signal can land and be lost (seen as a traceback on SIGTERM).
+        with atomic_path(target) as tmp:
             report = _write_blocks(
-                _Guarded(handle), render, total, sample_rate, subtype, block_samples, progress
+                tmp, render, total, sample_rate, subtype, block_samples, progress
             )
     else:
+        target = _Guarded(target)
         report = _write_blocks(target, render, total, sample_rate, subtype, block_samples, progress)
     fate = "kept unclipped in the FLOAT file" if subtype == "FLOAT" else "clipped at +/-1"
     _warn_clipping(report.clipped, report.peak, fate)
