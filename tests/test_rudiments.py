@@ -254,7 +254,7 @@ def test_an_included_library_keeps_its_own_anchor(tmp_path):
         ),
         (
             {"s.drum": 'include "a"\n', "a.drum": "motif m {\n  i 0 tap R\n}\ntempo 90\n"},
-            "a.drum:4:1: error: an included score holds only motif, anchor and include lines",
+            "a.drum:4:1: error: an included score holds only motif, anchor, orchestra and include lines",
         ),
         (
             {"s.drum": 'include "a"\n', "a.drum": "motif m {\n  i 0 tap arm=Q\n}\n"},
@@ -270,3 +270,13 @@ def test_bad_includes_exit_2_naming_the_file_and_line(tmp_path, files, message):
     assert run.returncode == 2 and "Traceback" not in run.stderr
     assert message.replace("s.drum:1:", "s.drum:2:") in run.stderr
     assert not out.exists() or not any(out.iterdir())
+
+
+def test_the_library_checks_alone_and_a_broken_one_does_not(tmp_path):
+    done = drumc("check", ROOT / "scores" / "rudiments" / "pas40.drum")
+    assert done.returncode == 0, done.stderr
+    assert "a library of 40 motifs" in done.stdout
+    broken = tmp_path / "lib.drum"
+    broken.write_text('orchestra "kit"\nmotif m {\n  i 0 nosuch R\n}\n')
+    run = drumc("check", broken)
+    assert run.returncode == 2 and "lib.drum:3:7: error: unknown stroke 'nosuch'" in run.stderr

@@ -56,7 +56,11 @@ def compile_file_full(path: str | os.PathLike) -> Compilation:
 
 def compile_score(path: str | os.PathLike) -> Compilation | KitCompilation:
     """The compile of a score file: one stream, or one per arm for a kit orchestra."""
-    program = load_program(path)
+    return compile_loaded(load_program(path))
+
+
+def compile_loaded(program: Program) -> Compilation | KitCompilation:
+    """The compile of a loaded program: one stream, or one per arm for a kit."""
     if program.kit is not None:
         return compile_kit(program)
     return compile_program_full(program)

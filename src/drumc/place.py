@@ -99,6 +99,7 @@ def place(score: ResolvedScore) -> Program:
         sticking=score.sticking,
         metric=score.metric,
         pre_roll=score.pre_roll,
+        motifs=tuple(score.motifs),
     )
 
 

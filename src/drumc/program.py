@@ -115,6 +115,8 @@ class Program:
     # A metric score without an origin line: bar 1 moves later by the room its first
     # drops need (drumc.preroll), instead of their starting before the stream.
     pre_roll: bool = False
+    # The names of the score's motifs (a library of them may have no notes of its own).
+    motifs: tuple[str, ...] = ()
 
     def time_text(self, seconds: float) -> str:
         """``12:3.5`` where the score is metric (from bar 1 on), else ``1.234 s``."""

@@ -5,9 +5,10 @@ from __future__ import annotations
 import argparse
 import sys
 
-from ..compiler import Compilation, compile_score
+from ..compiler import Compilation, compile_loaded, compile_score
 from ..ensemble import KitCompilation
 from ..errors import ParameterError
+from ..frontend import load_program
 from ..render.resolution import resolution_warning
 from ..slicing import Position, compile_slice, parse_position
 from ..timeline import format_timeline
@@ -96,7 +97,16 @@ def register(subparsers) -> None:
 
 
 def run(args) -> int:
-    compilation = compile_args(args)
+    if args.start is None and args.stop is None:
+        program = load_program(args.file)
+        if not program.notes and not program.rests and program.motifs:
+            # A motif library (an include): every motif resolved; a score plays them.
+            n = len(program.motifs)
+            print(f"OK {program.name}: a library of {n} motifs, nothing to play of its own")
+            return 0
+        compilation = compile_loaded(program)
+    else:
+        compilation = compile_args(args)
     if args.timeline:
         print(format_timeline(compilation.program, compilation.stream.onsets))
     warn_resolution(compilation)

@@ -73,8 +73,10 @@ class _Reader:
             elif isinstance(st, ast.Motif):
                 self.library.motifs.append(st)
                 self.library.anchors[id(st)] = mode
+            elif isinstance(st, ast.UseOrchestra):
+                continue  # what it is written for, so it checks alone; the score's is used
             else:
-                message = "an included score holds only motif, anchor and include lines"
+                message = "an included score holds only motif, anchor, orchestra and include lines"
                 self.errors.append(f.fail(message, st))
 
     def _anchor(self, node: ast.Name) -> Anchor | None:
