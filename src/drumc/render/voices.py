@@ -21,7 +21,7 @@ from __future__ import annotations
 
 import functools
 import math
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 
 import numpy as np
 
@@ -58,6 +58,20 @@ class VoiceSpec:
 MEMBRANE = snare.MODE_RATIOS[:8]
 PLATE = (1.0, 1.47, 1.98, 2.53, 3.11, 3.73, 4.41, 5.12, 5.86, 6.67)  # inharmonic, cymbal-like
 
+# The closed hi-hat, which the open one rings on from.
+HIHAT_CLOSED = VoiceSpec(
+    3100.0,
+    PLATE[:6],
+    (0.6, 0.5, 0.4, 0.3, 0.2, 0.15),
+    (1, 0.9, 0.8, 0.7, 0.6, 0.5),
+    decay=0.035,
+    exponent=0.2,
+    noise_band=(6000.0, 16000.0),
+    noise_decay=0.03,
+    noise_level=0.9,
+)
+
+
 # The table every drum's ``voice=`` names (drumc.kit.VOICES); "snare" is drumc.render.snare.
 SPECS: dict[str, VoiceSpec] = {
     "tom": VoiceSpec(
@@ -85,27 +99,10 @@ SPECS: dict[str, VoiceSpec] = {
         noise_decay=0.012,
         noise_level=0.1,
     ),
-    "hihat_closed": VoiceSpec(
-        3100.0,
-        PLATE[:6],
-        (0.6, 0.5, 0.4, 0.3, 0.2, 0.15),
-        (1, 0.9, 0.8, 0.7, 0.6, 0.5),
-        decay=0.035,
-        exponent=0.2,
-        noise_band=(6000.0, 16000.0),
-        noise_decay=0.03,
-        noise_level=0.9,
-    ),
-    "hihat_open": VoiceSpec(
-        3100.0,
-        PLATE[:6],
-        (0.6, 0.5, 0.4, 0.3, 0.2, 0.15),
-        (1, 0.9, 0.8, 0.7, 0.6, 0.5),
-        decay=0.35,
-        exponent=0.2,
-        noise_band=(5000.0, 16000.0),
-        noise_decay=0.3,
-        noise_level=0.8,
+    "hihat_closed": HIHAT_CLOSED,
+    # The same cymbals let ring: a longer decay and a little more low noise.
+    "hihat_open": replace(
+        HIHAT_CLOSED, decay=0.35, noise_band=(5000.0, 16000.0), noise_decay=0.3, noise_level=0.8
     ),
     "ride": VoiceSpec(
         430.0,
