@@ -55,13 +55,15 @@ from .physics.spec import BounceStroke, StrokeSpec
 from .program import PlacedNote, Program
 from .realize import at_rate
 
-SOLVE_VERSION = "1"
+SOLVE_VERSION = "2"
 STEPS_PER_DECADE = 1000  # target rounding: 10^(1/1000) = 1.0023 per step
 ACCURACY = 0.01  # relative: the first impact as played vs the target
 GRID = 16  # starts scanned per stroke for the reachable range and a bracket
 THETA_CEILING = math.pi / 2 - 0.1  # rad: past π/2 gravity pulls the stick backwards
 HEAD_GAP = 1e-6  # rad above the head: the lowest start that still drops
 XTOL = 1e-13  # rad (or rad/s): Brent's tolerance on the start
+POLISH = 1e-4  # relative: a drop's first impact this close to the target is solved
+MAX_POLISH = 8  # regula falsi steps before Brent's method takes over
 EDGE_TOL = 1e-4  # rad: how closely the highest start that lands in time is found
 THROW_SHARE = 0.9  # of the speed one tick of max_accel gives: margin for gravity's pull
 
@@ -138,7 +140,8 @@ class _Solver:
         self.controller = program.controller
         self.dmap = DynamicsMap(program.dynamics, program.tempo_map)
         self.keys: dict[int, tuple[StrokeSpec, str]] = {}  # id(spec) → (spec, repr hash)
-        self.solved: dict[tuple, StrokeSpec] = {}  # (id(spec), target step, stretch) → solved
+        # (id(spec), target step[, stretch]) → (solved spec, its first-impact speed)
+        self.solved: dict[tuple, tuple[BounceStroke, float]] = {}
         self.scans: dict[tuple, list[tuple[float, float]]] = {}
 
     # ------------------------------------------------------------ targets
@@ -167,10 +170,12 @@ class _Solver:
             return note
         spec = self._bounce(note)
         self._check_transforms(note, target)
-        key = (id(spec), rounded(target.speed * note.stretch), note.stretch)
-        if key not in self.solved:
-            self.solved[key] = self._solve(note, spec, target, self._bounds(spec, note.stretch))
-        return dataclasses.replace(note, spec=self.solved[key])
+        step = rounded(target.speed * note.stretch)
+        b = self._bounds(spec, note.stretch)
+        self._check_cap(note, spec, target, 10 ** (step / STEPS_PER_DECADE), b)
+        solved, played = self._solution(note, spec, target, step, b)
+        self._verify(note, solved, played, target)
+        return dataclasses.replace(note, spec=solved)
 
     @staticmethod
     def _solvable(note: PlacedNote) -> bool:
@@ -212,43 +217,90 @@ class _Solver:
         return Bounds(lo, min(c.max_angle, THETA_CEILING), throw * stretch)
 
     # ------------------------------------------------------------ the solve
-    def _solve(self, note: PlacedNote, spec: BounceStroke, target: Target, b: Bounds):
-        u = 10 ** (rounded(target.speed * note.stretch) / STEPS_PER_DECADE)
-        cached = self._load(spec, u, b)
-        if cached is not None:
-            return dataclasses.replace(spec, theta0=cached[0], omega0=cached[1])
-        theta0, omega0 = self._root(note, spec, target, u, b)
+    def _solution(self, note, spec: BounceStroke, target: Target, step: int, b: Bounds):
+        """(solved spec, first-impact speed of the full stroke, unstretched) for target step
+        ``step``.  A drop from rest depends on nothing else, so every stretch shares it; a
+        throw is bounded by the note's stretch and is kept per stretch."""
+        drop, thrown = (id(spec), step), (id(spec), step, note.stretch)
+        for key in (drop, thrown):
+            if key in self.solved:
+                return self.solved[key]
+        u = 10 ** (step / STEPS_PER_DECADE)
+        resting = dataclasses.replace(b, omega_max=0.0)
+        for key, bounds in ((drop, resting), (thrown, b)):
+            cached = self._load(spec, u, bounds)
+            if cached is not None:
+                solved = dataclasses.replace(spec, theta0=cached[0], omega0=cached[1])
+                self.solved[key] = (solved, self._played(solved))
+                return self.solved[key]
+        theta0, omega0, throws = self._root(note, spec, target, u, b)
+        key, bounds = (thrown, b) if throws else (drop, resting)
         solved = dataclasses.replace(spec, theta0=theta0, omega0=omega0)
-        self._verify(note, solved, target)
-        self._store(spec, u, b, theta0, omega0)
-        return solved
+        self.solved[key] = (solved, self._played(solved))
+        self._store(spec, u, bounds, theta0, omega0)
+        return self.solved[key]
+
+    def _check_cap(self, note, spec: BounceStroke, target: Target, u: float, b: Bounds):
+        """An impact faster than the controller's max_speed (as played) is unsafe."""
+        cap = self.controller.max_speed * note.stretch
+        if u > cap:
+            scan = self._scan(spec, b)
+            low = scan[0][1] if scan else math.inf
+            top = scan[-1] if scan else (b.theta_hi, 0.0)
+            high = min(cap, max(self._speed(spec, top[0], -b.omega_max), top[1]))
+            raise _unreachable(note, target, low / note.stretch, high / note.stretch, b)
 
     def _root(self, note, spec: BounceStroke, target: Target, u: float, b: Bounds):
-        """(θ0, ω0) whose first impact has speed ``u`` (unstretched), or the unreachable error."""
-        from scipy.optimize import brentq  # here: a score whose solutions are cached needs none
-
+        """(θ0, ω0, whether it throws) whose first impact has speed ``u`` (unstretched),
+        or the unreachable error."""
         scan = self._scan(spec, b)
         low = scan[0][1] if scan else math.inf
-        cap = self.controller.max_speed * note.stretch  # an impact faster is unsafe as played
-        if u > cap:
-            high = min(cap, max(self._speed(spec, scan[-1][0], -b.omega_max), scan[-1][1]))
-            raise _unreachable(note, target, low / note.stretch, high / note.stretch, b)
         if scan and low <= u <= scan[-1][1]:
-            for (t0, v0), (t1, v1) in zip(scan, scan[1:], strict=False):
-                if v0 <= u <= v1:
-                    theta = brentq(lambda th: self._speed(spec, th, 0.0) - u, t0, t1, xtol=XTOL)
-                    return float(theta), 0.0
+            for lo, hi in zip(scan, scan[1:], strict=False):
+                if lo[1] <= u <= hi[1]:
+                    return self._drop(spec, u, lo, hi), 0.0, False
+            return scan[0][0], 0.0, False  # a scan of one start: u is its speed
         high = scan[-1][1] if scan else 0.0
         if scan and u > high:
+            from scipy.optimize import brentq  # here: most scores never throw
+
             top = scan[-1][0]
             high = max(high, self._speed(spec, top, -b.omega_max))
             if u <= high:
                 omega = brentq(
                     lambda w: self._speed(spec, top, w) - u, -b.omega_max, 0.0, xtol=XTOL
                 )
-                return top, float(omega)
-        high = min(high, cap)
+                return top, float(omega), True
+        high = min(high, self.controller.max_speed * note.stretch)
         raise _unreachable(note, target, low / note.stretch, high / note.stretch, b)
+
+    def _drop(self, spec: BounceStroke, u: float, lo, hi) -> float:
+        """The start from rest in the scan's bracket [lo, hi] of (θ0, speed) that hits at
+        ``u``, within POLISH: regula falsi on speed² (a drop's energy grows about linearly
+        with its height, so the first guess is close), Illinois-damped so that it converges
+        from both sides, ending in Brent's method if it has not after MAX_POLISH steps."""
+        (t0, v0), (t1, v1) = lo, hi
+        f0, f1 = v0 * v0 - u * u, v1 * v1 - u * u
+        side = 0
+        for _ in range(MAX_POLISH):
+            if f0 == 0.0 or f1 == 0.0:
+                return t0 if f0 == 0.0 else t1
+            theta = (t0 * f1 - t1 * f0) / (f1 - f0)
+            speed = self._speed(spec, theta, 0.0)
+            if abs(speed - u) <= POLISH * u:
+                return theta
+            f = speed * speed - u * u if math.isfinite(speed) else math.inf
+            if f < 0:
+                t0, f0 = theta, f
+                f1 = f1 / 2 if side < 0 else f1
+                side = -1
+            else:
+                t1, f1 = theta, f
+                f0 = f0 / 2 if side > 0 else f0
+                side = 1
+        from scipy.optimize import brentq
+
+        return float(brentq(lambda th: self._speed(spec, th, 0.0) - u, t0, t1, xtol=XTOL))
 
     def _scan(self, spec: BounceStroke, b: Bounds) -> list[tuple[float, float]]:
         """(θ0, first-impact speed) from rest on a grid spaced so the speeds come out even,
@@ -289,10 +341,16 @@ class _Solver:
         speed = self._speed_or_none(spec, theta0, omega0)
         return -math.inf if speed is None else speed
 
-    def _verify(self, note: PlacedNote, solved: BounceStroke, target: Target) -> None:
-        """The full stroke, as realize will play it, hits within ACCURACY of the target."""
+    def _played(self, solved: BounceStroke) -> float:
+        """The first impact's speed of the full stroke as realize will play it, unstretched
+        (0 if none): simulated through the stroke cache, so realize finds it there."""
         result = library.simulate(at_rate(solved, self.controller.rate))
-        played = result.impact_speeds[0] / note.stretch if len(result.impact_speeds) else 0.0
+        return float(result.impact_speeds[0]) if len(result.impact_speeds) else 0.0
+
+    def _verify(self, note: PlacedNote, solved: BounceStroke, played: float, target: Target):
+        """The full stroke, stretched as the note plays it, hits within ACCURACY of the
+        target."""
+        played /= note.stretch
         if abs(played - target.speed) > ACCURACY * target.speed:
             raise SourceError(
                 f"'{note.stroke}' started at theta0 {solved.theta0:.4f} rad would hit at "

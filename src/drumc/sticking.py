@@ -100,15 +100,20 @@ def split(program: Program) -> dict[str, Program]:
     assert kit is not None
     out = {}
     for name, arm in kit.arms.items():
-        notes = tuple(
-            replace(n, spec=for_arm(n.spec, kit, name, n.drum or arm.drums[0]))
-            for n in program.notes
-            if n.arm == name
-        )
+        # One spec object per (stroke, drum): later stages key their work by identity.
+        specs: dict[tuple[int, str], StrokeSpec] = {}
+        notes = []
+        for n in program.notes:
+            if n.arm == name:
+                drum = n.drum or arm.drums[0]
+                key = (id(n.spec), drum)
+                if key not in specs:
+                    specs[key] = for_arm(n.spec, kit, name, drum)
+                notes.append(replace(n, spec=specs[key]))
         rests = tuple(r for r in program.rests if r.arm in (None, name))
         out[name] = replace(
             program,
-            notes=notes,
+            notes=tuple(notes),
             rests=rests,
             controller=arm.controller,
             head=min(kit.head(name, d) for d in arm.drums),

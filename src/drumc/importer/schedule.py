@@ -22,6 +22,7 @@ that hits share their solved strokes.
 
 from __future__ import annotations
 
+import bisect
 import math
 from collections.abc import Sequence
 from dataclasses import dataclass, replace
@@ -30,11 +31,11 @@ from ..dynamics import velocity_speed
 from ..errors import DrumcError, raise_collected
 from ..kit import Kit, for_arm
 from ..physics.spec import BounceStroke
-from ..solve import THETA_CEILING, first_impact
+from ..solve import STEPS_PER_DECADE, THETA_CEILING, first_impact
 from ..tails import rest_to_rest_seconds
 
 S_MIN = 0.45  # the most a stroke is squeezed: its accelerations grow as 1/s² (safety)
-LADDER = tuple(round(1.0 - 0.05 * k, 2) for k in range(12))  # 1.0, 0.95, …, 0.45
+SLACK = 1.1  # a hit may be squeezed this much more than it must, to share a solved stroke
 REACH_SHARE = 0.95  # of the top start's speed: margin for the solver's grid
 BISECTIONS = 30  # of the highest start that lands in time
 PREP_MARGIN_S = 0.003  # sample rounding of the begins and ends, and of the anchor
@@ -158,21 +159,63 @@ class Scheduler:
         )
 
     def _stretches(self, hits: Sequence[Placed], arms: list[str]) -> list[Stuck]:
+        bound = self._bounds(hits, arms)
+        stretch = [1.0] * len(hits)
+        by_pair: dict[tuple[str, str], list[int]] = {}
+        for i, hit in enumerate(hits):
+            by_pair.setdefault((arms[i], hit.drum), []).append(i)
+        for seq in by_pair.values():
+            speeds = [velocity_speed(hits[i].velocity) for i in seq]
+            for i, s in zip(seq, levels(speeds, [bound[i] for i in seq]), strict=True):
+                stretch[i] = s
+        return [Stuck(a, s) for a, s in zip(arms, stretch, strict=True)]
+
+    def _bounds(self, hits: Sequence[Placed], arms: list[str]) -> list[float]:
+        """Each hit's largest stretch: its reach and the gaps to its arm's neighbours."""
         by_arm: dict[str, list[int]] = {}
         for i in sorted(range(len(hits)), key=lambda i: hits[i].time):
             by_arm.setdefault(arms[i], []).append(i)
-        stretch = [1.0] * len(hits)
+        bound = [1.0] * len(hits)
         for arm, seq in by_arm.items():
             lead, prep = self._arm(arm)
             for k, i in enumerate(seq):
                 hit = hits[i]
-                bound = min(1.0, self.most_stretch(arm, hit.drum, hit.velocity))
+                b = min(1.0, self.most_stretch(arm, hit.drum, hit.velocity))
                 for j in (seq[k - 1] if k else None, seq[k + 1] if k + 1 < len(seq) else None):
                     if j is not None:
                         gap = abs(hit.time - hits[j].time) - prep
-                        bound = min(bound, gap / (self.length + lead))
-                stretch[i] = _floor(bound)
-        return [Stuck(a, s) for a, s in zip(arms, stretch, strict=True)]
+                        b = min(b, gap / (self.length + lead))
+                bound[i] = b
+        return bound
+
+
+def levels(speeds: Sequence[float], bounds: Sequence[float]) -> list[float]:
+    """The stretch of each hit of one arm on one drum: ``speeds`` its target (rad/s, as
+    played), ``bounds`` its largest stretch (>= S_MIN).
+
+    A hit struck at v with stretch s plays the stroke solved for the unstretched speed
+    u = v·s, so hits share a solved stroke exactly when they share u.  Each hit may take
+    any u in [max(S_MIN, b/SLACK)·v, b·v]; the fewest levels u that meet every such
+    interval are found greedily (by right end, each new level the right end of the
+    first interval not met, on the solver's grid of steps), and each hit then takes
+    the highest level in its interval: it is squeezed at most SLACK more than it must.
+    """
+    per = STEPS_PER_DECADE  # levels in solver steps: log10(u)·per
+    lows = [
+        per * math.log10(v * max(S_MIN, b / SLACK)) for v, b in zip(speeds, bounds, strict=True)
+    ]
+    highs = [per * math.log10(v * b) for v, b in zip(speeds, bounds, strict=True)]
+    chosen: list[float] = []
+    for i in sorted(range(len(speeds)), key=lambda i: highs[i]):
+        if not chosen or chosen[-1] < lows[i] - 1e-9:
+            grid = math.floor(highs[i] + 1e-9)  # on a step: every hit there rounds to it
+            chosen.append(grid if grid >= lows[i] else highs[i])
+    out = []
+    for v, high in zip(speeds, highs, strict=True):
+        level = chosen[bisect.bisect_right(chosen, high + 1e-9) - 1]
+        # Floored to the 6 decimals the score writes, so never above the hit's bound.
+        out.append(math.floor(10 ** (level / per) / v * 1e6) / 1e6)
+    return out
 
 
 def _highest_landing(spec: BounceStroke, head: float, top: float) -> tuple[float, float]:
@@ -195,8 +238,3 @@ def _highest_landing(spec: BounceStroke, head: float, top: float) -> tuple[float
     if best is None:
         raise DrumcError("the import stroke never lands on the head")
     return best
-
-
-def _floor(bound: float) -> float:
-    """The largest ladder stretch at most ``bound`` (the chooser guarantees >= S_MIN)."""
-    return next((s for s in LADDER if s <= bound + 1e-12), LADDER[-1])
