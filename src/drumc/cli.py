@@ -31,6 +31,8 @@ COMMANDS = (
     "receive",
     "import_midi",
 )
+# Commands whose module is named otherwise ("import" is a Python keyword).
+MODULES = {"import": "import_midi"}
 
 
 class _Parser(argparse.ArgumentParser):
@@ -65,8 +67,9 @@ def _needed(argv: list[str] | None) -> tuple[str, ...]:
     if argv is None:
         return COMMANDS
     typed = next((arg for arg in argv if not arg.startswith("-")), None)
-    if typed is not None and typed.replace("-", "_") in COMMANDS:
-        return (typed.replace("-", "_"),)
+    module = None if typed is None else MODULES.get(typed, typed.replace("-", "_"))
+    if module in COMMANDS:
+        return (module,)
     return () if argv == ["--version"] else COMMANDS
 
 
