@@ -16,8 +16,10 @@ Arms are chosen hit by hit in time order (at equal times the drums fewest
 arms reach first): of the arms that reach the drum and are free, one that
 can play it unsqueezed, preferring the arm that struck this drum last (hands
 stay on their drums), else the arm idle longest.  A hit no arm can play is
-reported with its position and why.  Stretches come from a short ladder so
-that hits share their solved strokes.
+reported with its position and why.  Each hit then takes a stretch at most
+its bound, chosen so that the hits of one arm on one drum share a few solved
+strokes (``levels``): a stretched copy of a solved stroke hits at exactly
+1/s its speed and costs no new simulation.
 """
 
 from __future__ import annotations
@@ -69,6 +71,7 @@ class Scheduler:
         self.kit, self.stroke = kit, stroke
         self.length = stroke.length_samples / stroke.rate
         self.reach: dict[tuple[str, str], _Reach] = {}
+        self.played: frozenset[str] = frozenset()  # the drums of the hits being stuck
 
     def _reach(self, arm: str, drum: str) -> _Reach:
         if (arm, drum) not in self.reach:
@@ -83,8 +86,11 @@ class Scheduler:
         return self.reach[arm, drum]
 
     def _arm(self, arm: str) -> tuple[float, float]:
-        """(L, P) of ``arm``: the longest lead and preparation over the drums it reaches."""
-        reach = [self._reach(arm, d) for d in self.kit.arms[arm].drums]
+        """(L, P) of ``arm``: the longest lead and preparation over the drums it reaches
+        that the track plays (it strikes no other)."""
+        drums = self.kit.arms[arm].drums
+        played = [d for d in drums if d in self.played] or drums
+        reach = [self._reach(arm, d) for d in played]
         return max(r.lead for r in reach), max(r.prep for r in reach)
 
     def min_gap(self, arm: str) -> float:
@@ -102,6 +108,7 @@ class Scheduler:
 
     def stick(self, hits: Sequence[Placed]) -> list[Stuck]:
         """Each hit's arm and stretch, in the order of ``hits``; unplayable hits are raised."""
+        self.played = frozenset(h.drum for h in hits)
         order = sorted(
             range(len(hits)),
             key=lambda i: (hits[i].time, len(self.kit.reaching(hits[i].drum)), hits[i].drum),
