@@ -8,8 +8,11 @@ and 3: 19 hits a bar; each a few ticks off the grid, velocities humanized; 128 b
 125 bpm from half way) is written as a type-1 MIDI file, then
 ``drumc import`` and ``drumc build`` run in fresh processes, as a user runs
 them ("cold": a new interpreter, an empty stroke cache in a temporary folder).
-Target on the project machine: import + build <= 5 s.  Figures are printed,
-never asserted.
+Target on the project machine: import + build <= 5 s.  Each figure is the wall
+time and, in brackets, the CPU time of the process (user + system: what a
+loaded machine does not inflate).  The build writes every output; it is also
+timed without the ROS bag (one rosbags message per tick and arm) and as
+``drumc check`` (the compile alone).  Figures are printed, never asserted.
 """
 
 from __future__ import annotations
@@ -17,6 +20,7 @@ from __future__ import annotations
 import argparse
 import os
 import random
+import resource
 import subprocess
 import sys
 import tempfile
@@ -77,12 +81,20 @@ def write_midi(path: Path, bars: int) -> int:
     return len(hits)
 
 
-def timed(*args: str, env: dict) -> float:
+def timed(*args: str, env: dict) -> tuple[float, float]:
+    """(wall s, CPU s) of ``drumc ARGS`` in a fresh process."""
+    before = resource.getrusage(resource.RUSAGE_CHILDREN)
     t0 = time.perf_counter()
     subprocess.run(
         [sys.executable, "-m", "drumc.cli", *args], check=True, env=env, stdout=subprocess.DEVNULL
     )
-    return time.perf_counter() - t0
+    wall = time.perf_counter() - t0
+    after = resource.getrusage(resource.RUSAGE_CHILDREN)
+    return wall, after.ru_utime + after.ru_stime - before.ru_utime - before.ru_stime
+
+
+def shown(figure: tuple[float, float]) -> str:
+    return f"{figure[0]:.2f} s ({figure[1]:.2f} s CPU)"
 
 
 def main() -> None:
@@ -96,13 +108,20 @@ def main() -> None:
         t_import = timed(
             "import", str(root / "groove.mid"), "-o", str(root / "groove.drum"), env=env
         )
-        t_build = timed("build", str(root / "groove.drum"), "-o", str(root / "out"), env=env)
-        t_warm = timed("import", str(root / "groove.mid"), "-o", str(root / "groove.drum"), env=env)
-    print(f"groove: {args.bars} bars, {n} hits, 4 voices")
-    print(f"drumc import (cold process, empty cache): {t_import:.2f} s")
-    print(f"drumc build of the imported score: {t_build:.2f} s")
-    print(f"import + build: {t_import + t_build:.2f} s (target <= {TARGET_S} s)")
-    print(f"drumc import again (warm cache): {t_warm:.2f} s")
+        score = str(root / "groove.drum")
+        t_build = timed("build", score, "-o", str(root / "out"), env=env)
+        t_nobag = timed("build", score, "-o", str(root / "out2"), "--no-rosbag", env=env)
+        t_check = timed("check", score, env=env)
+        t_warm = timed("import", str(root / "groove.mid"), "-o", score, env=env)
+        solved = len(list((root / "cache" / "solve").glob("*.json")))
+    total = (t_import[0] + t_build[0], t_import[1] + t_build[1])
+    print(f"groove: {args.bars} bars, {n} hits, 4 voices; {solved} solved strokes")
+    print(f"drumc import (cold process, empty cache): {shown(t_import)}")
+    print(f"drumc build of the imported score, all outputs: {shown(t_build)}")
+    print(f"import + build: {shown(total)} (target <= {TARGET_S} s)")
+    print(f"drumc build without the rosbag: {shown(t_nobag)}")
+    print(f"drumc check (the compile alone): {shown(t_check)}")
+    print(f"drumc import again (warm cache): {shown(t_warm)}")
 
 
 if __name__ == "__main__":
