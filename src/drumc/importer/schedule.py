@@ -39,7 +39,7 @@ from ..tails import rest_to_rest_seconds
 S_MIN = 0.45  # the most a stroke is squeezed: its accelerations grow as 1/s² (safety)
 SLACK = 1.1  # a hit may be squeezed this much more than it must, to share a solved stroke
 REACH_SHARE = 0.95  # of the top start's speed: margin for the solver's grid
-BISECTIONS = 14  # of the highest start that lands in time: 1.4 rad / 2^14 < 1e-4 rad
+BISECTIONS = 10  # of the highest start that lands in time: 1.4 rad / 2^10, well within REACH_SHARE
 PREP_MARGIN_S = 0.003  # sample rounding of the begins and ends, and of the anchor
 
 
