@@ -134,6 +134,23 @@ def test_solutions_are_cached_on_disk(monkeypatch):
     assert [n.spec for n in again.notes] == [n.spec for n in first.notes]
 
 
+def test_one_unstretched_target_at_two_stretches_shares_one_solved_drop():
+    # vel=60 unstretched and vel=66 squeezed to the same unstretched speed u = v·s:
+    # a stretched copy of one solved stroke plays both, each at its own speed.
+    u, v = velocity_speed(60), velocity_speed(66)
+    stretch = math.floor(u / v * 1e6) / 1e6
+    assert solve_module.rounded(u) == solve_module.rounded(v * stretch)
+    c, firsts = first_speeds(f"origin 1s\ni 1s single vel=60\ni 3s single vel=66 stretch={stretch}")
+    a, b = c.program.notes
+    assert a.spec is b.spec and a.spec.omega0 == 0.0
+    assert firsts[0] == pytest.approx(u, rel=0.01)
+    assert firsts[1] == pytest.approx(v, rel=0.01)
+    assert energy_speed(b.spec) / stretch == pytest.approx(v, rel=0.01)
+    # The drop is polished onto its step's speed, far inside the target's rounding.
+    step_speed = 10 ** (solve_module.rounded(u) / solve_module.STEPS_PER_DECADE)
+    assert solve_module.first_impact(a.spec)[1] == pytest.approx(step_speed, rel=1e-8)
+
+
 # ---------------------------------------------------------------- hairpins
 def test_hairpin_is_linear_in_decibels():
     # 60 bpm, 4/4: beat b at 1 + b s.  The hairpin runs over beats 0..8.

@@ -7,6 +7,8 @@ file we import and the preview drumc writes.
 
 from __future__ import annotations
 
+import itertools
+import math
 from fractions import Fraction
 
 import mido
@@ -17,10 +19,11 @@ from hypothesis import strategies as st
 
 from drumc.compiler import compile_score
 from drumc.errors import DrumcError
-from drumc.importer import ORIGIN_S, import_midi
+from drumc.importer import ORIGIN_S, import_midi, schedule
 from drumc.importer.grid import BarGrid
 from drumc.importer.midifile import read
 from drumc.render.midi import MidiOptions, build_midi, kit_notes
+from drumc.solve import STEPS_PER_DECADE, rounded
 
 TOLERANCE_S = 1e-3
 NOTE_OF = {"kick": 36, "snare": 38, "hihat": 42, "tom_hi": 48, "ride": 51}
@@ -70,13 +73,19 @@ def round_trip(tmp_path, source):
 
 
 def assert_same_hits(original, back):
+    """Note by note, the k-th hit comes back as the k-th within TOLERANCE_S.  (Paired
+    per note: hits of two drums at one tick may come back up to 1 ms apart either way.)"""
     assert len(back) == len(original)
-    shifted = sorted((t - ORIGIN_S, n, v) for t, n, v in back)
-    for (t0, n0, _), (t1, n1, _) in zip(original, shifted, strict=True):
-        assert n1 == n0
+    shifted = [(t - ORIGIN_S, n, v) for t, n, v in back]
+    pairs = []
+    for note in {n for _, n, _ in original} | {n for _, n, _ in shifted}:
+        mine = sorted(h for h in original if h[1] == note)
+        theirs = sorted(h for h in shifted if h[1] == note)
+        assert len(theirs) == len(mine), f"note {note}"
+        pairs += zip(mine, theirs, strict=True)
+    for (t0, _, _), (t1, _, _) in pairs:
         assert abs(t1 - t0) < TOLERANCE_S
     # The same velocity order: a louder note in the file is never softer in the preview.
-    pairs = list(zip(original, shifted, strict=True))
     for a, b in pairs:
         for c, d in pairs:
             if a[2] < c[2]:
@@ -161,6 +170,46 @@ def test_round_trip_property(tmp_path, voices, slots, bpm, change):
     source = make_midi(tmp_path / "gen.mid", hits, tempos=tempos)
     _, original, back = round_trip(tmp_path, source)
     assert_same_hits(original, back)
+
+
+# ----------------------------------------------------------------- shared strokes
+def _fewest_levels(lows, highs):
+    """The fewest points meeting every interval [low, high], by trying every subset of
+    the candidate points (each interval's right end on the solver's grid, as levels uses)."""
+    candidates = sorted(
+        {
+            math.floor(h + 1e-9) if math.floor(h + 1e-9) >= lo else h
+            for lo, h in zip(lows, highs, strict=True)
+        }
+    )
+    for size in range(1, len(candidates) + 1):
+        for points in itertools.combinations(candidates, size):
+            if all(
+                any(lo - 1e-9 <= p <= h + 1e-9 for p in points)
+                for lo, h in zip(lows, highs, strict=True)
+            ):
+                return size
+    raise AssertionError("no cover")
+
+
+@settings(max_examples=60, deadline=None)
+@given(
+    st.lists(
+        st.tuples(st.floats(0.5, 30.0), st.floats(schedule.S_MIN, 1.0)), min_size=1, max_size=7
+    )
+)
+def test_levels_cover_every_hit_with_the_fewest_solved_strokes(hits):
+    speeds, bounds = [v for v, _ in hits], [b for _, b in hits]
+    stretches = schedule.levels(speeds, bounds)
+    per = STEPS_PER_DECADE
+    for b, s in zip(bounds, stretches, strict=True):
+        assert s <= b  # never squeezed less than its gaps and reach allow
+        assert s >= max(schedule.S_MIN, b / schedule.SLACK) - 2e-6  # nor much more
+    # Hits share a solved stroke exactly when they share the solver's step of u = v·s.
+    shared = {rounded(v * s) for v, s in zip(speeds, stretches, strict=True)}
+    lows = [per * math.log10(v * max(schedule.S_MIN, b / schedule.SLACK)) for v, b in hits]
+    highs = [per * math.log10(v * b) for v, b in hits]
+    assert len(shared) == _fewest_levels(lows, highs)
 
 
 # ----------------------------------------------------------------- bad input, CLI

@@ -62,6 +62,7 @@ def test_check_of_a_cached_score_imports_none_of_the_heavy_libraries():
     [
         (["check", "x.drum"], ("check",)),
         (["listen-test", "export", "p.toml", "-o", "d"], ("listen_test",)),
+        (["import", "g.mid", "-o", "g.drum"], ("import_midi",)),
         (["--version"], ()),
         (["--help"], cli.COMMANDS),
         (["bogus"], cli.COMMANDS),

@@ -10,16 +10,20 @@ slower, so the unstretched stroke must hit at u = v·s.
 The speed of the first impact is a smooth, increasing function of the start
 in the exact event-located physics (``drumc.physics.hybrid``: the integrator
 the engine uses, run only until the first impact).  The solver scans the
-joint range once per stroke, then finds the root with Brent's method
-(``scipy.optimize.brentq``):
+joint range once per stroke, then finds the root:
 
 1. θ0 in [head, min(max_angle, π/2 − 0.1)] with ω0 = 0 — a drop from rest,
-   what a preparation ending at rest delivers;
+   what a preparation ending at rest delivers: regula falsi on speed² from
+   the scan's bracket (a drop's energy grows about linearly with its height,
+   so two or three evaluations reach ``POLISH``), Brent's method as the
+   fallback.  A drop depends on u alone, so every stretch of one u shares it
+   (``drumc import`` chooses its stretches to share few);
 2. if even the highest start is too slow, a downward throw ω0 from the
    highest start, no faster (as played) than ``THROW_SHARE`` of what the
    controller can reach from rest in one tick, min(max_speed, max_accel/rate):
    the preparation before a note ends at rest, so the stream's speed steps
-   from 0 to ω0 between two samples (4.5 rad/s on the RDP's controller).
+   from 0 to ω0 between two samples (4.5 rad/s on the RDP's controller);
+   Brent's method (``scipy.optimize.brentq``), kept per stretch.
 
 Targets are rounded to ``STEPS_PER_DECADE`` steps per decade (0.23 % apart,
 so at most 0.12 % off; the MIDI preview resolves 63 per decade) so a hairpin
