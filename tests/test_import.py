@@ -271,3 +271,15 @@ def test_a_hit_no_arm_reaches_in_time_names_its_position(tmp_path):
     text = caught.value.format()
     assert "track 1, tick 970 (1:3+1/48)" in text
     assert "no arm reaches 'kick' in time" in text and "K struck 'kick'" in text
+
+
+def test_a_hand_is_kept_free_for_the_drum_only_it_reaches(tmp_path):
+    # A hi-hat (both hands) and, a tick later, the ride (the right hand only): the
+    # hi-hat goes to the left hand, whichever the hands' order.
+    source = make_midi(tmp_path / "in.mid", [(0, 42, 80), (1, 51, 80)])
+    imported, original, back = round_trip(tmp_path, source)
+    assert [(s.arm, h.note) for s, h in zip(imported.stuck, imported.hits, strict=True)] == [
+        ("L", 42),
+        ("R", 51),
+    ]
+    assert_same_hits(original, back)

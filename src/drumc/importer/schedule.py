@@ -14,6 +14,8 @@ faster, so a hit of target speed v needs s ≤ REACH_SHARE·v_top/v.
 
 Arms are chosen hit by hit in time order (at equal times the drums fewest
 arms reach first): of the arms that reach the drum and are free, one that
+no later hit needs before it could play again (a hit on a drum that only
+that arm reaches: the ride under the right hand), one that
 can play it unsqueezed, preferring the arm that struck this drum last (hands
 stay on their drums), else the arm idle longest.  A hit no arm can play is
 reported with its position and why.  Each hit then takes a stretch at most
@@ -72,6 +74,7 @@ class Scheduler:
         self.length = stroke.length_samples / stroke.rate
         self.reach: dict[tuple[str, str], _Reach] = {}
         self.played: frozenset[str] = frozenset()  # the drums of the hits being stuck
+        self.only: dict[str, list[float]] = {}
 
     def _reach(self, arm: str, drum: str) -> _Reach:
         if (arm, drum) not in self.reach:
@@ -109,6 +112,10 @@ class Scheduler:
     def stick(self, hits: Sequence[Placed]) -> list[Stuck]:
         """Each hit's arm and stretch, in the order of ``hits``; unplayable hits are raised."""
         self.played = frozenset(h.drum for h in hits)
+        self.only = {arm: [] for arm in self.kit.arms}  # arm → times of the hits only it plays
+        for h in sorted(hits, key=lambda h: h.time):
+            if len(self.kit.reaching(h.drum)) == 1:
+                self.only[self.kit.reaching(h.drum)[0]].append(h.time)
         order = sorted(
             range(len(hits)),
             key=lambda i: (hits[i].time, len(self.kit.reaching(hits[i].drum)), hits[i].drum),
@@ -134,10 +141,17 @@ class Scheduler:
         free = [a for a in strong if self._gap(a, hit, last) >= self.min_gap(a)]
         if not free:
             return self._busy(hit, strong, last)
+        free = [a for a in free if not self._needed_soon(a, hit)] or free
         relaxed = [a for a in free if self._gap(a, hit, last) >= self.full_gap(a)]
         same = [a for a in relaxed if last.get(a, (0.0, ""))[1] == hit.drum]
         pool = same or relaxed or free
         return max(pool, key=lambda a: self._gap(a, hit, last))  # max keeps declaration order
+
+    def _needed_soon(self, arm: str, hit: Placed) -> bool:
+        """Whether a later hit that only ``arm`` plays comes within its min_gap of ``hit``."""
+        times = self.only[arm]
+        k = bisect.bisect_right(times, hit.time)
+        return k < len(times) and times[k] - hit.time < self.min_gap(arm)
 
     @staticmethod
     def _gap(arm: str, hit: Placed, last: dict[str, tuple[float, str]]) -> float:
