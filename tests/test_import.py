@@ -146,7 +146,10 @@ def test_seconds_are_the_exact_tempo_integral(tmp_path):
     suppress_health_check=[HealthCheck.function_scoped_fixture, HealthCheck.too_slow],
 )
 @given(
-    voices=st.lists(st.sampled_from(sorted(NOTE_OF)), min_size=1, max_size=3, unique=True),
+    # At most two hand drums: three at one tick would be a hit no arm plays (an error).
+    voices=st.lists(st.sampled_from(sorted(NOTE_OF)), min_size=1, max_size=3, unique=True).filter(
+        lambda voices: sum(v != "kick" for v in voices) <= 2
+    ),
     slots=st.lists(
         st.tuples(st.integers(0, 15), st.integers(-20, 20), st.integers(1, 127)),
         min_size=1,
