@@ -14,14 +14,19 @@ faster, so a hit of target speed v needs s ≤ REACH_SHARE·v_top/v.
 
 Arms are chosen hit by hit in time order (at equal times the drums fewest
 arms reach first): of the arms that reach the drum and are free, one that
+no later hit needs before it could play again (a hit on a drum that only
+that arm reaches: the ride under the right hand), one that
 can play it unsqueezed, preferring the arm that struck this drum last (hands
 stay on their drums), else the arm idle longest.  A hit no arm can play is
-reported with its position and why.  Stretches come from a short ladder so
-that hits share their solved strokes.
+reported with its position and why.  Each hit then takes a stretch at most
+its bound, chosen so that the hits of one arm on one drum share a few solved
+strokes (``levels``): a stretched copy of a solved stroke hits at exactly
+1/s its speed and costs no new simulation.
 """
 
 from __future__ import annotations
 
+import bisect
 import math
 from collections.abc import Sequence
 from dataclasses import dataclass, replace
@@ -30,13 +35,13 @@ from ..dynamics import velocity_speed
 from ..errors import DrumcError, raise_collected
 from ..kit import Kit, for_arm
 from ..physics.spec import BounceStroke
-from ..solve import THETA_CEILING, first_impact
+from ..solve import STEPS_PER_DECADE, THETA_CEILING, first_impact
 from ..tails import rest_to_rest_seconds
 
 S_MIN = 0.45  # the most a stroke is squeezed: its accelerations grow as 1/s² (safety)
-LADDER = tuple(round(1.0 - 0.05 * k, 2) for k in range(12))  # 1.0, 0.95, …, 0.45
+SLACK = 1.1  # a hit may be squeezed this much more than it must, to share a solved stroke
 REACH_SHARE = 0.95  # of the top start's speed: margin for the solver's grid
-BISECTIONS = 30  # of the highest start that lands in time
+BISECTIONS = 10  # of the highest start that lands in time: 1.4 rad / 2^10, well within REACH_SHARE
 PREP_MARGIN_S = 0.003  # sample rounding of the begins and ends, and of the anchor
 
 
@@ -68,6 +73,8 @@ class Scheduler:
         self.kit, self.stroke = kit, stroke
         self.length = stroke.length_samples / stroke.rate
         self.reach: dict[tuple[str, str], _Reach] = {}
+        self.played: frozenset[str] = frozenset()  # the drums of the hits being stuck
+        self.only: dict[str, list[float]] = {}
 
     def _reach(self, arm: str, drum: str) -> _Reach:
         if (arm, drum) not in self.reach:
@@ -82,8 +89,11 @@ class Scheduler:
         return self.reach[arm, drum]
 
     def _arm(self, arm: str) -> tuple[float, float]:
-        """(L, P) of ``arm``: the longest lead and preparation over the drums it reaches."""
-        reach = [self._reach(arm, d) for d in self.kit.arms[arm].drums]
+        """(L, P) of ``arm``: the longest lead and preparation over the drums it reaches
+        that the track plays (it strikes no other)."""
+        drums = self.kit.arms[arm].drums
+        played = [d for d in drums if d in self.played] or drums
+        reach = [self._reach(arm, d) for d in played]
         return max(r.lead for r in reach), max(r.prep for r in reach)
 
     def min_gap(self, arm: str) -> float:
@@ -101,6 +111,11 @@ class Scheduler:
 
     def stick(self, hits: Sequence[Placed]) -> list[Stuck]:
         """Each hit's arm and stretch, in the order of ``hits``; unplayable hits are raised."""
+        self.played = frozenset(h.drum for h in hits)
+        self.only = {arm: [] for arm in self.kit.arms}  # arm → times of the hits only it plays
+        for h in sorted(hits, key=lambda h: h.time):
+            if len(self.kit.reaching(h.drum)) == 1:
+                self.only[self.kit.reaching(h.drum)[0]].append(h.time)
         order = sorted(
             range(len(hits)),
             key=lambda i: (hits[i].time, len(self.kit.reaching(hits[i].drum)), hits[i].drum),
@@ -126,10 +141,17 @@ class Scheduler:
         free = [a for a in strong if self._gap(a, hit, last) >= self.min_gap(a)]
         if not free:
             return self._busy(hit, strong, last)
+        free = [a for a in free if not self._needed_soon(a, hit)] or free
         relaxed = [a for a in free if self._gap(a, hit, last) >= self.full_gap(a)]
         same = [a for a in relaxed if last.get(a, (0.0, ""))[1] == hit.drum]
         pool = same or relaxed or free
         return max(pool, key=lambda a: self._gap(a, hit, last))  # max keeps declaration order
+
+    def _needed_soon(self, arm: str, hit: Placed) -> bool:
+        """Whether a later hit that only ``arm`` plays comes within its min_gap of ``hit``."""
+        times = self.only[arm]
+        k = bisect.bisect_right(times, hit.time)
+        return k < len(times) and times[k] - hit.time < self.min_gap(arm)
 
     @staticmethod
     def _gap(arm: str, hit: Placed, last: dict[str, tuple[float, str]]) -> float:
@@ -158,21 +180,63 @@ class Scheduler:
         )
 
     def _stretches(self, hits: Sequence[Placed], arms: list[str]) -> list[Stuck]:
+        bound = self._bounds(hits, arms)
+        stretch = [1.0] * len(hits)
+        by_pair: dict[tuple[str, str], list[int]] = {}
+        for i, hit in enumerate(hits):
+            by_pair.setdefault((arms[i], hit.drum), []).append(i)
+        for seq in by_pair.values():
+            speeds = [velocity_speed(hits[i].velocity) for i in seq]
+            for i, s in zip(seq, levels(speeds, [bound[i] for i in seq]), strict=True):
+                stretch[i] = s
+        return [Stuck(a, s) for a, s in zip(arms, stretch, strict=True)]
+
+    def _bounds(self, hits: Sequence[Placed], arms: list[str]) -> list[float]:
+        """Each hit's largest stretch: its reach and the gaps to its arm's neighbours."""
         by_arm: dict[str, list[int]] = {}
         for i in sorted(range(len(hits)), key=lambda i: hits[i].time):
             by_arm.setdefault(arms[i], []).append(i)
-        stretch = [1.0] * len(hits)
+        bound = [1.0] * len(hits)
         for arm, seq in by_arm.items():
             lead, prep = self._arm(arm)
             for k, i in enumerate(seq):
                 hit = hits[i]
-                bound = min(1.0, self.most_stretch(arm, hit.drum, hit.velocity))
+                b = min(1.0, self.most_stretch(arm, hit.drum, hit.velocity))
                 for j in (seq[k - 1] if k else None, seq[k + 1] if k + 1 < len(seq) else None):
                     if j is not None:
                         gap = abs(hit.time - hits[j].time) - prep
-                        bound = min(bound, gap / (self.length + lead))
-                stretch[i] = _floor(bound)
-        return [Stuck(a, s) for a, s in zip(arms, stretch, strict=True)]
+                        b = min(b, gap / (self.length + lead))
+                bound[i] = b
+        return bound
+
+
+def levels(speeds: Sequence[float], bounds: Sequence[float]) -> list[float]:
+    """The stretch of each hit of one arm on one drum: ``speeds`` its target (rad/s, as
+    played), ``bounds`` its largest stretch (>= S_MIN).
+
+    A hit struck at v with stretch s plays the stroke solved for the unstretched speed
+    u = v·s, so hits share a solved stroke exactly when they share u.  Each hit may take
+    any u in [max(S_MIN, b/SLACK)·v, b·v]; the fewest levels u that meet every such
+    interval are found greedily (by right end, each new level the right end of the
+    first interval not met, on the solver's grid of steps), and each hit then takes
+    the highest level in its interval: it is squeezed at most SLACK more than it must.
+    """
+    per = STEPS_PER_DECADE  # levels in solver steps: log10(u)·per
+    lows = [
+        per * math.log10(v * max(S_MIN, b / SLACK)) for v, b in zip(speeds, bounds, strict=True)
+    ]
+    highs = [per * math.log10(v * b) for v, b in zip(speeds, bounds, strict=True)]
+    chosen: list[float] = []
+    for i in sorted(range(len(speeds)), key=lambda i: highs[i]):
+        if not chosen or chosen[-1] < lows[i] - 1e-9:
+            grid = math.floor(highs[i] + 1e-9)  # on a step: every hit there rounds to it
+            chosen.append(grid if grid >= lows[i] else highs[i])
+    out = []
+    for v, high in zip(speeds, highs, strict=True):
+        level = chosen[bisect.bisect_right(chosen, high + 1e-9) - 1]
+        # Floored to the 6 decimals the score writes, so never above the hit's bound.
+        out.append(math.floor(10 ** (level / per) / v * 1e6) / 1e6)
+    return out
 
 
 def _highest_landing(spec: BounceStroke, head: float, top: float) -> tuple[float, float]:
@@ -195,8 +259,3 @@ def _highest_landing(spec: BounceStroke, head: float, top: float) -> tuple[float
     if best is None:
         raise DrumcError("the import stroke never lands on the head")
     return best
-
-
-def _floor(bound: float) -> float:
-    """The largest ladder stretch at most ``bound`` (the chooser guarantees >= S_MIN)."""
-    return next((s for s in LADDER if s <= bound + 1e-12), LADDER[-1])
