@@ -254,7 +254,8 @@ def test_an_included_library_keeps_its_own_anchor(tmp_path):
         ),
         (
             {"s.drum": 'include "a"\n', "a.drum": "motif m {\n  i 0 tap R\n}\ntempo 90\n"},
-            "a.drum:4:1: error: an included score holds only motif, anchor, orchestra and include lines",
+            "a.drum:4:1: error: an included score holds only motif, anchor, orchestra "
+            "and include lines",
         ),
         (
             {"s.drum": 'include "a"\n', "a.drum": "motif m {\n  i 0 tap arm=Q\n}\n"},

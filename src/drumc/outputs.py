@@ -162,14 +162,17 @@ def atomic_write(path: str | os.PathLike, mode: str = "w", **kwargs) -> Iterator
     """Open a temporary sibling of ``path``; rename it over ``path`` on success."""
     target = Path(path)
     target.parent.mkdir(parents=True, exist_ok=True)
-    tmp = temporary(target.parent, target)
+    tmp = None
     try:
+        with signals_held():  # a signal between creating it and noting it would leak it
+            tmp = temporary(target.parent, target)
         with open(tmp, mode, **kwargs) as handle:
             yield handle
         _publish(tmp, target)
     except BaseException:
-        with contextlib.suppress(OSError):
-            os.unlink(tmp)
+        if tmp is not None:
+            with contextlib.suppress(OSError):
+                os.unlink(tmp)
         raise
 
 
@@ -185,13 +188,16 @@ def atomic_path(path: str | os.PathLike) -> Iterator[Path]:
     """A temporary path for libraries that want a file name (soundfile, savemat)."""
     target = Path(path)
     target.parent.mkdir(parents=True, exist_ok=True)
-    tmp = temporary(target.parent, target)
+    tmp = None
     try:
+        with signals_held():
+            tmp = temporary(target.parent, target)
         yield Path(tmp)
         _publish(tmp, target)
     except BaseException:
-        with contextlib.suppress(OSError):
-            os.unlink(tmp)
+        if tmp is not None:
+            with contextlib.suppress(OSError):
+                os.unlink(tmp)
         raise
 
 
@@ -216,8 +222,9 @@ def staged_files(
 
     def stage(target: str | os.PathLike) -> Path:
         target = Path(target)
-        tmp = temporary(folder, target)
-        staged.append((tmp, target))
+        with signals_held():  # created and noted at once: an interruption removes it
+            tmp = temporary(folder, target)
+            staged.append((tmp, target))
         return Path(tmp)
 
     with folder_lock(folder):

@@ -30,7 +30,7 @@ import soundfile as sf
 from .. import __version__
 from ..errors import DrumcError
 from ..limits import MAX_EXPORT_BYTES
-from ..outputs import atomic_write, temporary_folder
+from ..outputs import atomic_write, signals_held, temporary_folder
 from .design import Design, make_design
 from .plan import Plan, load_plan
 from .responses import KEY_COLUMNS, RESPONSE_COLUMNS
@@ -63,12 +63,15 @@ def export(plan_path: str | Path, out: str | Path, force: bool = False) -> Expor
     encoded = {k: _wav_bytes(s, plan.sample_rate) for k, s in stimuli.items()}
     _check_size(plan, encoded)
     out.parent.mkdir(parents=True, exist_ok=True)
-    stage = temporary_folder(out.parent.resolve(), out)
+    stage = None
     try:
+        with signals_held():  # created and noted at once: an interruption removes it
+            stage = temporary_folder(out.parent.resolve(), out)
         files = _write_all(stage, plan, design, stimuli, encoded)
         _swap_into_place(stage, out)
     except BaseException:
-        shutil.rmtree(stage, ignore_errors=True)
+        if stage is not None:
+            shutil.rmtree(stage, ignore_errors=True)
         raise
     return ExportSummary(
         out, plan.participants, len(plan.pairs), design.seed, files, _notes(plan, stimuli)

@@ -30,7 +30,7 @@ import numpy as np
 
 from .. import library
 from ..cache import spec_key
-from ..outputs import atomic_write, temporary_folder
+from ..outputs import atomic_write, signals_held, temporary_folder
 from ..physics.spec import BounceStroke
 from ..render.audio import ring_seconds, write_wav
 from .grid import Grid, Render
@@ -174,14 +174,17 @@ def run_sweep(
     width = max(5, len(str(grid.size() - 1)))
     created = not out.exists()
     out.mkdir(parents=True, exist_ok=True)
-    stage = temporary_folder(out, out / "sweep")
+    stage = None
     try:
+        with signals_held():  # created and noted at once: an interruption removes it
+            stage = temporary_folder(out, out / "sweep")
         mapper = _mapper(grid.render, width, stage, jobs, backend, scheduler)
         rows = _execute(points, grid.render, jobs, mapper, progress)
         table = results_table(grid, points, rows)
         files = _publish(stage, out, points, width, grid.render, table)
     except BaseException:
-        shutil.rmtree(stage, ignore_errors=True)
+        if stage is not None:
+            shutil.rmtree(stage, ignore_errors=True)
         if created:
             with contextlib.suppress(OSError):
                 out.rmdir()
