@@ -163,6 +163,20 @@ def test_the_library_holds_the_40_rudiments_numbered_as_on_the_sheet():
     assert not program.notes  # a library plays nothing by itself
 
 
+@pytest.mark.parametrize("tempo", [140])
+def test_every_rudiment_is_safe_up_to_the_fastest_stated_tempo(tmp_path, tempo):
+    """REFERENCE §7.3 states the rudiments play safely from 60 to 140 bpm: the whole
+    example at the top of that range, re-checked from its files."""
+    text = EXAMPLE.read_text(encoding="utf-8")
+    assert "\ntempo 60 " in text
+    score = tmp_path / "fast.drum"
+    score.write_text(text.replace("\ntempo 60 ", f"\ntempo {tempo} ", 1), encoding="utf-8")
+    out = tmp_path / "out"
+    run = drumc("build", score, "-o", out, "--only", "angles,onsets,manifest")
+    assert run.returncode == 0, run.stderr
+    assert arm_problems(out, "fast") == {"R": [], "L": [], "K": []}
+
+
 @pytest.mark.parametrize("number, name, sticking", PAS, ids=[n for _, n, _ in PAS])
 def test_sticking_and_stroke_count_follow_the_sheet(built, number, name, sticking):
     notes = built[name]
