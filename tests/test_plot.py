@@ -140,6 +140,48 @@ def test_command_plots_a_note_range_of_a_score(tmp_path, capsys):
     assert "--notes 500-500: the score has notes 0.." in capsys.readouterr().err
 
 
+def test_command_plots_each_arm_of_a_kit_score_over_the_kits_note_window(tmp_path, capsys):
+    kit = str(EXAMPLES / "kit.drum")
+    out = tmp_path / "kit.svg"
+    assert cli.main(["plot", kit, "--notes", "2-9", "-o", str(out)]) == 0
+    printed = capsys.readouterr().out
+    for arm in "RLK":
+        assert _is_svg(tmp_path / f"kit.{arm}.svg") and f"kit.{arm}.svg" in printed
+    assert not out.exists()
+    assert cli.main(["plot", kit, "--arm", "L", "-o", str(out)]) == 0
+    assert _is_svg(out)
+
+
+def test_a_kit_note_window_holds_the_first_hits_its_timeline_lists():
+    from drumc.commands.plot import kit_note_window
+    from drumc.compiler import compile_score
+
+    compilation = compile_score(EXAMPLES / "kit.drum")
+    # drumc check --timeline of kit.drum: notes 0 and 1 hit at 0.4997 s, notes 2-9
+    # from 0.8127 s (note 2, arm R) to 2.3747 s (note 9), note 11 at 2.6877 s.
+    start, end = kit_note_window(compilation, 2, 9)
+    assert 0.4997 < start <= 0.8127 and 2.3747 <= end < 2.6877
+
+
+@pytest.mark.parametrize(
+    "args, message",
+    [
+        (["--arm", "X"], "--arm X: the kit's arms are R, L, K"),
+        (["--notes", "5-900"], "--notes 5-900: the score has notes 0..44"),
+    ],
+)
+def test_kit_plot_errors(tmp_path, capsys, args, message):
+    out = str(tmp_path / "k.png")
+    assert cli.main(["plot", str(EXAMPLES / "kit.drum"), *args, "-o", out]) == 2
+    assert message in capsys.readouterr().err
+
+
+def test_arm_is_refused_on_one_stick(tmp_path, capsys):
+    out = str(tmp_path / "b.png")
+    assert cli.main(["plot", str(EXAMPLES / "bars.drum"), "--arm", "R", "-o", out]) == 2
+    assert "plays one stick, not a kit" in capsys.readouterr().err
+
+
 def test_command_rejects_windows_for_strokes(tmp_path, capsys):
     assert cli.main(["plot", "single", "--start", "1", "-o", str(tmp_path / "a.png")]) == 2
     assert "apply to scores" in capsys.readouterr().err

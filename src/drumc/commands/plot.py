@@ -2,7 +2,10 @@
 
 TARGET is a library stroke name or a score file; for a score, ``--notes`` or
 ``--start``/``--end`` pick a window.  The file type follows ``-o``'s suffix
-(.png or .svg).  Needs the ``plot`` extra (matplotlib).
+(.png or .svg).  A kit score (several arms) gives one image per arm,
+``FILE.ARM.png`` as ``drumc build`` names its plots, all over the same window;
+``--arm NAME`` plots that arm alone to FILE.  Needs the ``plot`` extra
+(matplotlib).
 """
 
 from __future__ import annotations
@@ -11,11 +14,13 @@ import os
 from pathlib import Path
 
 from .. import frontend, library
-from ..compiler import compile_file_full
+from ..compiler import Compilation, compile_loaded
+from ..ensemble import ArmCompilation, KitCompilation
 from ..errors import ParameterError
 from ..limits import MAX_DURATION_S, flag
 from ..outputs import writable_folder
 from ..render import plot
+from ..render.arms import arm_file_name
 
 
 def register(subparsers) -> None:
@@ -47,6 +52,11 @@ def register(subparsers) -> None:
     parser.add_argument("--start", type=window, metavar="S", help="window start, s")
     parser.add_argument("--end", type=window, metavar="S", help="window end, s")
     parser.add_argument("--title", help="figure title (default: the stroke or score name)")
+    parser.add_argument(
+        "--arm",
+        metavar="NAME",
+        help="on a kit score, plot this arm alone (default: every arm, FILE.ARM.png each)",
+    )
     parser.set_defaults(run=run)
 
 
@@ -78,22 +88,65 @@ def note_window(compilation, first: int, last: int) -> tuple[float, float]:
     return spans[0].start / rate, spans[-1].stop / rate
 
 
-def _plot_score(args, output: Path) -> Path:
-    compilation = compile_file_full(args.target)
+def kit_note_window(compilation: KitCompilation, first: int, last: int) -> tuple[float, float]:
+    """``note_window`` over every arm: an arm's segments keep the kit's note numbers,
+    the numbers of its timeline."""
+    notes = compilation.program.notes
+    if not 0 <= first <= last < len(notes):
+        raise ParameterError(f"--notes {first}-{last}: the score has notes 0..{len(notes) - 1}")
+    spans = [
+        (s.start / arm.stream.rate, s.stop / arm.stream.rate)
+        for arm in compilation.arms.values()
+        for s in arm.assembly.segments
+        if s.kind == "note" and s.note is not None and first <= s.note <= last
+    ]
+    return min(a for a, _ in spans), max(b for _, b in spans)
+
+
+def _window(args, compilation) -> tuple[float | None, float | None]:
     start, end = args.start, args.end
     if args.notes:
-        lo, hi = note_window(compilation, *parse_notes(args.notes))
+        first, last = parse_notes(args.notes)
+        if isinstance(compilation, KitCompilation):
+            lo, hi = kit_note_window(compilation, first, last)
+        else:
+            lo, hi = note_window(compilation, first, last)
         start = lo if start is None else start
         end = hi if end is None else end
-    return plot.plot_stream(
-        compilation.stream,
-        output,
-        grip=compilation.stream.grip,
-        start=start,
-        end=end,
-        floor=compilation.assembly.floor,
-        title=args.title,
-    )
+    return start, end
+
+
+def _plot_score(args, output: Path) -> list[Path]:
+    compilation = compile_loaded(frontend.load_program(args.target))
+    start, end = _window(args, compilation)
+    arms: dict[str | None, Compilation | ArmCompilation]
+    if not isinstance(compilation, KitCompilation):
+        if args.arm is not None:
+            raise ParameterError(f"--arm {args.arm}: {args.target} plays one stick, not a kit")
+        arms = {None: compilation}
+    elif args.arm is None:
+        arms = {name: arm for name, arm in compilation.arms.items()}
+    elif args.arm in compilation.arms:
+        arms = {None: compilation.arms[args.arm]}
+    else:
+        known = ", ".join(compilation.arms)
+        raise ParameterError(f"--arm {args.arm}: the kit's arms are {known}")
+    written = []
+    for arm, c in arms.items():
+        several = arm is not None and len(arms) > 1
+        name = arm_file_name(output.stem, arm or "", output.suffix, several)
+        title = args.title or (f"{Path(args.target).stem}, arm {arm}" if several else None)
+        path = plot.plot_stream(
+            c.stream,
+            output.with_name(name),
+            grip=c.stream.grip,
+            start=start,
+            end=end,
+            floor=c.assembly.floor,
+            title=title,
+        )
+        written.append(path)
+    return written
 
 
 def run(args) -> int:
@@ -105,9 +158,12 @@ def run(args) -> int:
     if score:
         written = _plot_score(args, output)
     else:
-        if args.notes or args.start is not None or args.end is not None:
-            raise ParameterError("--notes, --start and --end apply to scores, not to a stroke")
+        if args.notes or args.start is not None or args.end is not None or args.arm:
+            raise ParameterError(
+                "--notes, --start, --end and --arm apply to scores, not to a stroke"
+            )
         result = library.simulate(frontend.stroke(args.target))
-        written = plot.plot_stroke(result, output, title=args.title or args.target)
-    print(f"wrote {written}")
+        written = [plot.plot_stroke(result, output, title=args.title or args.target)]
+    for path in written:
+        print(f"wrote {path}")
     return 0
