@@ -59,12 +59,20 @@ def compile_kit(program: Program, simulate: Simulator | None = None) -> KitCompi
     notes come solved for their arms and drums: ``drumc.solve`` chose the arms first)."""
     program = assign(program, simulate or default_simulator())
     programs = split(program)
-    errors: list[DrumcError] = []
     realized = {name: realize(p, simulate) for name, p in programs.items()}
     # Every arm moves by the pre-roll the earliest of them needs: they share bar 1.
     shift = max(pre_roll_seconds(programs[n], ph) for n, ph in realized.items())
     for name, phrases in realized.items():
         programs[name], realized[name] = moved_later(programs[name], phrases, shift)
+    return assemble_kit(program, programs, realized)
+
+
+def assemble_kit(
+    program: Program, programs: dict[str, Program], realized: dict[str, tuple[Phrase, ...]]
+) -> KitCompilation:
+    """assemble, pad and verify every arm of placed, realized arm programs (a whole piece,
+    or a passage: drumc.slicing); all errors raised together."""
+    errors: list[DrumcError] = []
     built: dict[str, tuple[tuple[Phrase, ...], Assembly] | None] = {}
     for name, arm_program in programs.items():
         try:

@@ -17,6 +17,11 @@ gets a longer lead-in).  The passage is then assembled and verified like any
 score, so a slice that is written or played has passed the safety verdict on
 its own.  Without ``--from`` the slice starts where the score does (no
 lead-in); without ``--to`` it runs to the score's end.
+
+A kit score is stuck whole first (every note keeps the arm and drum of the
+whole build), then each arm's passage is compiled on its own as
+``drumc.ensemble`` compiles a kit, all arms moved by one shift (the longest
+lead-in any arm needs): sample 0 is the same instant on every arm.
 """
 
 from __future__ import annotations
@@ -28,15 +33,17 @@ import re
 from dataclasses import dataclass
 
 from .assemble import PREP_PREFERRED_S, assemble
-from .compiler import Compilation, compile_program_full
+from .compiler import Compilation, compile_loaded
+from .ensemble import KitCompilation, assemble_kit
 from .errors import ParameterError
 from .frontend import load_program
 from .items import stroke_begin
 from .limits import MAX_DURATION_S, check_number
 from .preroll import pre_roll_seconds
-from .program import PlacedRest, Program
-from .realize import Phrase, realize
+from .program import PlacedNote, PlacedRest, Program
+from .realize import Phrase, default_simulator, realize
 from .safety import verify
+from .sticking import assign, split
 from .tails import rest_to_rest_seconds
 from .timing import TempoMap
 
@@ -108,24 +115,59 @@ def window(program: Program, start: Position | None, stop: Position | None) -> W
 
 def compile_slice(
     path: str | os.PathLike, start: Position | None = None, stop: Position | None = None
-) -> Compilation:
+) -> Compilation | KitCompilation:
     """The score at ``path`` compiled whole (no positions) or its passage (see module doc)."""
     program = load_program(path)
     if start is None and stop is None:
-        return compile_program_full(program)
-    if program.kit is not None:
-        raise ParameterError("--from/--to take a one-stick score; a kit score is built whole")
+        return compile_loaded(program)
     return slice_program(program, window(program, start, stop))
 
 
-def slice_program(program: Program, win: Window) -> Compilation:
+def slice_program(program: Program, win: Window) -> Compilation | KitCompilation:
     """realize → shift → assemble → verify of the notes and rests ``win`` holds."""
+    if program.kit is not None:
+        return slice_kit(program, win)
+    notes, rests = _held(program, win)
+    phrases = realize(dataclasses.replace(program, notes=notes, rests=()))
+    shift = _shift(program, phrases, win)
+    moved, placed = _moved(program, phrases, rests, shift)
+    assembly = assemble(moved, placed)
+    return Compilation(placed, moved, assembly, verify(assembly))
+
+
+def slice_kit(program: Program, win: Window) -> KitCompilation:
+    """A kit's passage: the whole score stuck first (so every note keeps the arm the whole
+    build gives it), then every arm's notes and rests in ``win`` realized, moved by one
+    shift (the earliest any arm needs: the arms share the clock) and compiled per arm."""
+    stuck = assign(program, default_simulator())
+    notes, rests = _held(stuck, win)
+    programs = split(dataclasses.replace(stuck, notes=notes, rests=rests))
+    realized = {name: realize(dataclasses.replace(p, rests=())) for name, p in programs.items()}
+    shift = min(_shift(programs[name], phrases, win) for name, phrases in realized.items())
+    for name, phrases in realized.items():
+        realized[name], programs[name] = _moved(
+            programs[name], phrases, programs[name].rests, shift
+        )
+    _, placed = _moved(stuck, (), rests, shift)
+    placed = dataclasses.replace(
+        placed, notes=tuple(dataclasses.replace(n, start=n.start - shift) for n in notes)
+    )
+    return assemble_kit(placed, programs, realized)
+
+
+def _held(program: Program, win: Window) -> tuple[tuple[PlacedNote, ...], tuple[PlacedRest, ...]]:
+    """The notes and rests of ``program`` that ``win`` holds (none: a ParameterError)."""
     notes = tuple(n for n in program.notes if win.holds(n.start))
     rests = _rests_in(program.rests, win)
     if not notes and not rests:
         raise ParameterError(f"nothing to play from {win.label}: no note or rest there")
-    phrases = realize(dataclasses.replace(program, notes=notes, rests=()))
-    shift = _shift(program, phrases, win)
+    return notes, rests
+
+
+def _moved(
+    program: Program, phrases: tuple[Phrase, ...], rests: tuple[PlacedRest, ...], shift: float
+) -> tuple[tuple[Phrase, ...], Program]:
+    """``phrases`` and ``program`` (with them and ``rests``) in slice time: ``shift`` earlier."""
     moved = tuple(
         Phrase(dataclasses.replace(p.note, start=p.note.start - shift), p.result) for p in phrases
     )
@@ -135,8 +177,7 @@ def slice_program(program: Program, win: Window) -> Compilation:
         rests=tuple(_moved_rest(r, shift) for r in rests),
         tempo_map=_shifted_map(program.tempo_map, shift),
     )
-    assembly = assemble(moved, placed)
-    return Compilation(placed, moved, assembly, verify(assembly))
+    return moved, placed
 
 
 def lead_in(program: Program) -> float:
