@@ -100,7 +100,7 @@ def test_output_folder_gets_the_tracked_csv_and_the_plot(score, tmp_path):
 def test_without_matplotlib_the_csv_is_still_written(score, tmp_path, monkeypatch, capsys):
     monkeypatch.setattr(preview_command.files, "have_matplotlib", lambda: False)
     result = preview(compile_file_full(score), default_plant())
-    written = preview_command.write_outputs(result, tmp_path / "o", "piece")
+    written = preview_command.write_outputs({"piece": result}, tmp_path / "o")
     assert [p.name for p in written] == ["piece.tracked.csv"]
     assert "pip install 'drumc[plot]'" in capsys.readouterr().err
 

@@ -2,7 +2,11 @@
 
 Compiles SCORE, simulates the position loop tracking the stream on the
 plant (``--plant FILE``, default the shipped RDP plant) and reports per note
-whether the tracked stick struck, how late and how hard.  See docs/preview.md.
+whether the tracked stick struck, how late and how hard.  A kit score is
+previewed arm by arm, each arm's stream on its own loop (its controller's
+plant, its stick, the head of each note's drum), and reported per arm; with
+several arms the files are ``NAME.ARM.tracked.csv`` and ``NAME.ARM.preview.png``.
+See docs/preview.md.
 """
 
 from __future__ import annotations
@@ -15,7 +19,8 @@ from dataclasses import replace
 from pathlib import Path
 from typing import Any
 
-from ..compiler import compile_file_full
+from ..compiler import Compilation, compile_file_full, compile_score
+from ..ensemble import ArmCompilation, KitCompilation
 from ..errors import ParameterError
 from ..limits import flag
 from ..outputs import staged_files, writable_folder
@@ -25,6 +30,7 @@ from ..preview.plant import FIELDS, Plant, default_plant_path, load_plant
 from ..preview.report import format_report
 from ..preview.run import Preview, check_gains, preview, stick_of
 from ..preview.schedule import Gains, GainTable, load_gains
+from ..render.arms import arm_file_name
 from ..render.publish import score_name
 
 OVERRIDES = {"torque_limit": "--torque-limit", "kp": "--kp", "ki": "--ki", "kd": "--kd"}
@@ -87,6 +93,11 @@ def register(subparsers) -> None:
 def setup(args) -> tuple:
     """(compilation, plant with the flags applied, arm, gain table or None), all checked."""
     compilation = compile_file_full(args.file)
+    return (compilation, *prepared(args, compilation))
+
+
+def prepared(args, compilation: Compilation | ArmCompilation) -> tuple:
+    """(plant with the flags applied, arm, gain table or None) for one stream, all checked."""
     plant_path = plant_file(args.plant, compilation)
     plant = load_plant(plant_path)
     stick, restitution = stick_of(compilation)
@@ -97,7 +108,7 @@ def setup(args) -> tuple:
     arm = arm_for(plant, stick, compilation.stream.head, restitution)
     if table is not None:
         table = _override_default(table, args)
-    return compilation, plant, arm, table
+    return plant, arm, table
 
 
 def plant_file(given: str | None, compilation) -> str:
@@ -133,10 +144,13 @@ def _override_default(table: GainTable, args) -> GainTable:
 def run(args) -> int:
     if args.output:
         writable_folder(args.output)
-    compilation, plant, arm, table = setup(args)
+    compilation = compile_score(args.file)
+    if isinstance(compilation, KitCompilation):
+        return run_kit(args, compilation)
+    plant, arm, table = prepared(args, compilation)
     result = preview(compilation, plant, table, lead=args.lead, arm=arm)
     if args.output:
-        write_outputs(result, Path(args.output), score_name(args.file))
+        write_outputs({score_name(args.file): result}, Path(args.output))
     if args.json:
         print(json.dumps(plain(result.as_dict()), indent=2, allow_nan=False))
     else:
@@ -144,24 +158,50 @@ def run(args) -> int:
     return verdict(result, args.strict)
 
 
-def verdict(result: Preview, strict: bool) -> int:
+def run_kit(args, kit: KitCompilation) -> int:
+    """Every arm previewed on its own loop; one report per arm, files per arm."""
+    results = {}
+    for name, arm_compilation in kit.arms.items():
+        plant, arm, table = prepared(args, arm_compilation)
+        results[name] = preview(arm_compilation, plant, table, lead=args.lead, arm=arm)
+    assert kit.program.kit is not None
+    several = kit.program.kit.several
+    if args.output:
+        stem = score_name(args.file)
+        named = {arm_file_name(stem, n, "", several): r for n, r in results.items()}
+        write_outputs(named, Path(args.output))
+    if args.json:
+        arms = {n: r.as_dict() for n, r in results.items()}
+        print(json.dumps(plain({"arms": arms}), indent=2, allow_nan=False))
+    else:
+        reports = [
+            format_report(f"{r.stream.name} arm {n}", r.notes, r.summary, args.file)
+            for n, r in results.items()
+        ]
+        print("\n".join(reports))
+    return max(verdict(r, args.strict, f"arm {n}: ") for n, r in results.items())
+
+
+def verdict(result: Preview, strict: bool, arm: str = "") -> int:
     s = result.summary
     if not strict or (not s["unstable"] and not s["misses"]):
         return 0
     why = "the loop is unstable" if s["unstable"] else f"{s['misses']} note(s) missed"
-    print(f"drumc: preview --strict: {why}", file=sys.stderr)
+    print(f"drumc: preview --strict: {arm}{why}", file=sys.stderr)
     return 2
 
 
-def write_outputs(result: Preview, folder: Path, name: str) -> list[Path]:
-    """NAME.tracked.csv and, with matplotlib, NAME.preview.png, all or nothing."""
-    targets = [folder / f"{name}.tracked.csv"]
+def write_outputs(results: dict[str, Preview], folder: Path) -> list[Path]:
+    """STEM.tracked.csv and, with matplotlib, STEM.preview.png per run, all or nothing."""
+    targets = []
     plot = files.have_matplotlib()
     with staged_files(folder) as stage:
-        files.write_tracked_csv(result, stage(targets[0]))
-        if plot:
-            targets.append(folder / f"{name}.preview.png")
-            files.write_plot(result, stage(targets[1]))
+        for stem, result in results.items():
+            targets.append(folder / f"{stem}.tracked.csv")
+            files.write_tracked_csv(result, stage(targets[-1]))
+            if plot:
+                targets.append(folder / f"{stem}.preview.png")
+                files.write_plot(result, stage(targets[-1]))
     if not plot:
         print(f"drumc: note: no plot: it needs matplotlib ({files.PLOT_INSTALL})", file=sys.stderr)
     for target in targets:

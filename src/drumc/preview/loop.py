@@ -20,6 +20,9 @@ One tick of length dt = 1/rate, in this order:
 6. if the stick would pass the drumhead moving down, it strikes it at the
    crossing time inside the tick and leaves with −c times its speed (thesis
    Eq. 17); one that would strike again within the same tick rests on it.
+   An arm of a kit plays several drums at several heights: a head schedule
+   (``HeadChange``) moves the head, and its c, to each note's drum from the
+   tick the note begins.
 
 The loop runs over plain Python floats: numpy scalars in a per-tick loop
 cost ten times more.
@@ -115,6 +118,15 @@ class Trace:
 
 
 @dataclass(frozen=True, slots=True)
+class HeadChange:
+    """From tick ``tick`` on, the head is at ``head`` rad with restitution ``restitution``."""
+
+    tick: int
+    head: float
+    restitution: float
+
+
+@dataclass(frozen=True, slots=True)
 class GainChange:
     """From tick ``tick`` on, the PID gains are kp, ki, kd."""
 
@@ -132,13 +144,15 @@ def simulate(
     gains: list[GainChange] | None = None,
     state: LoopState | None = None,
     start_time: float = 0.0,
+    heads: list[HeadChange] | None = None,
 ) -> Trace:
     """The loop tracking ``reference`` (n,) rad, one sample per loop tick.
 
     feedforward: (n,) N·m to deliver to the stick at each tick (issued
     ``delay_ticks`` earlier); gains: a gain schedule (default: the plant's);
     state: where the loop starts (default: at rest on the first sample);
-    start_time: the time of tick 0, s, for the impact times.
+    start_time: the time of tick 0, s, for the impact times; heads: a head
+    schedule (default: the arm's one head throughout).
     """
     ref = np.asarray(reference, dtype=float)
     d = plant.delay_ticks
@@ -150,7 +164,13 @@ def simulate(
     changes = sorted(gains or [], key=lambda c: c.tick)
     if not changes or changes[0].tick > 0:
         changes.insert(0, GainChange(0, plant.kp, plant.ki, plant.kd))
-    out = _run(ref.tolist(), ff, changes, _constants(plant, arm), state)
+    k = _constants(plant, arm)
+    moves = sorted(heads or [], key=lambda h: h.tick)
+    if not moves or moves[0].tick > 0:
+        moves.insert(0, HeadChange(0, arm.head, arm.restitution))
+    if not plant.contact:
+        moves = [HeadChange(0, -math.inf, arm.restitution)]
+    out = _run(ref.tolist(), ff, changes, k, state, moves)
     angle, velocity, torque, saturated, times, speeds, unstable, final = out
     return Trace(
         angle=np.array(angle),
@@ -205,9 +225,9 @@ def _constants(plant: Plant, arm: Arm) -> dict:
     }
 
 
-def _run(ref: list, ff: list, changes: list, k: dict, state: LoopState):  # noqa: C901
+def _run(ref: list, ff: list, changes: list, k: dict, state: LoopState, heads: list):  # noqa: C901
     n = len(ref)
-    dt, limit, head, tc, tg = k["dt"], k["limit"], k["head"], k["coulomb"], k["gravity"]
+    dt, limit, tc, tg = k["dt"], k["limit"], k["coulomb"], k["gravity"]
     quantum = k["quantum"]
     inv_quantum = 1.0 / quantum if quantum else 0.0
     decay, k_tw, k_tf, k_wf = k["step"]
@@ -225,7 +245,12 @@ def _run(ref: list, ff: list, changes: list, k: dict, state: LoopState):  # noqa
     unstable = False
     ci, next_change = 0, changes[0].tick
     kp = ki_dt = kd = 0.0
+    hi, next_head, head = 0, heads[0].tick, heads[0].head
     for i in range(n):
+        if i == next_head:
+            head, k["head"], k["c"] = heads[hi].head, heads[hi].head, heads[hi].restitution
+            hi += 1
+            next_head = heads[hi].tick if hi < len(heads) else -1
         if i == next_change:
             change = changes[ci]
             kp, ki_dt, kd = change.kp, change.ki * dt, change.kd

@@ -20,7 +20,7 @@ from ..stream import MotorStream
 from .feedforward import reference_torque
 from .lead import lead_reference
 from .linear import is_stable, largest_pole, require_stable
-from .loop import Arm, Trace, arm_for, resting_state, simulate
+from .loop import Arm, HeadChange, Trace, arm_for, resting_state, simulate
 from .plant import Plant
 from .report import NoteFigures, note_figures, summary
 from .schedule import GainTable, gain_changes, gain_schedule
@@ -83,7 +83,7 @@ def check_gains(plant: Plant, arm: Arm, table: GainTable | None, origin: str) ->
 
 
 def preview(
-    compilation: Compilation,
+    compilation: Compilation | ArmCompilation,
     plant: Plant,
     table: GainTable | None = None,
     lead: bool = False,
@@ -117,12 +117,30 @@ def _run(compilation, plant, arm, table, angles, lead_ms) -> Preview:
         ff = np.repeat(reference_torque(angles, stream.rate, plant, arm, impacts), repeat)
     schedule = gain_schedule(stream, table)
     start = resting_state(float(reference[0]), plant, arm, table.default.ki, ff is not None)
-    trace = simulate(reference, plant, arm, ff, gain_changes(schedule, repeat), start)
+    heads = head_schedule(compilation, repeat) if isinstance(compilation, ArmCompilation) else None
+    trace = simulate(reference, plant, arm, ff, gain_changes(schedule, repeat), start, heads=heads)
     notes, struck = note_figures(stream, compilation.program, trace, written)
     info = _info(plant, arm, table, schedule, lead_ms)
     figures = summary(stream, notes, struck, trace, written, info)
     return Preview(stream, plant, arm, reference, written, ff, schedule, trace, notes,
                    figures, lead_ms)  # fmt: skip
+
+
+def head_schedule(compilation: ArmCompilation, repeat: int) -> list[HeadChange]:
+    """A kit arm's heads: from the tick each note begins, the head of the drum it strikes
+    (the note's own floor) and that drum's restitution; the first from tick 0."""
+    stream = compilation.stream
+    begins = {m.note: m.time for m in stream.markers if m.kind == "note" and m.note is not None}
+    changes = []
+    for p in compilation.phrases:
+        spec = p.note.spec
+        c = spec.drum.restitution if isinstance(spec, BounceStroke) else SNARE.restitution
+        tick = round(begins.get(p.note.index, p.note.start) * stream.rate) * repeat
+        changes.append(HeadChange(tick, float(p.result.floor), c))
+    changes.sort(key=lambda h: h.tick)
+    if changes:
+        changes[0] = HeadChange(0, changes[0].head, changes[0].restitution)
+    return changes
 
 
 def _info(plant: Plant, arm: Arm, table: GainTable, schedule: np.ndarray, lead_ms) -> dict:
