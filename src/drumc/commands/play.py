@@ -3,13 +3,16 @@
 Compiles the score (or the passage ``--from``/``--to`` pick), then sends the
 controller stream in time-stamped chunks with a look-ahead (drumc.live.send)
 and/or plays its synthesized audio on the sound device (drumc.live.sound).
-Nothing is written to disk.
+Nothing is written to disk.  A kit score sends the stream of the arm
+``--arm`` names (a kit of one arm: that arm), with that arm's manifest values,
+and plays the whole kit's audio, every drum in its voice.
 """
 
 from __future__ import annotations
 
 import contextlib
 
+from ..ensemble import KitCompilation
 from ..errors import ParameterError
 from ..limits import MAX_AUDIO_RATE, MAX_SEED, MIN_AUDIO_RATE, flag
 from .check import add_slice_arguments, add_source_argument, compile_args, summary_line
@@ -34,6 +37,12 @@ def register(subparsers) -> None:
     parser.add_argument("--udp", metavar="HOST:PORT", help="send drumc frames to this address")
     parser.add_argument("--osc", metavar="HOST:PORT", help="send time-tagged OSC bundles here")
     parser.add_argument("--audio", action="store_true", help="play the audio on the sound device")
+    parser.add_argument(
+        "--arm",
+        metavar="NAME",
+        help="for a kit score: the arm whose controller stream --udp/--osc send "
+        "(--audio plays the whole kit)",
+    )
     parser.add_argument(
         "--chunk",
         type=flag(float, 1, 1000, "ms"),
@@ -106,9 +115,10 @@ def _play(args, compilation, sinks: list, stack: contextlib.ExitStack):
     from ..live.pacing import schedule
     from ..live.send import Sender, element_of
 
-    stream = compilation.stream
+    sent = _sent(args, compilation) if sinks else compilation
+    stream = sent.stream
     chunk = chunk_samples(args.chunk, stream.rate, element_of(stream))
-    audio = _player(args, stream)
+    audio = _player(args, compilation)
     if audio is not None:
         stack.callback(audio.close)
     plan = schedule(stream.rate, args.lookahead / 1000)
@@ -116,7 +126,7 @@ def _play(args, compilation, sinks: list, stack: contextlib.ExitStack):
         audio.start(plan)
     report = None
     if sinks:
-        hello = _hello(compilation, chunk, args.lookahead / 1000)
+        hello = _hello(sent, chunk, args.lookahead / 1000)
         report = Sender(stream, sinks, plan, chunk, args.realtime).run(hello)
     if audio is not None and not (report and report.interrupted):
         audio.wait()
@@ -143,13 +153,33 @@ def _sinks(args) -> list:
     return sinks
 
 
-def _player(args, stream):
+def _sent(args, compilation):
+    """What --udp/--osc send: the score's stream, or the stream of a kit's ``--arm``."""
+    if not isinstance(compilation, KitCompilation):
+        if args.arm is not None:
+            raise ParameterError(f"--arm {args.arm}: {args.file} plays one stick, not a kit")
+        return compilation
+    arms = compilation.arms
+    if args.arm is None and len(arms) == 1:
+        return next(iter(arms.values()))
+    if args.arm not in arms:
+        given = "no --arm" if args.arm is None else f"no arm {args.arm!r}"
+        raise ParameterError(
+            f"{given}: {args.file} plays a kit of {len(arms)} arms ({', '.join(arms)}); "
+            "--udp/--osc send one arm's stream: give --arm NAME"
+        )
+    return arms[args.arm]
+
+
+def _player(args, compilation):
     if not args.audio:
         return None
     from ..live.sound import player
 
     options = {"audio_rate": args.audio_rate, "seed": args.seed, "snares": args.snares}
-    return player(stream, options)
+    if isinstance(compilation, KitCompilation):
+        options["kit"] = compilation.program.kit
+    return player(compilation.stream, options)
 
 
 def _hello(compilation, chunk: int, lookahead_s: float) -> dict:

@@ -1,4 +1,4 @@
-"""``drumc play --audio``: the synthesized snare on the sound device (sounddevice).
+"""``drumc play --audio``: the synthesized snare (a kit: every drum) on the sound device.
 
 The audio is the ``NAME.wav`` that ``drumc build`` writes, rendered block by
 block in a thread while it plays (memory does not grow with the piece) and
@@ -122,18 +122,30 @@ def player(stream: MotorStream, options: dict) -> Player:
 
     sd = sounddevice()
     rate = int(options.get("audio_rate", 44100))
-    times, speeds, duration = stream_onsets(stream, options)
-    blocks = render_blocks(
-        times,
-        speeds,
-        duration,
-        sample_rate=rate,
-        seed=options.get("seed", 0),
-        snares=options.get("snares", True),
-        sample=options.get("sample"),
-        block_samples=max(1, round(BLOCK_S * rate)),
-    )
+    if options.get("kit") is not None:  # a kit: every drum in its own voice, as NAME.wav
+        blocks = _kit_blocks(stream, options, max(1, round(BLOCK_S * rate)))
+    else:
+        times, speeds, duration = stream_onsets(stream, options)
+        blocks = render_blocks(
+            times,
+            speeds,
+            duration,
+            sample_rate=rate,
+            seed=options.get("seed", 0),
+            snares=options.get("snares", True),
+            sample=options.get("sample"),
+            block_samples=max(1, round(BLOCK_S * rate)),
+        )
     try:
         return Player(sd, blocks, rate)
     except sd.PortAudioError as error:
         raise DrumcError(f"drumc play --audio: cannot open the sound device ({error})") from None
+
+
+def _kit_blocks(stream: MotorStream, options: dict, size: int):
+    """The kit audio of ``stream`` (drumc.render.kit_audio) as consecutive blocks; the
+    voices are built here, so a bad option fails before the device opens."""
+    from ..render.kit_audio import kit_renderer
+
+    render, total, _ = kit_renderer(stream, options, options["kit"])
+    return (render(b0, min(b0 + size, total)) for b0 in range(0, total, size))

@@ -9,6 +9,7 @@ bounded by the block and the templates, whatever the length of the piece.
 from __future__ import annotations
 
 import concurrent.futures
+from collections.abc import Callable
 
 import numpy as np
 
@@ -29,11 +30,21 @@ from .voices import kit_voice, noise_level
 
 def write_kit(stream: MotorStream, path, options: dict, kit: Kit) -> None:
     """The kit-wide WAV of ``stream``'s impacts, each in its drum's voice."""
-    rate = options.get("audio_rate", 44100)
-    seed = options.get("seed", 0)
     subtype = options.get("audio_format", "PCM_16")
     if subtype not in SUBTYPES:
         raise ParameterError(f"audio format must be one of {', '.join(SUBTYPES)}, got {subtype!r}")
+    render, total, rate = kit_renderer(stream, options, kit)
+    progress = _terminal_progress if options.get("progress") and total > 60 * rate else None
+    write_rendered(path, render, total, rate, subtype, BLOCK_SAMPLES, progress)
+
+
+def kit_renderer(
+    stream: MotorStream, options: dict, kit: Kit
+) -> tuple[Callable[[int, int], np.ndarray], int, int]:
+    """(``render(b0, b1)`` → the kit's samples [b0, b1), total samples, rate): for the WAV,
+    and for ``drumc play --audio``, which plays the blocks as they are rendered."""
+    rate = options.get("audio_rate", 44100)
+    seed = options.get("seed", 0)
     # The onset columns, not Onset objects: a long piece has tens of thousands.
     onsets = stream.onsets
     times, speeds = onsets.times, onsets.speeds
@@ -63,5 +74,4 @@ def write_kit(stream: MotorStream, path, options: dict, kit: Kit) -> None:
             out += _render_block(voice, plan, b0, b1)
         return out
 
-    progress = _terminal_progress if options.get("progress") and duration > 60 else None
-    write_rendered(path, render, total, rate, subtype, BLOCK_SAMPLES, progress)
+    return render, total, int(rate)

@@ -1,0 +1,96 @@
+"""`drumc play` on a kit score: --arm picks the stream --udp sends (byte-identical to the
+kit build's NAME.ARM.controller.txt of the same passage), --audio plays the whole kit."""
+
+import sys
+
+import numpy as np
+import pytest
+import soundfile
+from cli_run import drumc
+from test_live import _FakeDevice, _FakeSd, _receiver, free_port
+
+from drumc.live.pacing import schedule
+from drumc.render import load_all
+from drumc.slicing import compile_slice, parse_position
+
+SCORE = """\
+orchestra "kit"
+tempo 120
+meter 4/4
+anchor start
+i 1:1 single R
+i 1:3 single K
+i 2:1 single R on=hihat
+i 2:2 single L
+i 2:3 single K
+i 3:1 single L on=tom_hi
+"""
+
+
+@pytest.fixture(scope="module")
+def score(tmp_path_factory):
+    path = tmp_path_factory.mktemp("kitplay") / "groove.drum"
+    path.write_text(SCORE)
+    return path
+
+
+def test_play_sends_the_named_arms_passage(score, tmp_path):
+    port = free_port()
+    receiver = _receiver(port, tmp_path / "live.txt")
+    passage = ("--from", "2:1", "--to", "3:2")
+    play = drumc("play", score, *passage, "--arm", "L", "--udp", f"127.0.0.1:{port}")
+    out, err = receiver.communicate(timeout=60)
+    assert play.returncode == 0, play.stderr
+    assert receiver.returncode == 0, err
+    assert "0 lost, 0 damaged" in out
+    build = drumc("build", score, *passage, "--only", "controller", "-o", tmp_path)
+    assert build.returncode == 0, build.stderr
+    received = (tmp_path / "live.txt").read_bytes()
+    assert received == (tmp_path / "groove.L.controller.txt").read_bytes()
+    assert received != (tmp_path / "groove.R.controller.txt").read_bytes()
+
+
+@pytest.mark.parametrize(
+    ("extra", "message"),
+    [
+        ((), "no --arm: "),
+        (("--arm", "X"), "no arm 'X': "),
+    ],
+)
+def test_a_kit_needs_an_arm_to_send(score, extra, message):
+    run = drumc("play", score, "--to", "2:1", "--udp", f"127.0.0.1:{free_port()}", *extra)
+    assert run.returncode == 2 and "Traceback" not in run.stderr
+    assert message in run.stderr and "a kit of 3 arms (R, L, K)" in run.stderr
+    assert "give --arm NAME" in run.stderr
+
+
+def test_arm_on_one_stick_is_an_error(tmp_path):
+    path = tmp_path / "stick.drum"
+    path.write_text("i 0.5s single\n")
+    run = drumc("play", path, "--arm", "R", "--udp", f"127.0.0.1:{free_port()}")
+    assert run.returncode == 2 and "plays one stick, not a kit" in run.stderr
+
+
+def test_audio_plays_the_kits_wav(score, tmp_path, monkeypatch):
+    from drumc.live import sound
+
+    part = compile_slice(score, parse_position("2:1"), parse_position("2:3"))
+    kit = part.program.kit
+    options = {"audio_rate": 8000, "seed": 2, "kit": kit}
+    wav = tmp_path / "kit.wav"
+    load_all()["audio"].write(part.stream, str(wav), {**options, "audio_format": "FLOAT"})
+    expected, rate = soundfile.read(wav, dtype="float32")
+    assert rate == 8000 and np.abs(expected).max() > 0.01
+
+    monkeypatch.setitem(sys.modules, "sounddevice", _FakeSd)
+    _FakeDevice.played = []
+    player = sound.player(part.stream, options)
+    player.start(schedule(1000, 0.2))
+    player.wait()
+    player.close()
+    assert player.underruns == 0
+    played = np.concatenate(_FakeDevice.played)
+    lead = np.argmax(played != 0) - np.argmax(expected != 0)
+    assert 0.15 * 8000 < lead <= 0.26 * 8000  # silence until stream sample 0 is due
+    np.testing.assert_array_equal(played[lead : lead + len(expected)], expected)
+    assert not np.any(played[lead + len(expected) :])
