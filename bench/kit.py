@@ -54,6 +54,7 @@ FUNDAMENTAL_HZ = 185.0
 DECAY_S = 0.09  # 1/e time of the fundamental; tau_m = DECAY_S / ratio**0.7
 NOTE_S = 0.62  # the fundamental 60 dB down: DECAY_S * 3 * ln 10
 SPEED_FULL = 10.0  # rad/s: an impact this fast is full scale
+WIRE_DECAY_S = 0.06  # 1/e time of the wires, as drumc.render.snare
 BAR = """\
   i 0/2b tap R on=hihat
   i 1/2b tap R on=hihat
@@ -134,7 +135,7 @@ instr 1
   anoise noise 1, 0
   awires butterlp butterhp(anoise, 2000), 9000
   aenv linseg 0, 0.001, 1, p3 - 0.001, 1
-  adecay expseg 1, p3, 0.0001
+  adecay expseg 1, p3, exp(-p3 / {WIRE_DECAY_S})
   out 0.05 * amem + 0.3 * ispeed * awires * aenv * adecay
 endin
 """
