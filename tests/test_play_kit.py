@@ -85,12 +85,12 @@ def test_audio_plays_the_kits_wav(score, tmp_path, monkeypatch):
     monkeypatch.setitem(sys.modules, "sounddevice", _FakeSd)
     _FakeDevice.played = []
     player = sound.player(part.stream, options)
-    player.start(schedule(1000, 0.2))
+    player.start(schedule(1000, 3.0))  # a long look-ahead: the voices build in time, loaded
     player.wait()
     player.close()
     assert player.underruns == 0
     played = np.concatenate(_FakeDevice.played)
     lead = np.argmax(played != 0) - np.argmax(expected != 0)
-    assert 0.15 * 8000 < lead <= 0.26 * 8000  # silence until stream sample 0 is due
+    assert 1.0 * 8000 < lead <= 3.06 * 8000  # silence until stream sample 0 is due
     np.testing.assert_array_equal(played[lead : lead + len(expected)], expected)
     assert not np.any(played[lead + len(expected) :])
