@@ -71,7 +71,8 @@ def register(subparsers) -> None:
         "encoder, friction, gravity, the drumhead as a contact) tracking the stream at the "
         "loop rate. Reports per note whether the tracked stick struck its first impact, the "
         "lag and the speed ratio, and the tracking error and saturation in sum. Exit 0 with "
-        "a report; with --strict, 2 if any note is missed or the loop is unstable.",
+        "a report; with --strict, 2 if any note is missed or the loop is unstable. A kit "
+        "score is previewed arm by arm, each on its own loop over its own drums.",
     )
     add_plant_arguments(parser)
     parser.add_argument("--gains", metavar="FILE", help="per-stroke gain table (drumc tune)")
@@ -82,7 +83,10 @@ def register(subparsers) -> None:
     )
     parser.add_argument("--json", action="store_true", help="print the report as JSON")
     parser.add_argument(
-        "-o", "--output", metavar="DIR", help="write NAME.tracked.csv and NAME.preview.png here"
+        "-o",
+        "--output",
+        metavar="DIR",
+        help="write NAME.tracked.csv and NAME.preview.png here (a kit: NAME.ARM.*)",
     )
     parser.add_argument(
         "--strict", action="store_true", help="exit 2 if any note is missed or the loop diverges"
