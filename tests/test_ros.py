@@ -148,6 +148,32 @@ def test_rosbag_bytes_are_deterministic(tmp_path):
     assert sorted(p.name for p in tmp_path.iterdir()) == ["a.mcap", "b.mcap"]  # no folders left
 
 
+@needs_rosbags
+def test_bulk_messages_write_the_bag_rosbags_writes_one_message_at_a_time(tmp_path, monkeypatch):
+    from drumc.render import rosbag_bulk
+
+    # 25,000 messages of over 100 bytes: two chunks closed at rosbags' 1 MiB limit and
+    # a last one before the summary; blocks of 5,000 messages straddle the chunk edges.
+    stream = _stream(n=25000, name="a_joint")
+    monkeypatch.setattr(ros, "CHUNK_LINES", 5000)
+    bulk, single = tmp_path / "bulk.mcap", tmp_path / "single.mcap"
+    ros.write_rosbag(stream, bulk)
+    monkeypatch.setattr(rosbag_bulk, "_mcap", lambda: None)  # rosbags' Writer.write per message
+    ros.write_rosbag(stream, single)
+    assert bulk.read_bytes() == single.read_bytes()
+    assert len(bulk.read_bytes()) > 2 * rosbag_bulk.CHUNK_BYTES
+
+
+@needs_rosbags
+def test_an_empty_stream_writes_a_bag_without_messages(tmp_path):
+    from rosbags.rosbag2 import Reader
+
+    path = tmp_path / "empty.mcap"
+    ros.write_rosbag(_stream(n=0), path)
+    with Reader(path) as bag:
+        assert bag.message_count == 0 and list(bag.messages()) == []
+
+
 def test_missing_rosbags_is_one_clear_error(monkeypatch, tmp_path):
     import builtins
 

@@ -25,6 +25,7 @@ from ..stream import MotorStream
 from . import register
 from .channels import Channels, channel_blocks
 from .controller import ACCEL_DECIMALS, ANGLE_DECIMALS, CHUNK_LINES, VELOCITY_DECIMALS
+from .rosbag_bulk import BulkMessages
 from .text import lines
 
 INSTALL = "pip install 'drumc[ros]'"
@@ -124,10 +125,11 @@ def write_rosbag(stream: MotorStream, path) -> None:
                 JOINT_STATES_TOPIC, "sensor_msgs/msg/JointState", typestore=store
             )
             template = joint_state_template(store, stream.controller.name)
+            bulk = BulkMessages(bag, topic)
             for ch in channel_blocks(stream, CHUNK_LINES):
                 messages, stamps = joint_states(template, ch, stream.rate)
-                for stamp, message in zip(stamps.tolist(), messages, strict=True):
-                    bag.write(topic, stamp, message.tobytes())
+                bulk.write(stamps, messages)
+            bulk.close()
         shutil.move(folder / "drumc.mcap", tmp)
 
 
