@@ -135,3 +135,28 @@ def test_small_elements_pack_into_their_tag():
     assert matfile.element(matfile.MI_INT8, b"angle") == (
         b"\x01\x00\x00\x00\x05\x00\x00\x00angle\x00\x00\x00"
     )
+
+
+@pytest.mark.parametrize(
+    "value",
+    [
+        "",
+        "a",
+        "snare",
+        "é ♩ drumc",  # dimensions count characters, the data is their UTF-8
+        2.5,
+        7,
+        np.array([[0.1, -0.2, 3.0, 4e300]]),
+        np.zeros((0, 1)),
+        _cells([]),
+        _cells(["", "x", "ghost", "flam ♩"]),
+        {"a": 1.0, "long_field": "text", "inner": {"cells": _cells(["p", "q"]), "n": 3}},
+    ],
+    ids=repr,
+)
+def test_small_variables_are_laid_out_as_savemat_writes_them(value):
+    # Each small variable alone, after the file header, against savemat's bytes.
+    ours, theirs = io.BytesIO(), io.BytesIO()
+    matfile.write_v5(ours, b"text", [("variable", value)], [])
+    scipy.io.savemat(theirs, {"variable": value}, oned_as="column", do_compression=False)
+    assert ours.getvalue()[128:] == theirs.getvalue()[128:]

@@ -18,6 +18,7 @@ the parent as the error it was when it pickles (every ``DrumcError`` and
 from __future__ import annotations
 
 import contextlib
+import gc
 import os
 import pickle
 import signal
@@ -81,6 +82,10 @@ def _start(job: Callable[[], Any], path: str) -> int:
     if pid:
         return pid
     status = 1
+    # What the child inherited stays alive until it exits: out of the collector's
+    # sight, a collection walks only the job's own objects (the plot's full
+    # collection took 0.1 s walking the parent's heap).
+    gc.freeze()
     signal.signal(signal.SIGTERM, _unwind)  # stopped by the parent: quietly, cleaning up
     try:  # the child: never returns into the parent's code (no finally, no atexit)
         try:

@@ -32,7 +32,7 @@ from ..outputs import atomic_path, open_binary
 from ..stream import ANGLE_DECIMALS, MotorStream, round_inside, written
 from . import register
 from .channels import Channels, channel_blocks
-from .matfile import Column, Struct, write_v5
+from .matfile import Column, Struct, Value, write_v5
 from .text import rows
 
 # command stays the 4th column it always was: positional readers keep working.
@@ -191,10 +191,10 @@ def _ts(n: int, key: str) -> Struct:
     )
 
 
-def mat_variables(stream: MotorStream, loops: tuple[str, ...] = ()) -> list[tuple[str, object]]:
+def mat_variables(stream: MotorStream, loops: tuple[str, ...] = ()) -> list[tuple[str, Value]]:
     """The variables of ``NAME.mat`` in file order (see docs/outputs.md): the (n, 1)
-    channels as :class:`Column` (filled by :func:`mat_blocks`), the rest as values
-    for savemat.  ``loops``: the names of the closed-loop channels, appended last."""
+    channels as :class:`Column` (filled by :func:`mat_blocks`), the rest as the
+    values savemat would take.  ``loops``: the names of the closed-loop channels, appended last."""
     c, n, onsets = stream.controller, stream.length, stream.onsets
     signals = [(name, Column(name, n)) for name in MAT_SIGNALS]
     onset_struct = {
@@ -228,7 +228,7 @@ def mat_variables(stream: MotorStream, loops: tuple[str, ...] = ()) -> list[tupl
         "strokes": _cells(sorted(set(onsets.strokes()))),
         "drumc_version": __version__,
     }
-    variables: list[tuple[str, object]] = [("time", Column("time", n)), *signals]
+    variables: list[tuple[str, Value]] = [("time", Column("time", n)), *signals]
     variables += [(f"{name}_ts", _ts(n, name)) for name in MAT_SIGNALS]
     variables += [("onsets", onset_struct), ("markers", markers), ("meta", meta)]
     for name in loops:
@@ -265,18 +265,12 @@ def source_name(source: str | None) -> str:
 def write_mat(stream: MotorStream, path, options: dict | None = None) -> None:
     """``NAME.mat`` (MATLAB v5), written atomically, its columns block by block
     (:mod:`drumc.render.matfile`), with a fixed header text."""
-    import scipy.io  # here, not at the top: it costs 0.1 s of start-up for every command
-
-    def small(handle, name: str, value) -> None:
-        # Appended where the handle stands: savemat writes no header past byte 0.
-        scipy.io.savemat(handle, {name: value}, oned_as="column", do_compression=False)
-
     loops = loop_columns(options or {})
     variables = mat_variables(stream, tuple(name for name, _, _ in loops))
     with atomic_path(path) as tmp, open(tmp, "w+b") as handle:
         # The header text is fixed, not savemat's creation time: reproducible bytes
         # (MATLAB ignores this text).
-        write_v5(handle, MAT_HEADER, variables, mat_blocks(stream, loops), small)
+        write_v5(handle, MAT_HEADER, variables, mat_blocks(stream, loops))
 
 
 @register("controller", ".controller.txt", "motor commands, one per line at the controller rate")

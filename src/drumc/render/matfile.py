@@ -7,12 +7,13 @@ each a tag (type, byte count) and its contents; the byte count of an n×1
 double column is known from n alone.  So the file is laid out first — every
 long column a hole of n·8 bytes at a known offset — and the holes are filled
 in one pass over the stream's blocks.  The small variables (onsets, markers,
-meta) are written by ``scipy.io.savemat`` itself, appended in place (savemat
-writes no file header when the file is not empty).  The bytes are those
-``savemat(..., oned_as="column", do_compression=False)`` writes of the same
-variables (``tests/test_mat_blocks.py`` compares them), so files stay
-byte-identical to earlier versions and load with ``scipy.io.loadmat``,
-MATLAB and Octave as before.  Why not MATLAB's HDF5-based v7.3 (h5py): it
+meta: structs of short columns, cell columns of strings, text and scalars)
+are laid out here too, as ``scipy.io.savemat`` lays them out: importing
+scipy.io for them cost a quarter of a second of every cold build.  The
+bytes are those ``savemat(..., oned_as="column", do_compression=False)``
+writes of the same variables (``tests/test_mat_blocks.py`` compares them),
+so files stay byte-identical to earlier versions and load with
+``scipy.io.loadmat``, MATLAB and Octave as before.  Why not MATLAB's HDF5-based v7.3 (h5py): it
 would change the format of every file, add a compiled dependency, and
 HDF5's object headers make byte-identical rebuilds hard to guarantee.
 
@@ -24,15 +25,17 @@ million samples, 230 MB).
 from __future__ import annotations
 
 import struct
-from collections.abc import Callable, Iterable
+from collections.abc import Iterable
 from dataclasses import dataclass
 from typing import BinaryIO
 
 import numpy as np
 
 # Data types and array classes of the v5 format (MATLAB's "MAT-File Format", table 1-1, 1-3).
-MI_INT8, MI_INT32, MI_UINT32, MI_DOUBLE, MI_INT64, MI_MATRIX = 1, 5, 6, 9, 12, 14
-MX_STRUCT, MX_DOUBLE, MX_INT64 = 2, 6, 14
+MI_INT8, MI_INT32, MI_UINT32, MI_DOUBLE, MI_INT64, MI_MATRIX, MI_UTF8 = 1, 5, 6, 9, 12, 14, 16
+MX_CELL, MX_STRUCT, MX_CHAR, MX_DOUBLE, MX_INT64 = 1, 2, 4, 6, 14
+# numpy dtype → (data type, array class) of the numeric arrays written here.
+NUMERIC = {"<f8": (MI_DOUBLE, MX_DOUBLE), "<i8": (MI_INT64, MX_INT64)}
 HEADER_TEXT = 116  # bytes of descriptive text at the start of the file
 # After the text: subsystem offset (unused, 8 zero bytes), version 0x0100, endian "IM".
 HEADER_TAIL = bytes(8) + struct.pack("<H", 0x0100) + b"IM"
@@ -48,9 +51,9 @@ class Column:
 
 @dataclass(frozen=True)
 class Struct:
-    """A 1×1 struct of named fields (each a Column, Struct or an int scalar)."""
+    """A 1×1 struct of named fields (each any Value)."""
 
-    fields: tuple[tuple[str, Column | Struct | int], ...]
+    fields: tuple[tuple[str, Value], ...]
 
 
 @dataclass(frozen=True)
@@ -62,7 +65,10 @@ class Hole:
 
 
 Part = bytes | Hole
-Value = Column | Struct | int
+# Besides the block-wise columns: what savemat takes of the small variables, a
+# dict (a 1×1 struct), a numeric array or scalar, an object array (a cell array),
+# a str (a char row).
+Value = Column | Struct | int | float | str | dict | np.ndarray
 
 
 def element(mdtype: int, data: bytes) -> bytes:
@@ -101,8 +107,37 @@ def parts(value: Value, name: bytes = b"") -> list[Part]:
         for _, field in value.fields:
             body += parts(field)
         return _matrix(MX_STRUCT, (1, 1), name, body)
-    # A Python int: savemat writes it as a 1×1 int64.
-    return _matrix(MX_INT64, (1, 1), name, [element(MI_INT64, struct.pack("<q", value))])
+    if isinstance(value, dict):
+        return parts(Struct(tuple(value.items())), name)
+    if isinstance(value, str):
+        return _char(value, name)
+    array = np.asarray(value)  # a Python int is a 1×1 int64, a float a 1×1 double
+    dims = _dims(array.shape)
+    if array.dtype == object:  # a cell array, its cells in column-major order
+        body = [p for cell in array.flatten(order="F") for p in parts(cell)]
+        return _matrix(MX_CELL, dims, name, body)
+    if array.dtype.str not in NUMERIC:
+        raise TypeError(f"internal error: no .mat layout for {array.dtype} ({name!r})")
+    mdtype, mclass = NUMERIC[array.dtype.str]
+    return _matrix(mclass, dims, name, [element(mdtype, array.tobytes(order="F"))])
+
+
+def _dims(shape: tuple[int, ...]) -> tuple[int, int]:
+    """MATLAB's dimensions of an array: a scalar is 1×1, a vector a column."""
+    if len(shape) == 2:
+        return shape[0], shape[1]
+    if len(shape) > 2:
+        raise TypeError(f"internal error: no .mat layout for an array of shape {shape}")
+    return (shape[0], 1) if shape else (1, 1)
+
+
+def _char(text: str, name: bytes) -> list[Part]:
+    """A char row: its dimensions count characters, its data is their UTF-8.
+
+    An empty text is a 0×0 char array, as savemat writes it (MATLAB cannot tell
+    an empty string from no string)."""
+    dims = (1, len(text)) if text else (0, 0)
+    return _matrix(MX_CHAR, dims, name, [element(MI_UTF8, text.encode("utf-8"))])
 
 
 Blocks = Iterable[tuple[int, dict[str, np.ndarray]]]
@@ -111,23 +146,18 @@ Blocks = Iterable[tuple[int, dict[str, np.ndarray]]]
 def write_v5(
     handle: BinaryIO,
     text: bytes,
-    variables: list[tuple[str, Value | object]],
+    variables: list[tuple[str, Value]],
     blocks: Blocks,
-    small: Callable[[BinaryIO, str, object], None],
 ) -> None:
     """A v5 file of ``variables`` (name, value) in order, to a seekable binary ``handle``.
 
-    Column and Struct values are laid out here, holes for their columns; any
-    other value is written by ``small(handle, name, value)`` at the current
-    position (savemat).  ``blocks`` then yields (first sample, {key: values})
-    for consecutive stretches of every channel a Column names.
+    Every value is laid out first, holes for the Columns; ``blocks`` then
+    yields (first sample, {key: values}) for consecutive stretches of every
+    channel a Column names.
     """
     handle.write(text.ljust(HEADER_TEXT)[:HEADER_TEXT] + HEADER_TAIL)
     holes: dict[str, list[int]] = {}
     for name, value in variables:
-        if not isinstance(value, (Column, Struct)):
-            small(handle, name, value)
-            continue
         for part in parts(value, name.encode("latin-1")):
             if isinstance(part, bytes):
                 handle.write(part)
