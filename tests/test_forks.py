@@ -86,3 +86,102 @@ def test_outputs_rendered_side_by_side_are_the_files_rendered_in_turn(tmp_path, 
     assert parallel.keys() == in_turn.keys() and len(parallel) >= 8
     for name in parallel:
         assert parallel[name] == in_turn[name], name
+
+
+PREPARED_IN: int | None = None  # the pid of the process that ran _prepare
+
+
+def _prepare() -> None:
+    global PREPARED_IN
+    PREPARED_IN = os.getpid()
+
+
+def _where() -> tuple[int | None, int]:
+    return PREPARED_IN, os.getppid()
+
+
+@needs_fork
+def test_a_standby_prepares_at_once_and_runs_the_jobs_in_its_own_workers():
+    with forks.standby(f"{__name__}:_prepare"):
+        first = forks.run([_where, _where, _where], prepare=_prepare)
+        second = forks.run([_where], prepare=_prepare)  # a standby serves every batch
+    assert PREPARED_IN is None  # never prepared here
+    helpers = {prepared for prepared, _ in first + second}
+    assert len(helpers) == 1 and os.getpid() not in helpers
+    # Each job ran in a worker of the standby, which inherited what it prepared
+    # (a batch of one job runs in the standby itself).
+    assert {parent for _, parent in first} == helpers
+    with pytest.raises(ChildProcessError):
+        os.waitpid(helpers.pop(), os.WNOHANG)  # reaped on the way out
+
+
+@needs_fork
+def test_without_a_standby_run_prepares_here_first(monkeypatch):
+    monkeypatch.setattr(f"{__name__}.PREPARED_IN", None)
+    assert forks.run([_where, _where], prepare=_prepare)[0][0] == os.getpid()
+
+
+def _bad() -> None:
+    raise SourceError("no such stroke", Span("x.drum", 1, 2, 1, 5))
+
+
+def _kill_the_standby() -> None:
+    assert PREPARED_IN is not None and PREPARED_IN != os.getpid()
+    os.kill(PREPARED_IN, 9)
+
+
+@needs_fork
+def test_a_standby_returns_a_jobs_error_and_reports_its_own_death(monkeypatch):
+    # Jobs cross to the standby pickled: module-level functions, not lambdas.
+    with forks.standby(f"{__name__}:_prepare"):
+        with pytest.raises(SourceError, match="no such stroke") as info:
+            forks.run([_where, _bad], prepare=_prepare)
+        assert info.value.span == Span("x.drum", 1, 2, 1, 5)
+        with pytest.raises(DrumcError, match="died without a result"):
+            forks.run([_kill_the_standby, _kill_the_standby], prepare=_prepare)
+        monkeypatch.setattr(f"{__name__}.PREPARED_IN", None)
+        here = forks.run([_where, _where], prepare=_prepare)  # the standby is gone
+        assert here[0][0] == os.getpid()
+
+
+@needs_fork
+def test_a_standby_with_nothing_to_do_stops_at_once():
+    with forks.standby(f"{__name__}:_prepare"):
+        helper = forks._STANDBY[f"{__name__}:_prepare"]
+        assert forks.run([], prepare=_prepare) == []
+        assert not helper.alive and not Path(helper.folder).exists()
+
+
+def test_the_standby_starts_only_for_a_compile_with_an_empty_stroke_cache(tmp_path, monkeypatch):
+    from drumc import cache, cli
+
+    monkeypatch.setenv("DRUMC_CACHE_DIR", str(tmp_path / "missing"))
+    assert cli._simulates_cold(["build", "a.drum", "-o", "out"])
+    assert cli._simulates_cold(["check", "a.drum"])
+    assert not cli._simulates_cold(["--version"]) and not cli._simulates_cold(["plot", "a"])
+    assert not cli._simulates_cold(["build", "--help"])
+    monkeypatch.setenv("DRUMC_CACHE_DIR", str(tmp_path))
+    (tmp_path / "notes.txt").write_text("not a stroke")
+    assert cli._simulates_cold(["check", "a.drum"])
+    (tmp_path / "0123.npz").write_bytes(b"")
+    assert not cli._simulates_cold(["check", "a.drum"])
+    for value in (str(tmp_path), ""):  # the folder drumc.cache reads, set or not
+        monkeypatch.setenv("DRUMC_CACHE_DIR", value)
+        assert Path(cli._cache_folder()) == cache.cache_dir()
+
+
+def test_a_cold_build_through_the_standby_writes_the_warm_builds_files(tmp_path):
+    from cli_run import drumc
+
+    score = ROOT / "scores" / "examples" / "tour.drum"
+    files = {}
+    for run, cache in (("cold", tmp_path / "cache"), ("warm", tmp_path / "cache")):
+        out = tmp_path / run
+        env = dict(os.environ, DRUMC_CACHE_DIR=str(cache))
+        done = drumc("build", score, "-o", out, "--no-rosbag", "--no-notation", env=env)
+        assert done.returncode == 0, done.stderr
+        files[run] = {p.name: p.read_bytes() for p in sorted(out.iterdir())}
+    assert list((tmp_path / "cache").glob("*.npz"))  # the standby's workers stored them
+    assert files["cold"].keys() == files["warm"].keys() and len(files["cold"]) >= 8
+    for name in files["cold"]:
+        assert files["cold"][name] == files["warm"][name], name

@@ -7,13 +7,14 @@ Each subcommand lives in ``drumc.commands.<name>`` and exposes
 from __future__ import annotations
 
 import argparse
+import contextlib
 import importlib
 import os
 import signal
 import sys
 import warnings
 
-from . import __version__
+from . import __version__, forks
 from .errors import DrumcError
 
 COMMANDS = (
@@ -92,6 +93,44 @@ def main(argv: list[str] | None = None) -> int:
         if hasattr(signal, name):
             signal.signal(getattr(signal, name), _terminated)
     argv = sys.argv[1:] if argv is None else argv
+    with contextlib.ExitStack() as stack:
+        if _simulates_cold(argv):
+            # Forked before the command's imports: scipy loads beside them.
+            stack.enter_context(forks.standby(SOLVERS))
+        return _run(argv)
+
+
+# What a cold compile simulates with (drumc.physics.engine.load_solvers).
+SOLVERS = "drumc.physics.engine:load_solvers"
+SIMULATING_COMMANDS = ("build", "check")
+
+
+def _simulates_cold(argv: list[str]) -> bool:
+    """Whether ``argv`` compiles a score while the stroke cache holds no stroke at all.
+
+    A fresh install or a cleared cache: the library's strokes will all be
+    simulated, so the solvers' imports start at once in a standby child
+    (``drumc.forks.standby``).  A cache holding anything is taken to be warm:
+    a standby would mostly import scipy for nothing.
+    """
+    command = next((arg for arg in argv if not arg.startswith("-")), None)
+    if command not in SIMULATING_COMMANDS or "--help" in argv or "-h" in argv:
+        return False
+    try:
+        with os.scandir(_cache_folder()) as entries:
+            return not any(entry.name.endswith(".npz") for entry in entries)
+    except OSError:  # no cache folder yet
+        return True
+
+
+def _cache_folder() -> str:
+    """``drumc.cache.cache_dir()``, without importing the cache (and the engine it loads)."""
+    import platformdirs
+
+    return os.environ.get("DRUMC_CACHE_DIR") or platformdirs.user_cache_dir("drumc")
+
+
+def _run(argv: list[str]) -> int:
     parser = build_parser(argv)
     args = parser.parse_args(argv)
     try:

@@ -10,7 +10,16 @@ comes back pickled through a temporary file (never a pipe: a full pipe would
 block the child while the parent waits for it).
 
 Where ``os.fork`` does not exist, or with one core, the jobs run in order in
-this process: the same results, only slower.  A job's error is re-raised in
+this process: the same results, only slower.
+
+A job may need a long set-up first (the simulations need scipy: half a
+second of imports).  ``standby("module:function")`` forks, at the very start
+of a command, a child that runs that function at once, while this process is
+still importing drumc and reading the score; ``run(jobs, prepare=function)``
+later hands its jobs to that child (which forks its own workers, each
+inheriting the set-up) instead of preparing here.  Jobs and results cross as
+pickles; without a standby, ``run`` calls ``prepare`` itself, then forks as
+usual.  A job's error is re-raised in
 the parent as the error it was when it pickles (every ``DrumcError`` and
 ``OSError`` does), so the command line reports it exactly as it would have.
 """
@@ -19,8 +28,11 @@ from __future__ import annotations
 
 import contextlib
 import gc
+import importlib
+import itertools
 import os
 import pickle
+import shutil
 import signal
 import sys
 import tempfile
@@ -44,8 +56,21 @@ def cores() -> int:
         return max(1, os.cpu_count() or 1)
 
 
-def run(jobs: Sequence[Callable[[], Any]], workers: int | None = None) -> list[Any]:
-    """Each job's return value, in job order; the first failing job's error is raised."""
+def run(
+    jobs: Sequence[Callable[[], Any]],
+    workers: int | None = None,
+    prepare: Callable[[], None] | None = None,
+) -> list[Any]:
+    """Each job's return value, in job order; the first failing job's error is raised.
+
+    ``prepare``: what the jobs need done first (imports), done once: by the
+    standby started for it, which then runs the (picklable) jobs, else here.
+    """
+    helper = _STANDBY.get(_name(prepare)) if prepare is not None else None
+    if helper is not None and helper.alive:
+        return helper.run(jobs) if jobs else helper.dismiss()
+    if prepare is not None and jobs:
+        prepare()
     workers = min(len(jobs), workers or cores())
     if workers <= 1:
         return [job() for job in jobs]
@@ -142,3 +167,119 @@ def _result(path: str, failed: bool) -> Any:
     if failed:
         raise DrumcError("a parallel job of this build exited abnormally")
     return value
+
+
+# ---------------------------------------------------------------- standby
+
+_STANDBY: dict[str, Standby] = {}  # "module:function" of a prepare → its child
+
+
+def _name(function: Callable) -> str:
+    return f"{function.__module__}:{function.__qualname__}"
+
+
+@contextlib.contextmanager
+def standby(prepare: str):
+    """Within: a child forked now runs ``prepare`` ("module:function", imported there),
+    ready for ``run(jobs, prepare=function)``.
+
+    On the way out the child is told to stop (at once after an error or Ctrl-C)
+    and reaped.
+    """
+    if cores() < 2:
+        yield
+        return
+    helper = Standby(prepare)
+    _STANDBY[prepare] = helper
+    try:
+        yield
+    except BaseException:
+        helper.dismiss()
+        raise
+    finally:
+        del _STANDBY[prepare]
+        helper.close()
+
+
+class Standby:
+    """A forked child that runs ``prepare`` at once, then batches of jobs as they come.
+
+    Each batch crosses as a pickle on a pipe; the child runs it with ``run``
+    (forking workers that inherit what ``prepare`` imported), writes the
+    pickled outcome to a file and says so on a second pipe.  The child exits
+    when the first pipe closes: this process closed it or died.
+    """
+
+    def __init__(self, prepare: str) -> None:
+        self.folder = tempfile.mkdtemp(prefix="drumc-standby-")
+        self.batches = 0
+        jobs_in, self.jobs_out = os.pipe()
+        self.done_in, done_out = os.pipe()
+        sys.stdout.flush()
+        sys.stderr.flush()
+        self.pid = os.fork()
+        if not self.pid:
+            os.close(self.jobs_out)
+            os.close(self.done_in)
+            _serve(prepare, jobs_in, done_out, self.folder)
+        os.close(jobs_in)
+        os.close(done_out)
+        self.alive = True
+
+    def run(self, jobs: Sequence[Callable[[], Any]]) -> list[Any]:
+        path = os.path.join(self.folder, str(self.batches))
+        self.batches += 1
+        data = pickle.dumps(list(jobs), protocol=pickle.HIGHEST_PROTOCOL)
+        try:
+            with open(self.jobs_out, "wb", closefd=False) as pipe:
+                pipe.write(len(data).to_bytes(8, "little") + data)
+            answered = os.read(self.done_in, 1)
+        except BrokenPipeError:
+            answered = b""
+        if not answered:
+            self.close()
+        return _result(path, failed=False)
+
+    def dismiss(self) -> list[Any]:
+        """Nothing to run after all: the child stops now, mid-``prepare`` or not."""
+        with contextlib.suppress(ProcessLookupError):
+            os.kill(self.pid, signal.SIGTERM)
+        self.close()
+        return []
+
+    def close(self) -> None:
+        if self.alive:
+            self.alive = False
+            for fd in (self.jobs_out, self.done_in):
+                os.close(fd)
+            with contextlib.suppress(ChildProcessError):
+                os.waitpid(self.pid, 0)
+        shutil.rmtree(self.folder, ignore_errors=True)
+
+
+def _serve(prepare: str, jobs_in: int, done_out: int, folder: str) -> None:
+    """The standby child: prepare, then run each batch of jobs that comes; never returns."""
+    signal.signal(signal.SIGTERM, _unwind)
+    signal.signal(signal.SIGINT, signal.SIG_IGN)  # Ctrl-C is the parent's to report
+    try:
+        module, _, function = prepare.partition(":")
+        with contextlib.suppress(Exception):  # a failed set-up fails the jobs, more clearly
+            getattr(importlib.import_module(module), function)()
+        gc.freeze()
+        with open(jobs_in, "rb") as pipe:
+            for index in itertools.count():
+                head = pipe.read(8)
+                if len(head) < 8:
+                    break
+                jobs = pickle.loads(pipe.read(int.from_bytes(head, "little")))
+                try:
+                    outcome: tuple[bool, Any] = (True, run(jobs))
+                except BaseException as error:  # noqa: BLE001  # every error goes back
+                    outcome = (False, _portable(error))
+                with open(os.path.join(folder, str(index)), "wb") as handle:
+                    pickle.dump(outcome, handle, protocol=pickle.HIGHEST_PROTOCOL)
+                os.write(done_out, b"1")
+    finally:
+        sys.stdout.flush()
+        sys.stderr.flush()
+        os._exit(0)

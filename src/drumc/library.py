@@ -47,11 +47,10 @@ def simulate_missing(specs: Iterable[StrokeSpec]) -> dict[StrokeSpec, StrokeResu
     """
     found = {spec: load(spec) for spec in dict.fromkeys(specs)}
     missing = [spec for spec, result in found.items() if result is None]
-    if missing:
-        engine.load_solvers()  # imported once here, not once in every child
     batches = _batches(missing, forks.cores())
     jobs = [functools.partial(_simulate_batch, batch) for batch in batches]
-    for batch, results in zip(batches, forks.run(jobs), strict=True):
+    # scipy imported once (by the standby drumc.cli started, or here), not in every child.
+    for batch, results in zip(batches, forks.run(jobs, prepare=engine.load_solvers), strict=True):
         found.update(zip(batch, results, strict=True))
     return {spec: result for spec, result in found.items() if result is not None}
 
