@@ -1,6 +1,7 @@
 """Cold-start benchmark: how long a fresh ``drumc`` process takes.
 
     .venv/bin/python bench/coldstart.py [--score scores/alive.drum] [--runs 3]
+        [--only LIST] [--writers]
 
 Prints, each against its target (issue 15, point 4), the best of ``--runs``
 fresh processes:
@@ -12,9 +13,16 @@ fresh processes:
   new temporary ``DRUMC_CACHE_DIR`` per run (see ``drumc.cache``): target
   <= 1.5 s.
 
-Wall-clock seconds and the CPU seconds of the child (user + system, from
-wait4) are both printed: on a shared machine the CPU figure is the steadier.
-The figures are printed, never asserted.
+``--only LIST`` passes ``--only LIST`` to the build (one output's cost is
+its build's minus the check's).  ``--writers`` adds, for the score compiled
+once in this process, the CPU seconds of each output rendered alone in a
+forked child, as ``drumc build`` renders a short piece's outputs: the costs
+that ``drumc.render.publish.LONGEST_FIRST`` orders.
+
+Wall-clock seconds and the CPU seconds of the child and its children (user +
+system, from wait4) are both printed: on a shared machine the CPU figure is
+the steadier, and a wall time can never beat CPU / cores.  The figures are
+printed, never asserted.
 """
 
 from __future__ import annotations
@@ -52,15 +60,50 @@ def best(label: str, runs: int, make_args, target: float | None) -> None:
             args, env = make_args(cache, out)
             figures.append(timed(args, env))
     wall = min(w for w, _ in figures)
-    cpu = min(c for _, c in figures)
+    cpu = min(c for _, c in figures)  # the child's and its children's (a build forks)
     goal = f"target <= {target:.2f} s ({'met' if wall <= target else 'missed'})" if target else ""
     print(f"{label:<44} {wall:6.2f} s wall {cpu:6.2f} s CPU  {goal}")
+
+
+def writers(score: Path, runs: int) -> None:
+    """CPU seconds of each output rendered alone in a forked child (warm cache)."""
+    from drumc.compiler import compile_file_full
+    from drumc.render import load_all
+
+    compilation = compile_file_full(score)
+    options = {"seed": 0, "audio_rate": 44100, "program": compilation.program}
+    total = 0.0
+    with tempfile.TemporaryDirectory() as out:
+        for r in load_all().values():
+            if r.last:
+                continue
+            cpu = min(_forked_cpu(r, compilation.stream, Path(out), options) for _ in range(runs))
+            total += cpu
+            print(f"  {r.name:<12} {cpu:5.2f} s CPU in a forked child")
+    print(f"  {'every output':<12} {total:5.2f} s CPU (/{os.cpu_count()} cores: the writers' floor)")
+
+
+def _forked_cpu(r, stream, out: Path, options: dict) -> float:
+    pid = os.fork()
+    if not pid:
+        status = 1
+        try:
+            r.write(stream, str(out / f"x{r.suffix}"), dict(options))
+            status = 0
+        finally:
+            os._exit(status)
+    _, status, usage = os.wait4(pid, 0)
+    if os.waitstatus_to_exitcode(status):
+        raise SystemExit(f"rendering {r.name} failed")
+    return usage.ru_utime + usage.ru_stime
 
 
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--score", type=Path, default=ALIVE)
     parser.add_argument("--runs", type=int, default=3)
+    parser.add_argument("--only", metavar="LIST", help="outputs to build (default: all)")
+    parser.add_argument("--writers", action="store_true", help="also time each output alone")
     args = parser.parse_args()
     drumc = [sys.executable, "-m", "drumc.cli"]
     warm = tempfile.mkdtemp(prefix="drumc-coldstart-warm-")
@@ -79,12 +122,24 @@ def main() -> None:
         lambda c, o: ([*drumc, "check", score], env(warm)),
         None,
     )
+    only = ["--only", args.only] if args.only else []
     best(
-        f"drumc build {args.score.name} (empty cache, all)",
+        f"drumc build {args.score.name} (empty cache, {args.only or 'all'})",
         args.runs,
-        lambda c, o: ([*drumc, "build", score, "-o", o], env(c)),
+        lambda c, o: ([*drumc, "build", score, "-o", o, *only], env(c)),
         COLD_BUILD_TARGET_S,
     )
+    if args.only:
+        best(
+            f"drumc build {args.score.name} (warm cache, {args.only})",
+            args.runs,
+            lambda c, o: ([*drumc, "build", score, "-o", o, *only], env(warm)),
+            None,
+        )
+    if args.writers:
+        os.environ["DRUMC_CACHE_DIR"] = warm
+        print("outputs, each alone (warm cache):")
+        writers(args.score, args.runs)
 
 
 if __name__ == "__main__":

@@ -212,8 +212,15 @@ def test_bar_lines_and_numbers_where_the_score_is_metric():
     assert numbers == ["1", "2", "3"]
     bars = plot.bar_starts(stream.tempo_map, 0.0, stream.duration)
     assert [(b, round(s, 9)) for b, s in bars[:3]] == [(1, 1.0), (2, 2.5), (3, 4.0)]
-    vertical = {round(line.get_xdata()[0], 9) for line in angle.lines if len(line.get_xdata()) == 2}
-    assert {1.0, 2.5, 4.0} <= vertical
+    for ax in fig.axes:  # full-height lines in every panel, in data x and axes y
+        (lines,) = [c for c in ax.collections if len(c.get_segments()) == len(bars)]
+        assert [round(seg[0][0], 9) for seg in lines.get_segments()[:3]] == [1.0, 2.5, 4.0]
+        assert all(
+            seg[0][0] == seg[1][0] and (seg[0][1], seg[1][1]) == (0, 1)
+            for seg in lines.get_segments()
+        )
+        assert lines.get_transform() == ax.get_xaxis_transform()
+    assert angle.get_ylim()[1] < 1.0  # the bar lines do not stretch the angle's limits
 
 
 def test_free_time_has_no_bar_lines():

@@ -14,7 +14,7 @@ import signal
 import sys
 import warnings
 
-from . import __version__, forks
+from . import __version__
 from .errors import DrumcError
 
 COMMANDS = (
@@ -95,6 +95,8 @@ def main(argv: list[str] | None = None) -> int:
     argv = sys.argv[1:] if argv is None else argv
     with contextlib.ExitStack() as stack:
         if _simulates_cold(argv):
+            from . import forks
+
             # Forked before the command's imports: scipy loads beside them.
             stack.enter_context(forks.standby(SOLVERS))
         return _run(argv)

@@ -54,6 +54,14 @@ def _matplotlib():
     return matplotlib, Figure, backend_agg.FigureCanvasAgg
 
 
+def _collections():
+    """``matplotlib.collections`` (imported with the figure module by ``_matplotlib``)."""
+    _matplotlib()
+    from matplotlib import collections
+
+    return collections
+
+
 def envelope(t: np.ndarray, y: np.ndarray, max_points: int = MAX_POINTS):
     """A curve thinned for drawing: (m,) times and values keeping each bin's min and max."""
     n = len(y)
@@ -223,9 +231,20 @@ def _draw_bars(axes, tempo_map, t0: float, t1: float) -> None:
     if not bars or len(bars) > MAX_BAR_LINES:
         return
     step = -(-len(bars) // MAX_BAR_NUMBERS)
+    LineCollection = _collections().LineCollection
     for ax in axes:
-        for _, start in bars:
-            ax.axvline(start, color="0.25", linewidth=0.6, alpha=0.45)
+        # One collection of full-height lines per panel (x in data, y in axes
+        # units), not an axvline per bar: a hundred Line2D artists cost a fifth
+        # of the plot's drawing.  Kept out of the data limits, as axvline is.
+        lines = LineCollection(
+            [[(start, 0.0), (start, 1.0)] for _, start in bars],
+            colors="0.25",
+            linewidths=0.6,
+            alpha=0.45,
+            transform=ax.get_xaxis_transform(),
+            zorder=2,
+        )
+        ax.add_collection(lines, autolim=False)
     for bar, start in bars:
         if (bar - bars[0][0]) % step == 0:
             axes[0].annotate(

@@ -111,6 +111,17 @@ def score_name(path: str) -> str:
 PARALLEL_MAX_SAMPLES = 600_000
 
 
+# The outputs that take longest to render for a short piece, longest first: CPU
+# seconds of each in a forked child for Alive (bench/coldstart.py --writers):
+# plot 0.72, notation 0.45, rosbag 0.23, trajectory 0.20, csv 0.19, audio 0.18;
+# every other output takes under 0.07 s and follows in registry order.
+LONGEST_FIRST = ("plot", "notation", "rosbag", "trajectory", "csv", "audio")
+
+
+def _rank(name: str) -> int:
+    return LONGEST_FIRST.index(name) if name in LONGEST_FIRST else len(LONGEST_FIRST)
+
+
 def _render(r: Renderer, stream: MotorStream, path: str, options: Options) -> None:
     if options.get("progress"):
         print(f"drumc: rendering {r.name} ...", file=sys.stderr)
@@ -139,13 +150,12 @@ def write_all(
             target = folder / f"{name}{r.suffix}"
             staged[target.name] = stage(target)
             job = functools.partial(_render, r, stream, str(staged[target.name]), options)
-            jobs.append((r.extra is None, job))
+            jobs.append((_rank(r.name), job))
             targets.append(target)
-        # A short piece's outputs are mostly fixed costs (matplotlib's import, the
-        # bag's per-message writes): render them side by side.  A long one stays
-        # in order, one output in memory at a time.
-        # The outputs that need an extra (matplotlib, rosbags) are the slow ones:
-        # started first, the small ones fill the other core around them.
+        # A short piece's outputs are mostly fixed costs (matplotlib's and music21's
+        # imports): render them side by side, the longest first, so the short ones
+        # fill the other core around them.  A long one stays in order, one output in
+        # memory at a time.
         in_turn = stream.length > PARALLEL_MAX_SAMPLES
         ordered = [job for _, job in (jobs if in_turn else sorted(jobs, key=lambda j: j[0]))]
         forks.run(ordered, 1 if in_turn else None)
