@@ -183,8 +183,7 @@ def standby(prepare: str):
     """Within: a child forked now runs ``prepare`` ("module:function", imported there),
     ready for ``run(jobs, prepare=function)``.
 
-    On the way out the child is told to stop (at once after an error or Ctrl-C)
-    and reaped.
+    On the way out (done, an error, Ctrl-C) the child is stopped and reaped.
     """
     if cores() < 2:
         yield
@@ -193,9 +192,6 @@ def standby(prepare: str):
     _STANDBY[prepare] = helper
     try:
         yield
-    except BaseException:
-        helper.dismiss()
-        raise
     finally:
         del _STANDBY[prepare]
         helper.close()
@@ -207,7 +203,7 @@ class Standby:
     Each batch crosses as a pickle on a pipe; the child runs it with ``run``
     (forking workers that inherit what ``prepare`` imported), writes the
     pickled outcome to a file and says so on a second pipe.  The child exits
-    when the first pipe closes: this process closed it or died.
+    when told to (SIGTERM) or when the first pipe closes: this process died.
     """
 
     def __init__(self, prepare: str) -> None:
@@ -241,15 +237,16 @@ class Standby:
         return _result(path, failed=False)
 
     def dismiss(self) -> list[Any]:
-        """Nothing to run after all: the child stops now, mid-``prepare`` or not."""
-        with contextlib.suppress(ProcessLookupError):
-            os.kill(self.pid, signal.SIGTERM)
+        """Nothing to run after all: the child stops now."""
         self.close()
         return []
 
     def close(self) -> None:
+        """Stop the child, mid-``prepare`` or idle (never mid-batch: ``run`` waits for it)."""
         if self.alive:
             self.alive = False
+            with contextlib.suppress(ProcessLookupError):
+                os.kill(self.pid, signal.SIGTERM)
             for fd in (self.jobs_out, self.done_in):
                 os.close(fd)
             with contextlib.suppress(ChildProcessError):
