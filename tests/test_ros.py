@@ -118,7 +118,7 @@ def test_joint_states_match_rosbags_own_serializer():
     store = get_typestore(Stores.ROS2_HUMBLE)
     stream = _stream(n=70000, name="a_longer_joint_name")
     whole = chm.channels(stream)
-    template = ros.joint_state_template(store, "a_longer_joint_name")
+    template = ros.joint_state_template("a_longer_joint_name")
     types = store.types
     for start, stop in ((0, 5), (65534, 65540)):
         ch = chm.window_channels(stream, start, stop)
@@ -137,6 +137,37 @@ def test_joint_states_match_rosbags_own_serializer():
                 effort=np.zeros(0),
             )
             assert row.tobytes() == bytes(store.serialize_cdr(message, message.__msgtype__))
+
+
+@pytest.mark.parametrize("joint", ["rdp", "a_longer_joint_name", "", "bras_gauche_é"])
+def test_the_joint_state_template_is_rosbags_serialization(joint):
+    pytest.importorskip("rosbags", reason="the 'ros' extra (rosbags) is not installed")
+    from rosbags.typesys import Stores, get_typestore
+
+    store = get_typestore(Stores.ROS2_HUMBLE)
+    types = store.types
+    probe = types[ros.JOINT_STATE](
+        header=types["std_msgs/msg/Header"](
+            stamp=types["builtin_interfaces/msg/Time"](
+                sec=ros._PROBES["sec"], nanosec=ros._PROBES["nanosec"]
+            ),
+            frame_id="",
+        ),
+        name=[joint],
+        position=np.array([ros._PROBES["position"]]),
+        velocity=np.array([ros._PROBES["velocity"]]),
+        effort=np.zeros(0),
+    )
+    assert ros.joint_state_template(joint) == bytes(store.serialize_cdr(probe, ros.JOINT_STATE))
+
+
+def test_the_joint_state_definition_and_hash_are_the_type_stores():
+    pytest.importorskip("rosbags", reason="the 'ros' extra (rosbags) is not installed")
+    from rosbags.typesys import Stores, get_typestore
+
+    store = get_typestore(Stores.ROS2_HUMBLE)
+    assert store.generate_msgdef(ros.JOINT_STATE, ros_version=2)[0] == ros.JOINT_STATE_MSGDEF
+    assert store.hash_rihs01(ros.JOINT_STATE) == ros.JOINT_STATE_RIHS01
 
 
 @needs_rosbags

@@ -14,6 +14,7 @@ from __future__ import annotations
 
 import json
 import shutil
+import struct
 import tempfile
 from pathlib import Path
 
@@ -91,18 +92,30 @@ def _write_trajectory(stream: MotorStream, path, options: dict) -> None:
 
 
 def _rosbags():
-    """rosbags' Writer, StoragePlugin and a ROS 2 type store, or a DrumcError saying how."""
+    """rosbags' Writer and StoragePlugin, or a DrumcError saying how to get them."""
     try:
         from rosbags.rosbag2 import StoragePlugin, Writer
-        from rosbags.typesys import Stores, get_typestore
     except ImportError as error:
         if (error.name or "").partition(".")[0] == "rosbags":
             raise DrumcError(
                 f"a ROS 2 bag needs rosbags, which is not installed: {INSTALL}"
             ) from None
         raise DrumcError(f"rosbags is installed but cannot be imported: {error}") from None
-    # sensor_msgs/JointState is the same in every ROS 2 release since Humble.
-    return Writer, StoragePlugin, get_typestore(Stores.ROS2_HUMBLE)
+    return Writer, StoragePlugin
+
+
+# sensor_msgs/msg/JointState as the bag records it: its definition with its
+# dependencies and its type hash, the same in every ROS 2 release since Humble.
+# rosbags' ROS2_HUMBLE type store gives exactly these (tests/test_ros.py); they
+# are spelled here because loading that store cost a tenth of a second.
+JOINT_STATE = "sensor_msgs/msg/JointState"
+JOINT_STATE_MSGDEF = (
+    "std_msgs/Header header\nstring[] name\nfloat64[] position\nfloat64[] velocity\n"
+    "float64[] effort\n" + "=" * 80 + "\nMSG: std_msgs/Header\nbuiltin_interfaces/Time stamp\n"
+    "string frame_id\n" + "=" * 80 + "\nMSG: builtin_interfaces/Time\nint32 sec\n"
+    "uint32 nanosec\n"
+)
+JOINT_STATE_RIHS01 = "RIHS01_a13ee3a330e346c9d87b5aa18d24e11690752bd33a0350f11c5882bc9179260e"
 
 
 def write_rosbag(stream: MotorStream, path) -> None:
@@ -115,16 +128,19 @@ def write_rosbag(stream: MotorStream, path) -> None:
     piece would be opaque to them and grow with the piece, and it is already
     the ``trajectory`` output.
     """
-    writer_class, plugin, store = _rosbags()
+    writer_class, plugin = _rosbags()
     with atomic_path(path) as tmp, tempfile.TemporaryDirectory() as scratch:
         # rosbags writes a folder; its MCAP file (which embeds the bag's metadata) is
         # the output. A fixed folder name keeps the file name recorded inside fixed.
         folder = Path(scratch) / "drumc"
         with writer_class(folder, version=BAG_VERSION, storage_plugin=plugin.MCAP) as bag:
             topic = bag.add_connection(
-                JOINT_STATES_TOPIC, "sensor_msgs/msg/JointState", typestore=store
+                JOINT_STATES_TOPIC,
+                JOINT_STATE,
+                msgdef=JOINT_STATE_MSGDEF,
+                rihs01=JOINT_STATE_RIHS01,
             )
-            template = joint_state_template(store, stream.controller.name)
+            template = joint_state_template(stream.controller.name)
             bulk = BulkMessages(bag, topic)
             for ch in channel_blocks(stream, CHUNK_LINES):
                 messages, stamps = joint_states(template, ch, stream.rate)
@@ -135,23 +151,41 @@ def write_rosbag(stream: MotorStream, path) -> None:
 
 # Probe values, each found exactly once in the serialized probe message.
 _PROBES = {"sec": 0x5EC0_5EC0, "nanosec": 0x0A5E_C0DE, "position": 1.2345e-7, "velocity": -7.5e-9}
+CDR_LE = b"\x00\x01\x00\x00"  # encapsulation header: plain CDR, little endian
 
 
-def joint_state_template(store, joint: str) -> bytes:
-    """A JointState for one joint serialized by rosbags, holding the probe values.
+def joint_state_template(joint: str) -> bytes:
+    """A JointState for one joint in CDR (little endian), holding the probe values.
 
     With one joint of a fixed name every message has the same layout, so the
     per-sample values are written into copies of it at the probes' offsets.
+    The layout is CDR's: after the 4-byte encapsulation header, each number
+    aligned to its size, a string as its length (with the NUL) and bytes, a
+    sequence as its count and items (the bytes rosbags' serializer writes,
+    ``tests/test_ros.py``).
     """
-    state = store.types["sensor_msgs/msg/JointState"]
-    probe = state(
-        header=_header(store, int(_PROBES["sec"]), int(_PROBES["nanosec"])),
-        name=[joint],
-        position=np.array([_PROBES["position"]]),
-        velocity=np.array([_PROBES["velocity"]]),
-        effort=np.zeros(0),
-    )
-    return bytes(store.serialize_cdr(probe, state.__msgtype__))
+    body = bytearray(struct.pack("<iI", _PROBES["sec"], _PROBES["nanosec"]))  # header.stamp
+
+    def count(n: int) -> None:
+        body.extend(bytes(-len(body) % 4) + struct.pack("<I", n))
+
+    def text(value: str) -> None:
+        data = value.encode("utf-8") + b"\0"
+        count(len(data))
+        body.extend(data)
+
+    def doubles(*values: float) -> None:
+        count(len(values))
+        if values:
+            body.extend(bytes(-len(body) % 8) + struct.pack(f"<{len(values)}d", *values))
+
+    text("")  # header.frame_id
+    count(1)  # name: one joint
+    text(joint)
+    doubles(_PROBES["position"])
+    doubles(_PROBES["velocity"])
+    doubles()  # effort
+    return CDR_LE + bytes(body)
 
 
 def joint_states(template: bytes, ch: Channels, rate: int) -> tuple[np.ndarray, np.ndarray]:
@@ -177,12 +211,6 @@ def _offset(template: bytes, probe: bytes, name: str) -> int:
     if at < 0 or template.find(probe, at + 1) >= 0:
         raise DrumcError(f"internal error: cannot locate the JointState {name} field")
     return at
-
-
-def _header(store, sec: int, nanosec: int):
-    types = store.types
-    stamp = types["builtin_interfaces/msg/Time"](sec=sec, nanosec=nanosec)
-    return types["std_msgs/msg/Header"](stamp=stamp, frame_id="")
 
 
 @register(
