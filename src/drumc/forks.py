@@ -10,7 +10,9 @@ comes back pickled through a temporary file (never a pipe: a full pipe would
 block the child while the parent waits for it).
 
 Where ``os.fork`` does not exist, or with one core, the jobs run in order in
-this process: the same results, only slower.
+this process: the same results, only slower.  A job's error is re-raised in
+the parent as the error it was when it pickles (every ``DrumcError`` and
+``OSError`` does), so the command line reports it exactly as it would have.
 
 A job may need a long set-up first (the simulations need scipy: half a
 second of imports).  ``standby("module:function")`` forks, at the very start
@@ -19,9 +21,7 @@ still importing drumc and reading the score; ``run(jobs, prepare=function)``
 later hands its jobs to that child (which forks its own workers, each
 inheriting the set-up) instead of preparing here.  Jobs and results cross as
 pickles; without a standby, ``run`` calls ``prepare`` itself, then forks as
-usual.  A job's error is re-raised in
-the parent as the error it was when it pickles (every ``DrumcError`` and
-``OSError`` does), so the command line reports it exactly as it would have.
+usual.
 """
 
 from __future__ import annotations

@@ -113,9 +113,9 @@ PARALLEL_MAX_SAMPLES = 600_000
 
 # The outputs that take longest to render for a short piece, longest first: CPU
 # seconds of each in a forked child for Alive (bench/coldstart.py --writers):
-# plot 0.72, notation 0.45, rosbag 0.23, trajectory 0.20, csv 0.19, audio 0.18;
+# plot 0.68, notation 0.47, trajectory, csv and audio 0.17 each, rosbag 0.12;
 # every other output takes under 0.07 s and follows in registry order.
-LONGEST_FIRST = ("plot", "notation", "rosbag", "trajectory", "csv", "audio")
+LONGEST_FIRST = ("plot", "notation", "trajectory", "csv", "audio", "rosbag")
 
 
 def _rank(name: str) -> int:
