@@ -185,3 +185,21 @@ def test_a_cold_build_through_the_standby_writes_the_warm_builds_files(tmp_path)
     assert files["cold"].keys() == files["warm"].keys() and len(files["cold"]) >= 8
     for name in files["cold"]:
         assert files["cold"][name] == files["warm"][name], name
+
+
+def test_a_short_pieces_outputs_start_longest_first(tmp_path, monkeypatch):
+    started: list[str] = []
+
+    def in_order(jobs, workers=None, prepare=None):
+        # The outputs' jobs each render one Renderer (the strokes' jobs come first).
+        started.extend(job.args[0].name for job in jobs if job.func is publish._render)
+        return [job() for job in jobs]
+
+    monkeypatch.setattr(forks, "run", in_order)
+    compilation = compile_file_full(ROOT / "scores" / "examples" / "tour.drum")
+    renderers = [r for r in load_all().values() if r.name not in ("notation", "plot")]
+    publish.write_all(compilation.stream, renderers, tmp_path, "tour", {"seed": 0})
+    ranked = [name for name in publish.LONGEST_FIRST if name in started]
+    assert started[: len(ranked)] == ranked == ["trajectory", "csv", "audio", "rosbag"]
+    others = [r.name for r in renderers if r.name not in ranked and not r.last]
+    assert started[len(ranked) :] == others  # the short ones in registry order
