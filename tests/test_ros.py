@@ -118,7 +118,7 @@ def test_joint_states_match_rosbags_own_serializer():
     store = get_typestore(Stores.ROS2_HUMBLE)
     stream = _stream(n=70000, name="a_longer_joint_name")
     whole = chm.channels(stream)
-    template = ros.joint_state_template(store, "a_longer_joint_name")
+    template = ros.joint_state_template("a_longer_joint_name")
     types = store.types
     for start, stop in ((0, 5), (65534, 65540)):
         ch = chm.window_channels(stream, start, stop)
@@ -139,6 +139,37 @@ def test_joint_states_match_rosbags_own_serializer():
             assert row.tobytes() == bytes(store.serialize_cdr(message, message.__msgtype__))
 
 
+@pytest.mark.parametrize("joint", ["rdp", "a_longer_joint_name", "", "bras_gauche_é"])
+def test_the_joint_state_template_is_rosbags_serialization(joint):
+    pytest.importorskip("rosbags", reason="the 'ros' extra (rosbags) is not installed")
+    from rosbags.typesys import Stores, get_typestore
+
+    store = get_typestore(Stores.ROS2_HUMBLE)
+    types = store.types
+    probe = types[ros.JOINT_STATE](
+        header=types["std_msgs/msg/Header"](
+            stamp=types["builtin_interfaces/msg/Time"](
+                sec=ros._PROBES["sec"], nanosec=ros._PROBES["nanosec"]
+            ),
+            frame_id="",
+        ),
+        name=[joint],
+        position=np.array([ros._PROBES["position"]]),
+        velocity=np.array([ros._PROBES["velocity"]]),
+        effort=np.zeros(0),
+    )
+    assert ros.joint_state_template(joint) == bytes(store.serialize_cdr(probe, ros.JOINT_STATE))
+
+
+def test_the_joint_state_definition_and_hash_are_the_type_stores():
+    pytest.importorskip("rosbags", reason="the 'ros' extra (rosbags) is not installed")
+    from rosbags.typesys import Stores, get_typestore
+
+    store = get_typestore(Stores.ROS2_HUMBLE)
+    assert store.generate_msgdef(ros.JOINT_STATE, ros_version=2)[0] == ros.JOINT_STATE_MSGDEF
+    assert store.hash_rihs01(ros.JOINT_STATE) == ros.JOINT_STATE_RIHS01
+
+
 @needs_rosbags
 def test_rosbag_bytes_are_deterministic(tmp_path):
     a, b = tmp_path / "a.mcap", tmp_path / "b.mcap"
@@ -146,6 +177,32 @@ def test_rosbag_bytes_are_deterministic(tmp_path):
     ros.write_rosbag(_stream(n=300), b)
     assert a.read_bytes() == b.read_bytes()
     assert sorted(p.name for p in tmp_path.iterdir()) == ["a.mcap", "b.mcap"]  # no folders left
+
+
+@needs_rosbags
+def test_bulk_messages_write_the_bag_rosbags_writes_one_message_at_a_time(tmp_path, monkeypatch):
+    from drumc.render import rosbag_bulk
+
+    # 25,000 messages of over 100 bytes: two chunks closed at rosbags' 1 MiB limit and
+    # a last one before the summary; blocks of 5,000 messages straddle the chunk edges.
+    stream = _stream(n=25000, name="a_joint")
+    monkeypatch.setattr(ros, "CHUNK_LINES", 5000)
+    bulk, single = tmp_path / "bulk.mcap", tmp_path / "single.mcap"
+    ros.write_rosbag(stream, bulk)
+    monkeypatch.setattr(rosbag_bulk, "_mcap", lambda: None)  # rosbags' Writer.write per message
+    ros.write_rosbag(stream, single)
+    assert bulk.read_bytes() == single.read_bytes()
+    assert len(bulk.read_bytes()) > 2 * rosbag_bulk.CHUNK_BYTES
+
+
+@needs_rosbags
+def test_an_empty_stream_writes_a_bag_without_messages(tmp_path):
+    from rosbags.rosbag2 import Reader
+
+    path = tmp_path / "empty.mcap"
+    ros.write_rosbag(_stream(n=0), path)
+    with Reader(path) as bag:
+        assert bag.message_count == 0 and list(bag.messages()) == []
 
 
 def test_missing_rosbags_is_one_clear_error(monkeypatch, tmp_path):
