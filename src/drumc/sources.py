@@ -95,7 +95,11 @@ def gc_paused() -> Iterator[None]:
     """Pause the cyclic garbage collector.
 
     The language and assembly stages build millions of small acyclic objects;
-    repeated full collections over them made large scores superlinear.
+    repeated full collections over them made large scores superlinear.  On
+    the way out they are frozen (moved to the collector's permanent
+    generation): they live as long as the compile, refcounting frees them, and
+    a collector let loose on them would walk each one again as it aged through
+    the three generations (3.5 s of a 100k-note ``drumc check``).
     """
     was_enabled = gc.isenabled()
     gc.disable()
@@ -103,4 +107,5 @@ def gc_paused() -> Iterator[None]:
         yield
     finally:
         if was_enabled:
+            gc.freeze()
             gc.enable()
