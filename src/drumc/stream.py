@@ -232,21 +232,21 @@ class PieceSamples:
     def _fill(self, start: int, stop: int, source: tuple) -> np.ndarray:
         out = np.zeros(stop - start)
         first = max(0, int(np.searchsorted(self.starts, start, side="right")) - 1)
-        for i in range(first, len(self.starts)):
-            lo = int(self.starts[i])
-            if lo >= stop:
-                break
-            hi = int(self.starts[i + 1]) if i + 1 < len(self.starts) else self.length
-            a, b = max(lo, start), min(hi, stop)
-            if a >= b:
-                continue
-            piece = source[i]
-            if piece is None:
-                continue
-            if isinstance(piece, float):
-                out[a - start : b - start] = piece
-            else:
-                out[a - start : b - start] = piece[a - lo : b - lo]
+        last = int(np.searchsorted(self.starts, stop, side="left"))
+        # The block's piece bounds as Python ints, in one call: a block holds thousands
+        # of pieces, and a numpy scalar per bound cost more than the copies themselves.
+        bounds = self.starts[first : last + 1].tolist()
+        if len(bounds) == last - first:
+            bounds.append(self.length)
+        skip = start - bounds[0]  # samples of the first piece before the block
+        bounds[0], bounds[-1] = start, min(bounds[-1], stop)
+        for piece, lo, hi in zip(source[first:last], bounds, bounds[1:]):
+            if piece is not None and lo < hi:
+                if isinstance(piece, float):
+                    out[lo - start : hi - start] = piece
+                else:
+                    out[lo - start : hi - start] = piece[skip : skip + hi - lo]
+            skip = 0
         return out
 
     def angles(self, start: int, stop: int) -> np.ndarray:
@@ -260,20 +260,30 @@ class PieceSamples:
 
     def take(self, index: np.ndarray) -> np.ndarray:
         index = np.asarray(index, dtype=np.int64)
-        out = np.empty(len(index))
         piece = np.searchsorted(self.starts, index, side="right") - 1
-        # Grouped by piece with one sort, not one scan of ``index`` per piece.
-        order = np.argsort(piece, kind="stable")
-        firsts = np.flatnonzero(np.diff(piece[order], prepend=-1))
-        for at in np.split(order, firsts[1:]):
-            if not len(at):
-                continue
-            i = int(piece[at[0]])
+        offset = index - self.starts[piece]
+        touched, inverse = np.unique(piece, return_inverse=True)
+        # Pieces share arrays (every note of one stroke reads its phrase's): one gather
+        # per distinct array, not one per piece.  -1: a held angle.
+        source_of = np.full(len(touched), -1, dtype=np.int64)
+        held = np.zeros(len(touched))
+        arrays: list[np.ndarray] = []
+        seen: dict[int, int] = {}
+        for j, i in enumerate(touched.tolist()):
             source = self.values[i]
             if isinstance(source, float):
-                out[at] = source
+                held[j] = source
             else:
-                out[at] = np.asarray(source)[index[at] - int(self.starts[i])]
+                k = source_of[j] = seen.setdefault(id(source), len(arrays))
+                if k == len(arrays):
+                    arrays.append(np.asarray(source))
+        code = source_of[inverse.reshape(-1)]
+        out = held[inverse.reshape(-1)]
+        order = np.argsort(code, kind="stable")
+        cuts = np.searchsorted(code[order], np.arange(len(arrays) + 1))
+        for k, values in enumerate(arrays):
+            at = order[cuts[k] : cuts[k + 1]]
+            out[at] = values[offset[at]]
         if math.isfinite(self.floor):
             out[(out < self.floor) & (out >= self.floor - self.roundoff)] = self.floor
         return out

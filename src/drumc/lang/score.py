@@ -180,6 +180,12 @@ class _ScoreResolver:
         self._by_type: dict[type, list] | None = None
         self.library_motifs: list[ast.Motif] = []  # the motifs of included files
         self.includes: tuple[str, ...] = ()
+        # A generated score writes the same options and offsets thousands of times.  AST
+        # nodes compare (and hash) without their spans, so what converted cleanly once is
+        # looked up by the nodes themselves; a conversion that failed is never stored, so
+        # each failing note reports at its own span.
+        self._options_memo: dict[tuple, dict[str, Any]] = {}
+        self._when_memo: dict[tuple, When] = {}
 
     def score(self) -> ResolvedScore:
         file = self.tree.file
@@ -470,6 +476,16 @@ class _ScoreResolver:
         return self.when(st.position, top) if st.position is not None else When("after_end")
 
     def when(self, position: ast.Position, top: bool) -> When:
+        if position.kind == "barbeat" or position.offset is None:
+            return self._convert_when(position, top)
+        self.unitless(position.offset, "position")  # a warning at each note's own span
+        key = (position, top)
+        when = self._when_memo.get(key)
+        if when is None:
+            when = self._when_memo[key] = self._convert_when(position, top)
+        return when
+
+    def _convert_when(self, position: ast.Position, top: bool) -> When:
         if position.kind == "barbeat":
             if not top:
                 raise f.fail(
@@ -480,7 +496,6 @@ class _ScoreResolver:
             return When("abs", "b", self._beat_of(position, "a note"), True)
         if position.offset is None:
             return When(position.kind, inherits=True)
-        self.unitless(position.offset, "position")
         unit, value = time_or_beats(position.offset, self.controller.rate)
         if value < 0:
             raise f.fail("a start position cannot be negative", position)
@@ -508,7 +523,7 @@ class _ScoreResolver:
         spec = s.override(spec, physics, self.ctx, errors, NOTE_KEYS) if physics else spec
         # Built once with its options (a dataclasses.replace per note cost a fifth
         # of resolving a large score).
-        values = {"anchor": self.anchor, "ring": self.ring, **self._note_options(options, errors)}
+        values = {"anchor": self.anchor, "ring": self.ring, **self._options_of(options, errors)}
         note = RNote(when, stroke, spec, span=st.span, arm=arm, drum=drum, **values)
         self.errors.extend(errors)
         return note, (stroke, carried)
@@ -523,12 +538,23 @@ class _ScoreResolver:
             raise SourceError(f"unknown stroke {stroke!r}", where, hint)
         return strokes[stroke]
 
+    def _options_of(self, options: dict, errors: list) -> dict[str, Any]:
+        """``_note_options``, once per distinct set of options (see ``_options_memo``)."""
+        if "dur" in options:
+            self.unitless(options["dur"].value, "dur=")  # a warning at each note's own span
+        key = tuple(options.values())
+        values = self._options_memo.get(key)
+        if values is None:
+            before = len(errors)
+            values = self._note_options(options, errors)
+            if len(errors) == before:
+                self._options_memo[key] = values
+        return values
+
     def _note_options(self, options: dict, errors: list) -> dict[str, Any]:
         """The RNote fields the options set, by name (each option's own type)."""
         values: dict[str, Any] = {}
         for key, arg in options.items():
-            if key == "dur":
-                self.unitless(arg.value, "dur=")
             try:
                 values[key] = OPTIONS[key](arg, self.controller.rate)
             except DrumcError as error:
