@@ -125,6 +125,7 @@ class _Builder:
         self.errors = errors
         # Keyed by id(); the result is stored alongside so the id stays valid.
         self.impact_lists: dict[int, tuple[StrokeResult, tuple]] = {}
+        self.heads: dict[int, tuple[StrokeResult, np.ndarray, bytes]] = {}  # likewise
         self.pos = 0
         self.angle = program.rest_angle
         self.free_from = 0  # earliest sample a preparation may start
@@ -196,23 +197,36 @@ class _Builder:
     def _hold_path(self, item: Item, window_start: int, angle: float) -> np.ndarray | None:
         """The move from a stick at rest at ``angle`` that ends where ``item`` begins and
         starts no earlier than ``window_start``: unhurried if the gap allows."""
-        after = item.angles[:3]
+        after, head = self._head(item)
         if abs(float(after[0]) - angle) <= SAME_ANGLE:
             return np.empty(0)
-        need = self._shortest(angle, after)
+        need = self._shortest(angle, after, head)
         window = item.start - window_start
         if need is None or need - 1 > window:
             return None
         steps = max(need, min(window, self.preferred) + 1)
-        key = ("path", angle, after.tobytes(), steps)
+        key = ("path", angle, head, steps)
         if key not in self.moves:
             rest = np.full(3, angle)
             path = join(rest, after, steps, self.env)
             self.moves[key] = path if path is not None else join(rest, after, need, self.env)
         return self.moves[key]  # type: ignore[return-value]
 
-    def _shortest(self, angle: float, after: np.ndarray) -> int | None:
-        key = ("need", angle, after.tobytes())
+    def _head(self, item: Item) -> tuple[np.ndarray, bytes]:
+        """``item``'s first three samples and their bytes (a key of ``moves``), once per
+        distinct phrase: thousands of notes begin the same way."""
+        if item.phrase is None:
+            after = item.angles[:3]
+            return after, after.tobytes()
+        result = item.phrase.result
+        known = self.heads.get(id(result))
+        if known is None:
+            after = result.angles[:3]
+            known = self.heads[id(result)] = (result, after, after.tobytes())
+        return known[1], known[2]
+
+    def _shortest(self, angle: float, after: np.ndarray, head: bytes | None = None) -> int | None:
+        key = ("need", angle, after.tobytes() if head is None else head)
         if key not in self.moves:
             self.moves[key] = shortest_join(np.full(3, angle), after, self.env)
         return self.moves[key]  # type: ignore[return-value]
@@ -221,8 +235,8 @@ class _Builder:
         """Where ``prev`` gives way to ``item`` and the move from there (see ``drumc.tails``)."""
         assert prev.phrase is not None
         result = prev.phrase.result
-        after = item.angles[:3]
-        key = ("cut", id(result), prev.keep, item.start - prev.start, after.tobytes())
+        after, head = self._head(item)
+        key = ("cut", id(result), prev.keep, item.start - prev.start, head)
         if key not in self.moves:
             impacts = result.impact_times * self.rate
             stop = item.start - prev.start
@@ -333,13 +347,14 @@ class _Builder:
             kit_drum = (note.arm, note.drum, result.floor) if note.arm else (None, None, None)
             self.onsets.add(t0, length / self.rate, self._impacts(result), note, kit_drum)
         if length:
+            whole = length == len(result.angles)  # uncut: the phrase's arrays themselves
             self._append(
-                result.angles[:length],
+                result.angles if whole else result.angles[:length],
                 "note",
                 note.stroke,
                 note.span,
                 note.index,
-                result.grip[:length],
+                result.grip if whole else result.grip[:length],
             )
             self.angle = float(result.angles[length - 1])
         self.owner = (note.stroke, note.span)
@@ -404,7 +419,9 @@ class _OnsetColumns:
     """The impacts of the notes laid so far, a few arrays per note (see ``Onsets``)."""
 
     def __init__(self):
-        self.parts: list[tuple[np.ndarray, ...]] = []
+        # Per note (t0, k, c, note, owner, times, speeds, rebounds): scalars and the
+        # phrase's shared columns, made into arrays once in ``table``.
+        self.parts: list[tuple] = []
         self.owners: list[Owner] = []
 
     def add(self, t0: float, end: float, impacts: tuple[np.ndarray, ...], note, kit_drum) -> None:
@@ -416,20 +433,23 @@ class _OnsetColumns:
             return
         owner = len(self.owners)
         self.owners.append((note.stroke, note.span, *kit_drum))
-        self.parts.append(
-            (
-                t0 + times[:k],
-                speeds[:k],
-                rebounds[:k],
-                np.full(k, c),
-                np.full(k, note.index),
-                np.full(k, owner),
-            )
-        )
+        self.parts.append((t0, k, c, note.index, owner, times, speeds, rebounds))
 
     def table(self) -> Onsets:
         if not self.parts:
             return Onsets([], [], [], [], [], [], ())
-        columns = zip(*self.parts, strict=True)
-        times, speeds, rebounds, c, notes, owner = (np.concatenate(col) for col in columns)
-        return Onsets(times, speeds, notes, rebounds, c, owner, self.owners)
+        t0, k, c, notes, owner, times, speeds, rebounds = zip(*self.parts, strict=True)
+        counts = np.array(k)
+
+        def prefixes(columns) -> np.ndarray:
+            return np.concatenate([col[:n] for col, n in zip(columns, k, strict=True)])
+
+        return Onsets(
+            prefixes(times) + np.repeat(np.array(t0), counts),  # t0 + t, as each note adds
+            prefixes(speeds),
+            np.repeat(np.array(notes), counts),
+            prefixes(rebounds),
+            np.repeat(np.array(c), counts),
+            np.repeat(np.array(owner), counts),
+            self.owners,
+        )
