@@ -122,6 +122,8 @@ def note_arm(st, args: dict, kit: Kit | None) -> tuple[dict, str | None, str | N
 
     A carried arm (``.``) gives way to one written on the line.
     """
+    if kit is None and "arm" not in args and "on" not in args:
+        return args, None, None  # a single-stick score's note: the common case, quickly
     flags = [k for k, a in args.items() if a.value is None and kit and k in kit.arms]
     keys = [k for k in ("arm", "on") if k in args] + flags
     if not keys:

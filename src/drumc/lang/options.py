@@ -214,6 +214,10 @@ OPTIONS = {
 def carry(st: ast.Note, prev: Carried) -> tuple[str, dict[str | None, ast.Arg]]:
     """The note's stroke and arguments after carry: ``.`` as stroke takes the
     stroke and every field of the previous note; ``key=.`` takes that one field."""
+    if st.stroke is not None:  # nothing carried: the common case, in one pass
+        written = {a.key: a for a in st.args}
+        if len(written) == len(st.args) and ast.Carry not in {type(a.value) for a in st.args}:
+            return st.stroke, written
     if (st.stroke is None or any(isinstance(a.value, ast.Carry) for a in st.args)) and not prev:
         raise f.fail("nothing to carry: there is no previous note in this block", st)
     prev_stroke, prev_args = prev or ("", {})

@@ -180,11 +180,11 @@ class _ScoreResolver:
         self._by_type: dict[type, list] | None = None
         self.library_motifs: list[ast.Motif] = []  # the motifs of included files
         self.includes: tuple[str, ...] = ()
-        # A generated score writes the same options and offsets thousands of times.  AST
-        # nodes compare (and hash) without their spans, so what converted cleanly once is
-        # looked up by the nodes themselves; a conversion that failed is never stored, so
-        # each failing note reports at its own span.
-        self._options_memo: dict[tuple, dict[str, Any]] = {}
+        # A generated score writes the same stroke, options and offsets thousands of
+        # times.  AST nodes compare (and hash) without their spans, so what converted
+        # cleanly once is looked up by the nodes themselves; a conversion that failed is
+        # never stored, so each failing note reports at its own span.
+        self._note_memo: dict[tuple, tuple[StrokeSpec, dict[str, Any]]] = {}
         self._when_memo: dict[tuple, When] = {}
 
     def score(self) -> ResolvedScore:
@@ -516,17 +516,31 @@ class _ScoreResolver:
         stroke, carried = opt.carry(st, prev)
         args, arm, drum = arms.note_arm(st, carried, self.orchestra.kit)
         when = self.when(st.position, top)
+        if "dur" in args:
+            self.unitless(args["dur"].value, "dur=")  # a warning at each note's own span
+        key = (stroke, *args.values())
+        known = self._note_memo.get(key)
+        if known is None:
+            errors: list = []
+            known = self._note_fields(stroke, st, args, errors)
+            if errors:
+                self.errors.extend(errors)
+            else:
+                self._note_memo[key] = known
+        spec, options = known
+        # Built once with its options (a dataclasses.replace per note cost a fifth
+        # of resolving a large score).
+        values = {"anchor": self.anchor, "ring": self.ring, **options}
+        note = RNote(when, stroke, spec, span=st.span, arm=arm, drum=drum, **values)
+        return note, (stroke, carried)
+
+    def _note_fields(self, stroke: str, st: ast.Note, args: dict, errors: list) -> tuple:
+        """(spec with the note's physics overrides, RNote fields its options set)."""
         spec = self._spec(stroke, st)
         options = {k: a for k, a in args.items() if k in NOTE_KEYS}
         physics = tuple(a for k, a in args.items() if k not in NOTE_KEYS)
-        errors: list = []
         spec = s.override(spec, physics, self.ctx, errors, NOTE_KEYS) if physics else spec
-        # Built once with its options (a dataclasses.replace per note cost a fifth
-        # of resolving a large score).
-        values = {"anchor": self.anchor, "ring": self.ring, **self._options_of(options, errors)}
-        note = RNote(when, stroke, spec, span=st.span, arm=arm, drum=drum, **values)
-        self.errors.extend(errors)
-        return note, (stroke, carried)
+        return spec, self._note_options(options, errors)
 
     def _spec(self, stroke: str, st: ast.Note):
         strokes = self.orchestra.strokes
@@ -537,19 +551,6 @@ class _ScoreResolver:
             hint = did_you_mean(stroke, strokes)
             raise SourceError(f"unknown stroke {stroke!r}", where, hint)
         return strokes[stroke]
-
-    def _options_of(self, options: dict, errors: list) -> dict[str, Any]:
-        """``_note_options``, once per distinct set of options (see ``_options_memo``)."""
-        if "dur" in options:
-            self.unitless(options["dur"].value, "dur=")  # a warning at each note's own span
-        key = tuple(options.values())
-        values = self._options_memo.get(key)
-        if values is None:
-            before = len(errors)
-            values = self._note_options(options, errors)
-            if len(errors) == before:
-                self._options_memo[key] = values
-        return values
 
     def _note_options(self, options: dict, errors: list) -> dict[str, Any]:
         """The RNote fields the options set, by name (each option's own type)."""
