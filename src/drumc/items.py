@@ -78,22 +78,29 @@ def items_of(phrases, program: Program, errors: list[DrumcError]) -> list[Item]:
     a stroke beginning before t = 0 goes to ``errors``."""
     rate = program.controller.rate
     items = []
+    # (t1 or None, keep, length) per distinct phrase and stroke: thousands of notes share one.
+    facts: dict[tuple[int, int], tuple[float | None, int, int]] = {}
     for ph in phrases:
-        if ph.result.rate != rate:
+        note, result = ph.note, ph.result
+        if result.rate != rate:
             raise DrumcError(
-                f"'{ph.note.stroke}' was realized at {ph.result.rate} Hz for a "
+                f"'{note.stroke}' was realized at {result.rate} Hz for a "
                 f"{rate} Hz stream (realize samples every stroke at the controller rate)"
             )
-        begin = stroke_begin(ph)
+        key = (id(result), id(note.spec))  # both kept alive by ``phrases``
+        if key not in facts:
+            k = anchor_impact(ph)
+            t1 = None if k is None else float(result.impact_times[k])
+            facts[key] = (t1, 1 if t1 is None else math.ceil(t1 * rate), len(result.angles))
+        t1, keep, length = facts[key]
+        # stroke_begin(ph), with t1 looked up once per phrase
+        begin = note.start - t1 if note.anchor == "impact" and t1 is not None else note.start
         if begin < -EARLY_TOLERANCE_S:
             errors.append(_early_error(ph, begin, program))
             continue
         start = max(0, int(round(begin * rate)))
-        k = anchor_impact(ph)
-        keep = 1 if k is None else math.ceil(float(ph.result.impact_times[k]) * rate)
-        stop = start + len(ph.result.angles)
         items.append(
-            Item(start, stop, ph.note.start, begin, ph.note.stroke, ph.note.span, ph, keep=keep)
+            Item(start, start + length, note.start, begin, note.stroke, note.span, ph, keep=keep)
         )
     for rest in program.rests:
         start, stop = int(round(rest.start * rate)), int(round((rest.start + rest.duration) * rate))
