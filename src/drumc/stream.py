@@ -240,7 +240,7 @@ class PieceSamples:
             bounds.append(self.length)
         skip = start - bounds[0]  # samples of the first piece before the block
         bounds[0], bounds[-1] = start, min(bounds[-1], stop)
-        for piece, lo, hi in zip(source[first:last], bounds, bounds[1:]):
+        for piece, lo, hi in zip(source[first:last], bounds[:-1], bounds[1:], strict=True):
             if piece is not None and lo < hi:
                 if isinstance(piece, float):
                     out[lo - start : hi - start] = piece
