@@ -90,16 +90,23 @@ def _too_big(path: Path, what: str, size: int) -> str:
     )
 
 
+# Objects made during a pause above which they are frozen: a large score's compile
+# (some twenty per note); a small one is left to the collector, which frees its cycles.
+FREEZE_ABOVE = 50_000
+
+
 @contextlib.contextmanager
 def gc_paused() -> Iterator[None]:
     """Pause the cyclic garbage collector.
 
     The language and assembly stages build millions of small acyclic objects;
-    repeated full collections over them made large scores superlinear.  On
-    the way out they are frozen (moved to the collector's permanent
-    generation): they live as long as the compile, refcounting frees them, and
-    a collector let loose on them would walk each one again as it aged through
-    the three generations (3.5 s of a 100k-note ``drumc check``).
+    repeated full collections over them made large scores superlinear.  When
+    the pause built many (``FREEZE_ABOVE``), they are frozen on the way out
+    (moved to the collector's permanent generation): they live as long as the
+    compile, refcounting frees them, and a collector let loose on them would
+    walk each one again as it aged through the three generations (3.5 s of a
+    100k-note ``drumc check``).  The price: a cycle made inside is not
+    collected until ``gc_release``.
     """
     was_enabled = gc.isenabled()
     gc.disable()
@@ -107,5 +114,14 @@ def gc_paused() -> Iterator[None]:
         yield
     finally:
         if was_enabled:
-            gc.freeze()
+            if gc.get_count()[0] > FREEZE_ABOVE:  # counted while paused, too
+                gc.freeze()
             gc.enable()
+
+
+def gc_release() -> None:
+    """Hand what ``gc_paused`` froze back to the collector, and collect once: for a
+    process that compiles again and again (``drumc build --watch``), between compiles,
+    so that the few cycles of each compile (error tracebacks) do not pile up."""
+    gc.unfreeze()
+    gc.collect()

@@ -53,6 +53,7 @@ from .render.manifest import sha256
 from .render.publish import score_name
 from .safety import verify
 from .slicing import slice_program, window
+from .sources import gc_release
 
 INSTALL = "pip install 'drumc[watch]'"
 # Published after the others (see the module doc).
@@ -361,6 +362,7 @@ def _loop(session: Session, watchfiles, limit: int | None) -> int:
     rebuilds = 0
     stream = changes(session, watchfiles)
     while limit is None or rebuilds < limit:
+        gc_release()  # the last compile's garbage, while no build waits on it
         if not session.changed_since(before):  # else a save landed during the last build
             _say_changed(next(stream))
         before = session.snapshot()
