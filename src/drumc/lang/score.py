@@ -9,7 +9,7 @@ from __future__ import annotations
 
 import re
 from collections.abc import Callable, Iterable
-from dataclasses import dataclass, field, replace
+from dataclasses import dataclass, field, fields, replace
 from pathlib import Path
 from typing import Any, Literal, TypeVar
 
@@ -29,6 +29,7 @@ from ..errors import (
 from ..limits import MAX_NESTING, MAX_NOTES, MAX_ORIGIN_S, MAX_REPEAT
 from ..physics.spec import StrokeSpec
 from ..program import Anchor, Ornament, Sticking
+from ..records import maker
 from ..timing import MeterChange, TempoMap, TempoPoint, check_meter
 from . import arms, ast
 from . import fields as f
@@ -76,6 +77,19 @@ class RNote:
     arm: str | None = None  # the arm that plays it (a kit): None, drumc chooses
     drum: str | None = None  # the drum it strikes: None, the arm's first
     shift: float = 0.0  # s from its written position (shift=): a grace note's lead
+
+
+_new_note = maker(RNote)  # RNote(...) with every field in order, in half the time
+# The RNote fields a note's options set, in field order; anchor and ring None: the
+# ``anchor`` and ``tails`` in force where the note is written.
+_OPTION_FIELDS = (
+    "stretch", "dur", "range", "reverse", "anchor", "ring", "dynamic", "ornament", "shift",
+)  # fmt: skip
+_OPTION_DEFAULTS = {
+    **{f.name: f.default for f in fields(RNote) if f.name in _OPTION_FIELDS},
+    "anchor": None,
+    "ring": None,
+}
 
 
 @dataclass(frozen=True, slots=True)
@@ -527,20 +541,26 @@ class _ScoreResolver:
                 self.errors.extend(errors)
             else:
                 self._note_memo[key] = known
-        spec, options = known
+        spec, (stretch, dur, range_, reverse, anchor, ring, dynamic, ornament, shift) = known
         # Built once with its options (a dataclasses.replace per note cost a fifth
         # of resolving a large score).
-        values = {"anchor": self.anchor, "ring": self.ring, **options}
-        note = RNote(when, stroke, spec, span=st.span, arm=arm, drum=drum, **values)
+        anchor = self.anchor if anchor is None else anchor
+        ring = self.ring if ring is None else ring
+        note = _new_note(
+            when, stroke, spec, stretch, dur, range_, reverse, anchor, ring, st.span,
+            dynamic, ornament, arm, drum, shift,
+        )  # fmt: skip
         return note, (stroke, carried)
 
     def _note_fields(self, stroke: str, st: ast.Note, args: dict, errors: list) -> tuple:
-        """(spec with the note's physics overrides, RNote fields its options set)."""
+        """(spec with the note's physics overrides, its ``_OPTION_FIELDS`` values)."""
         spec = self._spec(stroke, st)
         options = {k: a for k, a in args.items() if k in NOTE_KEYS}
         physics = tuple(a for k, a in args.items() if k not in NOTE_KEYS)
         spec = s.override(spec, physics, self.ctx, errors, NOTE_KEYS) if physics else spec
-        return spec, self._note_options(options, errors)
+        values = self._note_options(options, errors)
+        assert values.keys() <= _OPTION_DEFAULTS.keys()  # every option sets an RNote field
+        return spec, tuple(values.get(name, default) for name, default in _OPTION_DEFAULTS.items())
 
     def _spec(self, stroke: str, st: ast.Note):
         strokes = self.orchestra.strokes
