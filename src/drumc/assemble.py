@@ -43,6 +43,7 @@ from .limits import ANGLE_ROUNDOFF, MAX_DURATION_S
 from .physics.spec import StrokeResult
 from .program import Program
 from .realize import Phrase
+from .records import maker
 from .shortfall import rest_cuts_in, rest_too_short, short_of_time
 from .sources import gc_paused
 from .stream import Marker, MotorStream, Onsets, Owner, PieceSamples
@@ -66,6 +67,9 @@ class Segment:
     label: str
     span: Span | None
     note: int | None = None
+
+
+_new_segment, _new_marker = maker(Segment), maker(Marker)  # every field, in order
 
 
 @dataclass(frozen=True, eq=False)
@@ -342,7 +346,7 @@ class _Builder:
         note = item.phrase.note
         result = item.phrase.result
         t0 = item.start / self.rate
-        self.markers.append(Marker(t0, note.stroke, "note", note.index, note.span))
+        self.markers.append(_new_marker(t0, note.stroke, "note", note.index, note.span))
         if len(result.impact_times):
             kit_drum = (note.arm, note.drum, result.floor) if note.arm else (None, None, None)
             self.onsets.add(t0, length / self.rate, self._impacts(result), note, kit_drum)
@@ -386,7 +390,7 @@ class _Builder:
         stop = self.pos + (len(samples) if isinstance(samples, np.ndarray) else length or 0)
         self.pieces.append(samples)
         self.grip_pieces.append(grip)
-        self.segments.append(Segment(self.pos, stop, kind, label, span, note))
+        self.segments.append(_new_segment(self.pos, stop, kind, label, span, note))
         self.pos = stop
 
     def _finish(self, end: int, floor: float) -> Assembly:

@@ -45,6 +45,9 @@ from .lang.score import Event, ResolvedScore, RNote, RPlay, RRepeat, RRest, When
 from .limits import MAX_DURATION_S, MAX_STRETCH, MIN_STRETCH, check_stretch
 from .models import drumhead
 from .program import Anchor, PlacedNote, PlacedRest, Program
+from .records import maker
+
+_new_placed = maker(PlacedNote)  # every field in order: index, start, stroke, spec, …
 
 
 @dataclass(slots=True)
@@ -238,22 +241,23 @@ class _Placer:
 
     # ------------------------------------------------------------ output
     def note(self, item: _Item, ev: RNote, index: int) -> PlacedNote:
-        return PlacedNote(
-            index=index,
-            start=item.start,
-            stroke=ev.stroke,
-            spec=ev.spec,
-            stretch=item.stretch,
-            range=ev.range,
-            reverse=item.reverse,
-            beats=float(self.tm.beats(item.start)),
-            span=ev.span,
-            dynamic=ev.dynamic,
-            ornament=ev.ornament,
-            arm=ev.arm,
-            drum=ev.drum,
-            anchor=_anchor(ev, item.metric and not item.reverse),
-            ring=ev.ring,
+        return _new_placed(
+            index,
+            item.start,
+            ev.stroke,
+            ev.spec,
+            item.stretch,
+            ev.range,
+            item.reverse,
+            float(self.tm.beats(item.start)),
+            ev.span,
+            _anchor(ev, item.metric and not item.reverse),
+            ev.dynamic,
+            ev.ornament,
+            ev.arm,
+            ev.drum,
+            False,  # auto: drumc.sticking chooses arms later
+            ev.ring,
         )
 
     def rest(self, item: _Item, ev: RRest) -> PlacedRest:

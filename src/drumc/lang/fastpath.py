@@ -28,6 +28,7 @@ from dataclasses import dataclass, fields
 
 from ..errors import Span
 from ..limits import MAX_DIGITS
+from ..records import maker
 from ..resources import data_dir
 from . import ast
 from .parser import barbeat_position, parse_quantity_text
@@ -134,6 +135,7 @@ def _quantity_maker():
 
 
 _new_span, _new_quantity = _span_maker(), _quantity_maker()
+_new_arg, _new_note, _new_position = maker(ast.Arg), maker(ast.Note), maker(ast.Position)
 
 
 @dataclass(frozen=True, slots=True)
@@ -175,15 +177,15 @@ class _Line:
         begin, end = m.span("pos")
         if m["abs"] is not None:
             offset = self.quantity(begin, end)  # the position's span is its number's
-            return ast.Position("abs", offset, span=offset.span)
+            return _new_position("abs", offset, 0, 0.0, offset.span)
         if m["after_end"] is not None:
             offset = self.quantity(begin, end, 1)
-            return ast.Position("after_end", offset, span=offset.span)
+            return _new_position("after_end", offset, 0, 0.0, offset.span)
         if m["plus"] is not None:
-            return ast.Position("after_end", None, span=self.span(begin, end))
+            return _new_position("after_end", None, 0, 0.0, self.span(begin, end))
         if m["after_start"] is not None:
             offset = self.quantity(begin, end, 2)
-            return ast.Position("after_start", offset, span=offset.span)
+            return _new_position("after_start", offset, 0, 0.0, offset.span)
         return barbeat_position(self.text[begin:end], self.span(begin, end))
 
     def bound(self, m: re.Match, side: str) -> tuple[ast.Quantity | ast.Name, int]:
@@ -209,7 +211,7 @@ class _Line:
             value = ast.Range(lo, hi, self.span(begin, end))
         else:  # a flag
             value = None
-        return ast.Arg(key, value, self.span(m.start("key"), end))
+        return _new_arg(key, value, self.span(m.start("key"), end))
 
 
 def read_line(
@@ -240,7 +242,7 @@ def read_line(
         stroke, stroke_span = None, reader.span(*head.span("carry"))
     else:
         stroke, stroke_span = head["stroke"], reader.span(*head.span("stroke"))
-    return ast.Note(position, stroke, tuple(args), span, stroke_span), tail.end()
+    return _new_note(position, stroke, tuple(args), span, stroke_span), tail.end()
 
 
 def split(file: str, text: str) -> Split:
