@@ -55,6 +55,7 @@ SegmentKind = Literal["note", "rest", "prep", "hold"]
 
 PREP_PREFERRED_S = 0.25  # an unhurried preparation, when the gap allows it
 SAME_ANGLE = 1e-6  # rad: closer angles need no preparation (an encoder count is ~1.5e-3)
+_UNKNOWN = object()  # not in _Builder.moves yet (None there is an answer: no move fits)
 
 
 @dataclass(frozen=True, slots=True)
@@ -129,7 +130,7 @@ class _Builder:
         self.errors = errors
         # Keyed by id(); the result is stored alongside so the id stays valid.
         self.impact_lists: dict[int, tuple[StrokeResult, tuple]] = {}
-        self.heads: dict[int, tuple[StrokeResult, np.ndarray, bytes]] = {}  # likewise
+        self.heads: dict[int, tuple[StrokeResult, np.ndarray, bytes, float, float]] = {}
         self.pos = 0
         self.angle = program.rest_angle
         self.free_from = 0  # earliest sample a preparation may start
@@ -175,7 +176,7 @@ class _Builder:
         prev = self.pending
         if prev is None:
             return self._from_hold(item, max(self.free_from, self.pos))
-        last = float(prev.angles[-1])
+        last = self._head(prev)[3]
         if prev.stop <= item.start and self._hold_path(item, prev.stop, last) is not None:
             self._emit_note(prev, len(prev.angles))
             return self._from_hold(item, prev.stop)
@@ -201,8 +202,8 @@ class _Builder:
     def _hold_path(self, item: Item, window_start: int, angle: float) -> np.ndarray | None:
         """The move from a stick at rest at ``angle`` that ends where ``item`` begins and
         starts no earlier than ``window_start``: unhurried if the gap allows."""
-        after, head = self._head(item)
-        if abs(float(after[0]) - angle) <= SAME_ANGLE:
+        after, head, first, _ = self._head(item)
+        if abs(first - angle) <= SAME_ANGLE:
             return np.empty(0)
         need = self._shortest(angle, after, head)
         window = item.start - window_start
@@ -210,36 +211,39 @@ class _Builder:
             return None
         steps = max(need, min(window, self.preferred) + 1)
         key = ("path", angle, head, steps)
-        if key not in self.moves:
+        path = self.moves.get(key, _UNKNOWN)
+        if path is _UNKNOWN:
             rest = np.full(3, angle)
             path = join(rest, after, steps, self.env)
-            self.moves[key] = path if path is not None else join(rest, after, need, self.env)
-        return self.moves[key]  # type: ignore[return-value]
+            path = self.moves[key] = path if path is not None else join(rest, after, need, self.env)
+        return path  # type: ignore[return-value]
 
-    def _head(self, item: Item) -> tuple[np.ndarray, bytes]:
-        """``item``'s first three samples and their bytes (a key of ``moves``), once per
-        distinct phrase: thousands of notes begin the same way."""
+    def _head(self, item: Item) -> tuple[np.ndarray, bytes, float, float]:
+        """``item``'s first three samples, their bytes (a key of ``moves``), its first and
+        last angle: once per distinct phrase, for thousands of notes begin the same way."""
         if item.phrase is None:
             after = item.angles[:3]
-            return after, after.tobytes()
+            return after, after.tobytes(), float(after[0]), float(after[-1])
         result = item.phrase.result
         known = self.heads.get(id(result))
         if known is None:
             after = result.angles[:3]
-            known = self.heads[id(result)] = (result, after, after.tobytes())
-        return known[1], known[2]
+            ends = float(after[0]), float(result.angles[-1])
+            known = self.heads[id(result)] = (result, after, after.tobytes(), *ends)
+        return known[1:]
 
     def _shortest(self, angle: float, after: np.ndarray, head: bytes | None = None) -> int | None:
         key = ("need", angle, after.tobytes() if head is None else head)
-        if key not in self.moves:
-            self.moves[key] = shortest_join(np.full(3, angle), after, self.env)
-        return self.moves[key]  # type: ignore[return-value]
+        need = self.moves.get(key, _UNKNOWN)
+        if need is _UNKNOWN:
+            need = self.moves[key] = shortest_join(np.full(3, angle), after, self.env)
+        return need  # type: ignore[return-value]
 
     def _cut(self, prev: Item, item: Item) -> tuple[int, np.ndarray] | None:
         """Where ``prev`` gives way to ``item`` and the move from there (see ``drumc.tails``)."""
         assert prev.phrase is not None
         result = prev.phrase.result
-        after, head = self._head(item)
+        after, head, _, _ = self._head(item)
         key = ("cut", id(result), prev.keep, item.start - prev.start, head)
         if key not in self.moves:
             impacts = result.impact_times * self.rate
@@ -337,7 +341,7 @@ class _Builder:
             )
         )
         self._append(path, "prep", item.label, item.span, self._note_index(item))
-        self.angle = item.first
+        self.angle = self._head(item)[2]  # item.first
 
     def _emit_note(self, item: Item, length: int) -> None:
         """Write the first ``length`` samples of ``item``'s phrase (all, unless cut)."""
