@@ -1,0 +1,120 @@
+"""The per-note shortcuts of a large score's compile change nothing a user can see.
+
+Resolve converts a note's stroke and options once per distinct (stroke,
+arguments) and a position's offset once per distinct offset; ``records.maker``
+builds the per-note dataclasses; ``gc_paused`` freezes what a large stage made.
+Each is held here to what the plain construction gives.
+"""
+
+import gc
+import warnings
+
+import numpy as np
+import pytest
+
+from drumc.assemble import Segment
+from drumc.errors import DrumcError, ErrorList, SourceWarning
+from drumc.lang.parser import parse_score
+from drumc.lang.score import RNote, When, resolve_score
+from drumc.records import maker
+from drumc.sources import FREEZE_ABOVE, gc_paused, gc_release
+from drumc.stream import ArraySamples, PieceSamples
+
+
+def resolve(text, file="memo.drum"):
+    return resolve_score(parse_score(text, file))
+
+
+def errors_of(text):
+    with pytest.raises(DrumcError) as info:
+        resolve(text)
+    error = info.value
+    return error.errors if isinstance(error, ErrorList) else [error]
+
+
+def test_repeated_notes_keep_their_own_spans_and_values():
+    line = "i +0.25s single stretch=0.5 range=-0.26..0.2 reverse\n"
+    score = resolve(line * 3 + "i +0.25s single stretch=0.7\n")
+    notes = score.events
+    assert [n.span.line for n in notes] == [1, 2, 3, 4]
+    assert [n.stretch for n in notes] == [0.5, 0.5, 0.5, 0.7]
+    assert notes[0].range == notes[2].range == (-0.26, 0.2)
+    assert notes[1].reverse and not notes[3].reverse
+    assert notes[3].range is None
+    assert all(n.when == When("after_end", "s", 0.25, top=True) for n in notes)
+
+
+def test_a_failing_option_is_reported_at_every_note():
+    errors = errors_of("i 0s single stretch=0\ni 1s single\ni 2s single stretch=0\n")
+    where = sorted((e.span.line, e.span.column) for e in errors)
+    assert where == [(1, 13), (3, 13)]
+    assert all("stretch" in e.message for e in errors)
+
+
+def test_an_unknown_stroke_is_reported_at_every_note():
+    errors = errors_of("i 0s singel\ni 1s singel\n")
+    assert sorted(e.span.line for e in errors) == [1, 2]
+
+
+def test_the_bare_number_warning_is_given_at_every_note():
+    text = "tempo 120\ni 1b single dur=0.5\ni 2b single dur=0.5\ni 3 single\ni 4 single\n"
+    with warnings.catch_warnings(record=True) as caught:
+        warnings.simplefilter("always")
+        resolve(text)
+    lines = sorted(str(w.message).split(":")[1] for w in caught if w.category is SourceWarning)
+    assert lines == ["2", "3", "4", "5"]
+
+
+def test_anchor_and_tails_in_force_still_apply_to_a_memoized_note():
+    text = "i 0s single\nanchor impact\ni 1s single\ntails ring\ni 2s single\n"
+    notes = resolve(text).events
+    assert [n.anchor for n in notes] == ["auto", "impact", "impact"]
+    assert [n.ring for n in notes] == [False, False, True]
+
+
+def test_maker_builds_what_the_dataclass_builds():
+    make = maker(Segment)
+    assert make(3, 9, "note", "single", None, 2) == Segment(3, 9, "note", "single", None, 2)
+    note = maker(RNote)(When("abs"), "s", None, 2.0, None, None, True, "start", False, None,
+                        None, None, "R", "snare", 0.01)  # fmt: skip
+    assert note == RNote(
+        When("abs"), "s", None, stretch=2.0, reverse=True, anchor="start", arm="R",
+        drum="snare", shift=0.01,
+    )  # fmt: skip
+    with pytest.raises(TypeError):
+        make(3, 9, "note")  # every field, positionally
+
+
+def test_a_large_pause_is_frozen_and_released():
+    gc_release()
+    with gc_paused():
+        kept = [[i] for i in range(FREEZE_ABOVE + 1000)]
+    assert gc.get_freeze_count() >= len(kept)
+    gc_release()
+    assert gc.get_freeze_count() == 0
+    with gc_paused():
+        small = [[i] for i in range(100)]
+    assert gc.get_freeze_count() == 0 and len(small) == 100
+
+
+def test_planned_samples_read_as_the_whole_array():
+    rng = np.random.default_rng(7)
+    shared = [rng.normal(size=40) for _ in range(3)]
+    values, starts, pos = [], [], 0
+    for k in range(300):  # held angles and shared arrays, cut at random lengths
+        starts.append(pos)
+        length = int(rng.integers(1, 40))
+        values.append(float(k) if k % 3 == 0 else shared[k % 3][: length if k % 2 else 40])
+        pos += length if k % 3 == 0 or k % 2 else 40
+    plan = PieceSamples(
+        np.array(starts), tuple(values), (None,) * len(values), pos, -np.inf, 0.0
+    )
+    whole = np.concatenate(
+        [np.full(b - a, v) if isinstance(v, float) else v[: b - a]
+         for v, a, b in zip(values, starts, [*starts[1:], pos], strict=True)]
+    )  # fmt: skip
+    truth = ArraySamples(whole)
+    for lo, hi in [(0, pos), (5, 77), (pos - 3, pos), (40, 41)]:
+        assert np.array_equal(plan.angles(lo, hi), truth.angles(lo, hi))
+    index = rng.integers(0, pos, size=500)
+    assert np.array_equal(plan.take(index), truth.take(index))
