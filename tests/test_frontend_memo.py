@@ -106,9 +106,7 @@ def test_planned_samples_read_as_the_whole_array():
         length = int(rng.integers(1, 40))
         values.append(float(k) if k % 3 == 0 else shared[k % 3][: length if k % 2 else 40])
         pos += length if k % 3 == 0 or k % 2 else 40
-    plan = PieceSamples(
-        np.array(starts), tuple(values), (None,) * len(values), pos, -np.inf, 0.0
-    )
+    plan = PieceSamples(np.array(starts), tuple(values), (None,) * len(values), pos, -np.inf, 0.0)
     whole = np.concatenate(
         [np.full(b - a, v) if isinstance(v, float) else v[: b - a]
          for v, a, b in zip(values, starts, [*starts[1:], pos], strict=True)]
