@@ -43,6 +43,7 @@ from .limits import ANGLE_ROUNDOFF, MAX_DURATION_S
 from .physics.spec import StrokeResult
 from .program import Program
 from .realize import Phrase
+from .records import maker
 from .shortfall import rest_cuts_in, rest_too_short, short_of_time
 from .sources import gc_paused
 from .stream import Marker, MotorStream, Onsets, Owner, PieceSamples
@@ -54,6 +55,7 @@ SegmentKind = Literal["note", "rest", "prep", "hold"]
 
 PREP_PREFERRED_S = 0.25  # an unhurried preparation, when the gap allows it
 SAME_ANGLE = 1e-6  # rad: closer angles need no preparation (an encoder count is ~1.5e-3)
+_UNKNOWN = object()  # not in _Builder.moves yet (None there is an answer: no move fits)
 
 
 @dataclass(frozen=True, slots=True)
@@ -66,6 +68,9 @@ class Segment:
     label: str
     span: Span | None
     note: int | None = None
+
+
+_new_segment, _new_marker = maker(Segment), maker(Marker)  # every field, in order
 
 
 @dataclass(frozen=True, eq=False)
@@ -125,6 +130,7 @@ class _Builder:
         self.errors = errors
         # Keyed by id(); the result is stored alongside so the id stays valid.
         self.impact_lists: dict[int, tuple[StrokeResult, tuple]] = {}
+        self.heads: dict[int, tuple[StrokeResult, np.ndarray, bytes, float, float]] = {}
         self.pos = 0
         self.angle = program.rest_angle
         self.free_from = 0  # earliest sample a preparation may start
@@ -170,7 +176,7 @@ class _Builder:
         prev = self.pending
         if prev is None:
             return self._from_hold(item, max(self.free_from, self.pos))
-        last = float(prev.angles[-1])
+        last = self._head(prev)[3]
         if prev.stop <= item.start and self._hold_path(item, prev.stop, last) is not None:
             self._emit_note(prev, len(prev.angles))
             return self._from_hold(item, prev.stop)
@@ -196,33 +202,49 @@ class _Builder:
     def _hold_path(self, item: Item, window_start: int, angle: float) -> np.ndarray | None:
         """The move from a stick at rest at ``angle`` that ends where ``item`` begins and
         starts no earlier than ``window_start``: unhurried if the gap allows."""
-        after = item.angles[:3]
-        if abs(float(after[0]) - angle) <= SAME_ANGLE:
+        after, head, first, _ = self._head(item)
+        if abs(first - angle) <= SAME_ANGLE:
             return np.empty(0)
-        need = self._shortest(angle, after)
+        need = self._shortest(angle, after, head)
         window = item.start - window_start
         if need is None or need - 1 > window:
             return None
         steps = max(need, min(window, self.preferred) + 1)
-        key = ("path", angle, after.tobytes(), steps)
-        if key not in self.moves:
+        key = ("path", angle, head, steps)
+        path = self.moves.get(key, _UNKNOWN)
+        if path is _UNKNOWN:
             rest = np.full(3, angle)
             path = join(rest, after, steps, self.env)
-            self.moves[key] = path if path is not None else join(rest, after, need, self.env)
-        return self.moves[key]  # type: ignore[return-value]
+            path = self.moves[key] = path if path is not None else join(rest, after, need, self.env)
+        return path  # type: ignore[return-value]
 
-    def _shortest(self, angle: float, after: np.ndarray) -> int | None:
-        key = ("need", angle, after.tobytes())
-        if key not in self.moves:
-            self.moves[key] = shortest_join(np.full(3, angle), after, self.env)
-        return self.moves[key]  # type: ignore[return-value]
+    def _head(self, item: Item) -> tuple[np.ndarray, bytes, float, float]:
+        """``item``'s first three samples, their bytes (a key of ``moves``), its first and
+        last angle: once per distinct phrase, for thousands of notes begin the same way."""
+        if item.phrase is None:
+            after = item.angles[:3]
+            return after, after.tobytes(), float(after[0]), float(after[-1])
+        result = item.phrase.result
+        known = self.heads.get(id(result))
+        if known is None:
+            after = result.angles[:3]
+            ends = float(after[0]), float(result.angles[-1])
+            known = self.heads[id(result)] = (result, after, after.tobytes(), *ends)
+        return known[1:]
+
+    def _shortest(self, angle: float, after: np.ndarray, head: bytes | None = None) -> int | None:
+        key = ("need", angle, after.tobytes() if head is None else head)
+        need = self.moves.get(key, _UNKNOWN)
+        if need is _UNKNOWN:
+            need = self.moves[key] = shortest_join(np.full(3, angle), after, self.env)
+        return need  # type: ignore[return-value]
 
     def _cut(self, prev: Item, item: Item) -> tuple[int, np.ndarray] | None:
         """Where ``prev`` gives way to ``item`` and the move from there (see ``drumc.tails``)."""
         assert prev.phrase is not None
         result = prev.phrase.result
-        after = item.angles[:3]
-        key = ("cut", id(result), prev.keep, item.start - prev.start, after.tobytes())
+        after, head, _, _ = self._head(item)
+        key = ("cut", id(result), prev.keep, item.start - prev.start, head)
         if key not in self.moves:
             impacts = result.impact_times * self.rate
             stop = item.start - prev.start
@@ -319,7 +341,7 @@ class _Builder:
             )
         )
         self._append(path, "prep", item.label, item.span, self._note_index(item))
-        self.angle = item.first
+        self.angle = self._head(item)[2]  # item.first
 
     def _emit_note(self, item: Item, length: int) -> None:
         """Write the first ``length`` samples of ``item``'s phrase (all, unless cut)."""
@@ -328,18 +350,19 @@ class _Builder:
         note = item.phrase.note
         result = item.phrase.result
         t0 = item.start / self.rate
-        self.markers.append(Marker(t0, note.stroke, "note", note.index, note.span))
+        self.markers.append(_new_marker(t0, note.stroke, "note", note.index, note.span))
         if len(result.impact_times):
             kit_drum = (note.arm, note.drum, result.floor) if note.arm else (None, None, None)
             self.onsets.add(t0, length / self.rate, self._impacts(result), note, kit_drum)
         if length:
+            whole = length == len(result.angles)  # uncut: the phrase's arrays themselves
             self._append(
-                result.angles[:length],
+                result.angles if whole else result.angles[:length],
                 "note",
                 note.stroke,
                 note.span,
                 note.index,
-                result.grip[:length],
+                result.grip if whole else result.grip[:length],
             )
             self.angle = float(result.angles[length - 1])
         self.owner = (note.stroke, note.span)
@@ -371,7 +394,7 @@ class _Builder:
         stop = self.pos + (len(samples) if isinstance(samples, np.ndarray) else length or 0)
         self.pieces.append(samples)
         self.grip_pieces.append(grip)
-        self.segments.append(Segment(self.pos, stop, kind, label, span, note))
+        self.segments.append(_new_segment(self.pos, stop, kind, label, span, note))
         self.pos = stop
 
     def _finish(self, end: int, floor: float) -> Assembly:
@@ -404,7 +427,9 @@ class _OnsetColumns:
     """The impacts of the notes laid so far, a few arrays per note (see ``Onsets``)."""
 
     def __init__(self):
-        self.parts: list[tuple[np.ndarray, ...]] = []
+        # Per note (t0, k, c, note, owner, times, speeds, rebounds): scalars and the
+        # phrase's shared columns, made into arrays once in ``table``.
+        self.parts: list[tuple] = []
         self.owners: list[Owner] = []
 
     def add(self, t0: float, end: float, impacts: tuple[np.ndarray, ...], note, kit_drum) -> None:
@@ -416,20 +441,23 @@ class _OnsetColumns:
             return
         owner = len(self.owners)
         self.owners.append((note.stroke, note.span, *kit_drum))
-        self.parts.append(
-            (
-                t0 + times[:k],
-                speeds[:k],
-                rebounds[:k],
-                np.full(k, c),
-                np.full(k, note.index),
-                np.full(k, owner),
-            )
-        )
+        self.parts.append((t0, k, c, note.index, owner, times, speeds, rebounds))
 
     def table(self) -> Onsets:
         if not self.parts:
             return Onsets([], [], [], [], [], [], ())
-        columns = zip(*self.parts, strict=True)
-        times, speeds, rebounds, c, notes, owner = (np.concatenate(col) for col in columns)
-        return Onsets(times, speeds, notes, rebounds, c, owner, self.owners)
+        t0, k, c, notes, owner, times, speeds, rebounds = zip(*self.parts, strict=True)
+        counts = np.array(k)
+
+        def prefixes(columns) -> np.ndarray:
+            return np.concatenate([col[:n] for col, n in zip(columns, k, strict=True)])
+
+        return Onsets(
+            prefixes(times) + np.repeat(np.array(t0), counts),  # t0 + t, as each note adds
+            prefixes(speeds),
+            np.repeat(np.array(notes), counts),
+            prefixes(rebounds),
+            np.repeat(np.array(c), counts),
+            np.repeat(np.array(owner), counts),
+            self.owners,
+        )

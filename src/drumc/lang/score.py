@@ -9,7 +9,7 @@ from __future__ import annotations
 
 import re
 from collections.abc import Callable, Iterable
-from dataclasses import dataclass, field, replace
+from dataclasses import dataclass, field, fields, replace
 from pathlib import Path
 from typing import Any, Literal, TypeVar
 
@@ -29,6 +29,7 @@ from ..errors import (
 from ..limits import MAX_NESTING, MAX_NOTES, MAX_ORIGIN_S, MAX_REPEAT
 from ..physics.spec import StrokeSpec
 from ..program import Anchor, Ornament, Sticking
+from ..records import maker
 from ..timing import MeterChange, TempoMap, TempoPoint, check_meter
 from . import arms, ast
 from . import fields as f
@@ -76,6 +77,19 @@ class RNote:
     arm: str | None = None  # the arm that plays it (a kit): None, drumc chooses
     drum: str | None = None  # the drum it strikes: None, the arm's first
     shift: float = 0.0  # s from its written position (shift=): a grace note's lead
+
+
+_new_note = maker(RNote)  # RNote(...) with every field in order, in half the time
+# The RNote fields a note's options set, in field order; anchor and ring None: the
+# ``anchor`` and ``tails`` in force where the note is written.
+_OPTION_FIELDS = (
+    "stretch", "dur", "range", "reverse", "anchor", "ring", "dynamic", "ornament", "shift",
+)  # fmt: skip
+_OPTION_DEFAULTS = {
+    **{f.name: f.default for f in fields(RNote) if f.name in _OPTION_FIELDS},
+    "anchor": None,
+    "ring": None,
+}
 
 
 @dataclass(frozen=True, slots=True)
@@ -180,6 +194,12 @@ class _ScoreResolver:
         self._by_type: dict[type, list] | None = None
         self.library_motifs: list[ast.Motif] = []  # the motifs of included files
         self.includes: tuple[str, ...] = ()
+        # A generated score writes the same stroke, options and offsets thousands of
+        # times.  AST nodes compare (and hash) without their spans, so what converted
+        # cleanly once is looked up by the nodes themselves; a conversion that failed is
+        # never stored, so each failing note reports at its own span.
+        self._note_memo: dict[tuple, tuple[StrokeSpec, dict[str, Any]]] = {}
+        self._when_memo: dict[tuple, When] = {}
 
     def score(self) -> ResolvedScore:
         file = self.tree.file
@@ -470,6 +490,16 @@ class _ScoreResolver:
         return self.when(st.position, top) if st.position is not None else When("after_end")
 
     def when(self, position: ast.Position, top: bool) -> When:
+        if position.kind == "barbeat" or position.offset is None:
+            return self._convert_when(position, top)
+        self.unitless(position.offset, "position")  # a warning at each note's own span
+        key = (position, top)
+        when = self._when_memo.get(key)
+        if when is None:
+            when = self._when_memo[key] = self._convert_when(position, top)
+        return when
+
+    def _convert_when(self, position: ast.Position, top: bool) -> When:
         if position.kind == "barbeat":
             if not top:
                 raise f.fail(
@@ -480,7 +510,6 @@ class _ScoreResolver:
             return When("abs", "b", self._beat_of(position, "a note"), True)
         if position.offset is None:
             return When(position.kind, inherits=True)
-        self.unitless(position.offset, "position")
         unit, value = time_or_beats(position.offset, self.controller.rate)
         if value < 0:
             raise f.fail("a start position cannot be negative", position)
@@ -501,17 +530,37 @@ class _ScoreResolver:
         stroke, carried = opt.carry(st, prev)
         args, arm, drum = arms.note_arm(st, carried, self.orchestra.kit)
         when = self.when(st.position, top)
+        if "dur" in args:
+            self.unitless(args["dur"].value, "dur=")  # a warning at each note's own span
+        key = (stroke, *args.values())
+        known = self._note_memo.get(key)
+        if known is None:
+            errors: list = []
+            known = self._note_fields(stroke, st, args, errors)
+            if errors:
+                self.errors.extend(errors)
+            else:
+                self._note_memo[key] = known
+        spec, (stretch, dur, range_, reverse, anchor, ring, dynamic, ornament, shift) = known
+        # Built once with its options (a dataclasses.replace per note cost a fifth
+        # of resolving a large score).
+        anchor = self.anchor if anchor is None else anchor
+        ring = self.ring if ring is None else ring
+        note = _new_note(
+            when, stroke, spec, stretch, dur, range_, reverse, anchor, ring, st.span,
+            dynamic, ornament, arm, drum, shift,
+        )  # fmt: skip
+        return note, (stroke, carried)
+
+    def _note_fields(self, stroke: str, st: ast.Note, args: dict, errors: list) -> tuple:
+        """(spec with the note's physics overrides, its ``_OPTION_FIELDS`` values)."""
         spec = self._spec(stroke, st)
         options = {k: a for k, a in args.items() if k in NOTE_KEYS}
         physics = tuple(a for k, a in args.items() if k not in NOTE_KEYS)
-        errors: list = []
         spec = s.override(spec, physics, self.ctx, errors, NOTE_KEYS) if physics else spec
-        # Built once with its options (a dataclasses.replace per note cost a fifth
-        # of resolving a large score).
-        values = {"anchor": self.anchor, "ring": self.ring, **self._note_options(options, errors)}
-        note = RNote(when, stroke, spec, span=st.span, arm=arm, drum=drum, **values)
-        self.errors.extend(errors)
-        return note, (stroke, carried)
+        values = self._note_options(options, errors)
+        assert values.keys() <= _OPTION_DEFAULTS.keys()  # every option sets an RNote field
+        return spec, tuple(values.get(name, default) for name, default in _OPTION_DEFAULTS.items())
 
     def _spec(self, stroke: str, st: ast.Note):
         strokes = self.orchestra.strokes
@@ -527,8 +576,6 @@ class _ScoreResolver:
         """The RNote fields the options set, by name (each option's own type)."""
         values: dict[str, Any] = {}
         for key, arg in options.items():
-            if key == "dur":
-                self.unitless(arg.value, "dur=")
             try:
                 values[key] = OPTIONS[key](arg, self.controller.rate)
             except DrumcError as error:
