@@ -23,6 +23,7 @@ nominal 60 bpm (one beat a second), each marked with a "free time" text.
 
 from __future__ import annotations
 
+import bisect
 import math
 from collections import defaultdict
 from collections.abc import Iterable
@@ -131,8 +132,16 @@ def layout(program: Program) -> Layout:
         chords[(1 if note.drum in feet else 0, quantize(beat))].append((beat, note))
     bars = _bars(tm, [q for _, q in chords] or [Fraction(0)])
     voices = sorted({v for v, _ in chords}) or [0]
+    # Each voice's grid points in order, so a bar finds its own by bisection.
+    points = {v: sorted(q for w, q in chords if w == v) for v in voices}
     laid = tuple(
-        Bar(b.number, b.start, b.length, b.meter, tuple(_voice(b, chords, v) for v in voices))
+        Bar(
+            b.number,
+            b.start,
+            b.length,
+            b.meter,
+            tuple(_voice(b, chords, v, points[v]) for v in voices),
+        )
         for b in bars
     )
     metric = is_metric(program.tempo_map)
@@ -185,10 +194,11 @@ def _bars(tm: TempoMap, points: Iterable[Fraction]) -> list[Bar]:
     return bars
 
 
-def _voice(bar: Bar, chords, voice: int) -> tuple[Event, ...]:
-    """The chords and rests of ``voice`` that fill ``bar``; () if it has no notes there."""
+def _voice(bar: Bar, chords, voice: int, points: list[Fraction]) -> tuple[Event, ...]:
+    """The chords and rests of ``voice`` (its grid points in order: ``points``) that fill
+    ``bar``; () if it has no notes there."""
     end = bar.start + bar.length
-    inside = sorted(q for v, q in chords if v == voice and bar.start <= q < end)
+    inside = points[bisect.bisect_left(points, bar.start) : bisect.bisect_left(points, end)]
     if not inside:
         return ()
     events: list[Event] = []

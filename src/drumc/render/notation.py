@@ -11,6 +11,7 @@ same score (no date, fixed ids).
 
 from __future__ import annotations
 
+import bisect
 import re
 from fractions import Fraction
 from pathlib import Path
@@ -87,27 +88,36 @@ def _music21():
 
 
 def score(program: Program, drawn: Layout | None = None):
-    """The program as a ``music21.stream.Score`` (one percussion part)."""
+    """The program as a ``music21.stream.Score`` (one percussion part), beamed."""
     m21 = _music21()
     drawn = drawn or layout(program)
     part = m21.stream.Part(id="P1")
     part.partName = "Drum set" if program.kit is not None else "Snare drum"
     inst = m21.instrument.UnpitchedPercussion()
     inst.instrumentName, inst.partId, inst.instrumentId = part.partName, "P1", "P1-I1"
-    part.insert(0, inst)
+    part.coreInsert(0, inst)
     notes: dict[Fraction, object] = {}  # absolute beat → first chord there, for hairpins
-    meter = None
+    meters: dict[tuple[int, int], object] = {}  # one TimeSignature per meter, to beam by
+    measures = []
+    meter, at = None, Fraction(0)
     for i, bar in enumerate(drawn.bars):
-        part.append(_measure(m21, bar, i == 0, bar.meter != meter, drawn, program.kit, notes))
-        meter = bar.meter
-    _directions(m21, part, drawn.marks, drawn.bars, notes)
+        ts = meters.setdefault(bar.meter, m21.meter.TimeSignature(f"{bar.meter[0]}/{bar.meter[1]}"))
+        m = _measure(m21, bar, i == 0, bar.meter != meter, drawn, program.kit, notes, ts)
+        # Bars are whole and in order: each starts where the one before ends.
+        part.coreInsert(_quarter_length(at), m)
+        measures.append(m)
+        meter, at = bar.meter, at + bar.length
+    part.coreElementsChanged()
+    _directions(m21, part, measures, drawn.marks, drawn.bars, notes)
     sc = m21.stream.Score(id="drumc")
     sc.insert(0, m21.metadata.Metadata(title=program.name, composer=""))
     sc.insert(0, part)
     return sc
 
 
-def _measure(m21, bar: Bar, first: bool, new_meter: bool, drawn: Layout, kit, notes: dict):
+def _measure(m21, bar: Bar, first: bool, new_meter: bool, drawn: Layout, kit, notes: dict, ts):
+    """One bar as a beamed Measure, built with music21's core calls: the layout's events
+    are already in order and fill the bar, so nothing needs sorting or checking."""
     m = m21.stream.Measure(number=bar.number)
     if bar.number < 1:  # a free prelude's bar: not counted, so bar 1 stays bar 1
         m.showNumber = m21.stream.enums.ShowNumber.NEVER
@@ -126,14 +136,31 @@ def _measure(m21, bar: Bar, first: bool, new_meter: bool, drawn: Layout, kit, no
         if not events:
             continue
         target = m21.stream.Voice(id=str(number + 1)) if several else m
+        played = []  # the voice's chords and rests, to beam
         for event in events:
-            for element in _elements(m21, event, number, several, drawn, kit):
-                target.append(element)
+            elements = _elements(m21, event, number, several, drawn, kit)
+            for element in elements:
+                target.coreAppend(element)
+            played.append(elements[-1])
             if event.hits:
-                notes.setdefault(bar.start + event.offset, target.notes[-1])
+                notes.setdefault(bar.start + event.offset, elements[-1])
+        target.coreElementsChanged()
+        _beam(m21, played, ts)
+        m21.stream.makeNotation.makeTupletBrackets(target, inPlace=True)
         if several:
             m.insert(0, target)
+    m.streamStatus.beams = True
     return m
+
+
+def _beam(m21, played: list, ts) -> None:
+    """Beams of one voice's chords and rests by its meter, as music21's makeBeams sets
+    them (which looks the meter up through the whole score, bar after bar).  Its stem
+    pass is left out: it only turns pitched notes, and a drum staff has none."""
+    if len(played) <= 1:
+        return
+    for n, beams in zip(played, ts.getBeams(played), strict=True):
+        n.beams = beams if beams is not None else m21.beam.Beams()
 
 
 def _elements(m21, event: Event, voice: int, several: bool, drawn: Layout, kit) -> list:
@@ -173,10 +200,11 @@ def _quarter_length(length: Fraction):
     return float(length) if length.denominator in (1, 2, 4, 8) else length
 
 
-def _directions(m21, part, marks: tuple[Mark, ...], bars: tuple[Bar, ...], notes: dict) -> None:
+def _directions(
+    m21, part, measures: list, marks: tuple[Mark, ...], bars: tuple[Bar, ...], notes: dict
+) -> None:
     """Tempo, dynamics, hairpins and words, each in the bar that holds its beat."""
     starts = [b.start for b in bars]
-    measures = list(part.getElementsByClass(m21.stream.Measure))
     end = bars[-1].start + bars[-1].length
     for mark in marks:
         if mark.beat >= end:
@@ -198,11 +226,8 @@ def _directions(m21, part, marks: tuple[Mark, ...], bars: tuple[Bar, ...], notes
 
 
 def _bar_index(starts: list[Fraction], beat: Fraction) -> int:
-    index = 0
-    for i, start in enumerate(starts):
-        if start <= beat:
-            index = i
-    return index
+    """The last bar starting at or before ``beat`` (the first bar for a beat before it)."""
+    return max(0, bisect.bisect_right(starts, beat) - 1)
 
 
 def _hairpin(m21, part, mark: Mark, notes: dict) -> None:
@@ -220,14 +245,10 @@ def musicxml(program: Program) -> bytes:
     """The program as MusicXML bytes, without the encoding date (the same score gives
     the same bytes)."""
     m21 = _music21()
+    # The bars are already whole (every voice filled, every value a plain one) and
+    # score() beams them and brackets their tuplets: music21's makeNotation would
+    # copy the score and redo all of it.
     sc = score(program)
-    # The bars are already whole (every voice filled, every value a plain one), so
-    # only beams and tuplet brackets are made, in place: music21's full makeNotation
-    # copies the score first and costs half as much again, for the same bytes.
-    for measure in sc.recurse().getElementsByClass(m21.stream.Measure):
-        measure.makeBeams(inPlace=True)
-        for voice in measure.voices or [measure]:
-            m21.stream.makeNotation.makeTupletBrackets(voice, inPlace=True)
     exporter = m21.musicxml.m21ToXml.GeneralObjectExporter(sc)
     exporter.makeNotation = False
     data = exporter.parse()
