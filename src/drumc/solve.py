@@ -48,6 +48,7 @@ under that arm (``drumc.kit.for_arm``), within that arm's controller.
 from __future__ import annotations
 
 import dataclasses
+import functools
 import hashlib
 import json
 import math
@@ -55,7 +56,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from . import library, ornament
+from . import forks, library, ornament
 from .cache import cache_dir, engine_fingerprint
 from .controller import Controller
 from .dynamics import DynamicsMap, Target, VelocityCurve
@@ -104,6 +105,7 @@ def solve(program: Program) -> Program:
     if program.kit is not None:
         program = assign(program, library.simulate)
     solver = _Solver(program)
+    solver.prefetch(program.notes)
     notes, errors = [], []
     for note in program.notes:
         try:
@@ -206,6 +208,59 @@ class _Solver:
         solved, played = self._solution(note, spec, target, step, b)
         self._verify(note, solved, played, target)
         return dataclasses.replace(note, spec=solved)
+
+    # ------------------------------------------------------------ side by side
+    def prefetch(self, notes) -> None:
+        """Solve the distinct targets the disk cache lacks side by side (``drumc.forks``),
+        each stored there with its full stroke, so the pass over the notes (which reports
+        every error at its note) finds them all: each stroke's scan in a job, then the
+        roots in a job per core, every child inheriting the scans."""
+        problems: dict[tuple, tuple] = {}
+        for note in notes:
+            try:
+                problem = self._problem(note)
+            except DrumcError:
+                continue  # the pass over the notes raises it at its note
+            if problem is not None:
+                problems.setdefault((id(problem[1]), problem[3]), problem)
+        if len(problems) < 2:
+            return  # nothing to share out
+        scans = {(id(p[1]), p[4].theta_lo, p[4].theta_hi): p for p in problems.values()}
+        engine.load_solvers()  # imported once here, not once in every child
+        jobs = [functools.partial(self._scan, p[1], p[4]) for p in scans.values()]
+        self.scans.update(zip(scans, forks.run(jobs), strict=True))
+        batches = [list(problems.values())[i :: forks.cores()] for i in range(forks.cores())]
+        forks.run([functools.partial(self._solve_all, batch) for batch in batches if batch])
+
+    def _problem(self, note: PlacedNote) -> tuple | None:
+        """(note, spec, target, step, bounds) of a note ``note()`` would solve afresh; None
+        if it plays its stroke as written, is an ornament or its solution is on disk."""
+        note = self._played(note)
+        if note.ornament is not None or ornament.designed(note.spec):
+            return None
+        if note.dynamic is None and not self._solvable(note):
+            return None
+        target = self.target(note)
+        if target is None:
+            return None
+        spec = self._bounce(note)
+        self._check_transforms(note, target.reason)
+        step = rounded(target.speed * note.stretch)
+        b = self._bounds(spec, note)
+        u = 10 ** (step / STEPS_PER_DECADE)
+        self._check_cap(note, spec, target, u, b)
+        resting = dataclasses.replace(b, omega_max=0.0)
+        if self._load(spec, u, resting) is not None or self._load(spec, u, b) is not None:
+            return None
+        return note, spec, target, step, b
+
+    def _solve_all(self, problems: list[tuple]) -> None:
+        """Solve and store each problem (in a child: the disk cache carries the results)."""
+        for problem in problems:
+            try:
+                self._solution(*problem)
+            except DrumcError:
+                continue  # the pass over the notes raises it at its note
 
     def _played(self, note: PlacedNote) -> PlacedNote:
         """A kit's note with the stroke its arm plays on its drum (one spec object per

@@ -45,6 +45,9 @@ def assign(program: Program, simulate: Simulator) -> Program:
     default_drum = next(iter(kit.arms.values())).drums[0]
     busy = dict.fromkeys(kit.arms, -math.inf)  # when each arm's last stroke ends, s
     used = dict.fromkeys(kit.arms, -math.inf)  # when each arm's last stroke began, s
+    # Only sticking auto asks which arm is free; the spans (a simulation per stroke, arm
+    # and drum) are worked out only when a note is left to it.
+    timed = program.sticking == "auto" and any(n.arm is None for n in program.notes)
     notes = []
     for note in sorted(program.notes, key=lambda n: (n.start, n.index)):
         if note.arm is not None:
@@ -53,9 +56,10 @@ def assign(program: Program, simulate: Simulator) -> Program:
         else:
             drum = note.drum or default_drum
             arm, auto = _choose(kit, drum, note, program.sticking, busy, used, span)
-        begin, end = span(note, arm, drum)
-        busy[arm] = max(busy[arm], end)
-        used[arm] = begin
+        if timed:
+            begin, end = span(note, arm, drum)
+            busy[arm] = max(busy[arm], end)
+            used[arm] = begin
         notes.append(replace(note, arm=arm, drum=drum, auto=auto))
     notes.sort(key=lambda n: n.index)
     return replace(program, notes=tuple(notes))

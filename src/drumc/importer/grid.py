@@ -41,6 +41,7 @@ class BarGrid:
         self.ppq = track.ppq
         self.warnings: list[str] = []
         self.meters: list[Bar] = [Bar(0, 1, 4, 4, track.ppq)]
+        self.positions: dict[int, str] = {}  # tick → position: each hit's is asked twice
         for meter in track.meters:
             self._add(track, meter)
 
@@ -69,6 +70,11 @@ class BarGrid:
 
     def position(self, tick: int) -> str:
         """``tick`` as an exact score position."""
+        if tick not in self.positions:
+            self.positions[tick] = self._position(tick)
+        return self.positions[tick]
+
+    def _position(self, tick: int) -> str:
         bar, beat, meter = self.locate(tick)
         whole, part = divmod(beat, 1)
         if part == 0:

@@ -27,13 +27,16 @@ strokes (``levels``): a stretched copy of a solved stroke hits at exactly
 from __future__ import annotations
 
 import bisect
+import functools
 import math
 from collections.abc import Sequence
 from dataclasses import dataclass, replace
 
+from .. import forks
 from ..dynamics import velocity_speed
 from ..errors import DrumcError, raise_collected
 from ..kit import Kit, for_arm
+from ..physics import engine
 from ..physics.spec import BounceStroke
 from ..solve import STEPS_PER_DECADE, THETA_CEILING, first_impact
 from ..tails import rest_to_rest_seconds
@@ -78,15 +81,29 @@ class Scheduler:
 
     def _reach(self, arm: str, drum: str) -> _Reach:
         if (arm, drum) not in self.reach:
-            controller = self.kit.arms[arm].controller
-            top = min(controller.max_angle, THETA_CEILING)
+            self._work_out([(arm, drum)])
+        return self.reach[arm, drum]
+
+    def _work_out(self, pairs: list[tuple[str, str]]) -> None:
+        """The reach of each (arm, drum) of ``pairs``: a search of simulated drops each,
+        independent of the others, so they run side by side (``drumc.forks``)."""
+        tops, specs, heads = [], [], []
+        for arm, drum in pairs:
+            tops.append(min(self.kit.arms[arm].controller.max_angle, THETA_CEILING))
             spec = for_arm(self.stroke, self.kit, arm, drum)
             assert isinstance(spec, BounceStroke)  # for_arm keeps the model
-            head = self.kit.head(arm, drum)
-            hit = _highest_landing(spec, head, top)
+            specs.append(spec)
+            heads.append(self.kit.head(arm, drum))
+        if len(pairs) > 1:
+            engine.load_solvers()  # imported once here, not once in every child
+        jobs = [
+            functools.partial(_highest_landing, *job)
+            for job in zip(specs, heads, tops, strict=True)
+        ]
+        for (arm, drum), top, head, hit in zip(pairs, tops, heads, forks.run(jobs), strict=True):
+            controller = self.kit.arms[arm].controller
             prep = rest_to_rest_seconds(max(abs(top), abs(head)), controller) + PREP_MARGIN_S
             self.reach[arm, drum] = _Reach(hit[0], min(hit[1], controller.max_speed), prep)
-        return self.reach[arm, drum]
 
     def _arm(self, arm: str) -> tuple[float, float]:
         """(L, P) of ``arm``: the longest lead and preparation over the drums it reaches
@@ -112,6 +129,7 @@ class Scheduler:
     def stick(self, hits: Sequence[Placed]) -> list[Stuck]:
         """Each hit's arm and stretch, in the order of ``hits``; unplayable hits are raised."""
         self.played = frozenset(h.drum for h in hits)
+        self._work_out([(a, d) for d in sorted(self.played) for a in self.kit.reaching(d)])
         self.only = {arm: [] for arm in self.kit.arms}  # arm → times of the hits only it plays
         for h in sorted(hits, key=lambda h: h.time):
             if len(self.kit.reaching(h.drum)) == 1:

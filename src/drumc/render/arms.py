@@ -10,15 +10,17 @@ together (``drumc.outputs.staged_files``): a failed build writes nothing.
 
 from __future__ import annotations
 
+import functools
 import sys
 from collections.abc import Callable
 from pathlib import Path
 
-from .. import __version__
+from .. import __version__, forks
 from ..ensemble import ArmCompilation, KitCompilation
 from ..outputs import staged_files
 from . import Options, Renderer
 from .manifest import MANIFEST_VERSION, manifest, sha256, source_entries, to_json
+from .publish import PARALLEL_MAX_SAMPLES
 
 KIT_WIDE = ("onsets", "midi", "audio", "notation")  # one file for the whole kit
 
@@ -36,49 +38,89 @@ def write_kit_outputs(
     options: Options,
     arm_options: Callable[[ArmCompilation], dict],
 ) -> list[Path]:
-    """Stage every arm's and the kit's files, the manifest last, then publish them all."""
+    """Stage every arm's and the kit's files, the manifest last, then publish them all.
+
+    Each renderer is one job that writes its file of every arm (what a renderer sets
+    up, such as matplotlib's import, is paid once), and hashes what it wrote if a
+    manifest is chosen; a short piece's jobs run side by side (``drumc.forks``), the
+    slowest first."""
     kit = compilation.program.kit
     assert kit is not None
     kit_options = {**options, "kit": kit}
+    hashed = any(r.last for r in renderers)
     targets: list[Path] = []
     staged: dict[str, Path] = {}
     files: dict[str, list[str]] = {arm: [] for arm in compilation.arms}
-
-    def render(r: Renderer, stream, file: str, opts: Options) -> None:
-        if options.get("progress"):
-            print(f"drumc: rendering {file} ...", file=sys.stderr)
-        target = folder / file
-        staged[file] = stage(target)
-        r.write(stream, str(staged[file]), opts)
-        targets.append(target)
-
     with staged_files(folder) as stage:
-        for r in renderers:
-            if r.last or r.name in KIT_WIDE:
-                continue
-            for arm, c in compilation.arms.items():
-                file = arm_file_name(name, arm, r.suffix, kit.several)
-                render(r, c.stream, file, {**kit_options, **arm_options(c)})
-                files[arm].append(file)
-        for r in renderers:
-            if r.name in KIT_WIDE:
-                render(r, compilation.stream, f"{name}{r.suffix}", kit_options)
+        jobs = []  # (rank, job); staged as before: the arms' files, then the kit's
+        arm_first = sorted((r for r in renderers if not r.last), key=lambda r: r.name in KIT_WIDE)
+        for r in arm_first:
+            writes = []
+            for arm, stream, opts in _items(compilation, r, kit_options, arm_options):
+                file = (
+                    f"{name}{r.suffix}"
+                    if arm is None
+                    else arm_file_name(name, arm, r.suffix, kit.several)
+                )
+                staged[file] = stage(folder / file)
+                targets.append(folder / file)
+                if arm is not None:
+                    files[arm].append(file)
+                writes.append((stream, file, opts))
+            job = functools.partial(_render, r, writes, staged, hashed, options)
+            jobs.append((_slowest_first(r), job))
+        jobs = [job for _, job in sorted(jobs, key=lambda j: j[0])]
+        in_turn = len(compilation.stream.angles) > PARALLEL_MAX_SAMPLES
+        hashes = {k: v for done in forks.run(jobs, 1 if in_turn else None) for k, v in done.items()}
         for r in renderers:
             if r.last:
                 target = folder / f"{name}{r.suffix}"
                 sources = compilation.program.sources
-                stage(target).write_bytes(
-                    to_json(kit_manifest(compilation, staged, files, sources))
-                )
+                manifest_entry = kit_manifest(compilation, hashes, files, sources)
+                stage(target).write_bytes(to_json(manifest_entry))
                 targets.append(target)
     return targets
 
 
+# Renderers by how long a kit's file takes (their order in the parallel jobs: the
+# longest first, so the short ones fill the other core); others come after these.
+SLOW = ("rosbag", "plot", "notation", "mat", "csv", "trajectory", "audio", "midi")
+
+
+def _slowest_first(r: Renderer) -> int:
+    return SLOW.index(r.name) if r.name in SLOW else len(SLOW)
+
+
+def _items(compilation: KitCompilation, r: Renderer, kit_options: Options, arm_options):
+    """(arm or None, stream, options) of each file ``r`` writes: the kit's one, or one
+    per arm."""
+    if r.name in KIT_WIDE:
+        return [(None, compilation.stream, kit_options)]
+    return [
+        (arm, c.stream, {**kit_options, **arm_options(c)}) for arm, c in compilation.arms.items()
+    ]
+
+
+def _render(
+    r: Renderer, writes: list, staged: dict[str, Path], hashed: bool, options: Options
+) -> dict[str, dict]:
+    """Write ``r``'s files; their sizes and hashes for the manifest (if one is written)."""
+    out = {}
+    for stream, file, opts in writes:
+        if options.get("progress"):
+            print(f"drumc: rendering {file} ...", file=sys.stderr)
+        r.write(stream, str(staged[file]), opts)
+        if hashed:  # hashed here, on its core, while the file is still in the page cache
+            out[file] = {"bytes": staged[file].stat().st_size, "sha256": sha256(staged[file])}
+    return out
+
+
 def kit_manifest(
-    compilation: KitCompilation, outputs: dict[str, Path], files: dict[str, list[str]], sources
+    compilation: KitCompilation, hashes: dict[str, dict], files: dict[str, list[str]], sources
 ) -> dict:
     """The manifest of a kit build: per arm its values (as a single-arm manifest has them),
-    the head angle of each of its drums and its files; the hashes of every output."""
+    the head angle of each of its drums and its files; ``hashes`` of every output (file →
+    bytes and sha256)."""
     kit = compilation.program.kit
     assert kit is not None
     arms = {}
@@ -104,9 +146,6 @@ def kit_manifest(
             for d in kit.drums
         },
         "onsets": len(compilation.stream.onsets),
-        "outputs": {
-            file: {"bytes": path.stat().st_size, "sha256": sha256(path)}
-            for file, path in sorted(outputs.items())
-        },
+        "outputs": {file: hashes[file] for file in sorted(hashes)},
         "sources": source_entries(sources),
     }
