@@ -12,7 +12,9 @@ Target on the project machine: import + build <= 5 s.  Each figure is the wall
 time and, in brackets, the CPU time of the process (user + system: what a
 loaded machine does not inflate).  The build writes every output; it is also
 timed without the ROS bag (one rosbags message per tick and arm) and as
-``drumc check`` (the compile alone).  Figures are printed, never asserted.
+``drumc check`` (the compile alone); with ``--outputs``, each output alone
+(``drumc build --only X``, a fresh process each: the compile included).
+Figures are printed, never asserted.
 """
 
 from __future__ import annotations
@@ -100,7 +102,11 @@ def shown(figure: tuple[float, float]) -> str:
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--bars", type=int, default=160)
+    parser.add_argument(
+        "--outputs", action="store_true", help="also time each output alone (--only X)"
+    )
     args = parser.parse_args()
+    alone: dict[str, tuple[float, float]] = {}
     with tempfile.TemporaryDirectory() as folder:
         root = Path(folder)
         n = write_midi(root / "groove.mid", args.bars)
@@ -113,6 +119,12 @@ def main() -> None:
         t_nobag = timed("build", score, "-o", str(root / "out2"), "--no-rosbag", env=env)
         t_check = timed("check", score, env=env)
         t_warm = timed("import", str(root / "groove.mid"), "-o", score, env=env)
+        if args.outputs:
+            from drumc.render import load_all
+
+            for name in load_all():
+                out = str(root / f"only-{name}")
+                alone[name] = timed("build", score, "-o", out, "--only", name, env=env)
         solved = len(list((root / "cache" / "solve").glob("*.json")))
     total = (t_import[0] + t_build[0], t_import[1] + t_build[1])
     print(f"groove: {args.bars} bars, {n} hits, 4 voices; {solved} solved strokes")
@@ -122,6 +134,8 @@ def main() -> None:
     print(f"drumc build without the rosbag: {shown(t_nobag)}")
     print(f"drumc check (the compile alone): {shown(t_check)}")
     print(f"drumc import again (warm cache): {shown(t_warm)}")
+    for name, figure in sorted(alone.items(), key=lambda item: -item[1][1]):
+        print(f"  drumc build --only {name}: {shown(figure)}")
 
 
 if __name__ == "__main__":

@@ -223,6 +223,7 @@ class _Solver:
                 continue  # the pass over the notes raises it at its note
             if problem is not None:
                 problems.setdefault((id(problem[1]), problem[3]), problem)
+        problems = {k: p for k, p in problems.items() if not self._on_disk(*p)}
         if len(problems) < 2:
             return  # nothing to share out
         scans = {(id(p[1]), p[4].theta_lo, p[4].theta_hi): p for p in problems.values()}
@@ -233,8 +234,8 @@ class _Solver:
         forks.run([functools.partial(self._solve_all, batch) for batch in batches if batch])
 
     def _problem(self, note: PlacedNote) -> tuple | None:
-        """(note, spec, target, step, bounds) of a note ``note()`` would solve afresh; None
-        if it plays its stroke as written, is an ornament or its solution is on disk."""
+        """(note, spec, target, step, bounds) of a note ``note()`` would solve; None if it
+        plays its stroke as written or is an ornament."""
         note = self._played(note)
         if note.ornament is not None or ornament.designed(note.spec):
             return None
@@ -247,12 +248,14 @@ class _Solver:
         self._check_transforms(note, target.reason)
         step = rounded(target.speed * note.stretch)
         b = self._bounds(spec, note)
-        u = 10 ** (step / STEPS_PER_DECADE)
-        self._check_cap(note, spec, target, u, b)
-        resting = dataclasses.replace(b, omega_max=0.0)
-        if self._load(spec, u, resting) is not None or self._load(spec, u, b) is not None:
-            return None
+        self._check_cap(note, spec, target, 10 ** (step / STEPS_PER_DECADE), b)
         return note, spec, target, step, b
+
+    def _on_disk(self, note, spec: BounceStroke, target: Target, step: int, b: Bounds) -> bool:
+        """Whether the disk cache has the solution (a drop, or a throw within ``b``)."""
+        u = 10 ** (step / STEPS_PER_DECADE)
+        resting = dataclasses.replace(b, omega_max=0.0)
+        return self._load(spec, u, resting) is not None or self._load(spec, u, b) is not None
 
     def _solve_all(self, problems: list[tuple]) -> None:
         """Solve and store each problem (in a child: the disk cache carries the results)."""

@@ -78,6 +78,7 @@ class Scheduler:
         self.reach: dict[tuple[str, str], _Reach] = {}
         self.played: frozenset[str] = frozenset()  # the drums of the hits being stuck
         self.only: dict[str, list[float]] = {}
+        self.figures: dict[str, tuple[float, float]] = {}  # arm → (L, P) for ``played``
 
     def _reach(self, arm: str, drum: str) -> _Reach:
         if (arm, drum) not in self.reach:
@@ -108,10 +109,12 @@ class Scheduler:
     def _arm(self, arm: str) -> tuple[float, float]:
         """(L, P) of ``arm``: the longest lead and preparation over the drums it reaches
         that the track plays (it strikes no other)."""
-        drums = self.kit.arms[arm].drums
-        played = [d for d in drums if d in self.played] or drums
-        reach = [self._reach(arm, d) for d in played]
-        return max(r.lead for r in reach), max(r.prep for r in reach)
+        if arm not in self.figures:
+            drums = self.kit.arms[arm].drums
+            played = [d for d in drums if d in self.played] or drums
+            reach = [self._reach(arm, d) for d in played]
+            self.figures[arm] = (max(r.lead for r in reach), max(r.prep for r in reach))
+        return self.figures[arm]
 
     def min_gap(self, arm: str) -> float:
         lead, prep = self._arm(arm)
@@ -128,7 +131,7 @@ class Scheduler:
 
     def stick(self, hits: Sequence[Placed]) -> list[Stuck]:
         """Each hit's arm and stretch, in the order of ``hits``; unplayable hits are raised."""
-        self.played = frozenset(h.drum for h in hits)
+        self.played, self.figures = frozenset(h.drum for h in hits), {}
         self._work_out([(a, d) for d in sorted(self.played) for a in self.kit.reaching(d)])
         self.only = {arm: [] for arm in self.kit.arms}  # arm → times of the hits only it plays
         for h in sorted(hits, key=lambda h: h.time):

@@ -52,7 +52,7 @@ def write_kit_outputs(
     staged: dict[str, Path] = {}
     files: dict[str, list[str]] = {arm: [] for arm in compilation.arms}
     with staged_files(folder) as stage:
-        jobs = []  # (rank, job); staged as before: the arms' files, then the kit's
+        ranked = []  # (rank, job); staged as before: the arms' files, then the kit's
         arm_first = sorted((r for r in renderers if not r.last), key=lambda r: r.name in KIT_WIDE)
         for r in arm_first:
             writes = []
@@ -68,9 +68,9 @@ def write_kit_outputs(
                     files[arm].append(file)
                 writes.append((stream, file, opts))
             job = functools.partial(_render, r, writes, staged, hashed, options)
-            jobs.append((_slowest_first(r), job))
-        jobs = [job for _, job in sorted(jobs, key=lambda j: j[0])]
-        in_turn = len(compilation.stream.angles) > PARALLEL_MAX_SAMPLES
+            ranked.append((_slowest_first(r), job))
+        jobs = [job for _, job in sorted(ranked, key=lambda j: j[0])]
+        in_turn = compilation.stream.length > PARALLEL_MAX_SAMPLES
         hashes = {k: v for done in forks.run(jobs, 1 if in_turn else None) for k, v in done.items()}
         for r in renderers:
             if r.last:

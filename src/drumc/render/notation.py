@@ -138,7 +138,7 @@ def _measure(m21, bar: Bar, first: bool, new_meter: bool, drawn: Layout, kit, no
         target = m21.stream.Voice(id=str(number + 1)) if several else m
         played = []  # the voice's chords and rests, to beam
         for event in events:
-            elements = _elements(m21, event, number, several, drawn, kit)
+            elements = _elements(m21, event, number, several, drawn, kit, bar.length)
             for element in elements:
                 target.coreAppend(element)
             played.append(elements[-1])
@@ -163,11 +163,14 @@ def _beam(m21, played: list, ts) -> None:
         n.beams = beams if beams is not None else m21.beam.Beams()
 
 
-def _elements(m21, event: Event, voice: int, several: bool, drawn: Layout, kit) -> list:
-    """The music21 objects of one event: graces, then the chord (or rest)."""
+def _elements(m21, event: Event, voice: int, several: bool, drawn: Layout, kit, bar) -> list:
+    """The music21 objects of one event: graces, then the chord (or rest); ``bar``: the
+    bar's length in quarters."""
     length = _quarter_length(event.length)
     if not event.hits:
-        return [m21.note.Rest(quarterLength=length)]
+        # Whether it rests the whole bar, said here: left to music21 ("auto"), the writer
+        # looks the meter up through the score for every rest.
+        return [m21.note.Rest(quarterLength=length, fullMeasure=event.length == bar)]
     out = [_grace(m21, hit, arm, kit) for hit in event.hits for arm in hit.graces]
     heads = [_unpitched(m21, hit, kit) for hit in event.hits]
     chord = heads[0] if len(heads) == 1 else m21.percussion.PercussionChord(heads)
