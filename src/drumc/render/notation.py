@@ -97,12 +97,15 @@ def score(program: Program, drawn: Layout | None = None):
     inst.instrumentName, inst.partId, inst.instrumentId = part.partName, "P1", "P1-I1"
     part.coreInsert(0, inst)
     notes: dict[Fraction, object] = {}  # absolute beat → first chord there, for hairpins
-    meters: dict[tuple[int, int], object] = {}  # one TimeSignature per meter, to beam by
+    # Per meter: a TimeSignature to beam by, and the beams of each rhythm met in it.
+    meters: dict[tuple[int, int], tuple[object, dict]] = {}
     measures = []
     meter, at = None, Fraction(0)
     for i, bar in enumerate(drawn.bars):
-        ts = meters.setdefault(bar.meter, m21.meter.TimeSignature(f"{bar.meter[0]}/{bar.meter[1]}"))
-        m = _measure(m21, bar, i == 0, bar.meter != meter, drawn, program.kit, notes, ts)
+        if bar.meter not in meters:
+            meters[bar.meter] = (m21.meter.TimeSignature(f"{bar.meter[0]}/{bar.meter[1]}"), {})
+        beaming = meters[bar.meter]
+        m = _measure(m21, bar, i == 0, bar.meter != meter, drawn, program.kit, notes, beaming)
         # Bars are whole and in order: each starts where the one before ends.
         part.coreInsert(_quarter_length(at), m)
         measures.append(m)
@@ -115,7 +118,7 @@ def score(program: Program, drawn: Layout | None = None):
     return sc
 
 
-def _measure(m21, bar: Bar, first: bool, new_meter: bool, drawn: Layout, kit, notes: dict, ts):
+def _measure(m21, bar: Bar, first: bool, new_meter: bool, drawn: Layout, kit, notes: dict, beaming):
     """One bar as a beamed Measure, built with music21's core calls: the layout's events
     are already in order and fill the bar, so nothing needs sorting or checking."""
     m = m21.stream.Measure(number=bar.number)
@@ -145,7 +148,7 @@ def _measure(m21, bar: Bar, first: bool, new_meter: bool, drawn: Layout, kit, no
             if event.hits:
                 notes.setdefault(bar.start + event.offset, elements[-1])
         target.coreElementsChanged()
-        _beam(m21, played, ts)
+        _beam(m21, played, events, *beaming)
         m21.stream.makeNotation.makeTupletBrackets(target, inPlace=True)
         if several:
             m.insert(0, target)
@@ -153,14 +156,22 @@ def _measure(m21, bar: Bar, first: bool, new_meter: bool, drawn: Layout, kit, no
     return m
 
 
-def _beam(m21, played: list, ts) -> None:
-    """Beams of one voice's chords and rests by its meter, as music21's makeBeams sets
-    them (which looks the meter up through the whole score, bar after bar).  Its stem
-    pass is left out: it only turns pitched notes, and a drum staff has none."""
+def _beam(m21, played: list, events: tuple[Event, ...], ts, rhythms: dict) -> None:
+    """Beams of one voice's chords and rests (``played``, of ``events``) by its meter
+    ``ts``, as music21's makeBeams sets them (which looks the meter up through the whole
+    score, bar after bar).  Its stem pass is left out: it only turns pitched notes, and a
+    drum staff has none.  The beams follow from the rhythm alone (each value and whether
+    it is a rest), so a rhythm met before in this meter (``rhythms``) takes copies of its
+    beams."""
     if len(played) <= 1:
         return
-    for n, beams in zip(played, ts.getBeams(played), strict=True):
-        n.beams = beams if beams is not None else m21.beam.Beams()
+    rhythm = tuple((bool(e.hits), e.length) for e in events)
+    if rhythm not in rhythms:
+        rhythms[rhythm] = ts.getBeams(played)
+    for n, beams in zip(played, rhythms[rhythm], strict=True):
+        n.beams = m21.beam.Beams()
+        for b in beams.beamsList if beams is not None else ():
+            n.beams.append(b.type, b.direction)  # numbered 1, 2, … as getBeams numbers them
 
 
 def _elements(m21, event: Event, voice: int, several: bool, drawn: Layout, kit, bar) -> list:
