@@ -134,6 +134,25 @@ def test_solutions_are_cached_on_disk(monkeypatch):
     assert [n.spec for n in again.notes] == [n.spec for n in first.notes]
 
 
+def test_targets_solved_side_by_side_are_the_ones_solved_in_turn(monkeypatch, tmp_path):
+    # The solver shares out the targets the cache lacks to forked children; on one core
+    # it solves them in turn in this process: the same starts either way.
+    text = (
+        "origin 1s\ndynamics 1s pp -> ff until 9s\n"
+        + "".join(f"i {t}s gravity_mf\n" for t in range(1, 10))
+        + "i 11s single dyn=mf accent\n"
+    )
+    monkeypatch.setenv("DRUMC_CACHE_DIR", str(tmp_path / "side-by-side"))
+    side_by_side = prog(text)
+    monkeypatch.setenv("DRUMC_CACHE_DIR", str(tmp_path / "in-turn"))
+    monkeypatch.setattr(solve_module.forks, "cores", lambda: 1)
+    in_turn = prog(text)
+    starts = [(n.spec.theta0, n.spec.omega0) for n in side_by_side.notes]
+    assert starts == [(n.spec.theta0, n.spec.omega0) for n in in_turn.notes]
+    assert len(set(starts)) == len(starts)  # every note solved for its own target
+    assert side_by_side.notes[-1].spec.omega0 < 0  # the accented single is a throw
+
+
 def test_one_unstretched_target_at_two_stretches_shares_one_solved_drop():
     # vel=60 unstretched and vel=66 squeezed to the same unstretched speed u = v·s:
     # a stretched copy of one solved stroke plays both, each at its own speed.

@@ -2,6 +2,7 @@
 each arm compiled on its own, per-arm files and the kit-wide onsets."""
 
 import csv
+import hashlib
 import json
 import math
 import sys
@@ -159,6 +160,13 @@ def test_build_writes_per_arm_files_and_kit_onsets(tmp_path):
     assert "kit.L.angles.txt" in manifest["arms"]["L"]["files"]
     assert set(manifest["outputs"]) >= {"kit.R.angles.txt", "kit.onsets.csv", "kit.mid", "kit.wav"}
     assert arm_problems(tmp_path, "kit") == {"R": [], "L": [], "K": []}
+    # The outputs are written side by side and hashed where written: every file the
+    # build wrote is in the manifest with its own size and sha256, and no other.
+    written = {p.name for p in tmp_path.iterdir()} - {"kit.manifest.json"}
+    assert set(manifest["outputs"]) == written
+    for name, entry in manifest["outputs"].items():
+        data = (tmp_path / name).read_bytes()
+        assert entry == {"bytes": len(data), "sha256": hashlib.sha256(data).hexdigest()}
 
 
 def test_bad_kit_score_exits_2_and_writes_nothing(tmp_path):

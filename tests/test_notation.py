@@ -9,6 +9,7 @@ vel= asks for.
 
 from __future__ import annotations
 
+import copy
 import dataclasses
 import sys
 import xml.etree.ElementTree as ET
@@ -21,6 +22,7 @@ from drumc.frontend import program_from_text
 from drumc.render import load_all
 from drumc.render.engraving import layout, level_of, quantize, value_at_most
 from drumc.render.notation import musicxml
+from drumc.render.notation import score as notation_score
 from drumc.render.publish import write_all
 from drumc.stream import MotorStream
 
@@ -239,6 +241,31 @@ def test_file_is_wellformed_musicxml_with_full_bars(tmp_path):
             voice = note.findtext("voice", "1")
             per_voice[voice] = per_voice.get(voice, 0) + int(note.findtext("duration"))
         assert set(per_voice.values()) == {beats * divisions}, measure.get("number")
+
+
+def test_beams_are_the_ones_music21_makes(tmp_path):
+    # The writer beams each rhythm once per meter and copies it to the bars that repeat
+    # it; music21's own makeBeams on the same bars is the truth.
+    text = "tempo 120\nmeter 4/4\nmeter 3:1 6/8\n" + "".join(
+        f"i {bar}:{beat} single\n" for bar in range(1, 5) for beat in (1, 1.5, 1.75, 2, 3.5)
+    )
+    program = program_from_text(text, str(tmp_path / "b.drum"))
+    ours = notation_score(program)
+    theirs = copy.deepcopy(ours)
+    for measure in theirs.recurse().getElementsByClass("Measure"):
+        for voice in measure.voices or [measure]:
+            for n in voice.notesAndRests:
+                n.beams = music21.beam.Beams()
+        measure.makeBeams(inPlace=True)
+
+    def beams(score):
+        return [
+            [(b.number, b.type, b.direction) for b in n.beams.beamsList]
+            for n in score.recurse().notesAndRests
+        ]
+
+    assert beams(ours) == beams(theirs)
+    assert sum(1 for b in beams(ours) if b) >= 12  # the eighths and sixteenths are beamed
 
 
 def test_same_score_same_bytes(tmp_path):
