@@ -357,17 +357,19 @@ class _Solver:
                 return self.solved[key]
         u = 10 ** (step / STEPS_PER_DECADE)
         resting = dataclasses.replace(b, omega_max=0.0)
+        rate = self.controller(note).rate
         for key, bounds in ((drop, resting), (thrown, b)):
-            cached = self._load(spec, u, bounds)
+            cached = self._load(spec, u, bounds, rate)
             if cached is not None:
                 solved = dataclasses.replace(spec, theta0=cached[0], omega0=cached[1])
-                self.solved[key] = (solved, self._first_impact(note, solved))
+                played = cached[2] if cached[2] is not None else self._first_impact(note, solved)
+                self.solved[key] = (solved, played)
                 return self.solved[key]
         theta0, omega0, throws = self._root(note, spec, target, u, b)
         key, bounds = (thrown, b) if throws else (drop, resting)
         solved = dataclasses.replace(spec, theta0=theta0, omega0=omega0)
         self.solved[key] = (solved, self._first_impact(note, solved))
-        self._store(spec, u, bounds, theta0, omega0)
+        self._store(spec, u, bounds, theta0, omega0, {rate: self.solved[key][1]})
         return self.solved[key]
 
     def _check_cap(self, note, spec: BounceStroke, target: Target, u: float, b: Bounds):
@@ -502,20 +504,35 @@ class _Solver:
         )
         return cache_dir() / "solve" / (hashlib.sha256(text.encode()).hexdigest() + ".json")
 
-    def _load(self, spec: StrokeSpec, u: float, b: Bounds) -> tuple[float, float] | None:
+    def _load(
+        self, spec: StrokeSpec, u: float, b: Bounds, rate: int = 0
+    ) -> tuple[float, float, float | None] | None:
+        """(θ0, ω0, the full stroke's first-impact speed at ``rate`` or None if not
+        stored) of a stored solution; None if there is none."""
         try:
             with open(self._entry(spec, u, b), encoding="utf-8") as handle:
                 data = json.load(handle)
             theta0, omega0 = float(data["theta0"]), float(data["omega0"])
-        except (OSError, ValueError, KeyError, TypeError):
+            played = data.get("played", {}).get(str(rate))
+            played = None if played is None else float(played)
+        except (OSError, ValueError, KeyError, TypeError, AttributeError):
             return None
         inside = b.theta_lo <= theta0 <= b.theta_hi and -b.omega_max <= omega0 <= 0
-        return (theta0, omega0) if inside and math.isfinite(theta0 + omega0) else None
+        if played is not None and not (math.isfinite(played) and played >= 0):
+            played = None
+        return (theta0, omega0, played) if inside and math.isfinite(theta0 + omega0) else None
 
-    def _store(self, spec, u: float, b: Bounds, theta0: float, omega0: float) -> None:
+    def _store(self, spec, u: float, b: Bounds, theta0: float, omega0: float, played) -> None:
+        """The solution, with its full stroke's first-impact speed per controller rate
+        (``played``): a solve that finds it needs not load the stroke to check it."""
+        entry = {
+            "theta0": theta0,
+            "omega0": omega0,
+            "played": {str(r): v for r, v in played.items()},
+        }
         try:
             with atomic_write(self._entry(spec, u, b), "w", encoding="utf-8") as handle:
-                json.dump({"theta0": theta0, "omega0": omega0}, handle)
+                json.dump(entry, handle)
         except OSError:
             return  # an unwritable cache is only slower
 
