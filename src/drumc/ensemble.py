@@ -12,10 +12,12 @@ audio).
 from __future__ import annotations
 
 import dataclasses
+import functools
 from dataclasses import dataclass
 
 import numpy as np
 
+from . import forks
 from .assemble import Assembly, Segment, assemble
 from .errors import DrumcError, SafetyError, in_source_order, raise_collected
 from .limits import ANGLE_ROUNDOFF
@@ -65,12 +67,7 @@ def compile_kit(program: Program, simulate: Simulator | None = None) -> KitCompi
     shift = max(pre_roll_seconds(programs[n], ph) for n, ph in realized.items())
     for name, phrases in realized.items():
         programs[name], realized[name] = moved_later(programs[name], phrases, shift)
-    built: dict[str, tuple[tuple[Phrase, ...], Assembly] | None] = {}
-    for name, arm_program in programs.items():
-        try:
-            built[name] = _assemble_arm(arm_program, realized[name])
-        except DrumcError as error:
-            errors.extend(getattr(error, "errors", [error]))
+    built = _assembled(programs, realized, errors, side_by_side=simulate is None)
     raise_collected(in_source_order(errors, program.source))
     if all(b is None for b in built.values()):
         assemble((), next(iter(programs.values())))  # raises: nothing to play
@@ -85,12 +82,52 @@ def compile_kit(program: Program, simulate: Simulator | None = None) -> KitCompi
     return KitCompilation(program, arms, _merged(program, arms))
 
 
-def _assemble_arm(
-    program: Program, phrases: tuple[Phrase, ...]
-) -> tuple[tuple[Phrase, ...], Assembly] | None:
+# Arms of a piece up to this long (s: 10 minutes, as the outputs) are assembled side
+# by side; a longer piece's one after another, one arm's plan in memory at a time.
+SIDE_BY_SIDE_MAX_S = 600.0
+
+
+def _assembled(
+    programs: dict[str, Program],
+    realized: dict[str, tuple[Phrase, ...]],
+    errors: list[DrumcError],
+    side_by_side: bool,
+) -> dict[str, tuple[tuple[Phrase, ...], Assembly] | None]:
+    """Each arm's phrases and assembly (None: it plays nothing); its errors go to
+    ``errors``.  The arms are independent: with the cached engine, a short piece's are
+    assembled in forked children (``drumc.forks``), each inheriting its phrases and
+    sending back only its assembly's parts."""
+    end = max(
+        (p.note.start + p.length / p.result.rate for ph in realized.values() for p in ph),
+        default=0.0,
+    )
+    jobs = [functools.partial(_assemble_arm, programs[n], realized[n]) for n in programs]
+    workers = None if side_by_side and end <= SIDE_BY_SIDE_MAX_S else 1
+    built: dict[str, tuple[tuple[Phrase, ...], Assembly] | None] = {}
+    for name, (parts, failed) in zip(programs, forks.run(jobs, workers), strict=True):
+        built[name] = None if parts is None else (realized[name], _rebuilt(parts))
+        errors.extend(failed)
+    return built
+
+
+def _assemble_arm(program: Program, phrases: tuple[Phrase, ...]) -> tuple[tuple | None, list]:
+    """(the parts of the arm's assembly, or None if it plays nothing or fails; its errors).
+    Parts, not the Assembly: a MotorStream does not pickle (it refuses every setattr)."""
     if not program.notes and not program.rests:
-        return None
-    return phrases, assemble(phrases, program)
+        return None, []
+    try:
+        assembly = assemble(phrases, program)
+    except DrumcError as error:
+        return None, list(getattr(error, "errors", [error]))
+    s = assembly.stream
+    fields = (s.name, s.samples, s.onsets, s.markers, s.controller, s.tempo_map, s.source)
+    return (fields, s.head, assembly.segments, assembly.floor), []
+
+
+def _rebuilt(parts: tuple) -> Assembly:
+    (name, samples, onsets, markers, controller, tempo_map, source), head, segments, floor = parts
+    stream = MotorStream(name, samples, onsets, markers, controller, tempo_map, source, head=head)
+    return Assembly(stream, segments, floor)
 
 
 def _idle(program: Program, length: int) -> Assembly:
