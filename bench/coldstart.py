@@ -80,7 +80,8 @@ def writers(score: Path, runs: int) -> None:
             cpu = min(_forked_cpu(r, compilation.stream, Path(out), options) for _ in range(runs))
             total += cpu
             print(f"  {r.name:<12} {cpu:5.2f} s CPU in a forked child")
-    print(f"  {'every output':<12} {total:5.2f} s CPU (/{os.cpu_count()} cores: the writers' floor)")
+    floor = f"/{os.cpu_count()} cores: the writers' floor"
+    print(f"  {'every output':<12} {total:5.2f} s CPU ({floor})")
 
 
 def _forked_cpu(r, stream, out: Path, options: dict) -> float:

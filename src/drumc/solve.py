@@ -48,6 +48,7 @@ under that arm (``drumc.kit.for_arm``), within that arm's controller.
 from __future__ import annotations
 
 import dataclasses
+import functools
 import hashlib
 import json
 import math
@@ -55,7 +56,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from . import library, ornament
+from . import forks, library, ornament
 from .cache import cache_dir, engine_fingerprint
 from .controller import Controller
 from .dynamics import DynamicsMap, Target, VelocityCurve
@@ -104,6 +105,7 @@ def solve(program: Program) -> Program:
     if program.kit is not None:
         program = assign(program, library.simulate)
     solver = _Solver(program)
+    solver.prefetch(program.notes)
     notes, errors = [], []
     for note in program.notes:
         try:
@@ -207,6 +209,62 @@ class _Solver:
         self._verify(note, solved, played, target)
         return dataclasses.replace(note, spec=solved)
 
+    # ------------------------------------------------------------ side by side
+    def prefetch(self, notes) -> None:
+        """Solve the distinct targets the disk cache lacks side by side (``drumc.forks``),
+        each stored there with its full stroke, so the pass over the notes (which reports
+        every error at its note) finds them all: each stroke's scan in a job, then the
+        roots in a job per core, every child inheriting the scans."""
+        problems: dict[tuple, tuple] = {}
+        for note in notes:
+            try:
+                problem = self._problem(note)
+            except DrumcError:
+                continue  # the pass over the notes raises it at its note
+            if problem is not None:
+                problems.setdefault((id(problem[1]), problem[3]), problem)
+        problems = {k: p for k, p in problems.items() if not self._on_disk(*p)}
+        if len(problems) < 2:
+            return  # nothing to share out
+        scans = {(id(p[1]), p[4].theta_lo, p[4].theta_hi): p for p in problems.values()}
+        engine.load_solvers()  # imported once here, not once in every child
+        jobs = [functools.partial(self._scan, p[1], p[4]) for p in scans.values()]
+        self.scans.update(zip(scans, forks.run(jobs), strict=True))
+        batches = [list(problems.values())[i :: forks.cores()] for i in range(forks.cores())]
+        forks.run([functools.partial(self._solve_all, batch) for batch in batches if batch])
+
+    def _problem(self, note: PlacedNote) -> tuple | None:
+        """(note, spec, target, step, bounds) of a note ``note()`` would solve; None if it
+        plays its stroke as written or is an ornament."""
+        note = self._played(note)
+        if note.ornament is not None or ornament.designed(note.spec):
+            return None
+        if note.dynamic is None and not self._solvable(note):
+            return None
+        target = self.target(note)
+        if target is None:
+            return None
+        spec = self._bounce(note)
+        self._check_transforms(note, target.reason)
+        step = rounded(target.speed * note.stretch)
+        b = self._bounds(spec, note)
+        self._check_cap(note, spec, target, 10 ** (step / STEPS_PER_DECADE), b)
+        return note, spec, target, step, b
+
+    def _on_disk(self, note, spec: BounceStroke, target: Target, step: int, b: Bounds) -> bool:
+        """Whether the disk cache has the solution (a drop, or a throw within ``b``)."""
+        u = 10 ** (step / STEPS_PER_DECADE)
+        resting = dataclasses.replace(b, omega_max=0.0)
+        return self._load(spec, u, resting) is not None or self._load(spec, u, b) is not None
+
+    def _solve_all(self, problems: list[tuple]) -> None:
+        """Solve and store each problem (in a child: the disk cache carries the results)."""
+        for problem in problems:
+            try:
+                self._solution(*problem)
+            except DrumcError:
+                continue  # the pass over the notes raises it at its note
+
     def _played(self, note: PlacedNote) -> PlacedNote:
         """A kit's note with the stroke its arm plays on its drum (one spec object per
         stroke, arm and drum, so the caches keyed by id see each once)."""
@@ -299,17 +357,19 @@ class _Solver:
                 return self.solved[key]
         u = 10 ** (step / STEPS_PER_DECADE)
         resting = dataclasses.replace(b, omega_max=0.0)
+        rate = self.controller(note).rate
         for key, bounds in ((drop, resting), (thrown, b)):
-            cached = self._load(spec, u, bounds)
+            cached = self._load(spec, u, bounds, rate)
             if cached is not None:
                 solved = dataclasses.replace(spec, theta0=cached[0], omega0=cached[1])
-                self.solved[key] = (solved, self._first_impact(note, solved))
+                played = cached[2] if cached[2] is not None else self._first_impact(note, solved)
+                self.solved[key] = (solved, played)
                 return self.solved[key]
         theta0, omega0, throws = self._root(note, spec, target, u, b)
         key, bounds = (thrown, b) if throws else (drop, resting)
         solved = dataclasses.replace(spec, theta0=theta0, omega0=omega0)
         self.solved[key] = (solved, self._first_impact(note, solved))
-        self._store(spec, u, bounds, theta0, omega0)
+        self._store(spec, u, bounds, theta0, omega0, {rate: self.solved[key][1]})
         return self.solved[key]
 
     def _check_cap(self, note, spec: BounceStroke, target: Target, u: float, b: Bounds):
@@ -444,20 +504,35 @@ class _Solver:
         )
         return cache_dir() / "solve" / (hashlib.sha256(text.encode()).hexdigest() + ".json")
 
-    def _load(self, spec: StrokeSpec, u: float, b: Bounds) -> tuple[float, float] | None:
+    def _load(
+        self, spec: StrokeSpec, u: float, b: Bounds, rate: int = 0
+    ) -> tuple[float, float, float | None] | None:
+        """(θ0, ω0, the full stroke's first-impact speed at ``rate`` or None if not
+        stored) of a stored solution; None if there is none."""
         try:
             with open(self._entry(spec, u, b), encoding="utf-8") as handle:
                 data = json.load(handle)
             theta0, omega0 = float(data["theta0"]), float(data["omega0"])
-        except (OSError, ValueError, KeyError, TypeError):
+            played = data.get("played", {}).get(str(rate))
+            played = None if played is None else float(played)
+        except (OSError, ValueError, KeyError, TypeError, AttributeError):
             return None
         inside = b.theta_lo <= theta0 <= b.theta_hi and -b.omega_max <= omega0 <= 0
-        return (theta0, omega0) if inside and math.isfinite(theta0 + omega0) else None
+        if played is not None and not (math.isfinite(played) and played >= 0):
+            played = None
+        return (theta0, omega0, played) if inside and math.isfinite(theta0 + omega0) else None
 
-    def _store(self, spec, u: float, b: Bounds, theta0: float, omega0: float) -> None:
+    def _store(self, spec, u: float, b: Bounds, theta0: float, omega0: float, played) -> None:
+        """The solution, with its full stroke's first-impact speed per controller rate
+        (``played``): a solve that finds it needs not load the stroke to check it."""
+        entry = {
+            "theta0": theta0,
+            "omega0": omega0,
+            "played": {str(r): v for r, v in played.items()},
+        }
         try:
             with atomic_write(self._entry(spec, u, b), "w", encoding="utf-8") as handle:
-                json.dump({"theta0": theta0, "omega0": omega0}, handle)
+                json.dump(entry, handle)
         except OSError:
             return  # an unwritable cache is only slower
 
