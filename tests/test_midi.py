@@ -316,3 +316,21 @@ def test_streamed_file_is_byte_for_byte_what_mido_saves_of_the_whole_file():
         if m.type == "control_change"
     ]
     assert got == values[changes].astype(int).tolist()
+
+
+def test_events_converted_in_chunks_give_the_same_bytes(monkeypatch):
+    # 300 impacts (600 note events, some sharing ticks) and 300 markers, in chunks of 7
+    # events against one chunk holding them all.
+    rng = np.random.default_rng(8)
+    times = np.sort(rng.uniform(0, 30, 300))
+    times[20] = times[21]
+    markers = tuple(Marker(round(t, 3), f"n{i}", "note", i) for i, t in enumerate(times))
+    stream = _stream(times, speeds=rng.uniform(0.5, 30, 300), markers=markers, tempo_map=RAMPED)
+    monkeypatch.setattr(midi, "EVENT_CHUNK", 10**6)
+    whole = io.BytesIO()
+    midi.save(stream, file=whole)
+    monkeypatch.setattr(midi, "EVENT_CHUNK", 7)
+    chunked = io.BytesIO()
+    midi.save(stream, file=chunked)
+    assert chunked.getvalue() == whole.getvalue()
+    assert len(_note_on_times(mido.MidiFile(file=io.BytesIO(whole.getvalue())))) == 300

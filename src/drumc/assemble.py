@@ -401,10 +401,19 @@ class _Builder:
 
 
 class _OnsetColumns:
-    """The impacts of the notes laid so far, a few arrays per note (see ``Onsets``)."""
+    """The impacts of the notes laid so far, as growing columns (see ``Onsets``).
+
+    Each note's impacts are copied into preallocated columns that double when
+    full: a few small arrays per note would cost ~1 KB of array headers each, some
+    15 MB for a four-hour piece, all alive until the columns are joined.
+    """
+
+    FIELDS = (("times", float), ("speeds", float), ("rebounds", float), ("c", float),
+              ("notes", np.int64), ("owner", np.int64))  # fmt: skip
 
     def __init__(self):
-        self.parts: list[tuple[np.ndarray, ...]] = []
+        self.count = 0
+        self.columns = {name: np.empty(1024, dtype=kind) for name, kind in self.FIELDS}
         self.owners: list[Owner] = []
 
     def add(self, t0: float, end: float, impacts: tuple[np.ndarray, ...], note, kit_drum) -> None:
@@ -414,22 +423,25 @@ class _OnsetColumns:
         k = int(np.searchsorted(times, end, side="left"))
         if not k:
             return
-        owner = len(self.owners)
+        lo, hi = self.count, self.count + k
+        if hi > len(self.columns["times"]):
+            size = max(2 * len(self.columns["times"]), hi)
+            for name, column in self.columns.items():
+                grown = np.empty(size, dtype=column.dtype)
+                grown[:lo] = column[:lo]
+                self.columns[name] = grown
+        cols = self.columns
+        np.add(t0, times[:k], out=cols["times"][lo:hi])
+        cols["speeds"][lo:hi] = speeds[:k]
+        cols["rebounds"][lo:hi] = rebounds[:k]
+        cols["c"][lo:hi] = c
+        cols["notes"][lo:hi] = note.index
+        cols["owner"][lo:hi] = len(self.owners)
         self.owners.append((note.stroke, note.span, *kit_drum))
-        self.parts.append(
-            (
-                t0 + times[:k],
-                speeds[:k],
-                rebounds[:k],
-                np.full(k, c),
-                np.full(k, note.index),
-                np.full(k, owner),
-            )
-        )
+        self.count = hi
 
     def table(self) -> Onsets:
-        if not self.parts:
-            return Onsets([], [], [], [], [], [], ())
-        columns = zip(*self.parts, strict=True)
-        times, speeds, rebounds, c, notes, owner = (np.concatenate(col) for col in columns)
+        # Copies of the filled part, one column at a time: the spare capacity is given back.
+        columns = [self.columns.pop(name)[: self.count].copy() for name, _ in self.FIELDS]
+        times, speeds, rebounds, c, notes, owner = columns
         return Onsets(times, speeds, notes, rebounds, c, owner, self.owners)

@@ -202,15 +202,25 @@ def _track(messages: Iterable[mido.Message | mido.MetaMessage], name: str) -> It
     yield from messages
 
 
+EVENT_CHUNK = 1 << 14  # events converted to Python ints at a time
+
+
 def _in_order(ticks: np.ndarray, order: np.ndarray, make: Callable[[int, int], Any]) -> Iterator:
     """Events i in (tick, order) order, tied events in index order, each ``make(i, delta)``.
 
-    Only the tick and order columns are held; each message is built as it is written.
+    Only the tick and order columns are held; each message is built as it is written,
+    and the columns become Python ints ``EVENT_CHUNK`` at a time (a four-hour piece has
+    some 300 000 note events: as lists of ints, ~20 MB).
     """
     sequence = np.lexsort((order, ticks))  # stable: ties keep their index order
-    deltas = np.diff(ticks[sequence], prepend=0)
-    for i, delta in zip(sequence.tolist(), deltas.tolist(), strict=True):
-        yield make(i, delta)
+    in_order = ticks[sequence]
+    previous = 0
+    for lo in range(0, len(sequence), EVENT_CHUNK):
+        chunk = in_order[lo : lo + EVENT_CHUNK]
+        deltas = np.diff(chunk, prepend=previous)
+        for i, delta in zip(sequence[lo : lo + EVENT_CHUNK].tolist(), deltas.tolist(), strict=True):
+            yield make(i, delta)
+        previous = chunk[-1]
 
 
 def _text(label: str) -> str:
