@@ -333,13 +333,10 @@ class _Builder:
             kit_drum = (note.arm, note.drum, result.floor) if note.arm else (None, None, None)
             self.onsets.add(t0, length / self.rate, self._impacts(result), note, kit_drum)
         if length:
+            # The phrase's own arrays, shared by every note that plays it (no view per note):
+            # the piece is its first ``length`` samples.
             self._append(
-                result.angles[:length],
-                "note",
-                note.stroke,
-                note.span,
-                note.index,
-                result.grip[:length],
+                result.angles, "note", note.stroke, note.span, note.index, result.grip, length
             )
             self.angle = float(result.angles[length - 1])
         self.owner = (note.stroke, note.span)
@@ -367,8 +364,12 @@ class _Builder:
         grip: np.ndarray | None = None,
         length: int | None = None,
     ) -> None:
-        """A piece: ``samples`` (an array, or a float held for ``length`` samples)."""
-        stop = self.pos + (len(samples) if isinstance(samples, np.ndarray) else length or 0)
+        """A piece: the first ``length`` of ``samples`` (an array, all of it by default),
+        or a float held for ``length`` samples."""
+        if length is None:
+            assert isinstance(samples, np.ndarray)  # a held float always comes with its length
+            length = len(samples)
+        stop = self.pos + length
         self.pieces.append(samples)
         self.grip_pieces.append(grip)
         self.segments.append(Segment(self.pos, stop, kind, label, span, note))
