@@ -342,3 +342,49 @@ def test_a_passage_starts_at_its_first_bar_with_the_tempo_and_level_in_force(tmp
         (8, "tempo", 90.0),
         (8, "dynamic", "f"),  # the hairpin ended at 2:1: its end level holds
     ]
+
+
+# Seven hairpins (more than the six numbers MusicXML has for them), some across bars.
+HAIRPINS = """\
+tempo 100
+meter 4/4
+meter 4:1 3/4
+dynamics 1:1 p -> f until 2:3
+dynamics 2:3 f -> p until 3:2
+dynamics 3:3 p -> ff until 5:1
+dynamics 5:1 ff -> pp until 5:3
+dynamics 5:3 pp -> mf until 6:1
+dynamics 6:1 mf -> p until 6:2
+dynamics 6:2 p -> f until 7:1
+dynamics 7:1 f -> p until 7:3
+tempo 6:1 80
+"""
+
+
+@pytest.mark.parametrize(
+    "source",
+    ["alive", "kit", "dynamics", "tempo_ramp", "SNARE", "KIT", "HAIRPINS"],
+)
+def test_chunked_file_is_the_whole_scores_bytes(source, tmp_path):
+    # Written a few bars at a time, the file is byte for byte music21's export of the
+    # whole score: headers, meters, divisions, hairpin numbers across chunk edges.
+    import io
+
+    from drumc.render.notation import write_musicxml
+
+    if source.isupper():
+        text = globals()[source]
+        if source == "HAIRPINS":
+            text += "".join(f"i {bar}:{beat} single\n" for bar in range(1, 8) for beat in (1, 2, 3))
+    else:
+        path = ROOT / "scores" / ("alive.drum" if source == "alive" else f"examples/{source}.drum")
+        text = path.read_text(encoding="utf-8")
+    name = "alive" if source == "alive" else f"examples/{source}"
+    program = program_from_text(text, str(ROOT / "scores" / f"{name}.drum"))
+    whole = musicxml(program)
+    if source == "HAIRPINS":  # eight hairpins, numbered 1..6 and on again
+        assert whole.count(b"<wedge ") == 16 and b'<wedge number="6"' in whole
+    for bars in (1, 2, 3):
+        chunked = io.BytesIO()
+        write_musicxml(program, chunked, bars)
+        assert chunked.getvalue() == whole, f"{bars} bars a chunk"

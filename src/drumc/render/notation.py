@@ -11,9 +11,10 @@ same score (no date, fixed ids).
 
 from __future__ import annotations
 
+import bisect
 import re
 from fractions import Fraction
-from pathlib import Path
+from typing import IO
 
 from ..errors import DrumcError, ParameterError
 from ..kit import Kit
@@ -88,23 +89,38 @@ def _music21():
 
 def score(program: Program, drawn: Layout | None = None):
     """The program as a ``music21.stream.Score`` (one percussion part)."""
-    m21 = _music21()
     drawn = drawn or layout(program)
+    return _score(_music21(), program, drawn, 0, len(drawn.bars))
+
+
+def _score(m21, program: Program, drawn: Layout, lo: int, hi: int):
+    """Bars ``lo`` .. ``hi`` of ``drawn`` (all of them: the whole piece) as a Score, with
+    the directions whose beats fall in those bars."""
     part = m21.stream.Part(id="P1")
     part.partName = "Drum set" if program.kit is not None else "Snare drum"
     inst = m21.instrument.UnpitchedPercussion()
     inst.instrumentName, inst.partId, inst.instrumentId = part.partName, "P1", "P1-I1"
     part.insert(0, inst)
     notes: dict[Fraction, object] = {}  # absolute beat → first chord there, for hairpins
-    meter = None
-    for i, bar in enumerate(drawn.bars):
+    meter = drawn.bars[lo - 1].meter if lo else None
+    for i in range(lo, hi):
+        bar = drawn.bars[i]
         part.append(_measure(m21, bar, i == 0, bar.meter != meter, drawn, program.kit, notes))
         meter = bar.meter
-    _directions(m21, part, drawn.marks, drawn.bars, notes)
+    _directions(m21, part, _marks_in(drawn, lo, hi), drawn.bars[lo:hi], notes)
     sc = m21.stream.Score(id="drumc")
     sc.insert(0, m21.metadata.Metadata(title=program.name, composer=""))
     sc.insert(0, part)
     return sc
+
+
+def _marks_in(drawn: Layout, lo: int, hi: int) -> list[Mark]:
+    """The marks written in bars lo .. hi: each in the bar that holds its beat (the
+    first bar for a beat before it), none after the last bar."""
+    bars = drawn.bars
+    starts = [b.start for b in bars]
+    end = bars[-1].start + bars[-1].length
+    return [m for m in drawn.marks if m.beat < end and lo <= _bar_index(starts, m.beat) < hi]
 
 
 def _measure(m21, bar: Bar, first: bool, new_meter: bool, drawn: Layout, kit, notes: dict):
@@ -173,14 +189,11 @@ def _quarter_length(length: Fraction):
     return float(length) if length.denominator in (1, 2, 4, 8) else length
 
 
-def _directions(m21, part, marks: tuple[Mark, ...], bars: tuple[Bar, ...], notes: dict) -> None:
+def _directions(m21, part, marks: list[Mark], bars: tuple[Bar, ...], notes: dict) -> None:
     """Tempo, dynamics, hairpins and words, each in the bar that holds its beat."""
     starts = [b.start for b in bars]
     measures = list(part.getElementsByClass(m21.stream.Measure))
-    end = bars[-1].start + bars[-1].length
     for mark in marks:
-        if mark.beat >= end:
-            continue  # after the last note's bar: nothing left to play it
         index = _bar_index(starts, mark.beat)
         measure, offset = measures[index], mark.beat - bars[index].start
         if mark.kind == "tempo":
@@ -198,11 +211,8 @@ def _directions(m21, part, marks: tuple[Mark, ...], bars: tuple[Bar, ...], notes
 
 
 def _bar_index(starts: list[Fraction], beat: Fraction) -> int:
-    index = 0
-    for i, start in enumerate(starts):
-        if start <= beat:
-            index = i
-    return index
+    """The last bar starting at or before ``beat`` (the first, for a beat before it)."""
+    return max(0, bisect.bisect_right(starts, beat) - 1)
 
 
 def _hairpin(m21, part, mark: Mark, notes: dict) -> None:
@@ -218,9 +228,20 @@ def _hairpin(m21, part, mark: Mark, notes: dict) -> None:
 
 def musicxml(program: Program) -> bytes:
     """The program as MusicXML bytes, without the encoding date (the same score gives
-    the same bytes)."""
-    m21 = _music21()
-    sc = score(program)
+    the same bytes): the whole score at once (``write_musicxml`` writes the same bytes
+    a few bars at a time)."""
+    return _export(_music21(), score(program))
+
+
+def _export(m21, sc, meter: tuple[int, int] | None = None) -> bytes:
+    """``sc`` as MusicXML bytes; ``meter``: the meter the first bar continues, lent to it
+    while its beams are made (a later chunk of bars, whose first bar writes no meter)."""
+    lent = None
+    if meter is not None:
+        first = next(iter(sc.recurse().getElementsByClass(m21.stream.Measure)))
+        if first.timeSignature is None:
+            lent = m21.meter.TimeSignature(f"{meter[0]}/{meter[1]}")
+            first.timeSignature = lent
     # The bars are already whole (every voice filled, every value a plain one), so
     # only beams and tuplet brackets are made, in place: music21's full makeNotation
     # copies the score first and costs half as much again, for the same bytes.
@@ -228,10 +249,72 @@ def musicxml(program: Program) -> bytes:
         measure.makeBeams(inPlace=True)
         for voice in measure.voices or [measure]:
             m21.stream.makeNotation.makeTupletBrackets(voice, inPlace=True)
+    if lent is not None:
+        first.remove(lent)
     exporter = m21.musicxml.m21ToXml.GeneralObjectExporter(sc)
     exporter.makeNotation = False
     data = exporter.parse()
     return re.sub(rb"\s*<encoding-date>[^<]*</encoding-date>", b"", data)
+
+
+# Bars exported at a time: a music21 score and its XML tree take some 7 KB per note,
+# so a four-hour piece at once would hold ~100 MB; a chunk of bars holds a few.
+CHUNK_BARS = 64
+MEASURES = b"\n    <!--"  # the divider comment before each measure, inside the part
+PART_END = b"\n  </part>"
+DIVISIONS = re.compile(rb"\n        <divisions>\d+</divisions>")
+EMPTY_ATTRIBUTES = re.compile(rb"\n      <attributes>\n      </attributes>")
+WEDGE = re.compile(rb'(<wedge [^>]*number=")(\d+)"')
+WEDGE_NUMBERS = 6  # music21 numbers hairpins 1..6 in turn (MusicXML's limit)
+
+
+def write_musicxml(program: Program, handle: IO[bytes], bars: int = CHUNK_BARS) -> None:
+    """The bytes of ``musicxml(program)``, made and written ``bars`` bars at a time.
+
+    Each chunk is a score of its own: its bars, with their directions (a chunk
+    never ends inside a hairpin).  Its header and the end of the part are the
+    first chunk's; a later chunk's bars lose what music21 writes at a part's
+    start (the divisions) and continue the hairpin numbering.
+    """
+    m21 = _music21()
+    drawn = layout(program)
+    edges = _chunk_edges(drawn, bars)
+    wedges, tail = 0, b""
+    for k, (lo, hi) in enumerate(zip(edges, edges[1:], strict=False)):
+        sc = _score(m21, program, drawn, lo, hi)
+        count = len(sc.parts[0].spannerBundle.getByClass(m21.dynamics.DynamicWedge))
+        data = _export(m21, sc, drawn.bars[lo - 1].meter if lo else None)
+        del sc
+        start, end = data.index(MEASURES) + 1, data.rindex(PART_END) + 1
+        if k == 0:
+            handle.write(data[:start])
+            tail = data[end:]
+        handle.write(data[start:end] if k == 0 else _continued(data[start:end], wedges))
+        wedges += count
+    handle.write(tail)
+
+
+def _chunk_edges(drawn: Layout, bars: int) -> list[int]:
+    """Bar indices 0 = e0 < e1 < … = len(bars), about ``bars`` apart, none inside a hairpin."""
+    inside = [(m.beat, m.until) for m in drawn.marks if m.until is not None]
+    edges = [0]
+    for i, bar in enumerate(drawn.bars):
+        if i - edges[-1] >= bars and not any(b < bar.start < u for b, u in inside):
+            edges.append(i)
+    return [*edges, len(drawn.bars)]
+
+
+def _continued(body: bytes, wedges: int) -> bytes:
+    """A later chunk's bars as they read after ``wedges`` hairpins of the chunks before."""
+    body = DIVISIONS.sub(b"", body, count=1)
+    body = EMPTY_ATTRIBUTES.sub(b"", body, count=1)
+    shift = wedges % WEDGE_NUMBERS
+
+    def renumber(match: re.Match) -> bytes:
+        number = (int(match[2]) - 1 + shift) % WEDGE_NUMBERS + 1
+        return match[1] + str(number).encode() + b'"'
+
+    return WEDGE.sub(renumber, body) if shift else body
 
 
 @register(
@@ -247,4 +330,5 @@ def write(stream: MotorStream, path: str, options: dict) -> None:
             "the notation output is written from the score, not the stream: "
             "pass the compiled Program as options['program'] (drumc build does)"
         )
-    Path(path).write_bytes(musicxml(program))
+    with open(path, "wb") as handle:
+        write_musicxml(program, handle)
