@@ -12,6 +12,7 @@ audio).
 from __future__ import annotations
 
 import dataclasses
+import math
 from dataclasses import dataclass
 
 import numpy as np
@@ -24,7 +25,7 @@ from .program import Program
 from .realize import Phrase, Simulator, default_simulator, realize
 from .safety import Verdict, check
 from .sticking import assign, split
-from .stream import MotorStream
+from .stream import MotorStream, Onsets, PieceSamples
 
 
 @dataclass(frozen=True, eq=False)
@@ -74,7 +75,7 @@ def compile_kit(program: Program, simulate: Simulator | None = None) -> KitCompi
     raise_collected(in_source_order(errors, program.source))
     if all(b is None for b in built.values()):
         assemble((), next(iter(programs.values())))  # raises: nothing to play
-    length = max(len(b[1].stream.angles) for b in built.values() if b is not None)
+    length = max(b[1].stream.length for b in built.values() if b is not None)
     arms = {}
     for name, arm_program in programs.items():
         phrases, assembly = built[name] or ((), _idle(arm_program, length))
@@ -94,32 +95,51 @@ def _assemble_arm(
 
 
 def _idle(program: Program, length: int) -> Assembly:
-    """An arm that plays nothing: it holds the home angle for the whole piece."""
+    """An arm that plays nothing: it holds the home angle for the whole piece (one held
+    piece, no thumb force: nothing as long as the piece is held in memory)."""
+    held = PieceSamples(
+        np.zeros(1, dtype=np.int64), (float(program.rest_angle),), (None,), length, -math.inf, 0.0
+    )
     stream = MotorStream(
         name=program.name,
-        angles=np.full(length, program.rest_angle),
+        angles=held,
         onsets=(),
         markers=(),
         controller=program.controller,
         tempo_map=program.tempo_map,
         source=program.source,
-        grip=np.zeros(length),
         head=program.head,
     )
     return Assembly(stream, (Segment(0, length, "hold", "start", None),), program.head)
 
 
 def _padded(assembly: Assembly, length: int) -> Assembly:
-    """The stream held at its last angle up to ``length`` samples."""
-    stream = assembly.stream
-    extra = length - len(stream.angles)
-    if extra <= 0:
+    """The stream held at its last angle up to ``length`` samples: one more piece in the
+    assembler's plan (no whole arrays joined)."""
+    stream, n = assembly.stream, assembly.stream.length
+    if length <= n:
         return assembly
     last = assembly.segments[-1]
-    angles = np.concatenate([stream.angles, np.full(extra, stream.angles[-1])])
-    grip = None if stream.grip is None else np.concatenate([stream.grip, np.zeros(extra)])
-    padded = stream.replace(angles=angles, grip=grip)
-    hold = Segment(len(stream.angles), length, "hold", last.label, last.span)
+    held = float(stream.samples.angles(n - 1, n)[0])  # as read, lifted onto the head
+    samples = stream.samples
+    if isinstance(samples, PieceSamples):
+        padded = stream.replace(
+            angles=PieceSamples(
+                np.append(samples.starts, n),
+                (*samples.values, held),
+                (*samples.grips, None),
+                length,
+                samples.floor,
+                samples.roundoff,
+            )
+        )
+    else:  # a stream built by hand
+        grip = stream.grip
+        padded = stream.replace(
+            angles=np.concatenate([stream.angles, np.full(length - n, held)]),
+            grip=None if grip is None else np.concatenate([grip, np.zeros(length - n)]),
+        )
+    hold = Segment(n, length, "hold", last.label, last.span)
     return Assembly(padded, (*assembly.segments, hold), assembly.floor)
 
 
@@ -128,13 +148,13 @@ def _verify(assembly: Assembly, phrases: tuple[Phrase, ...]) -> Verdict:
     head: no sample of a note below the head of the drum it strikes."""
     verdict = check(assembly)
     heads = {p.note.index: p.result.floor for p in phrases}
-    angles, rate = assembly.stream.angles, assembly.stream.rate
+    samples, rate = assembly.stream.samples, assembly.stream.rate
     errors = []
     for seg in assembly.segments:
         head = heads.get(seg.note) if seg.kind == "note" and seg.note is not None else None
         if head is None:
             continue
-        piece = angles[seg.start : seg.stop]
+        piece = samples.angles(seg.start, seg.stop)  # one note's samples, not the stream's
         low = int(np.argmin(piece)) if len(piece) else 0
         if len(piece) and piece[low] < head - ANGLE_ROUNDOFF:
             errors.append(
@@ -152,6 +172,24 @@ def _merged(program: Program, arms: dict[str, ArmCompilation]) -> MotorStream:
     """The kit-wide stream of the onset outputs: every impact in time order (ties in
     arm order), every marker; angles and controller of the first arm."""
     first = next(iter(arms.values())).stream
-    onsets = sorted((o for arm in arms.values() for o in arm.stream.onsets), key=lambda o: o.time)
     markers = sorted((m for arm in arms.values() for m in arm.stream.markers), key=lambda m: m.time)
-    return first.replace(name=program.name, onsets=tuple(onsets), markers=tuple(markers))
+    return first.replace(
+        name=program.name,
+        onsets=_joined([a.stream.onsets for a in arms.values()]),
+        markers=tuple(markers),
+    )
+
+
+def _joined(parts: list[Onsets]) -> Onsets:
+    """The arms' impacts as one set of columns in time order, ties in arm order (a stable
+    sort of the joined columns: no Onset object per impact)."""
+    offsets = np.cumsum([0] + [len(p.owners) for p in parts])
+    owner = np.concatenate([p.owner + offset for p, offset in zip(parts, offsets, strict=False)])
+    columns = [
+        np.concatenate([getattr(p, name) for p in parts])
+        for name in ("times", "speeds", "notes", "rebounds", "restitutions")
+    ]
+    order = np.argsort(columns[0], kind="stable")
+    times, speeds, notes, rebounds, c = (column[order] for column in columns)
+    owners = tuple(o for p in parts for o in p.owners)
+    return Onsets(times, speeds, notes, rebounds, c, owner[order], owners)
