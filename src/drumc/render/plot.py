@@ -180,12 +180,13 @@ def _stream_figure(title: str, with_grip: bool):
 
 def first_impacts(stream: MotorStream, t0: float, t1: float) -> tuple[np.ndarray, np.ndarray]:
     """(k,) times and speeds of each note's first impact within ``t0``..``t1`` s."""
-    firsts: dict[int, tuple[float, float]] = {}
-    for onset in stream.onsets:
-        if onset.note not in firsts:
-            firsts[onset.note] = (onset.time, onset.speed)
-    pairs = sorted(p for p in firsts.values() if t0 <= p[0] <= t1)
-    return np.array([p[0] for p in pairs]), np.array([p[1] for p in pairs])
+    onsets = stream.onsets  # read as columns: no Onset object per impact
+    first = np.unique(onsets.notes, return_index=True)[1]
+    times, speeds = onsets.times[first], onsets.speeds[first]
+    inside = (t0 <= times) & (times <= t1)
+    times, speeds = times[inside], speeds[inside]
+    order = np.lexsort((speeds, times))
+    return times[order], speeds[order]
 
 
 def _draw_dynamics(ax, times: np.ndarray, speeds: np.ndarray) -> None:
