@@ -8,6 +8,7 @@ span and the list of what would have been accepted there.
 from __future__ import annotations
 
 import re
+import sys
 from functools import lru_cache
 
 from lark import Lark, Token, Tree
@@ -55,9 +56,20 @@ except ImportError:
     _ACCELERATOR = {}
 
 
+# Line ends as written in the grammar, and possessively (Python 3.11+): the same tokens,
+# but the regex engine no longer saves its state at every line of a run.  The fast
+# path leaves lark a bare newline per note line: in a 4-hour score that state was a
+# 25 MB peak.
+LINE_ENDS = r"_NL: /(\r?\n[\t ]*)+/"
+LINE_ENDS_POSSESSIVE = r"_NL: /(?:\r?\n[\t ]*)++/"
+
+
 @lru_cache(maxsize=1)
 def _lark() -> Lark:
     grammar = (data_dir("lang") / "drumc.lark").read_text(encoding="utf-8")
+    if sys.version_info >= (3, 11):
+        assert LINE_ENDS in grammar
+        grammar = grammar.replace(LINE_ENDS, LINE_ENDS_POSSESSIVE)
     return Lark(
         grammar,
         start=["orchestra", "score", "lone_value"],
