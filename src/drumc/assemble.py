@@ -355,14 +355,10 @@ class _Builder:
             kit_drum = (note.arm, note.drum, result.floor) if note.arm else (None, None, None)
             self.onsets.add(t0, length / self.rate, self._impacts(result), note, kit_drum)
         if length:
-            whole = length == len(result.angles)  # uncut: the phrase's arrays themselves
+            # The phrase's own arrays, shared by every note that plays it (no view per note):
+            # the piece is its first ``length`` samples.
             self._append(
-                result.angles if whole else result.angles[:length],
-                "note",
-                note.stroke,
-                note.span,
-                note.index,
-                result.grip if whole else result.grip[:length],
+                result.angles, "note", note.stroke, note.span, note.index, result.grip, length
             )
             self.angle = float(result.angles[length - 1])
         self.owner = (note.stroke, note.span)
@@ -390,8 +386,12 @@ class _Builder:
         grip: np.ndarray | None = None,
         length: int | None = None,
     ) -> None:
-        """A piece: ``samples`` (an array, or a float held for ``length`` samples)."""
-        stop = self.pos + (len(samples) if isinstance(samples, np.ndarray) else length or 0)
+        """A piece: the first ``length`` of ``samples`` (an array, all of it by default),
+        or a float held for ``length`` samples."""
+        if length is None:
+            assert isinstance(samples, np.ndarray)  # a held float always comes with its length
+            length = len(samples)
+        stop = self.pos + length
         self.pieces.append(samples)
         self.grip_pieces.append(grip)
         self.segments.append(_new_segment(self.pos, stop, kind, label, span, note))
@@ -424,11 +424,18 @@ class _Builder:
 
 
 class _OnsetColumns:
-    """The impacts of the notes laid so far, a few arrays per note (see ``Onsets``)."""
+    """The impacts of the notes laid so far (see ``Onsets``).
+
+    A note adds a tuple of scalars and its phrase's own impact columns (shared by
+    every note of that phrase): no array per note, which would cost ~1 KB of
+    array headers each, some 15 MB for a four-hour piece.  ``table`` joins them
+    a chunk of notes at a time, so the slices it makes stay few.
+    """
+
+    CHUNK = 8192  # notes joined at a time
 
     def __init__(self):
-        # Per note (t0, k, c, note, owner, times, speeds, rebounds): scalars and the
-        # phrase's shared columns, made into arrays once in ``table``.
+        # Per note: (t0, k, c, note index, owner, times, speeds, rebounds).
         self.parts: list[tuple] = []
         self.owners: list[Owner] = []
 
@@ -444,20 +451,25 @@ class _OnsetColumns:
         self.parts.append((t0, k, c, note.index, owner, times, speeds, rebounds))
 
     def table(self) -> Onsets:
-        if not self.parts:
+        parts, self.parts = self.parts, []
+        if not parts:
             return Onsets([], [], [], [], [], [], ())
-        t0, k, c, notes, owner, times, speeds, rebounds = zip(*self.parts, strict=True)
-        counts = np.array(k)
+        n = len(parts)
+        counts = np.fromiter((p[1] for p in parts), np.int64, n)
 
-        def prefixes(columns) -> np.ndarray:
-            return np.concatenate([col[:n] for col, n in zip(columns, k, strict=True)])
+        def scalar(i: int, kind: type) -> np.ndarray:  # a per-note value, once per impact
+            return np.repeat(np.fromiter((p[i] for p in parts), kind, n), counts)
 
-        return Onsets(
-            prefixes(times) + np.repeat(np.array(t0), counts),  # t0 + t, as each note adds
-            prefixes(speeds),
-            np.repeat(np.array(notes), counts),
-            prefixes(rebounds),
-            np.repeat(np.array(c), counts),
-            np.repeat(np.array(owner), counts),
-            self.owners,
-        )
+        t0, c = scalar(0, float), scalar(2, float)
+        notes, owner = scalar(3, np.int64), scalar(4, np.int64)
+        columns = [np.empty(int(counts.sum())) for _ in range(3)]  # times, speeds, rebounds
+        pos = 0
+        for lo in range(0, n, self.CHUNK):
+            chunk = parts[lo : lo + self.CHUNK]
+            m = int(counts[lo : lo + self.CHUNK].sum())
+            for column, field in zip(columns, (5, 6, 7), strict=True):
+                column[pos : pos + m] = np.concatenate([p[field][: p[1]] for p in chunk])
+            pos += m
+        times, speeds, rebounds = columns
+        times += t0  # t0 + t, as each note adds
+        return Onsets(times, speeds, notes, rebounds, c, owner, self.owners)
