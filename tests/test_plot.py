@@ -283,3 +283,32 @@ def test_the_whole_stream_envelope_read_in_blocks_is_the_whole_array_envelope():
             got = stream_envelope(stream, grip=grip)
             np.testing.assert_array_equal(got[0], want[0])
             np.testing.assert_array_equal(got[1], want[1])
+
+
+def _impact_marks(ax):
+    (marks,) = [line for line in ax.lines if line.get_marker() == "v"]
+    return marks.get_data()
+
+
+def test_kit_impacts_are_marked_on_the_head_of_the_drum_each_strikes(monkeypatch, tmp_path):
+    from drumc.compiler import compile_score
+
+    compilation = compile_score(EXAMPLES / "kit.drum")
+    figures = []
+    monkeypatch.setattr(plot, "save_figure", lambda fig, path: figures.append(fig) or path)
+    several = 0
+    for arm in compilation.arms.values():
+        stream = arm.stream
+        plot.plot_whole(stream, tmp_path / "arm.png")
+        whole = figures.pop().axes[0]
+        window = plot.stream_figure(stream, floor=arm.assembly.floor).axes[0]
+        for ax in (whole, window):
+            times, heights = _impact_marks(ax)
+            # The stick is on the head at an impact: the stream's own angle there is the
+            # height of the drum it strikes (independent of the kit's head bookkeeping),
+            # to within the ~10 mrad a 1 kHz sample moves at impact speed; the drums lie
+            # 40-120 mrad apart.
+            on_head = np.interp(times, stream.times, stream.angles)
+            assert np.allclose(heights, on_head, atol=0.01)
+        several += len(np.unique(np.round(heights, 4))) > 1
+    assert several  # some arm strikes drums at different heights: the test can tell

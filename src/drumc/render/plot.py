@@ -138,16 +138,30 @@ def _figure(title: str):
 
 
 def _draw_angle(
-    ax, t, angles, impact_times, floor: float | None, curve=None, impact_angles=None
+    ax,
+    t,
+    angles,
+    impact_times,
+    floor: float | None,
+    curve=None,
+    impact_angles=None,
+    impact_heads=None,
 ) -> None:
-    """``curve``: the (times, values) to draw if already thinned (``stream_envelope``), and
-    ``impact_angles`` where to mark the impacts when there is no floor."""
+    """``curve``: the (times, values) to draw if already thinned (``stream_envelope``);
+    ``impact_heads``: each impact's own head angle (a kit arm's drums lie at different
+    heights), else the impacts sit on ``floor``; ``impact_angles``: where to mark them
+    when there is no floor."""
     ax.plot(*(curve or envelope(t, angles)), color="tab:blue", linewidth=0.9, label="angle")
-    if floor is not None and np.isfinite(floor):
-        ax.axhline(floor, color="0.4", linestyle="--", linewidth=0.8, label="drumhead")
+    has_floor = floor is not None and np.isfinite(floor)
+    heads = [floor] if has_floor else []
+    if has_floor and impact_heads is not None and len(impact_heads):
+        heads = sorted({float(floor), *np.unique(impact_heads).tolist()})
+    for k, head in enumerate(heads):
+        label = ("drumheads" if len(heads) > 1 else "drumhead") if k == 0 else None
+        ax.axhline(head, color="0.4", linestyle="--", linewidth=0.8, label=label)
     if len(impact_times):
-        if floor is not None and np.isfinite(floor):
-            y = floor
+        if has_floor:
+            y = floor if impact_heads is None else impact_heads
         elif impact_angles is not None:
             y = impact_angles
         else:
@@ -348,9 +362,12 @@ def stream_figure(
     """The figure ``plot_stream`` saves (its axes: angle, first impacts[, grip])."""
     window = _window(stream, start, end)
     t = stream.times[window]
-    times = np.array([o.time for o in stream.onsets if t[0] <= o.time <= t[-1]])
+    onsets = stream.onsets
+    inside = (onsets.times >= t[0]) & (onsets.times <= t[-1])
+    times = onsets.times[inside]
+    heads = onsets.heads(floor)[inside] if floor is not None and np.isfinite(floor) else None
     fig, axes = _stream_figure(title or stream.name, with_grip=grip is not None)
-    _draw_angle(axes[0], t, stream.angles[window], times, floor)
+    _draw_angle(axes[0], t, stream.angles[window], times, floor, impact_heads=heads)
     _draw_markers(axes[0], stream, t[0], t[-1])
     _draw_dynamics(axes[1], *first_impacts(stream, t[0], t[-1]))
     if grip is not None:
@@ -377,7 +394,10 @@ def plot_whole(stream: MotorStream, path, title: str | None = None) -> Path:
     a, b = stream.samples.take(i), stream.samples.take(i + 1)
     y = a + (b - a) * np.clip(times * stream.rate - i, 0.0, 1.0)
     curve = stream_envelope(stream)
-    _draw_angle(axes[0], None, None, times, stream.head, curve=curve, impact_angles=y)
+    heads = stream.onsets.heads(stream.head) if np.isfinite(stream.head) else None
+    _draw_angle(
+        axes[0], None, None, times, stream.head, curve=curve, impact_angles=y, impact_heads=heads
+    )
     _draw_markers(axes[0], stream, 0.0, last)
     _draw_dynamics(axes[1], *first_impacts(stream, 0.0, last))
     if has_grip:
