@@ -233,3 +233,41 @@ def test_a_generated_note_line_is_read_as_lark_reads_it_or_left_to_lark(line):
 )
 def test_a_generated_score_parses_as_lark_parses_it(lines, newline):
     assert_same(newline.join(lines) + newline)
+
+
+REPEATED = [
+    "i 0.5s single stretch=0.2",
+    "i +0.02s single stretch=0.25 reverse",
+    "  i +0.02s prep stretch=0.02 range=0..0.1 ; comment",
+    "i +0.02s single range=-0.2623..0.2 dyn=mf",
+    "rest +0.1s 0.5s angle=0.1",
+    "i ^+0.1s . stretch=.",
+    "i 2:1.5 single dyn=f",
+]
+
+
+def test_a_repeated_line_is_copied_onto_its_own_line_with_lark_spans():
+    # The fast path reads each distinct line text once and copies its node onto every
+    # later line holding the same text: every copy's spans are its own line's.
+    body = []
+    for k in range(3):
+        body += REPEATED
+        body += ["motif m {", REPEATED[1], "}"] if k == 1 else [""]
+    text = 'orchestra "rdp"\ntempo 120\n' + "\n".join(body) + "\n" + REPEATED[0]
+    assert_same(text)
+    tree = parse_score(text, "t.drum")
+    lines = [n.span.line for n in tree.statements if isinstance(n, ast.Note)]
+    assert len(set(lines)) == len(lines) == 3 * 6 + 1  # the motif's note is in its body
+
+
+def test_an_error_on_a_repeated_line_is_reported_on_each_line(tmp_path, capsys):
+    from drumc import cli
+
+    bad = "i +0.5s single stretch=-1"
+    path = tmp_path / "r.drum"
+    path.write_text(f'orchestra "rdp"\n{bad}\n{bad}\ni +0.5s single\n{bad}\n', encoding="utf-8")
+    assert cli.main(["check", str(path)]) == 2
+    err = capsys.readouterr().err
+    col = bad.index("stretch") + 1
+    for line in (2, 3, 5):
+        assert f"r.drum:{line}:{col}" in err

@@ -102,6 +102,26 @@ def main(argv: list[str] | None = None) -> int:
         return _run(argv)
 
 
+# Commands that write no file: their process ends without the interpreter's teardown,
+# which for a 100,000-note score spends 0.2 s freeing what the compile built.
+NO_TEARDOWN_COMMANDS = ("check",)
+
+
+def entry() -> None:
+    """The ``drumc`` console script: ``main``, then exit."""
+    code = main()
+    command = next((arg for arg in sys.argv[1:] if not arg.startswith("-")), None)
+    if command in NO_TEARDOWN_COMMANDS:
+        import atexit
+
+        atexit._run_exitfuncs()  # what a normal exit would run (weakref finalizers too)
+        for stream in (sys.stdout, sys.stderr):
+            with contextlib.suppress(OSError, ValueError):
+                stream.flush()
+        os._exit(code)
+    sys.exit(code)
+
+
 # What a cold compile simulates with (drumc.physics.engine.load_solvers).
 SOLVERS = "drumc.physics.engine:load_solvers"
 SIMULATING_COMMANDS = ("build", "check")
@@ -156,4 +176,4 @@ def _run(argv: list[str]) -> int:
 
 
 if __name__ == "__main__":
-    sys.exit(main())
+    entry()

@@ -245,6 +245,46 @@ def read_line(
     return _new_note(position, stroke, tuple(args), span, stroke_span), tail.end()
 
 
+def _moved_span(s: Span, line: int) -> Span:
+    return _new_span(s.file, line, s.column, line, s.end_column, s.text)
+
+
+def _moved_value(v, line: int):
+    kind = type(v)
+    if kind is ast.Quantity:
+        return _new_quantity(v.value, v.unit, v.text, _moved_span(v.span, line))
+    if v is None:  # a flag
+        return None
+    if kind is ast.Name:
+        return ast.Name(v.name, _moved_span(v.span, line))
+    if kind is ast.Range:
+        return ast.Range(
+            _moved_value(v.lo, line), _moved_value(v.hi, line), _moved_span(v.span, line)
+        )
+    assert kind is ast.Carry, kind  # nothing else is read here
+    return ast.Carry(_moved_span(v.span, line))
+
+
+def _moved(n: ast.Note | ast.Rest, line: int) -> ast.Note | ast.Rest:
+    """``n``, read on another line, copied onto ``line``: the same text gives the same
+    node, its spans at the same columns of the new line."""
+    span = _moved_span
+    args = tuple([_new_arg(a.key, _moved_value(a.value, line), span(a.span, line)) for a in n.args])
+    p = n.position
+    if p.offset is None:
+        position = _new_position(p.kind, None, p.bar, p.beat, span(p.span, line))
+    else:
+        offset = _moved_value(p.offset, line)
+        where = offset.span if p.span is p.offset.span else span(p.span, line)
+        position = _new_position(p.kind, offset, p.bar, p.beat, where)
+    if type(n) is ast.Rest:
+        return ast.Rest(position, _moved_value(n.duration, line), args, span(n.span, line))
+    return _new_note(position, n.stroke, args, span(n.span, line), span(n.stroke_span, line))
+
+
+_NOT_READ = object()  # a line read_line turned down, in split's memo
+
+
 def split(file: str, text: str) -> Split:
     """Read every line this module can; what is left keeps its line numbers for lark."""
     fast: list[tuple[int, ast.Note | ast.Rest]] = []
@@ -254,10 +294,24 @@ def split(file: str, text: str) -> Split:
     depth, joined = 0, False  # open braces; the line continues the previous one
     match_blank, search = _BLANK.match, _SCAN.search
     numbers: dict[str, tuple[float, str]] = {}
+    # A generated score repeats a few line texts many times: each text is read once,
+    # and its node copied onto every later line that holds the same text.
+    seen: dict[str, object] = {}
+    find = text.find
     while pos < n:
         if depth == 0 and not joined:
             blank = match_blank(text, pos)
-            read = None if blank else read_line(file, text, pos, line, numbers)
+            read = None
+            if not blank:
+                eol = find("\n", pos)
+                end = n if eol < 0 else eol + 1
+                key = text[pos:end]
+                known = seen.get(key)
+                if known is None:
+                    read = read_line(file, text, pos, line, numbers)
+                    seen[key] = read[0] if read is not None and read[1] == end else _NOT_READ
+                elif known is not _NOT_READ:
+                    read = (_moved(known, line), end)  # type: ignore[arg-type]
             if blank or read:
                 pieces.append(text[slow_from:pos])
                 if read:
