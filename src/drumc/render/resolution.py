@@ -10,7 +10,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from ..stream import MotorStream
+from ..stream import BLOCK, MotorStream
 from .channels import impact_samples, marker_samples
 
 
@@ -44,11 +44,14 @@ def _stretch_tops(stream: MotorStream, bounds: np.ndarray) -> np.ndarray:
     """The highest sample of each stretch bounds[i]..bounds[i + 1] (the last to the end),
     read block by block: a stretch across a block edge takes the larger of its parts."""
     tops = np.full(len(bounds), -np.inf)
-    for block in stream.blocks():
-        inner = bounds[(bounds > block.start) & (bounds < block.stop)]
-        cuts = np.concatenate([[block.start], inner]) - block.start
-        parts = np.maximum.reduceat(block.angles, cuts)
-        np.maximum.at(tops, np.searchsorted(bounds, cuts + block.start, side="right") - 1, parts)
+    n = stream.length
+    for start in range(0, n, BLOCK):  # the angles alone: the grip is not needed here
+        stop = min(n, start + BLOCK)
+        angles = stream.samples.angles(start, stop)
+        inner = bounds[(bounds > start) & (bounds < stop)]
+        cuts = np.concatenate([[start], inner]) - start
+        parts = np.maximum.reduceat(angles, cuts)
+        np.maximum.at(tops, np.searchsorted(bounds, cuts + start, side="right") - 1, parts)
     return tops
 
 
