@@ -15,6 +15,11 @@ Every frame is a 36-byte header, a payload and a CRC32, all big-endian
 ``sequence`` counts every frame from 0 (HELLO) on, so a gap is a lost frame;
 ``start_ns`` is when the frame's first sample is due (Unix time, ns, on the
 sender's clock); ``first`` is that sample's index in the stream.
+
+``arm`` (the byte at offset 7, once reserved) is the index of the stream in a kit's
+arms: 0 for a single stream, whose frames are therefore the same bytes as before
+there were kits.  A kit sends every arm's frames to one address, each arm with its
+own sequence numbers; its HELLO names the arm and lists the kit's arms.
 """
 
 from __future__ import annotations
@@ -28,7 +33,9 @@ import numpy as np
 
 MAGIC = b"DRMC"
 VERSION = 1
-HEADER = struct.Struct("!4sBBBxIqQII")  # magic version kind element seq start_ns first rate count
+# magic version kind element arm seq start_ns first rate count; the arm byte is 0 for a
+# single stream, where it was a pad byte (``!4sBBBxIqQII``): the same bytes.
+HEADER = struct.Struct("!4sBBBBIqQII")
 TRAILER = struct.Struct("!I")  # CRC32 (zlib) of every byte before it
 KIND_HELLO, KIND_DATA, KIND_END = 0, 1, 2
 ELEMENT_NONE, ELEMENT_INT, ELEMENT_FLOAT = 0, ord("i"), ord("d")
@@ -36,6 +43,7 @@ DTYPES: dict[int, np.dtype] = {ELEMENT_INT: np.dtype(">i4"), ELEMENT_FLOAT: np.d
 MAX_DATAGRAM = 65507  # bytes: the largest UDP payload over IPv4
 END_REPEATS = 3  # END is sent this often: one lost datagram must not leave a receiver waiting
 INT32 = (-(2**31), 2**31 - 1)
+MAX_ARMS = 256  # arm indices are one byte
 
 
 class FrameError(ValueError):
@@ -52,6 +60,7 @@ class Frame:
     element: int = ELEMENT_NONE
     samples: np.ndarray | None = None  # DATA: (count,) commands
     info: dict | None = None  # HELLO and END: the JSON payload
+    arm: int = 0  # the stream's index among a kit's arms (0: a single stream)
 
     @property
     def count(self) -> int:
@@ -78,6 +87,7 @@ def pack(frame: Frame) -> bytes:
         VERSION,
         frame.kind,
         frame.element,
+        frame.arm,
         frame.sequence,
         frame.start_ns,
         frame.first,
@@ -95,7 +105,7 @@ def unpack(datagram: bytes) -> Frame:
     body, (crc,) = datagram[: -TRAILER.size], TRAILER.unpack(datagram[-TRAILER.size :])
     if zlib.crc32(body) != crc:
         raise FrameError("CRC32 mismatch")
-    magic, version, kind, element, seq, start_ns, first, rate, count = HEADER.unpack_from(body)
+    magic, version, kind, element, arm, seq, start_ns, first, rate, count = HEADER.unpack_from(body)
     if magic != MAGIC or version != VERSION:
         raise FrameError(f"not a drumc frame of version {VERSION}")
     payload = body[HEADER.size :]
@@ -103,10 +113,16 @@ def unpack(datagram: bytes) -> Frame:
         if element not in DTYPES or len(payload) != count * DTYPES[element].itemsize:
             raise FrameError("payload length does not match the sample count")
         samples = np.frombuffer(payload, dtype=DTYPES[element])
-        return Frame(kind, seq, start_ns, first, rate, element, samples=samples)
+        return Frame(kind, seq, start_ns, first, rate, element, samples=samples, arm=arm)
     if kind not in (KIND_HELLO, KIND_END) or len(payload) != count:
         raise FrameError(f"unknown frame kind {kind} or bad payload length")
-    return Frame(kind, seq, start_ns, first, rate, info=json.loads(payload))
+    try:
+        info = json.loads(payload)
+    except ValueError:
+        raise FrameError("a HELLO or END payload that is not JSON") from None
+    if not isinstance(info, dict):
+        raise FrameError("a HELLO or END payload that is not a JSON object")
+    return Frame(kind, seq, start_ns, first, rate, info=info, arm=arm)
 
 
 def max_chunk_samples(element: int) -> int:

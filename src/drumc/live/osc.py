@@ -11,6 +11,12 @@ due (an OSC time tag, NTP format), holding one message:
 
 A receiver that honours time tags (SuperCollider, Max with CNMAT's tools)
 schedules each chunk itself; the look-ahead is its slack.
+
+A kit's arms (``arms`` set to their names, in the order of their indices) each have
+their own addresses, ``/drumc/ARM/hello``, ``/drumc/ARM/chunk``, ``/drumc/ARM/end``
+(``/drumc/R/chunk``), with the same arguments; every frame is still one bundle,
+time-tagged with its due time, so the chunks of every arm due at one instant carry
+the same time tag.
 """
 
 from __future__ import annotations
@@ -25,6 +31,11 @@ from .send import UdpSocket
 ADDRESSES = {KIND_HELLO: "/drumc/hello", KIND_DATA: "/drumc/chunk", KIND_END: "/drumc/end"}
 
 
+def address(kind: int, arm: str = "") -> str:
+    """The OSC address of a frame of ``kind``: ``/drumc/chunk``, or ``/drumc/ARM/chunk``."""
+    return ADDRESSES[kind] if not arm else ADDRESSES[kind].replace("/drumc/", f"/drumc/{arm}/")
+
+
 def _osc():
     try:
         from pythonosc import osc_bundle_builder, osc_message_builder
@@ -37,9 +48,12 @@ class OscSink(UdpSocket):
     def __init__(self, address: str):
         self.bundles, self.messages = _osc()
         super().__init__(address, "--osc")
+        self.arms: tuple[str, ...] = ()  # a kit's arm names, by index: per-arm addresses
 
     def encode(self, frame: Frame) -> bytes:
-        message = self.messages.OscMessageBuilder(ADDRESSES[frame.kind])
+        assert self.arms or frame.arm == 0, "a kit's frames need the arms' names"
+        arm = self.arms[frame.arm] if self.arms else ""
+        message = self.messages.OscMessageBuilder(address(frame.kind, arm))
         if frame.kind == KIND_DATA:
             assert frame.samples is not None
             for value in (frame.sequence, frame.first, frame.rate):
