@@ -1,5 +1,6 @@
-"""`drumc play` on a kit score: --arm picks the stream --udp sends (byte-identical to the
-kit build's NAME.ARM.controller.txt of the same passage), --audio plays the whole kit."""
+"""`drumc play` on a kit score: --arm picks the one stream --udp sends (byte-identical to
+the kit build's NAME.ARM.controller.txt of the same passage), --audio plays the whole kit.
+Every arm at once, without --arm: tests/test_live_kit.py."""
 
 import sys
 
@@ -50,18 +51,14 @@ def test_play_sends_the_named_arms_passage(score, tmp_path):
     assert received != (tmp_path / "groove.R.controller.txt").read_bytes()
 
 
-@pytest.mark.parametrize(
-    ("extra", "message"),
-    [
-        ((), "no --arm: "),
-        (("--arm", "X"), "no arm 'X': "),
-    ],
-)
-def test_a_kit_needs_an_arm_to_send(score, extra, message):
-    run = drumc("play", score, "--to", "2:1", "--udp", f"127.0.0.1:{free_port()}", *extra)
+def test_an_unknown_arm_is_one_line(score):
+    run = drumc("play", score, "--to", "2:1", "--arm", "X", "--udp", f"127.0.0.1:{free_port()}")
     assert run.returncode == 2 and "Traceback" not in run.stderr
-    assert message in run.stderr and "a kit of 3 arms (R, L, K)" in run.stderr
-    assert "give --arm NAME" in run.stderr
+    errors = [line for line in run.stderr.splitlines() if line.startswith("error")]
+    assert errors == [
+        f"error: no arm 'X': {score} plays a kit of 3 arms (R, L, K); give --arm one of them, "
+        "or no --arm to send every arm"
+    ]
 
 
 def test_arm_on_one_stick_is_an_error(tmp_path):

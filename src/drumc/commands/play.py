@@ -3,9 +3,11 @@
 Compiles the score (or the passage ``--from``/``--to`` pick), then sends the
 controller stream in time-stamped chunks with a look-ahead (drumc.live.send)
 and/or plays its synthesized audio on the sound device (drumc.live.sound).
-Nothing is written to disk.  A kit score sends the stream of the arm
-``--arm`` names (a kit of one arm: that arm), with that arm's manifest values,
-and plays the whole kit's audio, every drum in its voice.
+Nothing is written to disk.  A kit score sends every arm's stream on one
+clock (sample 0 of every arm due at the same instant), each arm's frames with
+its index and its own HELLO, or only the stream of the arm ``--arm`` names,
+exactly as a single stream (a kit of one arm: that arm); ``--audio`` plays the
+whole kit's audio, every drum in its voice.
 """
 
 from __future__ import annotations
@@ -40,8 +42,8 @@ def register(subparsers) -> None:
     parser.add_argument(
         "--arm",
         metavar="NAME",
-        help="for a kit score: the arm whose controller stream --udp/--osc send "
-        "(--audio plays the whole kit)",
+        help="for a kit score: send only this arm's controller stream, as a single stream "
+        "(default: every arm, on one clock; --audio plays the whole kit)",
     )
     parser.add_argument(
         "--chunk",
@@ -113,26 +115,61 @@ def run(args) -> int:
 def _play(args, compilation, sinks: list, stack: contextlib.ExitStack):
     """Open the player, then send and play; the report, if anything was sent."""
     from ..live.pacing import schedule
-    from ..live.send import Sender, element_of
+    from ..live.send import element_of
 
     sent = _sent(args, compilation) if sinks else compilation
-    stream = sent.stream
-    chunk = chunk_samples(args.chunk, stream.rate, element_of(stream))
+    streams = {n: a.stream for n, a in sent.items()} if isinstance(sent, dict) else None
+    if streams is None:
+        rate = sent.stream.rate
+        chunk = chunk_samples(args.chunk, rate, element_of(sent.stream))
+    else:
+        rate = next(iter(streams.values())).rate
+        chunks = {n: chunk_samples(args.chunk, s.rate, element_of(s)) for n, s in streams.items()}
     audio = _player(args, compilation)
     if audio is not None:
         stack.callback(audio.close)
-    plan = schedule(stream.rate, args.lookahead / 1000)
+    plan = schedule(rate, args.lookahead / 1000)
     if audio is not None:
         audio.start(plan)
     report = None
     if sinks:
-        hello = _hello(sent, chunk, args.lookahead / 1000)
-        report = Sender(stream, sinks, plan, chunk, args.realtime).run(hello)
+        if streams is None:
+            report = _send_one(args, sent, sinks, plan, chunk)
+        else:
+            report = _send_kit(args, sent, sinks, plan, chunks)
     if audio is not None and not (report and report.interrupted):
         audio.wait()
         if audio.underruns:
             print(f"drumc: warning: the audio ran dry {audio.underruns} time(s)")
     return report
+
+
+def _send_one(args, sent, sinks: list, plan, chunk: int):
+    """One stream, as arm index 0: a score's, or a kit's ``--arm``."""
+    from ..live.send import Sender
+
+    hello = _hello(sent, chunk, args.lookahead / 1000)
+    return Sender(sent.stream, sinks, plan, chunk, args.realtime).run(hello)
+
+
+def _send_kit(args, arms: dict, sinks: list, plan, chunks: dict[str, int]):
+    """Every arm of a kit on ``plan``'s clock, arm ``i`` of ``arms`` as index ``i``."""
+    from ..live.osc import OscSink
+    from ..live.send import KitSender, kit_arms
+
+    names = list(arms)
+    lookahead = args.lookahead / 1000
+    hellos = []
+    for name, arm in arms.items():
+        hello = _hello(arm, chunks[name], lookahead)
+        hello["arm"], hello["arms"] = name, names
+        hellos.append(hello)
+    for sink in sinks:
+        if isinstance(sink, OscSink):  # one OSC address per arm: /drumc/ARM/chunk
+            sink.arms = tuple(names)
+    streams = {name: arm.stream for name, arm in arms.items()}
+    sender = KitSender(kit_arms(streams, plan, chunks), sinks, args.realtime)
+    return sender.run(hellos)
 
 
 def _sinks(args) -> list:
@@ -154,19 +191,28 @@ def _sinks(args) -> list:
 
 
 def _sent(args, compilation):
-    """What --udp/--osc send: the score's stream, or the stream of a kit's ``--arm``."""
+    """What --udp/--osc send: the score's stream, the stream of a kit's ``--arm`` (or of a
+    kit of one arm), or every arm of a kit (a dict: name → arm)."""
+    from ..live.framing import MAX_ARMS
+
     if not isinstance(compilation, KitCompilation):
         if args.arm is not None:
             raise ParameterError(f"--arm {args.arm}: {args.file} plays one stick, not a kit")
         return compilation
     arms = compilation.arms
-    if args.arm is None and len(arms) == 1:
-        return next(iter(arms.values()))
+    if args.arm is None:
+        if len(arms) == 1:
+            return next(iter(arms.values()))
+        if len(arms) > MAX_ARMS:
+            raise ParameterError(
+                f"{args.file} plays a kit of {len(arms)} arms; one stream holds at most "
+                f"{MAX_ARMS}: give --arm NAME"
+            )
+        return dict(arms)
     if args.arm not in arms:
-        given = "no --arm" if args.arm is None else f"no arm {args.arm!r}"
         raise ParameterError(
-            f"{given}: {args.file} plays a kit of {len(arms)} arms ({', '.join(arms)}); "
-            "--udp/--osc send one arm's stream: give --arm NAME"
+            f"no arm {args.arm!r}: {args.file} plays a kit of {len(arms)} arms "
+            f"({', '.join(arms)}); give --arm one of them, or no --arm to send every arm"
         )
     return arms[args.arm]
 
