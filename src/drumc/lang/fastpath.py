@@ -245,7 +245,8 @@ def read_line(
     return _new_note(position, stroke, tuple(args), span, stroke_span), tail.end()
 
 
-def _moved_span(s: Span, line: int) -> Span:
+def _moved_span(s: Span | None, line: int) -> Span:
+    assert s is not None  # every node read here has its span
     return _new_span(s.file, line, s.column, line, s.end_column, s.text)
 
 
@@ -277,7 +278,7 @@ def _moved(n: ast.Note | ast.Rest, line: int) -> ast.Note | ast.Rest:
         offset = _moved_value(p.offset, line)
         where = offset.span if p.span is p.offset.span else span(p.span, line)
         position = _new_position(p.kind, offset, p.bar, p.beat, where)
-    if type(n) is ast.Rest:
+    if isinstance(n, ast.Rest):
         return ast.Rest(position, _moved_value(n.duration, line), args, span(n.span, line))
     return _new_note(position, n.stroke, args, span(n.span, line), span(n.stroke_span, line))
 
