@@ -9,7 +9,6 @@ is TOML, written by ``drumc tune`` as ``NAME.gains.toml``.
 
 from __future__ import annotations
 
-import sys
 from dataclasses import dataclass, field
 from pathlib import Path
 
@@ -20,11 +19,6 @@ from ..sources import parse_table, read_text
 from ..stream import MotorStream
 from .loop import GainChange
 from .plant import FIELDS, Plant
-
-if sys.version_info >= (3, 11):
-    pass
-else:  # pragma: no cover - exercised on Python 3.10 only
-    pass
 
 FORMAT = 1
 TOP_KEYS = {"format", "default", "stroke", "summary"}
