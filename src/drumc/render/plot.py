@@ -152,15 +152,16 @@ def _draw_angle(
     heights), else the impacts sit on ``floor``; ``impact_angles``: where to mark them
     when there is no floor."""
     ax.plot(*(curve or envelope(t, angles)), color="tab:blue", linewidth=0.9, label="angle")
-    has_floor = floor is not None and np.isfinite(floor)
-    heads = [floor] if has_floor else []
-    if has_floor and impact_heads is not None and len(impact_heads):
+    if floor is not None and not np.isfinite(floor):
+        floor = None  # no head to draw: the impacts sit where the stream has them
+    heads = [floor] if floor is not None else []
+    if floor is not None and impact_heads is not None and len(impact_heads):
         heads = sorted({float(floor), *np.unique(impact_heads).tolist()})
     for k, head in enumerate(heads):
         label = ("drumheads" if len(heads) > 1 else "drumhead") if k == 0 else None
         ax.axhline(head, color="0.4", linestyle="--", linewidth=0.8, label=label)
     if len(impact_times):
-        if has_floor:
+        if floor is not None:
             y = floor if impact_heads is None else impact_heads
         elif impact_angles is not None:
             y = impact_angles
