@@ -60,7 +60,8 @@ def parse_table(text: str, file: str, what: str) -> dict:
         where = re.search(r"\(at line (\d+), column (\d+)\)", str(error))
         span = Span(file, int(where[1]), int(where[2]), text=text) if where else None
         message = re.sub(r"\s*\(at line.*\)$", "", str(error)) or "invalid TOML"
-        raise DrumcError(f"not a valid {what}: {message}", span) from None
+        where_not = "" if span else f"{file}: "  # no line to point at: name the file
+        raise DrumcError(f"{where_not}not a valid {what}: {message}", span) from None
     except RecursionError:
         raise DrumcError(f"{what} {file!r} nests too deep to read") from None
     if not isinstance(data, dict):
