@@ -208,13 +208,13 @@ class Session:
     def _publish_kit(self, compilation: KitCompilation, timer: Timer) -> Published:
         """A kit's files (per arm, and kit-wide) in one set, as a cold build writes them:
         its renderers are not yet run concurrently, and every file is rewritten."""
-        from .commands.build import LOOP_CHANNEL_OUTPUTS, loop_channels
+        from .commands.build import LOOP_CHANNEL_OUTPUTS, arm_name, loop_channels
         from .render.arms import write_kit_outputs
 
         loops = any(r.name in LOOP_CHANNEL_OUTPUTS for r in self.chosen)
 
         def arm_options(arm) -> dict:
-            return loop_channels(self.args, arm) if loops else {}
+            return loop_channels(self.args, arm, arm_name(compilation, arm)) if loops else {}
 
         folder, options = self.folder, dict(self.options, program=compilation.program)
         written = write_kit_outputs(

@@ -176,7 +176,7 @@ def run(args) -> int:
                 Path(args.output),
                 score_name(args.file),
                 options,
-                lambda arm: loop_channels(args, arm) if loops else {},
+                lambda arm: loop_channels(args, arm, arm_name(compilation, arm)) if loops else {},
             )
         else:
             if loops:
@@ -198,9 +198,10 @@ def run(args) -> int:
 LOOP_CHANNEL_OUTPUTS = ("csv", "mat")  # the outputs that carry the closed-loop channels
 
 
-def loop_channels(args, compilation: Compilation | ArmCompilation) -> dict:
+def loop_channels(args, compilation: Compilation | ArmCompilation, arm: str | None = None) -> dict:
     """The closed-loop channels of the CSV and .mat: feedforward torque with a plant
-    (``--plant``, or the controller's ``plant=``), the gain schedule with ``--gains``."""
+    (``--plant``, or the controller's ``plant=``), the gain schedule with ``--gains``
+    (a kit's ``arm``: its own table of a file of a table per arm)."""
     # Imported here: only builds that have a plant or gains pay for the preview package.
     stream = compilation.stream
     channels: dict[str, object] = {}
@@ -213,10 +214,16 @@ def loop_channels(args, compilation: Compilation | ArmCompilation) -> dict:
 
         channels["torque"] = TorqueWindows(stream, load_plant(path), stick_of(compilation)[0])
     if args.gains:
-        from ..preview.schedule import GainWindows, load_gains
+        from ..preview.schedule import GainWindows, load_gain_file, load_gains
 
-        channels["gains"] = GainWindows(stream, load_gains(args.gains))
+        table = load_gains(args.gains) if arm is None else load_gain_file(args.gains).for_arm(arm)
+        channels["gains"] = GainWindows(stream, table)
     return channels
+
+
+def arm_name(kit: KitCompilation, arm: ArmCompilation) -> str:
+    """The name of one of ``kit``'s arms."""
+    return next(name for name, c in kit.arms.items() if c is arm)
 
 
 def print_summary(compilation: Compilation | KitCompilation, written: list[Path]) -> None:

@@ -4,8 +4,9 @@ Compiles SCORE, simulates the position loop tracking the stream on the
 plant (``--plant FILE``, default the shipped RDP plant) and reports per note
 whether the tracked stick struck, how late and how hard.  A kit score is
 previewed arm by arm, each arm's stream on its own loop (its controller's
-plant, its stick, the head of each note's drum), and reported per arm; with
-several arms the files are ``NAME.ARM.tracked.csv`` and ``NAME.ARM.preview.png``.
+plant, its stick, the head of each note's drum, its own table of a per-arm
+``--gains`` file), and reported per arm; with several arms the files are
+``NAME.ARM.tracked.csv`` and ``NAME.ARM.preview.png``.
 See docs/preview.md.
 """
 
@@ -19,7 +20,7 @@ from dataclasses import replace
 from pathlib import Path
 from typing import Any
 
-from ..compiler import Compilation, compile_file_full, compile_score
+from ..compiler import Compilation, compile_score
 from ..ensemble import ArmCompilation, KitCompilation
 from ..errors import ParameterError
 from ..limits import flag
@@ -29,7 +30,7 @@ from ..preview.loop import arm_for
 from ..preview.plant import FIELDS, Plant, default_plant_path, load_plant
 from ..preview.report import format_report
 from ..preview.run import Preview, check_gains, preview, stick_of
-from ..preview.schedule import Gains, GainTable, load_gains
+from ..preview.schedule import Gains, GainTable, load_gain_file, load_gains
 from ..render.arms import arm_file_name
 from ..render.publish import score_name
 
@@ -75,7 +76,12 @@ def register(subparsers) -> None:
         "score is previewed arm by arm, each on its own loop over its own drums.",
     )
     add_plant_arguments(parser)
-    parser.add_argument("--gains", metavar="FILE", help="per-stroke gain table (drumc tune)")
+    parser.add_argument(
+        "--gains",
+        metavar="FILE",
+        help="per-stroke gain table (drumc tune); on a kit, each arm takes its own [arm.NAME] "
+        "table (or a single table, every arm alike)",
+    )
     parser.add_argument(
         "--lead",
         action="store_true",
@@ -94,19 +100,15 @@ def register(subparsers) -> None:
     parser.set_defaults(run=run)
 
 
-def setup(args) -> tuple:
-    """(compilation, plant with the flags applied, arm, gain table or None), all checked."""
-    compilation = compile_file_full(args.file)
-    return (compilation, *prepared(args, compilation))
-
-
-def prepared(args, compilation: Compilation | ArmCompilation) -> tuple:
-    """(plant with the flags applied, arm, gain table or None) for one stream, all checked."""
+def prepared(
+    args, compilation: Compilation | ArmCompilation, table: GainTable | None = None
+) -> tuple:
+    """(plant with the flags applied, arm, gain table or None) for one stream, all checked:
+    ``table`` is the stream's gain table (a kit arm's own), if any."""
     plant_path = plant_file(args.plant, compilation)
     plant = load_plant(plant_path)
     stick, restitution = stick_of(compilation)
     arm = arm_for(plant, stick, compilation.stream.head, restitution)
-    table = load_gains(args.gains) if getattr(args, "gains", None) else None
     check_gains(plant, arm, table, plant_path)
     plant = apply_overrides(plant, args)
     arm = arm_for(plant, stick, compilation.stream.head, restitution)
@@ -151,7 +153,8 @@ def run(args) -> int:
     compilation = compile_score(args.file)
     if isinstance(compilation, KitCompilation):
         return run_kit(args, compilation)
-    plant, arm, table = prepared(args, compilation)
+    table = load_gains(args.gains) if args.gains else None
+    plant, arm, table = prepared(args, compilation, table)
     result = preview(compilation, plant, table, lead=args.lead, arm=arm)
     if args.output:
         write_outputs({score_name(args.file): result}, Path(args.output))
@@ -163,10 +166,12 @@ def run(args) -> int:
 
 
 def run_kit(args, kit: KitCompilation) -> int:
-    """Every arm previewed on its own loop; one report per arm, files per arm."""
+    """Every arm previewed on its own loop (with its own gain table); one report per arm,
+    files per arm."""
+    tables = load_gain_file(args.gains).for_kit(list(kit.arms)) if args.gains else {}
     results = {}
     for name, arm_compilation in kit.arms.items():
-        plant, arm, table = prepared(args, arm_compilation)
+        plant, arm, table = prepared(args, arm_compilation, tables.get(name))
         results[name] = preview(arm_compilation, plant, table, lead=args.lead, arm=arm)
     assert kit.program.kit is not None
     several = kit.program.kit.several

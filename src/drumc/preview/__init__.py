@@ -13,10 +13,11 @@ from .lead import lead_reference
 from .loop import Arm, LoopState, Trace, arm_for, simulate
 from .plant import Plant, default_plant, default_plant_path, load_plant
 from .run import Preview, preview, stick_of
-from .schedule import Gains, GainTable, gain_schedule, load_gains
+from .schedule import GainFile, Gains, GainTable, gain_schedule, load_gain_file, load_gains
 
 __all__ = [
     "Arm",
+    "GainFile",
     "GainTable",
     "Gains",
     "LoopState",
@@ -29,6 +30,7 @@ __all__ = [
     "feedforward_torque",
     "gain_schedule",
     "lead_reference",
+    "load_gain_file",
     "load_gains",
     "load_plant",
     "preview",

@@ -77,7 +77,9 @@ def check_gains(plant: Plant, arm: Arm, table: GainTable | None, origin: str) ->
     require_stable(plant, arm, plant.kp, plant.ki, plant.kd, f"{origin} [pid]")
     if table is None:
         return
-    entries = {"[default]": table.default} | {f"[stroke.{k}]": g for k, g in table.strokes.items()}
+    at = table.section
+    entries = {f"[{at}default]": table.default}
+    entries |= {f"[{at}stroke.{k}]": g for k, g in table.strokes.items()}
     for where, gains in entries.items():
         require_stable(plant, arm, *gains.as_tuple(), f"{table.source} {where}")
 

@@ -14,6 +14,9 @@ a gain set that keeps the motor saturated longer than the starting gains did
 (beyond ``SATURATION_SLACK``) is penalised, as is one whose linearised loop
 is unstable.  A stroke keeps its starting gains unless the search improves
 on them.  The before and after figures are full runs of the whole score.
+
+A kit arm (an ``ArmCompilation``) is tuned on its own stream as ``drumc preview``
+runs it: each window meets the heads of the drums its notes strike.
 """
 
 from __future__ import annotations
@@ -25,12 +28,13 @@ import numpy as np
 from scipy.optimize import minimize
 
 from ..compiler import Compilation
+from ..ensemble import ArmCompilation
 from .feedforward import reference_torque
 from .linear import largest_pole
-from .loop import Arm, GainChange, LoopState, resting_state, simulate
+from .loop import Arm, GainChange, HeadChange, LoopState, resting_state, simulate
 from .plant import Plant
 from .report import EARLY, LATE, _match
-from .run import Preview, loop_repeat, preview
+from .run import Preview, head_schedule, loop_repeat, preview
 from .schedule import Gains, GainTable, owners
 
 LAG_SCALE = 1.0e-3  # s: one millisecond of first-impact lag costs 1
@@ -68,7 +72,7 @@ class Tuning:
 
 
 def tune(
-    compilation: Compilation,
+    compilation: Compilation | ArmCompilation,
     plant: Plant,
     arm: Arm,
     max_evaluations: int = MAX_EVALUATIONS,
@@ -99,19 +103,40 @@ class _Context:
     reference: np.ndarray
     feedforward: np.ndarray | None
     rate: float
+    heads: list[HeadChange] | None  # a kit arm's head schedule, loop ticks; None: arm.head
+
+    def heads_from(self, start: int, stop: int) -> list[HeadChange] | None:
+        """The head schedule of loop ticks [start, stop), its ticks from ``start``."""
+        if not self.heads:
+            return None
+        ticks = [h.tick for h in self.heads]
+        first = max(int(np.searchsorted(ticks, start, side="right")) - 1, 0)
+        out = [HeadChange(0, self.heads[first].head, self.heads[first].restitution)]
+        for h in self.heads[first + 1 :]:
+            if h.tick >= stop:
+                break
+            out.append(HeadChange(h.tick - start, h.head, h.restitution))
+        return out
 
 
-def _context(compilation: Compilation, plant: Plant, arm: Arm, before: Preview) -> _Context:
+def _context(
+    compilation: Compilation | ArmCompilation, plant: Plant, arm: Arm, before: Preview
+) -> _Context:
     stream = compilation.stream
     repeat = loop_repeat(plant, stream)
     ff = None
     if plant.feedforward:
         impacts = np.array([o.time for o in stream.onsets], dtype=float)
         ff = np.repeat(reference_torque(stream.angles, stream.rate, plant, arm, impacts), repeat)
-    return _Context(plant, arm, before.reference, ff, plant.rate)
+    heads = None
+    if isinstance(compilation, ArmCompilation):
+        heads = head_schedule(compilation, repeat)
+    return _Context(plant, arm, before.reference, ff, plant.rate, heads)
 
 
-def _windows_by_stroke(compilation: Compilation, ctx: _Context, before: Preview) -> dict:
+def _windows_by_stroke(
+    compilation: Compilation | ArmCompilation, ctx: _Context, before: Preview
+) -> dict:
     """Stroke name → its notes' windows, each with the loop state of the ``before`` run."""
     stream = compilation.stream
     repeat = loop_repeat(ctx.plant, stream)
@@ -148,7 +173,10 @@ def _states_at(ctx: _Context, before: Preview, ticks: list[int]) -> dict[int, Lo
     for tick in ticks:
         if tick > at:
             ff = ctx.feedforward[at:tick] if ctx.feedforward is not None else None
-            state = simulate(ctx.reference[at:tick], plant, ctx.arm, ff, changes, state).state
+            heads = ctx.heads_from(at, tick)
+            state = simulate(
+                ctx.reference[at:tick], plant, ctx.arm, ff, changes, state, heads=heads
+            ).state
             at = tick
         states[tick] = state
     return states
@@ -191,7 +219,7 @@ class _Cost:
             ref = ctx.reference[w.start : w.stop]
             ff = ctx.feedforward[w.start : w.stop] if ctx.feedforward is not None else None
             trace = simulate(ref, ctx.plant, ctx.arm, ff, [GainChange(0, kp, ki, kd)], w.state,
-                             w.start / ctx.rate)  # fmt: skip
+                             w.start / ctx.rate, ctx.heads_from(w.start, w.stop))  # fmt: skip
             if trace.unstable:
                 return UNSTABLE_COST
             total += self._first_hit(w, trace)
