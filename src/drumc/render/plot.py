@@ -153,7 +153,7 @@ def _draw_angle(
     when there is no floor."""
     ax.plot(*(curve or envelope(t, angles)), color="tab:blue", linewidth=0.9, label="angle")
     if floor is not None and not np.isfinite(floor):
-        floor = None  # no drumhead to draw
+        floor = None  # no head to draw: the impacts sit where the stream has them
     heads = [floor] if floor is not None else []
     if floor is not None and impact_heads is not None and len(impact_heads):
         heads = sorted({float(floor), *np.unique(impact_heads).tolist()})
