@@ -190,3 +190,25 @@ def test_unknown_drum_in_an_arm_is_an_orchestra_error(tmp_path):
     orc.write_text('include "rdp"\narm A drums=[snare]\narm B drums=[bongo 5cm]\n')
     with pytest.raises(DrumcError, match="two.orc:3:14: error: unknown drum 'bongo'"):
         load_orchestra(orc)
+
+
+def test_arms_at_different_rates_last_equally_long(tmp_path):
+    # A pedal at 500 Hz beside 1 kHz hands: every arm is padded to the same duration
+    # (not the same number of samples), so the streams end together.
+    kit_orc = find_orchestra("kit", None).read_text(encoding="utf-8")
+    slow = kit_orc.replace("controller pedal rate=1000Hz", "controller pedal rate=500Hz")
+    assert slow != kit_orc
+    (tmp_path / "kit500.orc").write_text(slow, encoding="utf-8")
+    score = tmp_path / "two_rates.drum"
+    score.write_text(
+        'orchestra "kit500"\ntempo 120\ni 1:1 single R\ni 1:2 single K\ni 2:1 single L\n',
+        encoding="utf-8",
+    )
+    compilation = compile_score(score)
+    assert isinstance(compilation, KitCompilation)
+    rates = {name: arm.stream.rate for name, arm in compilation.arms.items()}
+    assert rates == {"R": 1000, "L": 1000, "K": 500}
+    seconds = {name: arm.stream.length / arm.stream.rate for name, arm in compilation.arms.items()}
+    for a in seconds:  # equal to within a sample period (each ends on its own grid)
+        for b in seconds:
+            assert abs(seconds[a] - seconds[b]) < 1 / min(rates[a], rates[b]), seconds

@@ -83,9 +83,11 @@ def assemble_kit(
     raise_collected(in_source_order(errors, program.source))
     if all(b is None for b in built.values()):
         assemble((), next(iter(programs.values())))  # raises: nothing to play
-    length = max(b[1].stream.length for b in built.values() if b is not None)
+    # Every arm lasts as long as the longest (in seconds: arms may run at other rates).
+    end = max(b[1].stream.length / b[1].stream.rate for b in built.values() if b is not None)
     arms = {}
     for name, arm_program in programs.items():
+        length = math.ceil(end * arm_program.controller.rate - 1e-9)
         phrases, assembly = built[name] or ((), _idle(arm_program, length))
         assembly = _padded(assembly, length)
         arms[name] = ArmCompilation(arm_program, phrases, assembly, _verify(assembly, phrases))
