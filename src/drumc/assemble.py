@@ -177,9 +177,13 @@ class _Builder:
         if prev is None:
             return self._from_hold(item, max(self.free_from, self.pos))
         last = self._head(prev)[3]
-        if prev.stop <= item.start and self._hold_path(item, prev.stop, last) is not None:
-            self._emit_note(prev, len(prev.angles))
-            return self._from_hold(item, prev.stop)
+        if prev.stop <= item.start:
+            path = self._hold_path(item, prev.stop, last)
+            if path is not None:  # prev plays whole, then the stick moves from its end
+                self._emit_note(prev, len(prev.angles))
+                self._hold_until(item.start - len(path), self.angle)
+                self._emit_prep(item, path)
+                return True
         if prev.ring:
             return False
         cut = self._cut(prev, item)
@@ -438,12 +442,16 @@ class _OnsetColumns:
         # Per note: (t0, k, c, note index, owner, times, speeds, rebounds).
         self.parts: list[tuple] = []
         self.owners: list[Owner] = []
+        self.counts: dict[tuple[int, float], int] = {}  # (phrase's times, end) → impacts
 
     def add(self, t0: float, end: float, impacts: tuple[np.ndarray, ...], note, kit_drum) -> None:
         """The impacts of ``note``'s phrase (``_Builder._impacts``) before ``end`` s into it;
         ``kit_drum``: (arm, drum, head angle) on a kit, else (None, None, None)."""
         times, speeds, rebounds, c = impacts
-        k = int(np.searchsorted(times, end, side="left"))
+        key = (id(times), end)  # notes of one phrase are mostly cut alike, or not at all
+        k = self.counts.get(key)
+        if k is None:
+            k = self.counts[key] = int(np.searchsorted(times, end, side="left"))
         if not k:
             return
         owner = len(self.owners)
