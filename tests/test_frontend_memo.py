@@ -116,3 +116,37 @@ def test_planned_samples_read_as_the_whole_array():
         assert np.array_equal(plan.angles(lo, hi), truth.angles(lo, hi))
     index = rng.integers(0, pos, size=500)
     assert np.array_equal(plan.take(index), truth.take(index))
+
+
+def test_a_repeated_line_resolves_as_lark_reads_it_with_its_own_span_and_warnings():
+    # The fast path marks a note line that carries nothing with its text, and resolve
+    # converts each text once: every copy must equal the note lark's reading resolves.
+    lines = [
+        'orchestra "kit"',
+        "tempo 120",
+        "i 1:1 single R dur=0.5",
+        "i + single R dur=0.5",
+        "i + single R dur=0.5",
+        "i + tap L on=snare stretch=0.8",
+        "i + tap L on=snare stretch=0.8",
+        "i 3:1 single R dur=0.5",
+        "i + single R dur=0.5",
+        "i + . dur=.",
+    ]
+    text = "\n".join(lines) + "\n"
+    readings = []
+    for fast in (True, False):
+        with warnings.catch_warnings(record=True) as caught:
+            warnings.simplefilter("always")
+            score = resolve_score(parse_score(text, "lines.drum", fast=fast))
+        # file:line:col: message
+        where = sorted(
+            tuple(int(x) for x in str(w.message).split(":")[1:3])
+            for w in caught
+            if w.category is SourceWarning
+        )
+        readings.append(([(n, n.span) for n in score.events], where))
+    assert readings[0] == readings[1]
+    notes, where = readings[0]
+    assert [span.line for _, span in notes] == list(range(3, 11))
+    assert {line for line, _ in where} == {3, 4, 5, 8, 9}  # each dur=0.5 where it is written

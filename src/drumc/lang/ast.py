@@ -172,6 +172,9 @@ class Note:
     args: tuple[Arg, ...] = ()
     span: Span | None = _span()
     stroke_span: Span | None = _span()
+    # The line's text (indent and comment aside), set by the parser's fast path for a
+    # note that carries nothing: notes with the same text resolve alike.
+    key: str | None = field(default=None, compare=False, repr=False)
 
 
 @dataclass(frozen=True, slots=True)

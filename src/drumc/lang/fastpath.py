@@ -238,11 +238,14 @@ def read_line(
     if head["kw"] == "rest":
         duration = reader.quantity(*head.span("dur"))
         return ast.Rest(position, duration, tuple(args), span), tail.end()
+    key = None
     if head["carry"] is not None:
         stroke, stroke_span = None, reader.span(*head.span("carry"))
     else:
         stroke, stroke_span = head["stroke"], reader.span(*head.span("stroke"))
-    return _new_note(position, stroke, tuple(args), span, stroke_span), tail.end()
+        if not any(type(a.value) is ast.Carry for a in args):
+            key = text[head.start("kw") : end]
+    return _new_note(position, stroke, tuple(args), span, stroke_span, key), tail.end()
 
 
 def _moved_span(s: Span | None, line: int) -> Span:
@@ -280,7 +283,8 @@ def _moved(n: ast.Note | ast.Rest, line: int) -> ast.Note | ast.Rest:
         position = _new_position(p.kind, offset, p.bar, p.beat, where)
     if isinstance(n, ast.Rest):
         return ast.Rest(position, _moved_value(n.duration, line), args, span(n.span, line))
-    return _new_note(position, n.stroke, args, span(n.span, line), span(n.stroke_span, line))
+    stroke_span = span(n.stroke_span, line)
+    return _new_note(position, n.stroke, args, span(n.span, line), stroke_span, n.key)
 
 
 _NOT_READ = object()  # a line read_line turned down, in split's memo

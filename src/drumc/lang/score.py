@@ -200,6 +200,8 @@ class _ScoreResolver:
         # never stored, so each failing note reports at its own span.
         self._note_memo: dict[tuple, tuple[StrokeSpec, dict[str, Any]]] = {}
         self._when_memo: dict[tuple, When] = {}
+        # (line text, top) → what a note of that text resolves to (see ``note``).
+        self._line_memo: dict[tuple[str, bool], tuple] = {}
 
     def score(self) -> ResolvedScore:
         file = self.tree.file
@@ -527,6 +529,10 @@ class _ScoreResolver:
         )
 
     def note(self, st: ast.Note, top: bool, prev: Carried) -> tuple[RNote, Carried]:
+        if st.key is not None:
+            known_line = self._line_memo.get((st.key, top))
+            if known_line is not None:
+                return self._note_again(st, top, known_line)
         stroke, carried = opt.carry(st, prev)
         args, arm, drum = arms.note_arm(st, carried, self.orchestra.kit)
         when = self.when(st.position, top)
@@ -541,16 +547,36 @@ class _ScoreResolver:
                 self.errors.extend(errors)
             else:
                 self._note_memo[key] = known
+        if st.key is not None and key in self._note_memo:  # resolved without an error
+            # A bar:beat is resolved afresh each time (``when`` does not keep it either).
+            again = None if st.position.kind == "barbeat" else when
+            self._line_memo[(st.key, top)] = (again, stroke, known, arm, drum)
+        return self._new(st, when, stroke, known, arm, drum), (stroke, carried)
+
+    def _note_again(self, st: ast.Note, top: bool, known_line: tuple) -> tuple[RNote, Carried]:
+        """A note whose line text resolved before (``_line_memo``): the same stroke,
+        options and arm, with this line's span; its warnings at its own spans."""
+        when, stroke, known, arm, drum = known_line
+        position = st.position
+        if when is None:
+            when = self.when(position, top)
+        elif position.offset is not None:
+            self.unitless(position.offset, "position")
+        carried = {a.key: a for a in st.args}  # what the next note may carry from
+        if "dur" in carried:
+            self.unitless(carried["dur"].value, "dur=")
+        return self._new(st, when, stroke, known, arm, drum), (stroke, carried)
+
+    def _new(self, st: ast.Note, when: When, stroke: str, known: tuple, arm, drum) -> RNote:
         spec, (stretch, dur, range_, reverse, anchor, ring, dynamic, ornament, shift) = known
         # Built once with its options (a dataclasses.replace per note cost a fifth
         # of resolving a large score).
         anchor = self.anchor if anchor is None else anchor
         ring = self.ring if ring is None else ring
-        note = _new_note(
+        return _new_note(
             when, stroke, spec, stretch, dur, range_, reverse, anchor, ring, st.span,
             dynamic, ornament, arm, drum, shift,
         )  # fmt: skip
-        return note, (stroke, carried)
 
     def _note_fields(self, stroke: str, st: ast.Note, args: dict, errors: list) -> tuple:
         """(spec with the note's physics overrides, its ``_OPTION_FIELDS`` values)."""
