@@ -195,16 +195,10 @@ class _Solver:
         note = self._played(note)
         if note.ornament is not None or ornament.designed(note.spec):
             return self._ornament(note)
-        if note.dynamic is None and not self._solvable(note):
+        problem = self._problem_of(note)
+        if problem is None:
             return note
-        target = self.target(note)
-        if target is None:
-            return note
-        spec = self._bounce(note)
-        self._check_transforms(note, target.reason)
-        step = rounded(target.speed * note.stretch)
-        b = self._bounds(spec, note)
-        self._check_cap(note, spec, target, 10 ** (step / STEPS_PER_DECADE), b)
+        note, spec, target, step, b = problem
         solved, played = self._solution(note, spec, target, step, b)
         self._verify(note, solved, played, target)
         return dataclasses.replace(note, spec=solved)
@@ -239,6 +233,10 @@ class _Solver:
         note = self._played(note)
         if note.ornament is not None or ornament.designed(note.spec):
             return None
+        return self._problem_of(note)
+
+    def _problem_of(self, note: PlacedNote) -> tuple | None:
+        """``_problem`` of a played note that is no ornament (its errors raised here)."""
         if note.dynamic is None and not self._solvable(note):
             return None
         target = self.target(note)
