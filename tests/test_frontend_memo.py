@@ -98,22 +98,36 @@ def test_a_large_pause_is_frozen_and_released():
 
 
 def test_planned_samples_read_as_the_whole_array():
+    distinct = 3  # arrays the pieces share
     rng = np.random.default_rng(7)
-    shared = [rng.normal(size=40) for _ in range(3)]
-    values, starts, pos = [], [], 0
+    shared = [rng.normal(size=40) for _ in range(distinct)]
+    values, grips, starts, pos = [], [], [], 0
     for k in range(300):  # held angles and shared arrays, cut at random lengths
         starts.append(pos)
         length = int(rng.integers(1, 40))
-        values.append(float(k) if k % 3 == 0 else shared[k % 3][: length if k % 2 else 40])
+        array = shared[k % distinct]
+        # A piece reads the first samples of its (shared, whole) array, as a note its phrase's.
+        values.append(float(k) if k % 3 == 0 else array)
+        grips.append(None if k % 3 == 0 else -array)
         pos += length if k % 3 == 0 or k % 2 else 40
-    plan = PieceSamples(np.array(starts), tuple(values), (None,) * len(values), pos, -np.inf, 0.0)
+    plan = PieceSamples(np.array(starts), tuple(values), tuple(grips), pos, -np.inf, 0.0)
+    bounds = list(zip(starts, [*starts[1:], pos], strict=True))
     whole = np.concatenate(
         [np.full(b - a, v) if isinstance(v, float) else v[: b - a]
-         for v, a, b in zip(values, starts, [*starts[1:], pos], strict=True)]
+         for v, (a, b) in zip(values, bounds, strict=True)]
     )  # fmt: skip
-    truth = ArraySamples(whole)
-    for lo, hi in [(0, pos), (5, 77), (pos - 3, pos), (40, 41)]:
+    grip = np.concatenate(
+        [
+            np.zeros(b - a) if g is None else g[: b - a]
+            for g, (a, b) in zip(grips, bounds, strict=True)
+        ]
+    )
+    truth = ArraySamples(whole, grip)
+    inside = [starts[1] + 1, starts[4] + 2, starts[200] + 1]  # into an array piece
+    windows = [(0, pos), (5, 77), (pos - 3, pos), (40, 41), (13, pos - 9), (500, 3000)]
+    for lo, hi in [*windows, *((at, pos) for at in inside), (inside[1], starts[250])]:
         assert np.array_equal(plan.angles(lo, hi), truth.angles(lo, hi))
+        assert np.array_equal(plan.grip(lo, hi), truth.grip(lo, hi))
     index = rng.integers(0, pos, size=500)
     assert np.array_equal(plan.take(index), truth.take(index))
 
