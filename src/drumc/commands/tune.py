@@ -163,8 +163,8 @@ def format_tuning(name: str, tuning: Tuning, plant, seconds: float, arm: str | N
     table = tuning.table
     d = table.default
     lines = [
-        f"tune {name}: plant {plant.name}, {len(tuning.strokes)} strokes from kp {d.kp:g} "
-        f"ki {d.ki:g} kd {d.kd:g}, {'with' if plant.feedforward else 'no'} feedforward "
+        f"tune {name}: plant {plant.name}, {_count(len(tuning.strokes), 'stroke')} from "
+        f"kp {d.kp:g} ki {d.ki:g} kd {d.kd:g}, {'with' if plant.feedforward else 'no'} feedforward "
         f"({seconds:.1f} s)",
         f"  {'stroke':<12}{'notes':>6}{'kp':>9}{'ki':>9}{'kd':>8}   {'misses':<8}"
         f"{'lag RMS ms':<16}saturated ms",
@@ -194,6 +194,10 @@ def format_tuning(name: str, tuning: Tuning, plant, seconds: float, arm: str | N
 def _arms(names) -> str:
     names = list(names)
     return f"arm{'s' if len(names) > 1 else ''} {', '.join(names)}"
+
+
+def _count(n: int, noun: str) -> str:
+    return f"{n} {noun}" if n == 1 else f"{n} {noun}s"
 
 
 def _arrow(before, after, spec: str = ".2f") -> str:
