@@ -4,6 +4,8 @@ the cold simulation of library strokes and the rendering of a short piece's outp
 from __future__ import annotations
 
 import os
+import platform
+import sys
 from pathlib import Path
 
 import numpy as np
@@ -203,3 +205,20 @@ def test_a_short_pieces_outputs_start_longest_first(tmp_path, monkeypatch):
     assert started[: len(ranked)] == ranked == ["trajectory", "csv", "audio", "rosbag"]
     others = [r.name for r in renderers if r.name not in ranked and not r.last]
     assert started[len(ranked) :] == others  # the short ones in registry order
+
+
+def test_a_long_stream_trims_the_heap_after_each_output_in_turn(tmp_path, monkeypatch):
+    calls = []
+    monkeypatch.setattr(publish, "trim_heap", lambda: calls.append(1) or True)
+    files = _build(tmp_path / "in_turn", monkeypatch, 0)
+    assert len(calls) == len([f for f in files if not f.endswith(".manifest.json")])
+
+
+@pytest.mark.skipif(
+    not sys.platform.startswith("linux") or platform.libc_ver()[0] != "glibc",
+    reason="malloc_trim is glibc's",
+)
+def test_the_heap_is_trimmed_through_glibc():
+    from drumc.sources import trim_heap
+
+    assert trim_heap() is True

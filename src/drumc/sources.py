@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import contextlib
+import functools
 import gc
 import json
 import re
@@ -126,3 +127,25 @@ def gc_release() -> None:
     so that the few cycles of each compile (error tracebacks) do not pile up."""
     gc.unfreeze()
     gc.collect()
+
+
+def trim_heap() -> bool:
+    """Hand the C heap's free pages back to the OS (glibc's ``malloc_trim``); False where
+    the C library has none (macOS, musl).  Python and numpy free small blocks into the
+    heap, which keeps them resident: after a long build's output, the next output's
+    peak would stack on what the last one freed."""
+    trim = _malloc_trim()
+    if trim is None:
+        return False
+    trim(0)
+    return True
+
+
+@functools.lru_cache(maxsize=1)
+def _malloc_trim():
+    try:
+        import ctypes
+
+        return ctypes.CDLL(None).malloc_trim  # the process's own C library
+    except (OSError, AttributeError):
+        return None

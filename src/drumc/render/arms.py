@@ -15,12 +15,12 @@ import sys
 from collections.abc import Callable
 from pathlib import Path
 
-from .. import __version__, forks
+from .. import __version__
 from ..ensemble import ArmCompilation, KitCompilation
 from ..outputs import staged_files
 from . import Options, Renderer
 from .manifest import MANIFEST_VERSION, manifest, sha256, source_entries, to_json
-from .publish import PARALLEL_MAX_SAMPLES
+from .publish import PARALLEL_MAX_SAMPLES, run_jobs
 
 KIT_WIDE = ("onsets", "midi", "audio", "notation")  # one file for the whole kit
 
@@ -71,7 +71,7 @@ def write_kit_outputs(
             ranked.append((_slowest_first(r), job))
         jobs = [job for _, job in sorted(ranked, key=lambda j: j[0])]
         in_turn = compilation.stream.length > PARALLEL_MAX_SAMPLES
-        hashes = {k: v for done in forks.run(jobs, 1 if in_turn else None) for k, v in done.items()}
+        hashes = {k: v for done in run_jobs(jobs, in_turn) for k, v in done.items()}
         for r in renderers:
             if r.last:
                 target = folder / f"{name}{r.suffix}"
