@@ -116,7 +116,19 @@ def _span_maker():
         set_text(span, text)
         return span
 
-    return make
+    def moved(s: Span | None, line: int) -> Span:
+        """``s`` on another line: the same columns and text (``_moved``)."""
+        assert s is not None  # every node read here has its span
+        span = new(Span)
+        set_file(span, s.file)
+        set_line(span, line)
+        set_column(span, s.column)
+        set_end_line(span, line)
+        set_end_column(span, s.end_column)
+        set_text(span, s.text)
+        return span
+
+    return make, moved
 
 
 def _quantity_maker():
@@ -134,7 +146,7 @@ def _quantity_maker():
     return make
 
 
-_new_span, _new_quantity = _span_maker(), _quantity_maker()
+(_new_span, _moved_span), _new_quantity = _span_maker(), _quantity_maker()
 _new_arg, _new_note, _new_position = maker(ast.Arg), maker(ast.Note), maker(ast.Position)
 
 
@@ -246,11 +258,6 @@ def read_line(
         if not any(type(a.value) is ast.Carry for a in args):
             key = text[head.start("kw") : end]
     return _new_note(position, stroke, tuple(args), span, stroke_span, key), tail.end()
-
-
-def _moved_span(s: Span | None, line: int) -> Span:
-    assert s is not None  # every node read here has its span
-    return _new_span(s.file, line, s.column, line, s.end_column, s.text)
 
 
 def _moved_value(v, line: int):
