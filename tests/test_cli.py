@@ -342,3 +342,21 @@ def test_build_help_lists_every_renderer_option_from_the_registry():
     for renderer in load_all().values():
         for key in renderer.options:
             assert key in text
+
+
+def test_a_reader_that_goes_away_is_not_an_error(tmp_path):
+    # `drumc check SCORE --timeline | head -1`: the timeline (120 kB, more than a pipe
+    # holds) meets a closed pipe; drumc stops quietly with 141, as a shell tool does.
+    score = Path(__file__).resolve().parent.parent / "scores" / "examples" / "rudiments.drum"
+    child = subprocess.Popen(
+        [sys.executable, "-m", "drumc.cli", "check", str(score), "--timeline"],
+        stdout=subprocess.PIPE,
+        stderr=subprocess.PIPE,
+    )
+    assert child.stdout is not None and child.stderr is not None
+    first = child.stdout.readline()
+    child.stdout.close()
+    err = child.stderr.read().decode()
+    assert child.wait(timeout=120) == 141
+    assert first.split()[:2] == [b"#", b"line"]
+    assert "error" not in err and "Traceback" not in err

@@ -160,6 +160,11 @@ def _run(argv: list[str]) -> int:
     except DrumcError as error:
         print(error.format(), file=sys.stderr)
         return error.exit_code
+    except BrokenPipeError:
+        # The reader went away (`drumc build --timeline | head`): not an error of ours.
+        # Before OSError, of which it is one.
+        os.dup2(os.open(os.devnull, os.O_WRONLY), sys.stdout.fileno())
+        return 141
     except OSError as error:
         # The last line of defence (a full disk, a folder removed mid-build):
         # the writers have already removed their temporary files.
@@ -169,10 +174,6 @@ def _run(argv: list[str]) -> int:
     except KeyboardInterrupt:
         print("drumc: interrupted", file=sys.stderr)
         return 130
-    except BrokenPipeError:
-        # The reader went away (`drumc build --timeline | head`): not an error of ours.
-        os.dup2(os.open(os.devnull, os.O_WRONLY), sys.stdout.fileno())
-        return 141
 
 
 if __name__ == "__main__":
