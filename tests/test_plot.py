@@ -312,3 +312,19 @@ def test_kit_impacts_are_marked_on_the_head_of_the_drum_each_strikes(monkeypatch
             assert np.allclose(heights, on_head, atol=0.01)
         several += len(np.unique(np.round(heights, 4))) > 1
     assert several  # some arm strikes drums at different heights: the test can tell
+
+
+def test_a_kit_builds_plot_names_its_arm_in_the_title(monkeypatch, tmp_path):
+    from drumc.compiler import compile_score
+    from drumc.render.arms import _items
+
+    compilation = compile_score(EXAMPLES / "kit.drum")
+    titles = []
+
+    def saved(fig, path):
+        titles.append(fig.axes[0].get_title())
+
+    monkeypatch.setattr(plot, "save_figure", saved)
+    for arm, stream, options in _items(compilation, load_all()["plot"], {}, lambda c: {}):
+        plot.write(stream, tmp_path / f"{arm}.png", options)
+    assert titles == [f"kit, arm {arm}" for arm in compilation.arms]

@@ -97,7 +97,8 @@ def _items(compilation: KitCompilation, r: Renderer, kit_options: Options, arm_o
     if r.name in KIT_WIDE:
         return [(None, compilation.stream, kit_options)]
     return [
-        (arm, c.stream, {**kit_options, **arm_options(c)}) for arm, c in compilation.arms.items()
+        (arm, c.stream, {**kit_options, **arm_options(c), "arm": arm})
+        for arm, c in compilation.arms.items()
     ]
 
 

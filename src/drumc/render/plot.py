@@ -411,7 +411,8 @@ def plot_whole(stream: MotorStream, path, title: str | None = None) -> Path:
 
 @register("plot", ".png", "plot of the angle with impacts and note starts (PNG)", extra="plot")
 def write(stream: MotorStream, path, options: dict) -> None:
-    plot_whole(stream, path)
+    arm = options.get("arm")  # a kit's arm: its plot says which (drumc.render.arms)
+    plot_whole(stream, path, title=f"{stream.name}, arm {arm}" if arm else None)
     # A figure, its canvas and its axes reference each other: without a collection
     # here their ~25 MB (the Agg pixel buffer among them) would wait for Python's
     # next full collection, under the outputs written after the plot.
