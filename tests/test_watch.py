@@ -247,3 +247,27 @@ def test_a_kit_score_builds_per_arm_as_a_cold_build_does(tmp_path: Path):
     assert code == 0
     assert files(tmp_path / "out") == cold(tmp_path, "cold1")
     assert stdout.count("safety: arm K: ok") == 2
+
+
+def test_a_kit_edit_rewrites_only_the_arms_it_changes(tmp_path: Path):
+    # The right hand plays last, so moving the pedal's note leaves every other arm's
+    # stream as it was: their own files stay as they are; the kit's files and the
+    # manifest are written anew, and the set is a cold build's.
+    score = KIT_SCORE + "i 2:1    single R on=snare\n"
+    (tmp_path / "piece.drum").write_text(score)
+    session = Session(tmp_path, "--max-rebuilds", "1")
+    session.wait_for("watching")
+    before = identities(tmp_path / "out")
+    save(tmp_path / "piece.drum", score.replace("1:3    single K", "1:4    single K"))
+    report = session.wait_for("built in")[-1]
+    code, _ = session.finish()
+    assert code == 0
+    assert files(tmp_path / "out") == cold(tmp_path, "cold1")
+    after = identities(tmp_path / "out")
+    hands = [name for name in after if name.startswith(("piece.R.", "piece.L."))]
+    pedal = [name for name in after if name.startswith("piece.K.")]
+    assert len(hands) >= 8 and len(pedal) == len(hands) // 2
+    assert all(after[name] == before[name] for name in hands)
+    assert all(after[name] != before[name] for name in pedal)
+    assert after["piece.manifest.json"] != before["piece.manifest.json"]
+    assert f"{len(hands)} unchanged" in report

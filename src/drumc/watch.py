@@ -30,6 +30,7 @@ set being renamed into place is finished first (:mod:`drumc.outputs`).
 
 from __future__ import annotations
 
+import hashlib
 import json
 import os
 import sys
@@ -38,6 +39,8 @@ import warnings
 from collections.abc import Iterator
 from dataclasses import dataclass, field
 from pathlib import Path
+
+import numpy as np
 
 from . import memo, parallel
 from .assemble import assemble
@@ -119,6 +122,7 @@ class Session:
         self.sources: set[Path] = {self.score}  # every file the last builds read
         self.pool = parallel.pool()
         self.costs: dict[str, float] = {}  # seconds each renderer took in the last build
+        self.arm_keys: dict[str, bytes] = {}  # a kit's arms as last published (_arm_key)
 
     # ------------------------------------------------------------ one build
     def rebuild(self) -> bool:
@@ -206,22 +210,60 @@ class Session:
         return published
 
     def _publish_kit(self, compilation: KitCompilation, timer: Timer) -> Published:
-        """A kit's files (per arm, and kit-wide) in one set, as a cold build writes them:
-        its renderers are not yet run concurrently, and every file is rewritten."""
+        """A kit's files (per arm, and kit-wide) in one set, as a cold build writes them,
+        but for the arms whose stream this edit left as it was: their own files stay as
+        they are on disk (the kit-wide files and the manifest are written anew)."""
         from .commands.build import LOOP_CHANNEL_OUTPUTS, arm_name, loop_channels
-        from .render.arms import write_kit_outputs
+        from .render.arms import KIT_WIDE, arm_file_name, write_kit_outputs
 
         loops = any(r.name in LOOP_CHANNEL_OUTPUTS for r in self.chosen)
 
         def arm_options(arm) -> dict:
             return loop_channels(self.args, arm, arm_name(compilation, arm)) if loops else {}
 
+        kit = compilation.program.kit
+        assert kit is not None
+        per_arm = [r for r in self.chosen if not r.last and r.name not in KIT_WIDE]
+
+        def own_files(arm: str) -> list[Path]:
+            names = (arm_file_name(self.name, arm, r.suffix, kit.several) for r in per_arm)
+            return [self.folder / name for name in names]
+
+        keys = {arm: self._arm_key(c) for arm, c in compilation.arms.items()}
+        keep = frozenset(
+            arm
+            for arm, key in keys.items()
+            if self.arm_keys.get(arm) == key and all(f.is_file() for f in own_files(arm))
+        )
+        self.arm_keys = {}  # until the set is published: a failed write keeps nothing
         folder, options = self.folder, dict(self.options, program=compilation.program)
         written = write_kit_outputs(
-            compilation, self.chosen, folder, self.name, options, arm_options
+            compilation, self.chosen, folder, self.name, options, arm_options, keep
         )
+        self.arm_keys = keys
         timer.mark("publish")
-        return Published(rewritten=written)
+        return Published(rewritten=written, unchanged=[f for a in keep for f in own_files(a)])
+
+    def _arm_key(self, arm) -> bytes:
+        """A digest of everything an arm's own files are made of: its samples, impacts,
+        markers, clock and controller, and the plant and gain files the CSV and .mat
+        read (``loop_channels``)."""
+        stream = arm.stream
+        digest = hashlib.sha256()
+        for block in stream.blocks():
+            digest.update(block.angles.tobytes())
+            digest.update(b"" if block.grip is None else block.grip.tobytes())
+        onsets = stream.onsets
+        for column in (onsets.times, onsets.speeds, onsets.notes, onsets.rebounds):
+            digest.update(np.asarray(column).tobytes())
+        tempo = stream.tempo_map
+        clock = (tempo.origin, tempo.points, tempo.meters) if tempo is not None else None
+        described = (stream.name, stream.head, stream.controller, clock, stream.markers)
+        digest.update(repr((described, onsets.owners, onsets.restitutions.tolist())).encode())
+        for path in (self.args.plant, stream.controller.plant, self.args.gains):
+            if path:
+                digest.update(Path(path).read_bytes() if Path(path).is_file() else b"-")
+        return digest.digest()
 
     def _target(self, renderer: Renderer) -> Path:
         return self.folder / f"{self.name}{renderer.suffix}"

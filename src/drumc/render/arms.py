@@ -37,8 +37,11 @@ def write_kit_outputs(
     name: str,
     options: Options,
     arm_options: Callable[[ArmCompilation], dict],
+    keep: frozenset[str] = frozenset(),
 ) -> list[Path]:
-    """Stage every arm's and the kit's files, the manifest last, then publish them all.
+    """Stage every arm's and the kit's files, the manifest last, then publish them all;
+    the files written.  ``keep``: arms whose own files are already in ``folder`` as this
+    compile would write them (``drumc build --watch``): left as they are, hashed there.
 
     Each renderer is one job that writes its file of every arm (what a renderer sets
     up, such as matplotlib's import, is paid once), and hashes what it wrote if a
@@ -51,6 +54,7 @@ def write_kit_outputs(
     targets: list[Path] = []
     staged: dict[str, Path] = {}
     files: dict[str, list[str]] = {arm: [] for arm in compilation.arms}
+    kept: list[str] = []
     with staged_files(folder) as stage:
         ranked = []  # (rank, job); staged as before: the arms' files, then the kit's
         arm_first = sorted((r for r in renderers if not r.last), key=lambda r: r.name in KIT_WIDE)
@@ -62,16 +66,25 @@ def write_kit_outputs(
                     if arm is None
                     else arm_file_name(name, arm, r.suffix, kit.several)
                 )
+                if arm in keep:
+                    files[arm].append(file)
+                    kept.append(file)
+                    continue
                 staged[file] = stage(folder / file)
                 targets.append(folder / file)
                 if arm is not None:
                     files[arm].append(file)
                 writes.append((stream, file, opts))
-            job = functools.partial(_render, r, writes, staged, hashed, options)
-            ranked.append((_slowest_first(r), job))
+            if writes:
+                job = functools.partial(_render, r, writes, staged, hashed, options)
+                ranked.append((_slowest_first(r), job))
         jobs = [job for _, job in sorted(ranked, key=lambda j: j[0])]
         in_turn = compilation.stream.length > PARALLEL_MAX_SAMPLES
         hashes = {k: v for done in run_jobs(jobs, in_turn) for k, v in done.items()}
+        if hashed:
+            for file in kept:
+                path = folder / file
+                hashes[file] = {"bytes": path.stat().st_size, "sha256": sha256(path)}
         for r in renderers:
             if r.last:
                 target = folder / f"{name}{r.suffix}"
