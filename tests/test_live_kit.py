@@ -19,6 +19,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 from cli_run import drumc
+from kit_scores import groove
 from test_live import _receiver, _send_raw, free_port
 
 from drumc.errors import DrumcError
@@ -28,18 +29,7 @@ from drumc.live.pacing import NS, Schedule, schedule
 from drumc.live.send import KitSender, Sender, UdpSink, kit_arms
 from drumc.slicing import compile_slice, parse_position
 
-SCORE = """\
-orchestra "{orchestra}"
-tempo 120
-meter 4/4
-anchor start
-i 1:1 single R
-i 1:3 single K
-i 2:1 single R on=hihat
-i 2:2 single L
-i 2:3 single K
-i 3:1 single L on=tom_hi
-"""
+SCORE = groove("{orchestra}")
 PASSAGE = ("--from", "2:1", "--to", "2:4")
 KIT_ORC = Path(__file__).parents[1] / "orchestra" / "kit.orc"
 

@@ -8,24 +8,14 @@ import numpy as np
 import pytest
 import soundfile
 from cli_run import drumc
+from kit_scores import groove
 from test_live import _FakeDevice, _FakeSd, _receiver, free_port
 
 from drumc.live.pacing import schedule
 from drumc.render import load_all
 from drumc.slicing import compile_slice, parse_position
 
-SCORE = """\
-orchestra "kit"
-tempo 120
-meter 4/4
-anchor start
-i 1:1 single R
-i 1:3 single K
-i 2:1 single R on=hihat
-i 2:2 single L
-i 2:3 single K
-i 3:1 single L on=tom_hi
-"""
+SCORE = groove()
 
 
 @pytest.fixture(scope="module")

@@ -8,24 +8,13 @@ import math
 import numpy as np
 import pytest
 from cli_run import drumc
+from kit_scores import three_heights
 
 from drumc.compiler import compile_score
 from drumc.preview import default_plant, preview
 
 # The right hand on three drums at three heights, the left on the snare, the pedal on the kick.
-SCORE = """\
-orchestra "kit"
-tempo 100
-meter 4/4
-origin 0.5s
-anchor impact
-i 1:1 single R on=hihat
-i 1:2 single L
-i 1:3 single R on=tom_floor
-i 1:4 single K
-i 2:1 single R on=crash
-i 2:3 single L
-"""
+SCORE = three_heights()
 STICK_PIVOT = 0.27  # m, the Mini-ball hand stick of kit.orc (pivot to tip)
 # Height under R of each of its drums here (kit.orc), m: the head at −asin(h/x).
 R_HEIGHTS = {"hihat": 0.06, "tom_floor": 0.09, "crash": 0.04}

@@ -7,6 +7,7 @@ import mido
 import numpy as np
 import pytest
 from cli_run import drumc
+from kit_scores import groove
 
 from drumc.compiler import compile_score
 from drumc.errors import ParameterError
@@ -14,20 +15,7 @@ from drumc.slicing import compile_slice, parse_position
 
 # 120 bpm in 4/4: bar n starts at 2(n - 1) s; anchor start: each stroke begins at its
 # position, so a note's marker is its position.  Notes 0..7 in source order.
-SCORE = """\
-orchestra "kit"
-tempo 120
-meter 4/4
-anchor start
-i 1:1 single R
-i 1:3 single K
-i 2:1 single R on=hihat
-i 2:2 single L
-i 2:3 single K
-i 3:1 single L on=tom_hi
-i 3:3 single R
-i 4:1 single K
-"""
+SCORE = groove(more="i 3:3 single R\ni 4:1 single K\n")
 # Where each note begins in the score, s, and the arm that plays it.
 STARTS = {0: 0.0, 1: 1.0, 2: 2.0, 3: 2.5, 4: 3.0, 5: 4.0, 6: 5.0, 7: 6.0}
 ARMS = {0: "R", 1: "K", 2: "R", 3: "L", 4: "K", 5: "L", 6: "R", 7: "K"}

@@ -11,6 +11,7 @@ import shutil
 import numpy as np
 import pytest
 from cli_run import drumc
+from kit_scores import three_heights
 
 from drumc.cli import main
 from drumc.compiler import compile_score
@@ -21,19 +22,7 @@ from drumc.preview.run import stick_of
 from drumc.preview.schedule import format_gains, gain_schedule
 
 # The right hand on three drums (two strokes), the left on the snare, the pedal on the kick.
-SCORE = """\
-orchestra "kit"
-tempo 100
-meter 4/4
-origin 0.5s
-anchor impact
-i 1:1 tap R on=hihat
-i 1:2 single L
-i 1:3 single R on=tom_floor
-i 1:4 single K
-i 2:1 single R on=crash
-i 2:3 single L
-"""
+SCORE = three_heights("tap")
 ARMS = ["R", "L", "K"]
 STROKES = {"R": {"tap", "single"}, "L": {"single"}, "K": {"single"}}
 FIGURES = ("tracking_rms_rad", "max_error_rad", "misses", "first_hit_lag_rms_ms",
