@@ -110,8 +110,7 @@ NO_TEARDOWN_COMMANDS = ("check",)
 def entry() -> None:
     """The ``drumc`` console script: ``main``, then exit."""
     code = main()
-    command = next((arg for arg in sys.argv[1:] if not arg.startswith("-")), None)
-    if command in NO_TEARDOWN_COMMANDS:
+    if _command(sys.argv[1:]) in NO_TEARDOWN_COMMANDS:
         import atexit
 
         atexit._run_exitfuncs()  # what a normal exit would run (weakref finalizers too)
@@ -135,14 +134,18 @@ def _simulates_cold(argv: list[str]) -> bool:
     (``drumc.forks.standby``).  A cache holding anything is taken to be warm:
     a standby would mostly import scipy for nothing.
     """
-    command = next((arg for arg in argv if not arg.startswith("-")), None)
-    if command not in SIMULATING_COMMANDS or "--help" in argv or "-h" in argv:
+    if _command(argv) not in SIMULATING_COMMANDS or "--help" in argv or "-h" in argv:
         return False
     try:
         with os.scandir(_cache_folder()) as entries:
             return not any(entry.name.endswith(".npz") for entry in entries)
     except OSError:  # no cache folder yet
         return True
+
+
+def _command(argv: list[str]) -> str | None:
+    """The command ``argv`` names (its first word that is not a flag), before parsing."""
+    return next((arg for arg in argv if not arg.startswith("-")), None)
 
 
 def _cache_folder() -> str:

@@ -30,7 +30,6 @@ set being renamed into place is finished first (:mod:`drumc.outputs`).
 
 from __future__ import annotations
 
-import hashlib
 import json
 import os
 import sys
@@ -248,22 +247,22 @@ class Session:
         """A digest of everything an arm's own files are made of: its samples, impacts,
         markers, clock and controller, and the plant and gain files the CSV and .mat
         read (``loop_channels``)."""
-        stream = arm.stream
-        digest = hashlib.sha256()
-        for block in stream.blocks():
-            digest.update(block.angles.tobytes())
-            digest.update(b"" if block.grip is None else block.grip.tobytes())
-        onsets = stream.onsets
-        for column in (onsets.times, onsets.speeds, onsets.notes, onsets.rebounds):
-            digest.update(np.asarray(column).tobytes())
-        tempo = stream.tempo_map
-        clock = (tempo.origin, tempo.points, tempo.meters) if tempo is not None else None
+        stream, onsets, tempo = arm.stream, arm.stream.onsets, arm.stream.tempo_map
+        samples = [
+            part
+            for block in stream.blocks()
+            for part in (block.angles, block.grip if block.grip is not None else np.zeros(0))
+        ]
+        columns = (onsets.times, onsets.speeds, onsets.notes, onsets.rebounds, onsets.restitutions)
+        clock = None if tempo is None else (tempo.origin, tempo.points, tempo.meters)
         described = (stream.name, stream.head, stream.controller, clock, stream.markers)
-        digest.update(repr((described, onsets.owners, onsets.restitutions.tolist())).encode())
-        for path in (self.args.plant, stream.controller.plant, self.args.gains):
-            if path:
-                digest.update(Path(path).read_bytes() if Path(path).is_file() else b"-")
-        return digest.digest()
+        files = [
+            Path(p).read_bytes() if Path(p).is_file() else p
+            for p in (self.args.plant, stream.controller.plant, self.args.gains)
+            if p
+        ]
+        arrays = (np.asarray(a).tobytes() for a in (*samples, *columns))
+        return memo.digest(*arrays, repr((described, onsets.owners)), *files)
 
     def _target(self, renderer: Renderer) -> Path:
         return self.folder / f"{self.name}{renderer.suffix}"

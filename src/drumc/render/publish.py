@@ -122,7 +122,7 @@ LONGEST_FIRST = ("plot", "notation", "trajectory", "csv", "audio", "rosbag")
 def run_jobs(jobs: list, in_turn: bool) -> list:
     """The writers' results, in order: side by side (``drumc.forks``), or for a long
     stream one after another, each followed by ``trim_heap`` so that the next writer's
-    peak does not stack on what this one freed (a 4-hour build: 195 → 179 MB)."""
+    peak does not stack on what this one freed (a 4-hour build: 195 → 175 MB)."""
     if not in_turn:
         return forks.run(jobs)
     results = []
