@@ -4,6 +4,7 @@ nothing already on disk changed or left behind, nothing outside the sources echo
 from __future__ import annotations
 
 import os
+import shutil
 import signal
 import subprocess
 import sys
@@ -224,6 +225,7 @@ def test_a_damaged_cache_entry_is_rebuilt_never_read(tmp_path, damage, monkeypat
     entry = cache_dir() / f"{spec_key(rdp_strokes()['single'])}.npz"
     assert entry.is_file()
     entry.unlink()
+    shutil.rmtree(cache_dir() / "compile")  # else the check reuses its compile, reading no stroke
     if damage == "fifo":
         os.mkfifo(entry)
     elif damage == "folder":

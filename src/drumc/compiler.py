@@ -8,9 +8,11 @@ caller can stop after any stage.
 from __future__ import annotations
 
 import os
+from collections.abc import Callable
 from dataclasses import dataclass
 
 from .assemble import Assembly, assemble
+from .compiled import compile_cached
 from .ensemble import KitCompilation, compile_kit
 from .errors import ParameterError
 from .frontend import load_program
@@ -54,16 +56,24 @@ def compile_file_full(path: str | os.PathLike) -> Compilation:
     return compile_program_full(program)
 
 
-def compile_score(path: str | os.PathLike) -> Compilation | KitCompilation:
+def compile_score(path: str | os.PathLike, cached: bool = False) -> Compilation | KitCompilation:
     """The compile of a score file: one stream, or one per arm for a kit orchestra."""
-    return compile_loaded(load_program(path))
+    return compile_loaded(load_program(path), cached)
 
 
-def compile_loaded(program: Program) -> Compilation | KitCompilation:
-    """The compile of a loaded program: one stream, or one per arm for a kit."""
-    if program.kit is not None:
-        return compile_kit(program)
-    return compile_program_full(program)
+def compile_loaded(program: Program, cached: bool = False) -> Compilation | KitCompilation:
+    """The compile of a loaded program: one stream, or one per arm for a kit.
+
+    ``cached``: reuse the stored compile of the same program, and store this one
+    (:mod:`drumc.compiled`; what the commands do, so a build after a check or an
+    import does not compile again).
+    """
+    stages: Callable[[Program], Compilation | KitCompilation] = (
+        compile_kit if program.kit is not None else compile_program_full
+    )
+    if cached:
+        return compile_cached(program, stages)
+    return stages(program)
 
 
 def compile_file(path: str | os.PathLike) -> MotorStream:

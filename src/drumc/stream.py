@@ -362,6 +362,10 @@ class MotorStream:
     def __setattr__(self, key, value):
         raise AttributeError(f"MotorStream is immutable: cannot set {key!r}")
 
+    def __reduce__(self):
+        # Pickled by its slots (drumc.compiled): __setattr__ forbids the default restore.
+        return _stream_from_slots, (tuple(getattr(self, key) for key in self.__slots__),)
+
     def replace(self, **changes) -> MotorStream:
         """A copy with ``changes`` (constructor arguments).  New ``angles`` replace the
         samples, and with them the grip: give ``grip=`` too to keep one."""
@@ -472,3 +476,11 @@ def round_inside(values: np.ndarray, low: float, high: float) -> np.ndarray:
     if math.isfinite(high):
         q = np.where((q > high) & (v <= high + 1), math.floor(high), q)
     return q
+
+
+def _stream_from_slots(values: tuple) -> MotorStream:
+    """A pickled MotorStream (``MotorStream.__reduce__``)."""
+    stream = object.__new__(MotorStream)
+    for key, value in zip(MotorStream.__slots__, values, strict=True):
+        object.__setattr__(stream, key, value)
+    return stream

@@ -47,7 +47,7 @@ def add_slice_arguments(parser) -> None:
 def compile_args(args) -> Compilation | KitCompilation:
     """The score of ``args.file``, or the passage ``--from``/``--to`` pick out of it."""
     if args.start is None and args.stop is None:
-        return compile_score(args.file)
+        return compile_score(args.file, cached=True)
     return compile_slice(args.file, args.start, args.stop)
 
 
@@ -104,7 +104,7 @@ def run(args) -> int:
             n = len(program.motifs)
             print(f"OK {program.name}: a library of {n} motifs, nothing to play of its own")
             return 0
-        compilation = compile_loaded(program)
+        compilation = compile_loaded(program, cached=True)
     else:
         compilation = compile_args(args)
     if args.timeline:

@@ -6,7 +6,7 @@ import sys
 from collections import Counter
 from pathlib import Path
 
-from ..ensemble import compile_kit
+from ..compiler import compile_loaded
 from ..errors import DrumcError, ErrorList, in_source_order
 from ..frontend import program_from_text
 from ..importer import Imported, import_midi
@@ -62,7 +62,7 @@ def verify(imported: Imported, out: Path) -> None:
     """Compile the score as written; its errors are reported at the MIDI hits they concern."""
     try:
         program = program_from_text(imported.text, str(out), imported.orchestra)
-        compile_kit(program)
+        compile_loaded(program, cached=True)  # stored: the build of this score reuses it
     except DrumcError as error:
         errors = getattr(error, "errors", [error])
         raise ErrorList([_at_hit(e, imported) for e in in_source_order(errors)]) from None

@@ -107,8 +107,11 @@ def kit_of(arms: dict[str, Arm], drums: dict, sounds: dict[str, Sound]) -> Kit |
     if not arms:
         return None
     used = {d for a in arms.values() for d in a.drums}
+    # Declaration order, not the set's (which changes from run to run with string hashing).
     return Kit(
-        dict(arms), {d: drums[d] for d in used}, {d: s for d, s in sounds.items() if d in used}
+        dict(arms),
+        {d: drum for d, drum in drums.items() if d in used},
+        {d: s for d, s in sounds.items() if d in used},
     )
 
 

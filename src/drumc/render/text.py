@@ -93,7 +93,7 @@ def lines(literals: list[bytes], columns: list[np.ndarray], decimals: list[int])
             for r in range(0, n, PASS_ROWS)
         )
     arrays = [np.ascontiguousarray(c) for c in columns]
-    head = (*literals, *decimals, *(a.dtype.str for a in arrays))
+    head: tuple[bytes | str | int, ...] = (*literals, *decimals, *(a.dtype.str for a in arrays))
     blocks = []
     for b0 in range(0, len(arrays[0]), MEMO_ROWS):
         block = [a[b0 : b0 + MEMO_ROWS] for a in arrays]
