@@ -1,5 +1,6 @@
 """Parser: text → AST, compared with trees built by hand; syntax errors as SourceError."""
 
+import os
 from pathlib import Path
 
 import pytest
@@ -309,3 +310,54 @@ def test_a_continuation_line_is_not_taken_for_a_statement():
     with pytest.raises(SourceError) as info:
         parse_orchestra("stroke a theta0=0 \\\n   length=(\n", "bad.orc")
     assert "unknown statement" not in info.value.message
+
+
+# ---------------------------------------------------------------- lark's stored tables
+
+ALIVE = Path(__file__).resolve().parent.parent / "scores" / "alive.drum"
+
+
+def _fresh_lark(monkeypatch, folder: Path):
+    from drumc.lang import parser
+
+    monkeypatch.setenv("DRUMC_CACHE_DIR", str(folder))
+    parser._lark.cache_clear()
+    return parser
+
+
+def test_stored_tables_parse_as_built_ones(tmp_path, monkeypatch):
+    parser = _fresh_lark(monkeypatch, tmp_path / "cache")
+    text = ALIVE.read_text(encoding="utf-8")
+    built = parse_score(text, "alive.drum")  # builds the tables and stores them
+    (stored,) = (tmp_path / "cache" / "parser").glob("lark-*.pickle")
+    os.utime(stored, (1e6, 1e6))
+    parser._lark.cache_clear()
+    again = parse_score(text, "alive.drum")  # loads them
+    assert again == built
+    assert stored.stat().st_mtime == 1e6  # read, not built and written again
+    parser._lark.cache_clear()
+
+
+def test_damaged_tables_are_built_again(tmp_path, monkeypatch):
+    parser = _fresh_lark(monkeypatch, tmp_path / "cache")
+    built = parse_score("i 0 single\n", "s.drum")
+    (stored,) = (tmp_path / "cache" / "parser").glob("lark-*.pickle")
+    stored.write_bytes(b"not lark's tables")
+    parser._lark.cache_clear()
+    assert parse_score("i 0 single\n", "s.drum") == built
+    assert stored.read_bytes() != b"not lark's tables"  # built and stored again
+    parser._lark.cache_clear()
+
+
+def test_tables_are_never_kept_in_a_shared_folder(tmp_path, monkeypatch):
+    """Lark's tables are a pickle: a folder others can write to is not used at all."""
+    parser = _fresh_lark(monkeypatch, tmp_path / "cache")
+    folder = tmp_path / "cache" / "parser"
+    folder.mkdir(parents=True)
+    folder.chmod(0o777)
+    planted = folder / "lark-planted.pickle"
+    planted.write_bytes(b"")
+    assert parser._tables("grammar") is False
+    parse_score("i 0 single\n", "s.drum")
+    assert [p.name for p in folder.iterdir()] == [planted.name]  # nothing stored either
+    parser._lark.cache_clear()

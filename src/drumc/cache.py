@@ -49,6 +49,28 @@ def engine_fingerprint() -> str:
     return digest.hexdigest()
 
 
+def owner_only(path: Path) -> bool:
+    """Whether a pickle (code, when loaded) may be read from or written to ``path``: its
+    folder is this user's and writable by nobody else, and so is ``path`` if it exists
+    (and is no symlink).  Never on a system without owners (Windows)."""
+    if not hasattr(os, "getuid"):
+        return False
+
+    def private(st: os.stat_result) -> bool:
+        return st.st_uid == os.getuid() and not st.st_mode & (stat.S_IWGRP | stat.S_IWOTH)
+
+    try:
+        folder = path.parent.lstat()
+        if not (stat.S_ISDIR(folder.st_mode) and private(folder)):
+            return False
+        own = path.lstat()
+    except FileNotFoundError:
+        return True  # the folder is private and the file not there yet
+    except OSError:
+        return False
+    return private(own) and not stat.S_ISLNK(own.st_mode)
+
+
 def spec_key(spec: StrokeSpec) -> str:
     """Hex sha256 naming ``spec`` simulated by this engine build."""
     text = f"drumc-engine {ENGINE_VERSION} {engine_fingerprint()}\n{spec!r}"

@@ -10,8 +10,9 @@ compiler never trusts another build's entry) and of the Python and numpy
 versions.  An entry is the pickled compile with a sha256 of its bytes.
 
 A pickle is code, so an entry is read only if it is a regular file owned by
-this user, in a folder owned by this user, neither writable by anyone else:
-a shared ``DRUMC_CACHE_DIR`` is never trusted with a compile.  Anything else
+this user, in a folder owned by this user, neither writable by anyone else
+(``drumc.cache.owner_only``): a shared ``DRUMC_CACHE_DIR`` is never trusted
+with a compile.  Anything else
 (a bad digest, a pickle that fails) is a miss and is removed.
 
 Only short scores are kept (``MAX_NOTES`` notes, ``MAX_SAMPLES`` samples an
@@ -34,7 +35,7 @@ from typing import TYPE_CHECKING, TypeVar
 
 import numpy as np
 
-from .cache import cache_dir
+from .cache import cache_dir, owner_only
 from .outputs import atomic_write
 
 if TYPE_CHECKING:
@@ -95,7 +96,11 @@ def _short(result) -> bool:
 def load(key: str):
     """The compile stored under ``key``, or None (missing, untrusted or damaged)."""
     path = folder() / f"{key}.pickle"
-    if not _trusted(path):
+    try:
+        regular = stat.S_ISREG(path.lstat().st_mode)
+    except OSError:
+        return None
+    if not (regular and owner_only(path)):
         return None
     try:
         blob = path.read_bytes()
@@ -142,16 +147,3 @@ def _prune() -> None:
     for _, path in sorted(entries, reverse=True)[MAX_ENTRIES:]:
         with contextlib.suppress(OSError):
             path.unlink()
-
-
-def _trusted(path: Path) -> bool:
-    """A regular file and its folder, both this user's and writable by nobody else."""
-    if not hasattr(os, "getuid"):
-        return False  # no owner to check (Windows): compiles are not reused
-    try:
-        for st in (path.parent.lstat(), path.lstat()):
-            if st.st_uid != os.getuid() or st.st_mode & (stat.S_IWGRP | stat.S_IWOTH):
-                return False
-        return stat.S_ISREG(path.lstat().st_mode) and stat.S_ISDIR(path.parent.lstat().st_mode)
-    except OSError:
-        return False

@@ -7,6 +7,7 @@ span and the list of what would have been accepted there.
 
 from __future__ import annotations
 
+import hashlib
 import re
 import sys
 from functools import lru_cache
@@ -72,6 +73,7 @@ def _lark() -> Lark:
         grammar = grammar.replace(LINE_ENDS, LINE_ENDS_POSSESSIVE)
     return Lark(
         grammar,
+        cache=_tables(grammar),
         start=["orchestra", "score", "lone_value"],
         parser="lalr",
         # Spans are computed from the tokens in _ToAst: lark's propagate_positions
@@ -80,6 +82,22 @@ def _lark() -> Lark:
         maybe_placeholders=True,
         **_ACCELERATOR,
     )
+
+
+def _tables(grammar: str) -> str | bool:
+    """Where lark keeps its analysis of the grammar (``cache=``: 7 ms to load, against
+    0.1 s to build), or False.  Lark stores a pickle there, so only in a folder of the
+    user's cache that is the user's own (``drumc.cache.owner_only``); lark checks the
+    grammar, its options and its version against what it stored."""
+    from ..cache import cache_dir, owner_only
+
+    folder = cache_dir() / "parser"
+    path = folder / f"lark-{hashlib.sha256(grammar.encode()).hexdigest()[:16]}.pickle"
+    try:
+        folder.mkdir(parents=True, exist_ok=True, mode=0o700)
+    except OSError:
+        return False
+    return str(path) if owner_only(path) else False
 
 
 def parse_orchestra(text: str, file: str = "<orchestra>") -> ast.OrchestraFile:
