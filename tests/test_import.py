@@ -286,3 +286,29 @@ def test_a_hand_is_kept_free_for_the_drum_only_it_reaches(tmp_path):
         ("R", 51),
     ]
     assert_same_hits(original, back)
+
+
+def test_a_second_import_reads_the_reach_it_stored(tmp_path, monkeypatch):
+    """Each arm and drum's reach (a search of simulated drops) is stored in the cache: the
+    same file imported again finds it there and simulates nothing, with the same score."""
+    monkeypatch.setenv("DRUMC_CACHE_DIR", str(tmp_path / "cache"))
+    hits = [(0, 36, 100), (240, 42, 80), (480, 38, 110), (720, 42, 70), (960, 48, 90)]
+    source = make_midi(tmp_path / "g.mid", hits)
+    first = import_midi(source, tmp_path / "g.drum")
+    stored = sorted((tmp_path / "cache" / "reach").glob("*.json"))
+    assert len(stored) == len(
+        {
+            (a, d)
+            for d in ("kick", "hihat", "snare", "tom_hi")
+            for a in first.orchestra.kit.reaching(d)
+        }
+    )
+
+    def simulated(*args):
+        raise AssertionError("the reach was simulated again")
+
+    monkeypatch.setattr(schedule, "_highest_landing", simulated)
+    assert import_midi(source, tmp_path / "g.drum").text == first.text
+    stored[0].write_text("[1.0]")  # damaged: that one is searched again
+    with pytest.raises(AssertionError, match="simulated again"):
+        import_midi(source, tmp_path / "g.drum")

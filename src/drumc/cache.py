@@ -22,6 +22,7 @@ import shutil
 import stat
 import zipfile
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 import platformdirs
@@ -47,6 +48,31 @@ def engine_fingerprint() -> str:
     for path in sorted(_PHYSICS.glob("*.py")):
         digest.update(path.name.encode("utf-8") + b"\0" + path.read_bytes())
     return digest.hexdigest()
+
+
+def json_entry(kind: str, key: str) -> Path:
+    """The file of a small JSON entry of ``kind`` (a folder of the cache) named by ``key``,
+    a text spelling everything the entry depends on."""
+    return cache_dir() / kind / (hashlib.sha256(key.encode("utf-8")).hexdigest() + ".json")
+
+
+def load_json(kind: str, key: str) -> Any:
+    """The data stored under ``key``, or None if there is none or it is not JSON (the
+    caller checks its fields)."""
+    try:
+        with open(json_entry(kind, key), encoding="utf-8") as handle:
+            return json.load(handle)
+    except (OSError, ValueError):
+        return None
+
+
+def store_json(kind: str, key: str, data: Any) -> None:
+    """Store ``data`` under ``key`` atomically; an unwritable cache is only slower."""
+    try:
+        with atomic_write(json_entry(kind, key), "w", encoding="utf-8") as handle:
+            json.dump(data, handle)
+    except OSError:
+        return
 
 
 def owner_only(path: Path) -> bool:

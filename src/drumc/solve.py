@@ -50,19 +50,17 @@ from __future__ import annotations
 import dataclasses
 import functools
 import hashlib
-import json
 import math
 from dataclasses import dataclass
 
 import numpy as np
 
 from . import forks, library, ornament
-from .cache import cache_dir, engine_fingerprint
+from .cache import engine_fingerprint, load_json, store_json
 from .controller import Controller
 from .dynamics import DynamicsMap, Target, VelocityCurve
 from .errors import DrumcError, SourceError, raise_collected
 from .kit import for_arm
-from .outputs import atomic_write
 from .physics import engine
 from .physics.bounce import make_rhs_factory
 from .physics.engine import ENGINE_VERSION
@@ -491,29 +489,28 @@ class _Solver:
             )
 
     # ------------------------------------------------------------ disk cache
-    def _entry(self, spec: StrokeSpec, u: float, b: Bounds):
+    def _entry(self, spec: StrokeSpec, u: float, b: Bounds) -> str:
+        """The cache key of a solution: what it depends on, spelled out."""
         known = self.keys.get(id(spec))
         if known is None or known[0] is not spec:
             digest = hashlib.sha256(repr(spec).encode("utf-8")).hexdigest()
             self.keys[id(spec)] = known = (spec, digest)
-        text = (
+        return (
             f"drumc-solve {SOLVE_VERSION} {ENGINE_VERSION} {engine_fingerprint()} {known[1]} "
             f"{u!r} {b.theta_lo!r} {b.theta_hi!r} {b.omega_max!r}"
         )
-        return cache_dir() / "solve" / (hashlib.sha256(text.encode()).hexdigest() + ".json")
 
     def _load(
         self, spec: StrokeSpec, u: float, b: Bounds, rate: int = 0
     ) -> tuple[float, float, float | None] | None:
         """(θ0, ω0, the full stroke's first-impact speed at ``rate`` or None if not
         stored) of a stored solution; None if there is none."""
+        data = load_json("solve", self._entry(spec, u, b))
         try:
-            with open(self._entry(spec, u, b), encoding="utf-8") as handle:
-                data = json.load(handle)
             theta0, omega0 = float(data["theta0"]), float(data["omega0"])
             played = data.get("played", {}).get(str(rate))
             played = None if played is None else float(played)
-        except (OSError, ValueError, KeyError, TypeError, AttributeError):
+        except (ValueError, KeyError, TypeError, AttributeError):
             return None
         inside = b.theta_lo <= theta0 <= b.theta_hi and -b.omega_max <= omega0 <= 0
         if played is not None and not (math.isfinite(played) and played >= 0):
@@ -528,11 +525,7 @@ class _Solver:
             "omega0": omega0,
             "played": {str(r): v for r, v in played.items()},
         }
-        try:
-            with atomic_write(self._entry(spec, u, b), "w", encoding="utf-8") as handle:
-                json.dump(entry, handle)
-        except OSError:
-            return  # an unwritable cache is only slower
+        store_json("solve", self._entry(spec, u, b), entry)
 
 
 def _unreachable(note: PlacedNote, target: Target, low: float, high: float, b: Bounds):

@@ -33,12 +33,14 @@ from collections.abc import Sequence
 from dataclasses import dataclass, replace
 
 from .. import forks
+from ..cache import engine_fingerprint, load_json, store_json
 from ..dynamics import velocity_speed
 from ..errors import DrumcError, raise_collected
 from ..kit import Kit, for_arm
 from ..physics import engine
+from ..physics.engine import ENGINE_VERSION
 from ..physics.spec import BounceStroke
-from ..solve import STEPS_PER_DECADE, THETA_CEILING, first_impact
+from ..solve import SOLVE_VERSION, STEPS_PER_DECADE, THETA_CEILING, first_impact
 from ..tails import rest_to_rest_seconds
 
 S_MIN = 0.45  # the most a stroke is squeezed: its accelerations grow as 1/s² (safety)
@@ -95,13 +97,17 @@ class Scheduler:
             assert isinstance(spec, BounceStroke)  # for_arm keeps the model
             specs.append(spec)
             heads.append(self.kit.head(arm, drum))
-        if len(pairs) > 1:
+        keys = [_reach_key(*job) for job in zip(specs, heads, tops, strict=True)]
+        hits = [_stored_hit(key) for key in keys]
+        missing = [i for i, hit in enumerate(hits) if hit is None]
+        if len(missing) > 1:
             engine.load_solvers()  # imported once here, not once in every child
-        jobs = [
-            functools.partial(_highest_landing, *job)
-            for job in zip(specs, heads, tops, strict=True)
-        ]
-        for (arm, drum), top, head, hit in zip(pairs, tops, heads, forks.run(jobs), strict=True):
+        jobs = [functools.partial(_highest_landing, specs[i], heads[i], tops[i]) for i in missing]
+        for i, hit in zip(missing, forks.run(jobs), strict=True):
+            hits[i] = hit
+            store_json("reach", keys[i], list(hit))
+        for (arm, drum), top, head, hit in zip(pairs, tops, heads, hits, strict=True):
+            assert hit is not None
             controller = self.kit.arms[arm].controller
             prep = rest_to_rest_seconds(max(abs(top), abs(head)), controller) + PREP_MARGIN_S
             self.reach[arm, drum] = _Reach(hit[0], min(hit[1], controller.max_speed), prep)
@@ -258,6 +264,26 @@ def levels(speeds: Sequence[float], bounds: Sequence[float]) -> list[float]:
         # Floored to the 6 decimals the score writes, so never above the hit's bound.
         out.append(math.floor(10 ** (level / per) / v * 1e6) / 1e6)
     return out
+
+
+# Bump when _highest_landing changes: its stored results (a warm import loads no scipy).
+REACH_VERSION = "1"
+
+
+def _reach_key(spec: BounceStroke, head: float, top: float) -> str:
+    return (
+        f"drumc-reach {REACH_VERSION} {BISECTIONS} {SOLVE_VERSION} {ENGINE_VERSION} "
+        f"{engine_fingerprint()} {spec!r} {head!r} {top!r}"
+    )
+
+
+def _stored_hit(key: str) -> tuple[float, float] | None:
+    data = load_json("reach", key)
+    try:
+        time, speed = (float(x) for x in data)
+    except (TypeError, ValueError):
+        return None
+    return (time, speed) if math.isfinite(time) and math.isfinite(speed) else None
 
 
 def _highest_landing(spec: BounceStroke, head: float, top: float) -> tuple[float, float]:
