@@ -5,6 +5,8 @@ from __future__ import annotations
 
 import os
 import pickle
+import subprocess
+import sys
 from pathlib import Path
 
 import numpy as np
@@ -189,3 +191,29 @@ def test_a_build_after_a_check_writes_what_a_cold_build_writes(tmp_path):
     for name in files:
         warm = (tmp_path / "warm-out" / name).read_bytes()
         assert warm == (tmp_path / "cold-out" / name).read_bytes(), name
+
+
+def test_a_kit_program_pickles_the_same_whatever_the_string_hashing(tmp_path):
+    """The compile cache's key is the program's pickle: it must not depend on the hash
+    seed of the process (a kit's drums were once kept in a set's order), and neither
+    may any file a build writes."""
+    score = tmp_path / "kit.drum"
+    score.write_text(groove(), encoding="utf-8")
+    probe = (
+        "import hashlib, pickle, sys; from drumc.frontend import load_program; "
+        "print(hashlib.sha256(pickle.dumps(load_program(sys.argv[1]), 5)).hexdigest())"
+    )
+    keys, outputs = set(), []
+    for seed in ("1", "2"):
+        env = {**os.environ, "PYTHONHASHSEED": seed, "DRUMC_CACHE_DIR": str(tmp_path / seed)}
+        run = subprocess.run(
+            [sys.executable, "-c", probe, str(score)], env=env, capture_output=True, text=True
+        )
+        assert run.returncode == 0, run.stderr
+        keys.add(run.stdout.strip())
+        out = tmp_path / f"out{seed}"
+        built = drumc("build", score, "-o", out, "--no-plot", "--no-notation", env=env)
+        assert built.returncode == 0, built.stderr
+        outputs.append({p.name: p.read_bytes() for p in out.iterdir()})
+    assert len(keys) == 1
+    assert outputs[0] == outputs[1]
