@@ -8,6 +8,9 @@ and 3: 19 hits a bar; each a few ticks off the grid, velocities humanized; 128 b
 125 bpm from half way) is written as a type-1 MIDI file, then
 ``drumc import`` and ``drumc build`` run in fresh processes, as a user runs
 them ("cold": a new interpreter, an empty stroke cache in a temporary folder).
+The import compiles the score it writes (to prove every hit playable) and
+stores that compile (``drumc.compiled``), which the build reuses; the build
+is also timed with that entry removed, compiling again.
 Target on the project machine: import + build <= 5 s.  Each figure is the wall
 time and, in brackets, the CPU time of the process (user + system: what a
 loaded machine does not inflate).  The build writes every output; it is also
@@ -23,6 +26,7 @@ import argparse
 import os
 import random
 import resource
+import shutil
 import subprocess
 import sys
 import tempfile
@@ -116,6 +120,8 @@ def main() -> None:
         )
         score = str(root / "groove.drum")
         t_build = timed("build", score, "-o", str(root / "out"), env=env)
+        shutil.rmtree(root / "cache" / "compile")  # the same build, compiling the score again
+        t_again = timed("build", score, "-o", str(root / "out3"), env=env)
         t_nobag = timed("build", score, "-o", str(root / "out2"), "--no-rosbag", env=env)
         t_check = timed("check", score, env=env)
         t_warm = timed("import", str(root / "groove.mid"), "-o", score, env=env)
@@ -130,6 +136,7 @@ def main() -> None:
     print(f"groove: {args.bars} bars, {n} hits, 4 voices; {solved} solved strokes")
     print(f"drumc import (cold process, empty cache): {shown(t_import)}")
     print(f"drumc build of the imported score, all outputs: {shown(t_build)}")
+    print(f"  (its compile reused from the import; compiling it again: {shown(t_again)})")
     print(f"import + build: {shown(total)} (target <= {TARGET_S} s)")
     print(f"drumc build without the rosbag: {shown(t_nobag)}")
     print(f"drumc check (the compile alone): {shown(t_check)}")
