@@ -12,8 +12,8 @@ versions.  An entry is the pickled compile with a sha256 of its bytes.
 A pickle is code, so an entry is read only if it is a regular file owned by
 this user, in a folder owned by this user, neither writable by anyone else
 (``drumc.cache.owner_only``): a shared ``DRUMC_CACHE_DIR`` is never trusted
-with a compile.  Anything else
-(a bad digest, a pickle that fails) is a miss and is removed.
+with a compile.  An entry whose digest does not match, or whose pickle fails
+to load, is a miss and is removed.
 
 Only short scores are kept (``MAX_NOTES`` notes, ``MAX_SAMPLES`` samples an
 arm): a long score's pickle would cost about what it saves and fill the disk.

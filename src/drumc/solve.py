@@ -489,7 +489,7 @@ class _Solver:
             )
 
     # ------------------------------------------------------------ disk cache
-    def _entry(self, spec: StrokeSpec, u: float, b: Bounds) -> str:
+    def _key(self, spec: StrokeSpec, u: float, b: Bounds) -> str:
         """The cache key of a solution: what it depends on, spelled out."""
         known = self.keys.get(id(spec))
         if known is None or known[0] is not spec:
@@ -505,7 +505,7 @@ class _Solver:
     ) -> tuple[float, float, float | None] | None:
         """(θ0, ω0, the full stroke's first-impact speed at ``rate`` or None if not
         stored) of a stored solution; None if there is none."""
-        data = load_json("solve", self._entry(spec, u, b))
+        data = load_json("solve", self._key(spec, u, b))
         try:
             theta0, omega0 = float(data["theta0"]), float(data["omega0"])
             played = data.get("played", {}).get(str(rate))
@@ -525,7 +525,7 @@ class _Solver:
             "omega0": omega0,
             "played": {str(r): v for r, v in played.items()},
         }
-        store_json("solve", self._entry(spec, u, b), entry)
+        store_json("solve", self._key(spec, u, b), entry)
 
 
 def _unreachable(note: PlacedNote, target: Target, low: float, high: float, b: Bounds):

@@ -48,6 +48,7 @@ SLACK = 1.1  # a hit may be squeezed this much more than it must, to share a sol
 REACH_SHARE = 0.95  # of the top start's speed: margin for the solver's grid
 BISECTIONS = 10  # of the highest start that lands in time: 1.4 rad / 2^10, well within REACH_SHARE
 PREP_MARGIN_S = 0.003  # sample rounding of the begins and ends, and of the anchor
+REACH_VERSION = "1"  # bump when _highest_landing changes: its results are kept in the cache
 
 
 @dataclass(frozen=True, slots=True)
@@ -266,10 +267,6 @@ def levels(speeds: Sequence[float], bounds: Sequence[float]) -> list[float]:
     return out
 
 
-# Bump when _highest_landing changes: its stored results (a warm import loads no scipy).
-REACH_VERSION = "1"
-
-
 def _reach_key(spec: BounceStroke, head: float, top: float) -> str:
     return (
         f"drumc-reach {REACH_VERSION} {BISECTIONS} {SOLVE_VERSION} {ENGINE_VERSION} "
@@ -278,12 +275,13 @@ def _reach_key(spec: BounceStroke, head: float, top: float) -> str:
 
 
 def _stored_hit(key: str) -> tuple[float, float] | None:
+    """A reach kept in the cache (a warm import simulates nothing, and loads no scipy)."""
     data = load_json("reach", key)
     try:
-        time, speed = (float(x) for x in data)
+        at, speed = (float(x) for x in data)
     except (TypeError, ValueError):
         return None
-    return (time, speed) if math.isfinite(time) and math.isfinite(speed) else None
+    return (at, speed) if math.isfinite(at) and math.isfinite(speed) else None
 
 
 def _highest_landing(spec: BounceStroke, head: float, top: float) -> tuple[float, float]:
