@@ -217,3 +217,22 @@ def test_a_kit_program_pickles_the_same_whatever_the_string_hashing(tmp_path):
         outputs.append({p.name: p.read_bytes() for p in out.iterdir()})
     assert len(keys) == 1
     assert outputs[0] == outputs[1]
+
+
+def test_an_orchestra_put_next_to_the_score_is_found_after_a_reuse(tmp_path):
+    """The score is resolved every time: a copy of the shipped orchestra, edited and put
+    beside the score, is what the next check plays (the stored compile is not reused)."""
+    env = {**os.environ, "DRUMC_CACHE_DIR": str(tmp_path / "cache")}
+    score = tmp_path / "s.drum"
+    score.write_text(SCORE, encoding="utf-8")
+    first = drumc("check", score, env=env)
+    assert first.returncode == 0, first.stderr
+    shipped = Path(__file__).resolve().parent.parent / "orchestra" / "rdp.orc"
+    edited = shipped.read_text(encoding="utf-8").replace(
+        "max_angle=1.2rad max_speed=60rad/s", "max_angle=1.2rad max_speed=55rad/s"
+    )
+    assert edited != shipped.read_text(encoding="utf-8")
+    (tmp_path / "rdp.orc").write_text(edited, encoding="utf-8")
+    again = drumc("check", score, env=env)
+    assert again.returncode == 0, again.stderr
+    assert "of 60 rad/s" in first.stdout and "of 55 rad/s" in again.stdout
