@@ -1,6 +1,6 @@
 """Front-end benchmark: ``drumc check`` of large scores against Csound's score pass.
 
-    .venv/bin/python bench/frontend.py [--sizes 10000,50000,100000] [--runs 1]
+    .venv/bin/python bench/frontend.py [--sizes 10000,50000,100000] [--runs 3]
 
 For each size it generates the note material of ``bench/compile.py`` (every
 transform; most notes need a preparation) and times a fresh ``drumc check``
@@ -15,7 +15,10 @@ notes within 5x of Csound in the same run.  Without a ``csound`` on the PATH
 (``apt-get install csound``) the issue's measured 0.63 s stands in.
 
 Wall-clock and CPU seconds (user + system of the child) are printed; on a
-shared machine the CPU figure is the steadier.  Nothing is asserted.
+shared machine the CPU figure is the steadier.  Each figure is the best of
+``--runs`` fresh processes, drumc's and Csound's alike: on the project's
+machine one run of either can be a fifth slower than the next.  Nothing is
+asserted.
 """
 
 from __future__ import annotations
@@ -102,7 +105,7 @@ def csound_score(program) -> str:
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--sizes", default="10000,50000,100000")
-    parser.add_argument("--runs", type=int, default=1, help="fresh processes per figure (best)")
+    parser.add_argument("--runs", type=int, default=3, help="fresh processes per figure (best)")
     args = parser.parse_args()
     sizes = [int(s) for s in args.sizes.split(",")]
     env = dict(os.environ)
