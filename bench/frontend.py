@@ -37,6 +37,8 @@ sys.path.insert(0, str(Path(__file__).resolve().parent))
 from compile import score_text  # noqa: E402  # the bench folder's own material
 
 from drumc.assemble import assemble  # noqa: E402
+from drumc.lang import ast  # noqa: E402
+from drumc.lang.fastpath import own  # noqa: E402
 from drumc.lang.parser import parse_score  # noqa: E402
 from drumc.lang.score import resolve_score_collecting  # noqa: E402
 from drumc.place import place  # noqa: E402
@@ -89,7 +91,9 @@ def stages(text: str) -> tuple[dict[str, float], float, object]:
         assemble(phrases, program)
         out["assemble"] = clock() - start
         start = clock()
-        assert parse_score(text, "bench.drum", fast=False) == tree
+        lark = parse_score(text, "bench.drum", fast=False)
+        owned = [own(n) if isinstance(n, ast.Note) else n for n in tree.statements]
+        assert list(lark.statements) == owned  # the fast path's tree, each note's own
         lark_alone = clock() - start
     return out, lark_alone, program
 

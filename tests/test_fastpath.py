@@ -39,12 +39,15 @@ def spans(node, path="") -> list[tuple[str, tuple | None]]:
 
 
 def outcome(text: str, fast: bool):
-    """The tree and its spans, or the error's message, place and hint."""
+    """The tree and its spans, or the error's message, place and hint; a note the fast
+    path shares with an earlier line is given spans of its own (``fastpath.own``)."""
     try:
         tree = parse_score(text, "t.drum", fast=fast)
     except SourceError as error:
         span = error.span
         return "error", error.message, span and dataclasses.astuple(span), error.hint
+    owned = tuple(fastpath.own(n) if isinstance(n, ast.Note) else n for n in tree.statements)
+    tree = dataclasses.replace(tree, statements=owned)
     return "tree", tree, spans(tree.statements)
 
 
@@ -247,8 +250,9 @@ REPEATED = [
 
 
 def test_a_repeated_line_is_copied_onto_its_own_line_with_lark_spans():
-    # The fast path reads each distinct line text once and copies its node onto every
-    # later line holding the same text: every copy's spans are its own line's.
+    # The fast path reads each distinct line text once: a later note line holding the
+    # same text shares that note's position and arguments (``origin``), with a span of
+    # its own; ``own`` gives it every span on its own line, as lark reads it.
     body = []
     for k in range(3):
         body += REPEATED
@@ -256,8 +260,13 @@ def test_a_repeated_line_is_copied_onto_its_own_line_with_lark_spans():
     text = 'orchestra "rdp"\ntempo 120\n' + "\n".join(body) + "\n" + REPEATED[0]
     assert_same(text)
     tree = parse_score(text, "t.drum")
-    lines = [n.span.line for n in tree.statements if isinstance(n, ast.Note)]
+    notes = [n for n in tree.statements if isinstance(n, ast.Note)]
+    lines = [n.span.line for n in notes]
     assert len(set(lines)) == len(lines) == 3 * 6 + 1  # the motif's note is in its body
+    first, again = notes[0], notes[6]  # both ``i 0.5s single stretch=0.2``
+    assert first.origin is None and again.origin == first.span.line
+    assert again.position is first.position and again.args is first.args
+    assert fastpath.own(again).args[0].span.line == again.span.line != first.span.line
 
 
 def test_an_error_on_a_repeated_line_is_reported_on_each_line(tmp_path, capsys):
@@ -271,3 +280,36 @@ def test_an_error_on_a_repeated_line_is_reported_on_each_line(tmp_path, capsys):
     col = bad.index("stretch") + 1
     for line in (2, 3, 5):
         assert f"r.drum:{line}:{col}" in err
+
+
+# ---------------------------------------------------------------- shared notes, at their line
+
+
+def _errors(text: str) -> list[tuple[int, int]]:
+    from drumc.errors import DrumcError
+    from drumc.frontend import program_from_text
+
+    try:
+        program_from_text(text, "t.drum")
+    except DrumcError as error:
+        return [(e.span.line, e.span.column) for e in getattr(error, "errors", [error])]
+    return []
+
+
+def test_a_repeated_line_with_an_error_reports_it_at_each_line():
+    assert _errors("i 0.5s single stretch=-1\n" * 3) == [(1, 15), (2, 15), (3, 15)]
+
+
+def test_a_repeated_line_warns_at_each_line(recwarn):
+    from drumc.frontend import program_from_text
+
+    program_from_text("tempo 120\n" + "i +1b single dur=0.3\n" * 3, "t.drum")
+    where = [str(w.message).split(": ")[0] for w in recwarn.list]
+    assert where == ["t.drum:2:18", "t.drum:3:18", "t.drum:4:18"]
+
+
+def test_a_value_carried_from_a_repeated_line_is_reported_where_it_was_written():
+    """Line 3 carries theta0= from line 2, whose text line 1 has too: the value is
+    line 2's (a sigmoid stroke has no theta0), as lark's reading has it."""
+    text = "i 0.5s single theta0=0.1rad\n" * 2 + "i +0.5s prep theta0=.\n"
+    assert _errors(text) == [(2, 15)]

@@ -175,6 +175,10 @@ class Note:
     # The line's text (indent and comment aside), set by the parser's fast path for a
     # note that carries nothing: notes with the same text resolve alike.
     key: str | None = field(default=None, compare=False, repr=False)
+    # Set by the fast path on a line whose text an earlier line had: the line of that
+    # note, whose position and arguments this one shares (their spans are on that
+    # line).  ``drumc.lang.fastpath.own`` gives such a note spans of its own.
+    origin: int | None = field(default=None, compare=False, repr=False)
 
 
 @dataclass(frozen=True, slots=True)

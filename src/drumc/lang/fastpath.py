@@ -19,11 +19,16 @@ contextual lexer tries them.  A line is read here only where lark would
 start a statement: outside every ``{ }`` block and ``/* */`` comment, and
 not after a line ending in ``\\``.  tests/test_fastpath.py checks that
 both readings build equal trees and spans.
+
+A note line whose text an earlier line had is not read again: it shares that
+note's position and arguments (``ast.Note.origin``, see :func:`own`), a
+generated score's dozens of objects a line saved.
 """
 
 from __future__ import annotations
 
 import re
+from collections.abc import Mapping
 from dataclasses import dataclass, fields
 
 from ..errors import Span
@@ -257,7 +262,7 @@ def read_line(
         stroke, stroke_span = head["stroke"], reader.span(*head.span("stroke"))
         if not any(type(a.value) is ast.Carry for a in args):
             key = text[head.start("kw") : end]
-    return _new_note(position, stroke, tuple(args), span, stroke_span, key), tail.end()
+    return _new_note(position, stroke, tuple(args), span, stroke_span, key, None), tail.end()
 
 
 def _moved_value(v, line: int):
@@ -291,7 +296,52 @@ def _moved(n: ast.Note | ast.Rest, line: int) -> ast.Note | ast.Rest:
     if isinstance(n, ast.Rest):
         return ast.Rest(position, _moved_value(n.duration, line), args, span(n.span, line))
     stroke_span = span(n.stroke_span, line)
-    return _new_note(position, n.stroke, args, span(n.span, line), stroke_span, n.key)
+    return _new_note(position, n.stroke, args, span(n.span, line), stroke_span, n.key, None)
+
+
+def _shared(n: ast.Note, line: int) -> ast.Note:
+    """``n``'s text read again on ``line``: a note of its own span that shares ``n``'s
+    position and arguments (``origin``), three objects where a copy takes about twenty.
+    What needs their spans on this line asks :func:`own` for them."""
+    span = _moved_span
+    return _new_note(
+        n.position, n.stroke, n.args, span(n.span, line), span(n.stroke_span, line), n.key,
+        n.span.line if n.span is not None else None,
+    )  # fmt: skip
+
+
+def own(n: ast.Note) -> ast.Note:
+    """A note whose position and arguments have spans on its own line (a shared one
+    copied, see ``ast.Note.origin``)."""
+    if n.origin is None:
+        return n
+    assert n.span is not None  # a shared note is read with its span
+    return _moved(n, n.span.line)  # type: ignore[return-value]
+
+
+class SharedArgs(Mapping[str | None, ast.Arg]):
+    """What a later note may carry from a shared note: its arguments by key, each with
+    its span on the shared note's line, copied only when one is carried."""
+
+    __slots__ = ("note", "owned")
+
+    def __init__(self, note: ast.Note) -> None:
+        self.note = note
+        self.owned: dict[str | None, ast.Arg] | None = None
+
+    def __getitem__(self, key: str | None) -> ast.Arg:
+        if self.owned is None:
+            self.owned = {a.key: a for a in own(self.note).args}
+        return self.owned[key]
+
+    def __iter__(self):
+        return (a.key for a in self.note.args)
+
+    def __len__(self) -> int:
+        return len(self.note.args)
+
+    def __contains__(self, key) -> bool:
+        return any(a.key == key for a in self.note.args)
 
 
 _NOT_READ = object()  # a line read_line turned down, in split's memo
@@ -322,6 +372,8 @@ def split(file: str, text: str) -> Split:
                 if known is None:
                     read = read_line(file, text, pos, line, numbers)
                     seen[key] = read[0] if read is not None and read[1] == end else _NOT_READ
+                elif type(known) is ast.Note:
+                    read = (_shared(known, line), end)
                 elif known is not _NOT_READ:
                     read = (_moved(known, line), end)  # type: ignore[arg-type]
             if blank or read:

@@ -7,6 +7,8 @@ error names the option and its valid range.
 
 from __future__ import annotations
 
+from collections.abc import Mapping
+
 from ..dynamics import LEVELS
 from ..errors import ParameterError, did_you_mean
 from ..limits import (
@@ -40,7 +42,8 @@ NOTE_KEYS = (
 ANCHORS: tuple[Anchor, ...] = ("start", "impact", "auto")
 TAILS = {"ring": True, "cut": False}  # ``tails ring|cut``: may the next note cut a stroke short?
 # What a note may carry from (``.``): the previous note's stroke and arguments.
-Carried = tuple[str, dict[str | None, ast.Arg]] | None
+# The previous note's stroke and arguments (a shared note's: fastpath.SharedArgs).
+Carried = tuple[str, Mapping[str | None, ast.Arg]] | None
 _YES = {"yes": True, "true": True, "on": True, "no": False, "false": False, "off": False}
 
 

@@ -110,7 +110,9 @@ def parse_score(text: str, file: str = "<score>", *, fast: bool = True) -> ast.S
     """Parse score source text into a :class:`~drumc.lang.ast.ScoreFile`.
 
     The plain note and rest lines are read by :mod:`drumc.lang.fastpath`
-    (``fast=False``: lark reads every line); the tree is the same either way.
+    (``fast=False``: lark reads every line); the tree is the same either way,
+    once each note that shares an earlier line's position and arguments
+    (``ast.Note.origin``) is given spans of its own (``fastpath.own``).
     A score with any error is parsed again by lark alone, so that its first
     error is the one lark reports.
     """

@@ -35,6 +35,7 @@ from . import arms, ast
 from . import fields as f
 from . import options as opt
 from . import strokes as s
+from .fastpath import SharedArgs, own
 from .includes import read_library
 from .options import DYNAMIC_KEYS, NOTE_KEYS, OPTIONS, ORNAMENT_KEYS, Carried
 from .resolve import Orchestra, find_orchestra, load_orchestra
@@ -533,6 +534,7 @@ class _ScoreResolver:
             known_line = self._line_memo.get((st.key, top))
             if known_line is not None:
                 return self._note_again(st, top, known_line)
+        st = own(st)  # resolved in full: its errors and warnings at its own line
         stroke, carried = opt.carry(st, prev)
         args, arm, drum = arms.note_arm(st, carried, self.orchestra.kit)
         when = self.when(st.position, top)
@@ -557,6 +559,10 @@ class _ScoreResolver:
         """A note whose line text resolved before (``_line_memo``): the same stroke,
         options and arm, with this line's span; its warnings at its own spans."""
         when, stroke, known, arm, drum = known_line
+        if st.origin is not None and (when is None or self.metric):
+            st = own(st)  # a bar:beat or a warning is reported at this line's spans
+        if st.origin is not None:  # neither: the shared position and arguments will do
+            return self._new(st, when, stroke, known, arm, drum), (stroke, SharedArgs(st))
         position = st.position
         if when is None:
             when = self.when(position, top)
