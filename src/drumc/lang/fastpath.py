@@ -303,10 +303,11 @@ def _shared(n: ast.Note, line: int) -> ast.Note:
     """``n``'s text read again on ``line``: a note of its own span that shares ``n``'s
     position and arguments (``origin``), three objects where a copy takes about twenty.
     What needs their spans on this line asks :func:`own` for them."""
+    assert n.span is not None  # every note read here has its span
     span = _moved_span
     return _new_note(
         n.position, n.stroke, n.args, span(n.span, line), span(n.stroke_span, line), n.key,
-        n.span.line if n.span is not None else None,
+        n.span.line,
     )  # fmt: skip
 
 

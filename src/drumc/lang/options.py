@@ -41,8 +41,8 @@ NOTE_KEYS = (
 # Where a note's stroke begins / first hits / the default: impact in bars and beats.
 ANCHORS: tuple[Anchor, ...] = ("start", "impact", "auto")
 TAILS = {"ring": True, "cut": False}  # ``tails ring|cut``: may the next note cut a stroke short?
-# What a note may carry from (``.``): the previous note's stroke and arguments.
-# The previous note's stroke and arguments (a shared note's: fastpath.SharedArgs).
+# What a note may carry from (``.``): the previous note's stroke and arguments (for a
+# note that shares an earlier line's, a fastpath.SharedArgs).
 Carried = tuple[str, Mapping[str | None, ast.Arg]] | None
 _YES = {"yes": True, "true": True, "on": True, "no": False, "false": False, "off": False}
 
