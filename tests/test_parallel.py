@@ -136,3 +136,45 @@ def test_ctrl_c_on_another_thread_waits_for_a_set_being_renamed(tmp_path: Path, 
     thread.join(30)
     assert renamed == ["a.txt", "b.txt"]
     assert (tmp_path / "b.txt").read_bytes() == b"b\n"
+
+
+def test_a_published_set_frees_the_old_files_after_the_renames(tmp_path, monkeypatch):
+    """The old files are kept alive by a second name while the set is renamed into
+    place (their blocks are freed off the renames' path), then removed: afterwards
+    the folder holds the new files and nothing else, and a reader that had an old
+    file open still reads it whole."""
+    from drumc import outputs
+
+    old = {name: os.urandom(200_000) for name in ("a.txt", "b.wav", "c.mat")}
+    for name, data in old.items():
+        (tmp_path / name).write_bytes(data)
+    reader = open(tmp_path / "b.wav", "rb")  # noqa: SIM115  # held across the publish
+    freed = []
+    real = outputs._free_later
+    monkeypatch.setattr(outputs, "_free_later", lambda paths: (freed.extend(paths), real(paths)))
+    with staged_files(tmp_path) as stage:
+        for name in old:
+            stage(tmp_path / name).write_bytes(b"new " + name.encode())
+    outputs.wait_freed()
+    assert sorted(p.name.split(".old.")[0].rsplit("-", 1)[-1] for p in freed) == sorted(old)
+    assert sorted(p.name for p in tmp_path.iterdir()) == sorted(old)  # no temporaries left
+    for name in old:
+        assert (tmp_path / name).read_bytes() == b"new " + name.encode()
+    assert reader.read() == old["b.wav"]
+    reader.close()
+
+
+def test_where_a_file_cannot_be_linked_it_is_replaced_all_the_same(tmp_path, monkeypatch):
+    from drumc import outputs
+
+    (tmp_path / "a.txt").write_text("old")
+
+    def no_links(*args, **kwargs):
+        raise OSError("no hard links on this file system")
+
+    monkeypatch.setattr(os, "link", no_links)
+    with staged_files(tmp_path) as stage:
+        stage(tmp_path / "a.txt").write_text("new")
+    outputs.wait_freed()
+    assert (tmp_path / "a.txt").read_text() == "new"
+    assert [p.name for p in tmp_path.iterdir()] == ["a.txt"]

@@ -32,11 +32,14 @@ Rests
 
 from __future__ import annotations
 
+import functools
+from collections.abc import Callable
 from dataclasses import dataclass
-from typing import Literal
+from typing import Any, Literal
 
 import numpy as np
 
+from . import memo
 from .errors import DrumcError, SourceError, Span, in_source_order, raise_collected
 from .items import Item, items_of
 from .limits import ANGLE_ROUNDOFF, MAX_DURATION_S
@@ -217,9 +220,13 @@ class _Builder:
         key = ("path", angle, head, steps)
         path = self.moves.get(key, _UNKNOWN)
         if path is _UNKNOWN:
-            rest = np.full(3, angle)
-            path = join(rest, after, steps, self.env)
-            path = self.moves[key] = path if path is not None else join(rest, after, need, self.env)
+
+            def search() -> np.ndarray | None:
+                rest = np.full(3, angle)
+                found = join(rest, after, steps, self.env)
+                return found if found is not None else join(rest, after, need, self.env)
+
+            path = self.moves[key] = self._lasting(key, search)
         return path  # type: ignore[return-value]
 
     def _head(self, item: Item) -> tuple[np.ndarray, bytes, float, float]:
@@ -240,8 +247,16 @@ class _Builder:
         key = ("need", angle, after.tobytes() if head is None else head)
         need = self.moves.get(key, _UNKNOWN)
         if need is _UNKNOWN:
-            need = self.moves[key] = shortest_join(np.full(3, angle), after, self.env)
+            search = functools.partial(shortest_join, np.full(3, angle), after, self.env)
+            need = self.moves[key] = self._lasting(key, search)
         return need  # type: ignore[return-value]
+
+    def _lasting(self, key: tuple, search: Callable[[], Any]) -> Any:
+        """``search()``, a move from a resting stick that depends on ``key`` and the
+        envelope alone: in a watch session kept from build to build (``drumc.memo``)."""
+        if memo.ACTIVE is None:
+            return search()
+        return memo.ACTIVE.get(("move", self.env, key), search)
 
     def _cut(self, prev: Item, item: Item) -> tuple[int, np.ndarray] | None:
         """Where ``prev`` gives way to ``item`` and the move from there (see ``drumc.tails``)."""

@@ -56,6 +56,11 @@ class Memo:
             self._current[key] = value
         return value
 
+    def holds(self, key: Hashable) -> bool:
+        """Whether ``get(key, …)`` would find a value (nothing is counted or moved)."""
+        with self._lock:
+            return key in self._current or key in self._previous
+
     def put(self, key: Hashable, value: Any) -> None:
         with self._lock:
             self._previous.pop(key, None)

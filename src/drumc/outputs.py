@@ -15,6 +15,7 @@ import contextlib
 import functools
 import os
 import re
+import secrets
 import shutil
 import signal
 import tempfile
@@ -36,6 +37,56 @@ def _publish(tmp: str, target: Path) -> None:
     # mkstemp creates files 0600; give the result the mode a plain open() would.
     os.chmod(tmp, 0o666 & ~_umask())
     os.replace(tmp, target)
+
+
+def _kept_alive(target: Path) -> Path | None:
+    """A second name (a drumc temporary) for the file at ``target``, if there is one.
+
+    Renaming a new file over an old one frees the old one's blocks inside the rename:
+    on the project's machine about 20 ms for a 12 MB file, under the folder lock and
+    in front of the next file.  With the old file kept alive by this link the rename
+    takes under a millisecond; the link is removed afterwards (``_free_later``).
+    """
+    try:
+        if not os.path.isfile(target) or os.path.islink(target):
+            return None
+        for _ in range(8):
+            name = f"{TEMP_PREFIX}{os.getpid()}-{target.name}.old.{secrets.token_hex(4)}"
+            try:
+                os.link(target, target.parent / name)
+                return target.parent / name
+            except FileExistsError:
+                continue
+    except OSError:  # no hard links here: the rename frees the old file itself
+        return None
+    return None
+
+
+_FREEING: list[threading.Thread] = []
+
+
+def _free_later(old: list[Path]) -> None:
+    """Remove the published set's old files on a thread (not a daemon: the process
+    waits for it before it exits, and one killed first leaves only drumc temporaries,
+    which the next build into the folder removes)."""
+    if not old:
+        return
+    _FREEING[:] = [t for t in _FREEING if t.is_alive()]
+
+    def free() -> None:
+        for path in old:
+            with contextlib.suppress(OSError):
+                os.unlink(path)
+
+    thread = threading.Thread(target=free, name="drumc-free-old-outputs")
+    thread.start()
+    _FREEING.append(thread)
+
+
+def wait_freed() -> None:
+    """Wait until the old files of every published set are removed."""
+    for thread in list(_FREEING):
+        thread.join()
 
 
 TEMP_PREFIX = ".drumc-"
@@ -231,13 +282,18 @@ def staged_files(
         try:
             yield stage
             same = [unchanged is not None and unchanged(Path(t), target) for t, target in staged]
+            old: list[Path] = []
             with signals_held():
                 # In order: a manifest staged last is published last.
                 for (tmp, target), keep in zip(staged, same, strict=True):
                     if keep:
                         os.unlink(tmp)
-                    else:
-                        _publish(tmp, target)
+                        continue
+                    kept = _kept_alive(target)
+                    _publish(tmp, target)
+                    if kept is not None:
+                        old.append(kept)
+            _free_later(old)
         except BaseException:
             for tmp, _ in staged:
                 with contextlib.suppress(OSError):

@@ -53,7 +53,14 @@ def realize(program: Program, simulate: Simulator | None = None) -> tuple[Phrase
     simulated: dict[StrokeSpec, StrokeResult] = {}
     if simulate is None:  # the cached engine: what the cache lacks is simulated on every core
         distinct = {id(note.spec): note.spec for note in program.notes}.values()
-        simulated = library.simulate_missing(at_rate(spec, rate) for spec in distinct)
+        wanted = [at_rate(spec, rate) for spec in distinct]
+        session = memo.ACTIVE
+        # A watch session keeps its strokes (``_kept``): only new ones are read from disk.
+        new = [s for s in wanted if session is None or not session.holds(("stroke", s))]
+        simulated = library.simulate_missing(new)
+        if session is not None:
+            for spec, result in simulated.items():
+                session.put(("stroke", spec), result)
     simulate = simulate or default_simulator()
     transformed: dict[tuple, StrokeResult] = {}
     # Hashing a spec walks its profiles; notes of one stroke share the spec
