@@ -293,7 +293,7 @@ def staged_files(
                     _publish(tmp, target)
                     if kept is not None:
                         old.append(kept)
-            _free_later(old)
+                _free_later(old)  # started before a held Ctrl-C is raised again
         except BaseException:
             for tmp, _ in staged:
                 with contextlib.suppress(OSError):
