@@ -138,6 +138,17 @@ def test_a_long_score_is_not_stored(cache, monkeypatch):
     assert stages.calls == 2 and not cache.exists()
 
 
+def test_a_compile_quicker_than_its_pickle_is_not_stored(cache):
+    """Reading an entry back takes about as long as pickling it: a compile that took
+    less than twice that is done again rather than kept."""
+    program = program_from_text(SCORE, "s.drum")
+    done = compile_program_full(program)
+    instant = Counted(lambda _program: done)  # the compile, already made: no time at all
+    for _ in range(2):
+        compiled.compile_cached(program, instant)
+    assert instant.calls == 2 and not list(cache.glob("*.pickle"))
+
+
 def test_a_long_stream_is_not_stored(cache, monkeypatch):
     monkeypatch.setattr(compiled, "MAX_SAMPLES", 100)
     stages = Counted(compile_program_full)

@@ -41,13 +41,19 @@ def cache_dir() -> Path:
     return Path(os.environ.get("DRUMC_CACHE_DIR") or platformdirs.user_cache_dir("drumc"))
 
 
+def sources_digest(folder: Path, pattern: str, prefix: bytes = b"") -> str:
+    """Hex sha256 of ``prefix`` and of each file ``folder.glob(pattern)`` finds, by its
+    path within ``folder`` and its bytes: what code a cache entry was made by."""
+    digest = hashlib.sha256(prefix)
+    for path in sorted(folder.glob(pattern)):
+        digest.update(str(path.relative_to(folder)).encode("utf-8") + b"\0" + path.read_bytes())
+    return digest.hexdigest()
+
+
 @functools.lru_cache(maxsize=1)
 def engine_fingerprint() -> str:
     """Hex sha256 of the physics package's source files (read once per process)."""
-    digest = hashlib.sha256()
-    for path in sorted(_PHYSICS.glob("*.py")):
-        digest.update(path.name.encode("utf-8") + b"\0" + path.read_bytes())
-    return digest.hexdigest()
+    return sources_digest(_PHYSICS, "*.py")
 
 
 def json_entry(kind: str, key: str) -> Path:

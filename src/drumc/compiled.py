@@ -15,9 +15,14 @@ this user, in a folder owned by this user, neither writable by anyone else
 with a compile.  An entry whose digest does not match, or whose pickle fails
 to load, is a miss and is removed.
 
-Only short scores are kept (``MAX_NOTES`` notes, ``MAX_SAMPLES`` samples an
-arm): a long score's pickle would cost about what it saves and fill the disk.
-At most ``MAX_ENTRIES`` entries are kept, the least recently used go first.
+An entry is kept only where reading it back pays: a score of at most
+``MAX_NOTES`` notes and ``MAX_SAMPLES`` samples an arm (keying a program
+costs about 10 µs a note, a long stream's pickle fills the disk), and a
+compile that took at least twice as long as pickling it (loading takes about
+as long as the pickling: a 10,000-note single-stick score compiles from its
+strokes in 0.2 s and would load in 0.4 s; the 3,040-hit kit groove of
+``bench/import.py`` compiles in 1.0–1.4 s and loads in 0.2 s).  At most
+``MAX_ENTRIES`` entries are kept, the least recently used go first.
 """
 
 from __future__ import annotations
@@ -29,20 +34,21 @@ import os
 import pickle
 import stat
 import sys
+import time
 from collections.abc import Callable
 from pathlib import Path
 from typing import TYPE_CHECKING, TypeVar
 
 import numpy as np
 
-from .cache import cache_dir, owner_only
+from .cache import cache_dir, owner_only, sources_digest
 from .outputs import atomic_write
 
 if TYPE_CHECKING:
     from .program import Program
 
 FORMAT = b"drumc-compile 1\n"
-MAX_NOTES = 20_000
+MAX_NOTES = 5_000
 MAX_SAMPLES = 600_000  # per arm: 10 minutes at 1 kHz, as drumc.render.publish
 MAX_ENTRIES = 16
 
@@ -52,11 +58,8 @@ T = TypeVar("T")
 @functools.lru_cache(maxsize=1)
 def code_fingerprint() -> str:
     """Hex sha256 of drumc's Python sources and the versions the compile depends on."""
-    package = Path(__file__).resolve().parent
-    digest = hashlib.sha256(f"{sys.version} numpy {np.__version__}".encode())
-    for path in sorted(package.rglob("*.py")):
-        digest.update(str(path.relative_to(package)).encode() + b"\0" + path.read_bytes())
-    return digest.hexdigest()
+    versions = f"{sys.version} numpy {np.__version__}".encode()
+    return sources_digest(Path(__file__).resolve().parent, "**/*.py", versions)
 
 
 def key_of(program: Program) -> str | None:
@@ -82,9 +85,10 @@ def compile_cached(program: Program, compile_program: Callable[[Program], T]) ->
     found = load(key)
     if found is not None:
         return found
+    start = time.perf_counter()
     result = compile_program(program)
     if _short(result):
-        store(key, result)
+        store(key, result, time.perf_counter() - start)
     return result
 
 
@@ -122,12 +126,16 @@ def load(key: str):
     return result
 
 
-def store(key: str, result) -> None:
-    """Write the entry atomically; an unwritable cache is only slower."""
+def store(key: str, result, compile_seconds: float) -> None:
+    """Write the entry atomically, unless loading it would take about as long as the
+    compile took (``compile_seconds``); an unwritable cache is only slower."""
+    start = time.perf_counter()
     try:
         payload = pickle.dumps(result, protocol=pickle.HIGHEST_PROTOCOL)
     except (pickle.PicklingError, TypeError, AttributeError):
         return
+    if 2 * (time.perf_counter() - start) > compile_seconds:
+        return  # reading it back would not pay
     digest = hashlib.sha256(payload).hexdigest().encode()
     try:
         folder().mkdir(parents=True, exist_ok=True, mode=0o700)

@@ -47,19 +47,14 @@ def _kept_alive(target: Path) -> Path | None:
     in front of the next file.  With the old file kept alive by this link the rename
     takes under a millisecond; the link is removed afterwards (``_free_later``).
     """
-    try:
-        if not os.path.isfile(target) or os.path.islink(target):
-            return None
-        for _ in range(8):
-            name = f"{TEMP_PREFIX}{os.getpid()}-{target.name}.old.{secrets.token_hex(4)}"
-            try:
-                os.link(target, target.parent / name)
-                return target.parent / name
-            except FileExistsError:
-                continue
-    except OSError:  # no hard links here: the rename frees the old file itself
+    if not os.path.isfile(target) or os.path.islink(target):
         return None
-    return None
+    name = target.parent / f"{TEMP_PREFIX}{os.getpid()}-{target.name}.old.{secrets.token_hex(8)}"
+    try:
+        os.link(target, name)
+    except OSError:  # no hard links here (or the name taken): the rename frees the old file
+        return None
+    return name
 
 
 _FREEING: list[threading.Thread] = []

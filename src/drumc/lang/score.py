@@ -559,10 +559,10 @@ class _ScoreResolver:
         """A note whose line text resolved before (``_line_memo``): the same stroke,
         options and arm, with this line's span; its warnings at its own spans."""
         when, stroke, known, arm, drum = known_line
-        if st.origin is not None and (when is None or self.metric):
+        if st.origin is not None:
+            if when is not None and not self.metric:  # no bar:beat to convert, no warning
+                return self._new(st, when, stroke, known, arm, drum), (stroke, SharedArgs(st))
             st = own(st)  # a bar:beat or a warning is reported at this line's spans
-        if st.origin is not None:  # neither: the shared position and arguments will do
-            return self._new(st, when, stroke, known, arm, drum), (stroke, SharedArgs(st))
         position = st.position
         if when is None:
             when = self.when(position, top)
