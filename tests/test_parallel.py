@@ -178,3 +178,28 @@ def test_where_a_file_cannot_be_linked_it_is_replaced_all_the_same(tmp_path, mon
     outputs.wait_freed()
     assert (tmp_path / "a.txt").read_text() == "new"
     assert [p.name for p in tmp_path.iterdir()] == ["a.txt"]
+
+
+def test_a_build_reports_its_files_once_the_old_ones_are_gone(tmp_path, monkeypatch):
+    """However slowly the old files go, ``drumc build`` returns (and says what it wrote)
+    only when the folder holds its outputs and nothing else."""
+    import time
+
+    from drumc.cli import main
+
+    score = tmp_path / "s.drum"
+    score.write_text("i 0.5s single\ni 1s single\n")
+    args = ["build", str(score), "-o", str(tmp_path / "out"), "--only", "angles,csv,midi"]
+    assert main(args) == 0
+    real_unlink = os.unlink
+
+    def slow_unlink(path, *a, **k):
+        if ".old." in str(path):
+            time.sleep(0.3)
+        return real_unlink(path, *a, **k)
+
+    monkeypatch.setattr(os, "unlink", slow_unlink)
+    score.write_text("i 0.5s single\ni 1.2s single\n")  # every output changes
+    assert main(args) == 0
+    names = sorted(p.name for p in (tmp_path / "out").iterdir())
+    assert names == ["s.angles.txt", "s.csv", "s.mid"], names

@@ -79,7 +79,8 @@ def _free_later(old: list[Path]) -> None:
 
 
 def wait_freed() -> None:
-    """Wait until the old files of every published set are removed."""
+    """Wait until the old files of every published set are removed: before a command
+    reports its files (``drumc build``, each build of a watch)."""
     for thread in list(_FREEING):
         thread.join()
 

@@ -47,7 +47,7 @@ from .compiler import Compilation
 from .ensemble import KitCompilation, compile_kit
 from .errors import DrumcError
 from .frontend import load_program
-from .outputs import TEMP_PREFIX
+from .outputs import TEMP_PREFIX, wait_freed
 from .preroll import pre_roll
 from .realize import realize
 from .render import Options, Renderer
@@ -132,7 +132,10 @@ class Session:
                 # Each build reports its own warnings, as a separate process would.
                 warnings.simplefilter("default")
                 compilation = self._compile(timer)
-                published = self._publish(compilation, timer)
+                try:
+                    published = self._publish(compilation, timer)
+                finally:
+                    wait_freed()  # old files go while the later sets render; gone when reported
         except DrumcError as error:
             self._learn_sources(error)
             print(error.format(), file=sys.stderr, flush=True)

@@ -16,7 +16,7 @@ from ..compiler import Compilation
 from ..ensemble import ArmCompilation, KitCompilation
 from ..errors import ParameterError
 from ..limits import MAX_AUDIO_RATE, MAX_REBUILDS, MAX_SEED, MIN_AUDIO_RATE, flag
-from ..outputs import writable_folder
+from ..outputs import wait_freed, writable_folder
 from ..render import Options, load_all
 from ..render.arms import write_kit_outputs
 from ..render.publish import options_help, parse_settings, score_name, select, write_all
@@ -191,6 +191,7 @@ def run(args) -> int:
             )
     except OSError as error:
         raise ParameterError(f"cannot write to {args.output}: {error.strerror or error}") from None
+    wait_freed()  # the folder holds the outputs and nothing else once they are reported
     print_summary(compilation, written)
     return 0
 
