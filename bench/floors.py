@@ -19,10 +19,15 @@ drumc spends itself, and prints the fastest the libraries' share alone allows:
   goes to whoever called it, drumc or a library (caller by caller, as cProfile
   records them); what cannot be told (recursion, a top-level call) counts as
   drumc's, so the share is if anything too small.
-- **floor** = (imports + library work) / cores: no build that uses these
-  libraries can be faster on this machine, even if all of drumc's own work took
-  no time and every core were busy from start to end.  What the target leaves
-  for drumc's own work is printed beside what it takes now.
+- **output bytes**: the files the benchmark writes, each written again to a new
+  file beside it and hashed with sha256 (what every build does with them: the
+  manifest records each file's sha256), CPU in this process.  That part of
+  drumc's own work no formatting can avoid.
+- **floor** = (imports + library work + output bytes) / cores: no build that
+  writes these files with these libraries can be faster on this machine, even
+  if the rest of drumc's own work took no time and every core were busy from
+  start to end.  What the target leaves for that rest is printed beside what it
+  takes now.
 
 Each figure is the best of ``--runs``.  Figures are printed, never asserted.
 """
@@ -31,6 +36,7 @@ from __future__ import annotations
 
 import argparse
 import cProfile
+import hashlib
 import importlib.util
 import json
 import os
@@ -149,17 +155,42 @@ def import_cpu(modules: list[str], runs: int) -> float:
     return max(0.0, full - bare)
 
 
+def output_bytes(folder: str, runs: int) -> tuple[int, float]:
+    """(bytes, CPU s) of writing each file in ``folder`` again beside it and hashing it."""
+    files = [entry.path for entry in os.scandir(folder) if entry.is_file()]
+    size = sum(os.path.getsize(f) for f in files)
+    best = float("inf")
+    for _ in range(runs):
+        spent = 0.0
+        for file in files:
+            with open(file, "rb") as handle:
+                data = handle.read()
+            start = time.process_time()
+            with open(file + ".again", "wb") as handle:
+                handle.write(data)
+            hashlib.sha256(data).hexdigest()
+            spent += time.process_time() - start
+            os.unlink(file + ".again")
+        best = min(best, spent)
+    return size, best
+
+
 def measure(label: str, steps: list[list[str]], target: float, runs: int) -> None:
     """Floors of a benchmark whose processes run the drumc commands ``steps`` in turn,
     each with ``{cache}`` and ``{out}`` replaced by the run's folders."""
 
+    written = (0, 0.0)
+
     def run(mode: str, preloads: list[list[str]]) -> list[dict]:
+        nonlocal written
         with tempfile.TemporaryDirectory() as folder:
             env = {**os.environ, "DRUMC_CACHE_DIR": os.path.join(folder, "cache")}
             out = []
             for step, preload in zip(steps, preloads, strict=True):
                 argv = [a.replace("{out}", folder) for a in step]
                 out.append(_in_child(mode, preload, argv, env))
+            if mode == "modules":
+                written = output_bytes(folder, runs)
             return out
 
     listed = run("modules", [[] for _ in steps])
@@ -171,11 +202,12 @@ def measure(label: str, steps: list[list[str]], target: float, runs: int) -> Non
     ]
     shares = [r["share"] for r in run("profile", modules)]
     library_work = sum(w * s for w, s in zip(work, shares, strict=True))
-    own = sum(work) - library_work
+    size, io = written
+    own = sum(work) - library_work - io
     cores = (
         len(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity") else os.cpu_count() or 1
     )
-    floor = (imports + library_work) / cores
+    floor = (imports + library_work + io) / cores
     left = target - floor
     print(f"{label}:")
     count = sum(len(m) for m in modules)
@@ -183,13 +215,14 @@ def measure(label: str, steps: list[list[str]], target: float, runs: int) -> Non
     for step, w, s in zip(steps, work, shares, strict=True):
         print(f"  drumc {step[0]:<7} work {w:6.2f} s CPU, {100 * s:4.1f} % of it inside libraries")
     print(f"  libraries' work    {library_work:6.2f} s CPU")
-    print(f"  drumc's own work   {own:6.2f} s CPU")
+    print(f"  output bytes       {io:6.2f} s CPU  ({size / 1e6:.0f} MB written and hashed)")
+    print(f"  drumc's own rest   {own:6.2f} s CPU")
     print(
-        f"  floor: (imports + libraries' work) / {cores} cores = {floor:.2f} s wall, "
-        f"target {target:.2f} s: "
+        f"  floor: (imports + libraries' work + output bytes) / {cores} cores = {floor:.2f} s "
+        f"wall, target {target:.2f} s: "
         + (
-            f"leaves {left:.2f} s wall ({cores * left:.2f} s CPU) for drumc's own "
-            f"{own:.2f} s CPU and its processes' start-up"
+            f"leaves {left:.2f} s wall ({cores * left:.2f} s CPU) for the rest of drumc's "
+            f"work, {own:.2f} s CPU now, and its processes' start-up"
             if left > 0
             else "below the floor"
         )
