@@ -1,5 +1,6 @@
 """Onset audio: placement checked by an independent detector, dynamics, determinism."""
 
+import concurrent.futures
 import io
 import warnings
 from pathlib import Path
@@ -150,6 +151,24 @@ def test_block_rendering_equals_one_shot():
     blocks, _ = sf.read(buffer, dtype="float32")
     np.testing.assert_array_equal(blocks, whole)
     assert report.samples == len(whole) and report.clipped == 0
+
+
+@pytest.mark.parametrize("subtype", ["PCM_16", "PCM_24", "FLOAT"])
+def test_a_wav_written_off_the_main_thread_is_the_same_file(tmp_path, subtype):
+    """A watch session renders on worker threads, where the WAV goes through a Python
+    file (sparing libsndfile's fsync): byte for byte the file the main thread writes
+    through libsndfile's own, header included, and no temporary is left."""
+    rng = np.random.default_rng(4)
+    times = np.sort(rng.uniform(0, 2.0, 20))
+    speeds = rng.uniform(0.5, 9, 20)
+    options = {"subtype": subtype, "block_samples": 5000}
+    here, there = tmp_path / "main.wav", tmp_path / "worker.wav"
+    write_wav(here, times, speeds, 2.5, **options)
+    with concurrent.futures.ThreadPoolExecutor(1) as pool:
+        pool.submit(write_wav, there, times, speeds, 2.5, **options).result()
+    assert there.read_bytes() == here.read_bytes()
+    assert sf.info(str(there)).frames == int(np.ceil(2.5 * 44100))
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["main.wav", "worker.wav"]
 
 
 def test_clip_guard_reports_and_clips_pcm():

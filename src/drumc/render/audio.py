@@ -23,6 +23,7 @@ import math
 import os
 import shutil
 import sys
+import threading
 import warnings
 from dataclasses import dataclass
 
@@ -140,7 +141,8 @@ Block = tuple[np.ndarray, float, int]  # samples ready to write, peak |x|, sampl
 
 
 def _blocks(voice: Voice, plan: _Plan, b0: int, b1: int, subtype: str) -> list[Block]:
-    """Samples [b0, b1) as blocks to write; in a watch session, blocks kept between builds.
+    """Samples [b0, b1) as blocks to write; in a watch session, blocks kept between builds
+    (written as one).
 
     A block's samples depend only on the voice and on the plan rows of the
     impacts that reach into it, so a block whose rows are unchanged is reused,
@@ -163,7 +165,10 @@ def _blocks(voice: Voice, plan: _Plan, b0: int, b1: int, subtype: str) -> list[B
             key, functools.partial(_kept, voice, plan, c0, c1, subtype)
         )
         parts.append(entry[1])
-    return parts
+    # One write for the whole span: libsndfile's per-call cost (~0.2 ms) made 365
+    # small writes most of a watch rebuild's audio time; the samples are the same.
+    samples = np.concatenate([part[0] for part in parts])
+    return [(samples, max(part[1] for part in parts), sum(part[2] for part in parts))]
 
 
 def _block(voice: Voice, plan: _Plan, b0: int, b1: int, subtype: str) -> Block:
@@ -340,13 +345,28 @@ def write_rendered(target, render, total, sample_rate, subtype, block_samples, p
 def _write_target(target, render, total, sample_rate, subtype, block_samples, progress):
     """``render(b0, b1)`` → the Blocks of samples [b0, b1), written to a path or file."""
     if isinstance(target, (str, os.PathLike)):
-        # To a path libsndfile opens itself: writing through a Python file would
-        # spare its fsync on close, but then every block calls back into Python,
-        # where a signal can land and be lost (seen as a traceback on SIGTERM).
         with atomic_path(target) as tmp:
-            report = _write_blocks(
-                tmp, render, total, sample_rate, subtype, block_samples, progress
-            )
+            if threading.current_thread() is threading.main_thread():
+                # To a path libsndfile opens itself: through a Python file every block
+                # calls back into Python, where a signal can land and be lost (seen as
+                # a traceback on SIGTERM).
+                report = _write_blocks(
+                    tmp, render, total, sample_rate, subtype, block_samples, progress
+                )
+            else:
+                # A worker thread (drumc build --watch) never runs a signal handler:
+                # through a Python file, which spares libsndfile's fsync on close
+                # (20-110 ms for Alive's 12 MB, most of a watch rebuild's audio).
+                with open(tmp, "wb") as handle:
+                    report = _write_blocks(
+                        _Guarded(handle),
+                        render,
+                        total,
+                        sample_rate,
+                        subtype,
+                        block_samples,
+                        progress,
+                    )
     else:
         target = _Guarded(target)
         report = _write_blocks(target, render, total, sample_rate, subtype, block_samples, progress)
