@@ -16,6 +16,7 @@ reported (ClipWarning), never clipped silently.
 from __future__ import annotations
 
 import concurrent.futures
+import contextlib
 import dataclasses
 import functools
 import io
@@ -26,6 +27,7 @@ import sys
 import threading
 import warnings
 from dataclasses import dataclass
+from pathlib import Path
 
 import numpy as np
 import soundfile as sf
@@ -345,28 +347,20 @@ def write_rendered(target, render, total, sample_rate, subtype, block_samples, p
 def _write_target(target, render, total, sample_rate, subtype, block_samples, progress):
     """``render(b0, b1)`` → the Blocks of samples [b0, b1), written to a path or file."""
     if isinstance(target, (str, os.PathLike)):
-        with atomic_path(target) as tmp:
+        with atomic_path(target) as tmp, contextlib.ExitStack() as opened:
             if threading.current_thread() is threading.main_thread():
                 # To a path libsndfile opens itself: through a Python file every block
                 # calls back into Python, where a signal can land and be lost (seen as
                 # a traceback on SIGTERM).
-                report = _write_blocks(
-                    tmp, render, total, sample_rate, subtype, block_samples, progress
-                )
+                out: Path | _Guarded = tmp
             else:
                 # A worker thread (drumc build --watch) never runs a signal handler:
                 # through a Python file, which spares libsndfile's fsync on close
                 # (20-110 ms for Alive's 12 MB, most of a watch rebuild's audio).
-                with open(tmp, "wb") as handle:
-                    report = _write_blocks(
-                        _Guarded(handle),
-                        render,
-                        total,
-                        sample_rate,
-                        subtype,
-                        block_samples,
-                        progress,
-                    )
+                out = _Guarded(opened.enter_context(open(tmp, "wb")))
+            report = _write_blocks(
+                out, render, total, sample_rate, subtype, block_samples, progress
+            )
     else:
         target = _Guarded(target)
         report = _write_blocks(target, render, total, sample_rate, subtype, block_samples, progress)
