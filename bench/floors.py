@@ -54,7 +54,10 @@ IMPORT_TARGET_S = 5.0  # issue 12, benchmarks
 
 
 def _library(path: str) -> bool:
-    return "site-packages" in path or "dist-packages" in path
+    """Whether ``path`` is a library's code: installed, and not drumc's own (which a
+    non-editable install puts in site-packages too)."""
+    installed = "site-packages" in path or "dist-packages" in path
+    return installed and f"{os.sep}drumc{os.sep}" not in path
 
 
 # ---------------------------------------------------------------- in a child process
@@ -100,10 +103,10 @@ def library_share(profile: cProfile.Profile) -> float:
 
     def owner(func: tuple, seen: frozenset) -> float:
         path = func[0]
+        if f"{os.sep}drumc{os.sep}" in path:
+            return 0.0
         if _library(path):
             return 1.0
-        if "/drumc/" in path:
-            return 0.0
         if func in owners:
             return owners[func]
         callers = stats[func][4]
