@@ -180,23 +180,22 @@ def output_bytes(folder: str, runs: int) -> tuple[int, float]:
 
 def measure(label: str, steps: list[list[str]], target: float, runs: int) -> None:
     """Floors of a benchmark whose processes run the drumc commands ``steps`` in turn,
-    each with ``{cache}`` and ``{out}`` replaced by the run's folders."""
+    each with ``{out}`` replaced by the run's folder (its cache a new folder in it)."""
 
-    written = (0, 0.0)
-
-    def run(mode: str, preloads: list[list[str]]) -> list[dict]:
-        nonlocal written
+    def run(mode: str, preloads: list[list[str]], written: list | None = None) -> list[dict]:
+        """The children's reports; ``written``: gets the output bytes' (size, CPU)."""
         with tempfile.TemporaryDirectory() as folder:
             env = {**os.environ, "DRUMC_CACHE_DIR": os.path.join(folder, "cache")}
             out = []
             for step, preload in zip(steps, preloads, strict=True):
                 argv = [a.replace("{out}", folder) for a in step]
                 out.append(_in_child(mode, preload, argv, env))
-            if mode == "modules":
-                written = output_bytes(folder, runs)
+            if written is not None:
+                written.append(output_bytes(folder, runs))
             return out
 
-    listed = run("modules", [[] for _ in steps])
+    written: list[tuple[int, float]] = []
+    listed = run("modules", [[] for _ in steps], written)
     modules = [r["modules"] for r in listed]
     imports = sum(import_cpu(m, runs) for m in modules)
     work = [
@@ -205,7 +204,7 @@ def measure(label: str, steps: list[list[str]], target: float, runs: int) -> Non
     ]
     shares = [r["share"] for r in run("profile", modules)]
     library_work = sum(w * s for w, s in zip(work, shares, strict=True))
-    size, io = written
+    size, io = written[0]
     own = sum(work) - library_work - io
     cores = (
         len(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity") else os.cpu_count() or 1

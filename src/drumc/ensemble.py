@@ -110,7 +110,7 @@ def _assembled(
     """Each arm's phrases and assembly (None: it plays nothing); its errors go to
     ``errors``.  The arms are independent: with the cached engine, a short piece's are
     assembled in forked children (``drumc.forks``), each inheriting its phrases and
-    sending back only its assembly's parts."""
+    sending back only its assembly."""
     end = max(
         (p.note.start + p.length / p.result.rate for ph in realized.values() for p in ph),
         default=0.0,
@@ -118,30 +118,20 @@ def _assembled(
     jobs = [functools.partial(_assemble_arm, programs[n], realized[n]) for n in programs]
     workers = None if side_by_side and end <= SIDE_BY_SIDE_MAX_S else 1
     built: dict[str, tuple[tuple[Phrase, ...], Assembly] | None] = {}
-    for name, (parts, failed) in zip(programs, forks.run(jobs, workers), strict=True):
-        built[name] = None if parts is None else (realized[name], _rebuilt(parts))
+    for name, (assembly, failed) in zip(programs, forks.run(jobs, workers), strict=True):
+        built[name] = None if assembly is None else (realized[name], assembly)
         errors.extend(failed)
     return built
 
 
-def _assemble_arm(program: Program, phrases: tuple[Phrase, ...]) -> tuple[tuple | None, list]:
-    """(the parts of the arm's assembly, or None if it plays nothing or fails; its errors).
-    Parts, not the Assembly: a MotorStream does not pickle (it refuses every setattr)."""
+def _assemble_arm(program: Program, phrases: tuple[Phrase, ...]) -> tuple[Assembly | None, list]:
+    """(the arm's assembly, or None if it plays nothing or fails; its errors)."""
     if not program.notes and not program.rests:
         return None, []
     try:
-        assembly = assemble(phrases, program)
+        return assemble(phrases, program), []
     except DrumcError as error:
         return None, list(getattr(error, "errors", [error]))
-    s = assembly.stream
-    fields = (s.name, s.samples, s.onsets, s.markers, s.controller, s.tempo_map, s.source)
-    return (fields, s.head, assembly.segments, assembly.floor), []
-
-
-def _rebuilt(parts: tuple) -> Assembly:
-    (name, samples, onsets, markers, controller, tempo_map, source), head, segments, floor = parts
-    stream = MotorStream(name, samples, onsets, markers, controller, tempo_map, source, head=head)
-    return Assembly(stream, segments, floor)
 
 
 def _idle(program: Program, length: int) -> Assembly:

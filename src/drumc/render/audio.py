@@ -142,9 +142,9 @@ def _render_block(voice: Voice, plan: _Plan, b0: int, b1: int) -> np.ndarray:
 Block = tuple[np.ndarray, float, int]  # samples ready to write, peak |x|, samples over 1
 
 
-def _blocks(voice: Voice, plan: _Plan, b0: int, b1: int, subtype: str) -> list[Block]:
-    """Samples [b0, b1) as blocks to write; in a watch session, blocks kept between builds
-    (written as one).
+def _span(voice: Voice, plan: _Plan, b0: int, b1: int, subtype: str) -> Block:
+    """Samples [b0, b1) ready to write; in a watch session, made of blocks of
+    ``MEMO_SAMPLES`` kept between builds.
 
     A block's samples depend only on the voice and on the plan rows of the
     impacts that reach into it, so a block whose rows are unchanged is reused,
@@ -153,7 +153,7 @@ def _blocks(voice: Voice, plan: _Plan, b0: int, b1: int, subtype: str) -> list[B
     """
     active = memo.blocks()
     if active is None:
-        return [_block(voice, plan, b0, b1, subtype)]
+        return _block(voice, plan, b0, b1, subtype)
     parts = []
     columns = [getattr(plan, f.name) for f in dataclasses.fields(plan)]
     for c0 in range(b0, b1, MEMO_SAMPLES):
@@ -167,10 +167,10 @@ def _blocks(voice: Voice, plan: _Plan, b0: int, b1: int, subtype: str) -> list[B
             key, functools.partial(_kept, voice, plan, c0, c1, subtype)
         )
         parts.append(entry[1])
-    # One write for the whole span: libsndfile's per-call cost (~0.2 ms) made 365
-    # small writes most of a watch rebuild's audio time; the samples are the same.
+    # One write for the span, not one per kept block: libsndfile's cost per call
+    # (about 0.1 ms) made 365 small writes most of a watch rebuild's audio time.
     samples = np.concatenate([part[0] for part in parts])
-    return [(samples, max(part[1] for part in parts), sum(part[2] for part in parts))]
+    return samples, max(part[1] for part in parts), sum(part[2] for part in parts)
 
 
 def _block(voice: Voice, plan: _Plan, b0: int, b1: int, subtype: str) -> Block:
@@ -313,8 +313,8 @@ def write_wav(
     if not (isinstance(block_samples, int) and block_samples > 0):
         raise ParameterError(f"block_samples must be a positive integer, got {block_samples!r}")
     voice, plan, total = _prepare(times, speeds, duration, sample_rate, seed, snares, sample)
-    blocks = functools.partial(_blocks, voice, plan, subtype=subtype)
-    return _write_target(target, blocks, total, sample_rate, subtype, block_samples, progress)
+    span = functools.partial(_span, voice, plan, subtype=subtype)
+    return _write_target(target, span, total, sample_rate, subtype, block_samples, progress)
 
 
 def write_rendered(target, render, total, sample_rate, subtype, block_samples, progress):
@@ -328,24 +328,22 @@ def write_rendered(target, render, total, sample_rate, subtype, block_samples, p
     """
     ahead: dict[int, concurrent.futures.Future] = {}
 
-    def blocks(b0: int, b1: int) -> list[Block]:
+    def span(b0: int, b1: int) -> Block:
         current = ahead.pop(b0, None) or pool.submit(render, b0, b1)
         if b1 < total:
             ahead[b1] = pool.submit(render, b1, min(b1 + block_samples, total))
-        return [_clipped(current.result(), subtype)]
+        return _clipped(current.result(), subtype)
 
     with concurrent.futures.ThreadPoolExecutor(1, thread_name_prefix="drumc-audio") as pool:
         try:
-            return _write_target(
-                target, blocks, total, sample_rate, subtype, block_samples, progress
-            )
+            return _write_target(target, span, total, sample_rate, subtype, block_samples, progress)
         finally:
             for future in ahead.values():  # a failed write: do not render the rest
                 future.cancel()
 
 
 def _write_target(target, render, total, sample_rate, subtype, block_samples, progress):
-    """``render(b0, b1)`` → the Blocks of samples [b0, b1), written to a path or file."""
+    """``render(b0, b1)`` → the Block of samples [b0, b1), written to a path or file."""
     if isinstance(target, (str, os.PathLike)):
         with atomic_path(target) as tmp, contextlib.ExitStack() as opened:
             if threading.current_thread() is threading.main_thread():
@@ -436,10 +434,10 @@ def _write_blocks_raw(target, render, total, rate, subtype, block, progress) -> 
         f = sf.SoundFile(target, "w", samplerate=rate, channels=1, subtype=subtype, format="WAV")
     try:
         for b0 in range(0, total, block):
-            for out, top, over in render(b0, min(b0 + block, total)):
-                peak, clipped = max(peak, top), clipped + over
-                with signals_held():
-                    f.write(out)  # int16 blocks are copied, float32 ones converted
+            out, top, over = render(b0, min(b0 + block, total))
+            peak, clipped = max(peak, top), clipped + over
+            with signals_held():
+                f.write(out)  # int16 blocks are copied, float32 ones converted
             if progress is not None:
                 progress(min(b0 + block, total) / total)
     finally:
